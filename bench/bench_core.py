@@ -1,0 +1,78 @@
+"""Benchmark of the learning core: prints JSON with decisions/s and GA searches/s on this machine.
+
+    python bench/bench_core.py [--config FILE] [--seconds S]
+
+A sequential decision is one select (both robots, Boltzmann with exclusion) plus one
+eq. 1 update and the tau step. The states follow a random walk over a few hundred
+states that moves on every tenth step on average, as the box's state does in a round.
+A GA search is one full search (up to the generation cap).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+import numpy as np
+
+from core.actions import ActionSet
+from core.config import DEFAULT_CONFIG, load_config
+from core.ga import GeneticSearch
+from core.qlearning import make_learner
+from core.team import RobotSpec
+
+ROBOTS = (RobotSpec("r1", "mobile", True), RobotSpec("r2", "mobile", True))
+
+
+def bench_decisions(config, seconds: float) -> dict:
+    actions = ActionSet(config.actions, 120, 80)
+    learner = make_learner(config.learning, actions, ROBOTS, np.random.default_rng(0), "sequential")
+    rng = np.random.default_rng(1)
+    moves = rng.random(1 << 16) < 0.1
+    states = np.cumsum(moves * rng.integers(1, 300, 1 << 16)) % 300
+    states = states.tolist()
+    removable = (rng.random(1 << 16) < 0.05).tolist()
+    rewards = rng.normal(0.0, 1.0, 1 << 16).tolist()
+    done, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for k in range(1000):
+            i = (done + k) & 0xFFFF
+            s, s2 = states[i], states[(i + 1) & 0xFFFF]
+            joint = learner.select(s, removable[i])
+            learner.update(s, joint, rewards[i], s2, removable[(i + 1) & 0xFFFF])
+            learner.end_step()
+        done += 1000
+    elapsed = time.perf_counter() - start
+    return {"decisions_per_s": done / elapsed, "us_per_decision": 1e6 * elapsed / done, "states_visited": len(learner.tables[0])}
+
+
+def bench_ga(config, seconds: float) -> dict:
+    ga = GeneticSearch(config.ga, len(ROBOTS), 120, 80)
+    rng = np.random.default_rng(2)
+    done, generations, start = 0, 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        goal = float(rng.uniform(-math.pi, math.pi))
+        result = ga.search(rng, goal_angle=goal, obstacle_angle=goal + 2.0, sweep_ok=False)
+        done += 1
+        generations += result.generations
+    elapsed = time.perf_counter() - start
+    return {
+        "ga_searches_per_s": done / elapsed,
+        "us_per_ga_search": 1e6 * elapsed / done,
+        "mean_generations": generations / done,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", default=str(DEFAULT_CONFIG))
+    parser.add_argument("--seconds", type=float, default=3.0, help="time spent on each measurement")
+    args = parser.parse_args()
+    config = load_config(args.config)
+    print(json.dumps({**bench_decisions(config, args.seconds), **bench_ga(config, args.seconds)}, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,178 @@
+"""Typed, validated construction of frozen dataclasses from plain YAML data.
+
+Config sections are frozen dataclasses declared next to the code that uses them.
+Each field may carry bounds or choices through ``bounded(...)``; ``build`` turns a
+mapping into the dataclass and reports the first problem as a ``ConfigError`` whose
+message names the dotted path and quotes the bad value, e.g.
+``learning.epsilon: must be in (0, 1), got 1.7``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+
+class ConfigError(ValueError):
+    """A problem in user-supplied configuration data, with the dotted path it is at."""
+
+    def __init__(self, path: str, message: str, source: str = ""):
+        self.path = path
+        self.message = message
+        self.source = source
+        located = f"{path}: {message}" if path else message
+        super().__init__(f"{source}: {located}" if source else located)
+
+    def under(self, prefix: str) -> ConfigError:
+        """The same error, located below ``prefix``."""
+        return ConfigError(join_path(prefix, self.path), self.message, self.source)
+
+    def in_file(self, source: str) -> ConfigError:
+        """The same error, naming the file it is in."""
+        return ConfigError(self.path, self.message, source)
+
+
+def join_path(prefix: str, name: str) -> str:
+    if not prefix:
+        return name
+    if not name:
+        return prefix
+    return f"{prefix}{name}" if name.startswith("[") else f"{prefix}.{name}"
+
+
+def bounded(
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    choices: tuple[str, ...] | None = None,
+    min_len: int | None = None,
+    doc: str = "",
+) -> Any:
+    """A dataclass field with validation metadata (numbers: bounds; strings: choices).
+
+    For tuple fields the bounds apply to every element and ``min_len`` to the length.
+    """
+    return dataclasses.field(
+        metadata={"gt": gt, "ge": ge, "lt": lt, "le": le, "choices": choices, "min_len": min_len, "doc": doc}
+    )
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, Mapping):
+        return "a mapping"
+    if isinstance(value, (list, tuple)):
+        return "a list"
+    if value is None:
+        return "nothing (null)"
+    return repr(value)
+
+
+def _check_bounds(path: str, value: float, meta: Mapping[str, Any]) -> None:
+    gt, ge, lt, le = meta.get("gt"), meta.get("ge"), meta.get("lt"), meta.get("le")
+    lower_ok = (gt is None or value > gt) and (ge is None or value >= ge)
+    upper_ok = (lt is None or value < lt) and (le is None or value <= le)
+    if lower_ok and upper_ok:
+        return
+    low = f"({gt:g}" if gt is not None else f"[{ge:g}" if ge is not None else None
+    high = f"{lt:g})" if lt is not None else f"{le:g}]" if le is not None else None
+    if low and high:
+        rule = f"must be in {low}, {high}"
+    elif low:
+        rule = f"must be > {gt:g}" if gt is not None else f"must be >= {ge:g}"
+    else:
+        rule = f"must be < {lt:g}" if lt is not None else f"must be <= {le:g}"
+    raise ConfigError(path, f"{rule}, got {value!r}")
+
+
+def _scalar(path: str, kind: type, value: Any, meta: Mapping[str, Any]) -> Any:
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(path, f"must be true or false, got {_describe(value)}")
+        return value
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(path, f"must be an integer, got {_describe(value)}")
+        _check_bounds(path, value, meta)
+        return value
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(path, f"must be a number, got {_describe(value)}")
+        if not math.isfinite(value):
+            raise ConfigError(path, f"must be a finite number, got {value!r}")
+        _check_bounds(path, float(value), meta)
+        return float(value)
+    if kind is str:
+        if not isinstance(value, str):
+            raise ConfigError(path, f"must be a string, got {_describe(value)}")
+        choices = meta.get("choices")
+        if choices and value not in choices:
+            raise ConfigError(path, f"must be one of {', '.join(choices)}, got {value!r}")
+        return value
+    raise TypeError(f"unsupported config field type {kind!r} at {path}")
+
+
+def _value(path: str, hint: Any, value: Any, meta: Mapping[str, Any]) -> Any:
+    if dataclasses.is_dataclass(hint):
+        return build(hint, value, path)
+    origin = typing.get_origin(hint)
+    if origin is tuple:
+        (item, _ellipsis) = typing.get_args(hint)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(path, f"must be a list, got {_describe(value)}")
+        min_len = meta.get("min_len")
+        if min_len is not None and len(value) < min_len:
+            raise ConfigError(path, f"must have at least {min_len} entries, got {len(value)}")
+        return tuple(_value(f"{path}[{i}]", item, v, meta) for i, v in enumerate(value))
+    if origin in (typing.Union, types.UnionType):
+        raise TypeError(f"optional config fields are not supported ({path})")
+    return _scalar(path, hint, value, meta)
+
+
+def build(cls: type[T], data: Any, path: str = "") -> T:
+    """Build the frozen dataclass ``cls`` from a mapping, validating every field.
+
+    Every field is required, unknown keys are refused. After the fields, the
+    dataclass's optional ``validate()`` method checks relations between fields; it
+    raises ``ConfigError`` with a path relative to the section.
+    """
+    if not isinstance(data, Mapping):
+        raise ConfigError(path, f"must be a mapping, got {_describe(data)}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for key in data:
+        if key not in fields:
+            known = ", ".join(fields)
+            raise ConfigError(join_path(path, str(key)), f"unknown key (known keys here: {known})")
+    values = {}
+    for name, field in fields.items():
+        where = join_path(path, name)
+        if name not in data:
+            raise ConfigError(where, "missing required key")
+        values[name] = _value(where, hints[name], data[name], field.metadata)
+    obj = cls(**values)
+    validate = getattr(obj, "validate", None)
+    if validate is not None:
+        try:
+            validate()
+        except ConfigError as err:
+            raise err.under(path) from None
+    return obj
+
+
+def to_plain(obj: Any) -> Any:
+    """A dataclass tree as plain dicts, lists and scalars (the YAML shape)."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, tuple):
+        return [to_plain(v) for v in obj]
+    return obj
