@@ -15,7 +15,7 @@ from __future__ import annotations
 import bisect
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -204,16 +204,10 @@ class GeneticSearch:
             pop[worst] = tuple(make(*genes) for genes in seed_genes)
             fit[worst] = push_fitness(pop[worst], gc, gs, obstacle)
         history = [fit]
-        bisect_right, top = bisect.bisect_right, p - 2
         while max(fit) < cfg.fitness_threshold and len(history) < cfg.max_generations:
-            # Eq. 3: member i is drawn with probability fitness(i) / sum_j fitness(j). The sweep
-            # individual keeps slot 0; when the loop runs its fitness is 0 (C reaches the
-            # threshold), so drawing over the push members alone is the same rule.
-            cumulative = list(itertools.accumulate(fit[1:]))
-            total = cumulative[-1]
-            if total <= 0.0:  # eq. 3 is undefined; every member equally likely
-                cumulative, total = list(range(1, p)), p - 1.0
-            picks = [1 + min(bisect_right(cumulative, next(u) * total), top) for _ in range(kept - 1 + 2 * pairs)]
+            # The sweep individual keeps slot 0; when the loop runs its fitness is 0 (C reaches
+            # the threshold), so drawing over the push members alone is eq. 3 over all of them.
+            picks = [1 + i for i in proportional_picks(fit[1:], (next(u) for _ in range(kept - 1 + 2 * pairs)))]
             new_pop = [pop[0]] + [pop[i] for i in picks[: kept - 1]]
             new_fit = [fit[0]] + [fit[i] for i in picks[: kept - 1]]
             for j in range(kept - 1, kept - 1 + 2 * pairs, 2):
@@ -248,6 +242,19 @@ class GeneticSearch:
             generations=len(history),
             history=np.array(history),
         )
+
+
+def proportional_picks(fitness: Sequence[float], uniforms: Iterable[float]) -> list[int]:
+    """Eq. 3: one index per uniform number, index i drawn with probability fitness(i) / sum_j fitness(j).
+
+    When every fitness is 0 the rule is undefined and every index is equally likely.
+    """
+    cumulative = list(itertools.accumulate(fitness))
+    total = cumulative[-1]
+    if total <= 0.0:
+        cumulative, total = list(range(1, len(fitness) + 1)), float(len(fitness))
+    last = len(fitness) - 1
+    return [min(bisect.bisect_right(cumulative, u * total), last) for u in uniforms]
 
 
 def _crossover(first: tuple, second: tuple, cut: int, make) -> tuple:

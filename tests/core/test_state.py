@@ -1,0 +1,118 @@
+"""State encoding of SPEC 2: goal bins, sector bits, detection range, removable-in-path."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from core.state import StateEncoder, theta_bin
+from core.world import Box, Obstacle, WorldView
+
+ARENA = (950.0, 700.0)
+
+
+def view(*obstacles, box=None, goal=(800.0, 350.0)):
+    box = box or Box(400.0, 350.0, 0.0, 120.0, 80.0)
+    return WorldView(*ARENA, box, goal[0], goal[1], tuple(obstacles))
+
+
+def post(x, y, radius=10.0, id=0):
+    return Obstacle(id, "fixed", "circle", x, y, radius)
+
+
+def block(x, y, size=20.0, id=0):
+    return Obstacle(id, "removable", "square", x, y, size)
+
+
+@pytest.fixture
+def encoder(paper_config):
+    return StateEncoder(paper_config.state)
+
+
+def test_theta_bins_are_centred_on_zero():
+    width = 360 / 8
+    assert theta_bin(0.0, 8) == 0
+    assert theta_bin(math.radians(width / 2 - 0.1), 8) == 0
+    assert theta_bin(math.radians(width / 2 + 0.1), 8) == 1
+    assert theta_bin(math.radians(-width / 2 - 0.1), 8) == 7
+    assert theta_bin(math.radians(180), 8) == 4
+
+
+def test_goal_direction_is_taken_in_the_box_frame(encoder):
+    # Goal straight above the box; the box turned by +90 deg sees it along its own x axis.
+    upright = encoder.encode(view(goal=(400.0, 650.0)))
+    turned = encoder.encode(view(box=Box(400.0, 350.0, math.pi / 2, 120.0, 80.0), goal=(400.0, 650.0)))
+    assert upright.goal_angle == pytest.approx(math.pi / 2)
+    assert upright.theta_bin == 2
+    assert turned.goal_angle == pytest.approx(0.0, abs=1e-12)
+    assert turned.theta_bin == 0
+
+
+def test_sector_of_an_obstacle_counts_counter_clockwise_from_box_x(encoder):
+    # A small post 30 deg above the box's +x axis, just outside the outline: sector 1 (22.5-45 deg).
+    r = 85.0
+    obs = encoder.encode(view(post(400 + r * math.cos(math.radians(30)), 350 + r * math.sin(math.radians(30)), 3.0)))
+    assert obs.code == 1 << 1
+    assert obs.sectors(16) == tuple(1 if k == 1 else 0 for k in range(16))
+    assert obs.index == obs.theta_bin * 2**16 + obs.code
+
+
+def test_rotated_box_rotates_the_sectors(encoder):
+    # Post on the world's +y side of a box turned by +90 deg: in the box frame it is at -90 deg.
+    turned = Box(400.0, 350.0, math.pi / 2, 120.0, 80.0)
+    obs = encoder.encode(view(post(400.0, 350.0 + 60.0 + 30.0, 5.0), box=turned))
+    assert obs.code == (1 << 0) | (1 << 15)  # it straddles 0 deg
+    obs = encoder.encode(view(post(400.0 + 40.0 + 30.0, 350.0, 5.0), box=turned))
+    assert obs.code == (1 << 11) | (1 << 12)  # -90 deg = 270 deg, where sector 12 starts
+
+
+def test_range_is_measured_from_the_outline(encoder):
+    # Right side of the box is at x = 460; a post of radius 10 whose surface is 72 away is seen.
+    assert encoder.encode(view(post(460 + 72 + 10 - 0.5, 350.0))).code != 0
+    assert encoder.encode(view(post(460 + 72 + 10 + 0.5, 350.0))).code == 0
+
+
+def test_center_reading_measures_from_the_box_centre(paper_config):
+    encoder = StateEncoder(dataclasses.replace(paper_config.state, measured_from="center"))
+    assert encoder.encode(view(post(400 + 72 + 10 - 0.5, 350.0))).code != 0
+    assert encoder.encode(view(post(400 + 72 + 10 + 0.5, 350.0))).code == 0
+
+
+def test_a_large_obstacle_lights_every_sector_it_reaches(encoder):
+    # A wide post right of the box spans about +-40 deg as seen from the centre.
+    obs = encoder.encode(view(post(400 + 60 + 50 + 5, 350.0, 50.0)))
+    lit = [k for k in range(16) if obs.code >> k & 1]
+    assert lit == [0, 1, 14, 15]
+
+
+def test_walls_count_as_fixed_obstacles_unless_configured_off(paper_config, encoder):
+    near_left_wall = Box(100.0, 350.0, 0.0, 120.0, 80.0)  # left side at x = 40
+    obs = encoder.encode(view(box=near_left_wall))
+    lit = [k for k in range(16) if obs.code >> k & 1]
+    assert 7 in lit and 8 in lit and all(4 <= k <= 11 for k in lit)
+    assert not obs.removable_in_path
+    no_walls = StateEncoder(dataclasses.replace(paper_config.state, walls_are_obstacles=False))
+    assert no_walls.encode(view(box=near_left_wall)).code == 0
+
+
+def test_removable_in_path_only_towards_the_goal(encoder):
+    ahead = encoder.encode(view(block(520.0, 350.0, id=7)))
+    behind = encoder.encode(view(block(280.0, 350.0, id=7)))
+    fixed_ahead = encoder.encode(view(post(520.0, 350.0)))
+    assert ahead.removable_in_path and ahead.removable_ids == (7,)
+    assert not behind.removable_in_path and behind.code != 0
+    assert not fixed_ahead.removable_in_path and fixed_ahead.code != 0
+
+
+def test_nearest_obstacle_is_the_closest_detected_point(encoder):
+    obs = encoder.encode(view(post(520.0, 350.0, 10.0), post(400.0, 470.0, 10.0, id=1)))
+    # Closest surface points: (510, 350) is 50 from the outline, (400, 460) is 60 from it.
+    assert obs.nearest_obstacle == pytest.approx((110.0, 0.0), abs=0.5)
+    assert encoder.encode(view()).nearest_obstacle is None
+
+
+def test_open_floor_gives_code_zero(encoder):
+    obs = encoder.encode(view())
+    assert obs.code == 0 and obs.index == obs.theta_bin * 2**16
