@@ -45,6 +45,8 @@ def parse_config(text: str, source: str = "") -> Config:
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(err, "problem", None) or str(err).splitlines()[0]
         raise ConfigError("", f"not valid YAML{where}: {problem}", source) from None
+    except RecursionError:
+        raise ConfigError("", "not a config file: nested too deeply", source) from None
     if data is None:
         raise ConfigError("", "the file is empty", source)
     if not isinstance(data, dict):

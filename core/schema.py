@@ -55,26 +55,38 @@ def bounded(
     choices: tuple[str, ...] | None = None,
     min_len: int | None = None,
     doc: str = "",
+    default: Any = dataclasses.MISSING,
 ) -> Any:
     """A dataclass field with validation metadata (numbers: bounds; strings: choices).
 
-    For tuple fields the bounds apply to every element and ``min_len`` to the length.
+    For tuple fields the bounds apply to every element and ``min_len`` to the length. A
+    field with a ``default`` may be left out; ``X | None`` fields default to None (absent).
     """
     return dataclasses.field(
-        metadata={"gt": gt, "ge": ge, "lt": lt, "le": le, "choices": choices, "min_len": min_len, "doc": doc}
+        default=default,
+        metadata={"gt": gt, "ge": ge, "lt": lt, "le": le, "choices": choices, "min_len": min_len, "doc": doc},
     )
+
+
+def _short(text: str, limit: int = 60) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _key_name(key: Any) -> str:
+    """A mapping key as it appears in a path: quoted when it would not read as a plain name."""
+    return key if isinstance(key, str) and key.isprintable() and key else _short(repr(key))
 
 
 def _describe(value: Any) -> str:
     if isinstance(value, str):
-        return repr(value)
+        return _short(repr(value))
     if isinstance(value, Mapping):
         return "a mapping"
     if isinstance(value, (list, tuple)):
         return "a list"
     if value is None:
         return "nothing (null)"
-    return repr(value)
+    return _short(repr(value))
 
 
 def _check_bounds(path: str, value: float, meta: Mapping[str, Any]) -> None:
@@ -91,7 +103,7 @@ def _check_bounds(path: str, value: float, meta: Mapping[str, Any]) -> None:
         rule = f"must be > {gt:g}" if gt is not None else f"must be >= {ge:g}"
     else:
         rule = f"must be < {lt:g}" if lt is not None else f"must be <= {le:g}"
-    raise ConfigError(path, f"{rule}, got {value!r}")
+    raise ConfigError(path, f"{rule}, got {_describe(value)}")
 
 
 def _scalar(path: str, kind: type, value: Any, meta: Mapping[str, Any]) -> Any:
@@ -107,16 +119,20 @@ def _scalar(path: str, kind: type, value: Any, meta: Mapping[str, Any]) -> Any:
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(path, f"must be a number, got {_describe(value)}")
-        if not math.isfinite(value):
-            raise ConfigError(path, f"must be a finite number, got {value!r}")
-        _check_bounds(path, float(value), meta)
-        return float(value)
+        try:
+            number = float(value)
+        except OverflowError:
+            raise ConfigError(path, f"must be a finite number, got {_describe(value)}") from None
+        if not math.isfinite(number):
+            raise ConfigError(path, f"must be a finite number, got {number!r}")
+        _check_bounds(path, number, meta)
+        return number
     if kind is str:
         if not isinstance(value, str):
             raise ConfigError(path, f"must be a string, got {_describe(value)}")
         choices = meta.get("choices")
         if choices and value not in choices:
-            raise ConfigError(path, f"must be one of {', '.join(choices)}, got {value!r}")
+            raise ConfigError(path, f"must be one of {', '.join(choices)}, got {_describe(value)}")
         return value
     raise TypeError(f"unsupported config field type {kind!r} at {path}")
 
@@ -134,14 +150,15 @@ def _value(path: str, hint: Any, value: Any, meta: Mapping[str, Any]) -> Any:
             raise ConfigError(path, f"must have at least {min_len} entries, got {len(value)}")
         return tuple(_value(f"{path}[{i}]", item, v, meta) for i, v in enumerate(value))
     if origin in (typing.Union, types.UnionType):
-        raise TypeError(f"optional config fields are not supported ({path})")
+        (inner,) = [a for a in typing.get_args(hint) if a is not type(None)]
+        return _value(path, inner, value, meta)
     return _scalar(path, hint, value, meta)
 
 
 def build(cls: type[T], data: Any, path: str = "") -> T:
     """Build the frozen dataclass ``cls`` from a mapping, validating every field.
 
-    Every field is required, unknown keys are refused. After the fields, the
+    Fields without a default are required, unknown keys are refused. After the fields, the
     dataclass's optional ``validate()`` method checks relations between fields; it
     raises ``ConfigError`` with a path relative to the section.
     """
@@ -152,12 +169,14 @@ def build(cls: type[T], data: Any, path: str = "") -> T:
     for key in data:
         if key not in fields:
             known = ", ".join(fields)
-            raise ConfigError(join_path(path, str(key)), f"unknown key (known keys here: {known})")
+            raise ConfigError(join_path(path, _key_name(key)), f"unknown key (known keys here: {known})")
     values = {}
     for name, field in fields.items():
         where = join_path(path, name)
         if name not in data:
-            raise ConfigError(where, "missing required key")
+            if field.default is dataclasses.MISSING and field.default_factory is dataclasses.MISSING:
+                raise ConfigError(where, "missing required key")
+            continue
         values[name] = _value(where, hints[name], data[name], field.metadata)
     obj = cls(**values)
     validate = getattr(obj, "validate", None)
