@@ -14,9 +14,13 @@ import math
 import types
 import typing
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, TypeVar
 
+import yaml
+
 T = TypeVar("T")
+MAX_FILE_BYTES = 1 << 20
 
 
 class ConfigError(ValueError):
@@ -195,3 +199,44 @@ def to_plain(obj: Any) -> Any:
     if isinstance(obj, tuple):
         return [to_plain(v) for v in obj]
     return obj
+
+
+def read_text(path: str | Path, what: str) -> str:
+    """The UTF-8 text of a small input file; every problem is a one-line ``ConfigError``."""
+    path = Path(path)
+    source = str(path)
+    try:
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise ConfigError("", f"larger than {MAX_FILE_BYTES} bytes, not a {what}", source)
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError("", "no such file", source) from None
+    except IsADirectoryError:
+        raise ConfigError("", "is a folder, not a file", source) from None
+    except OSError as err:
+        raise ConfigError("", f"cannot be read ({err.strerror})", source) from None
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError("", "not UTF-8 text", source) from None
+
+
+def build_from_yaml(cls: type[T], text: str, source: str, what: str) -> T:
+    """``build(cls, ...)`` from YAML text read with ``yaml.safe_load``; errors name ``source``."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigError("", f"not valid YAML{where}: {problem}", source) from None
+    except RecursionError:
+        raise ConfigError("", f"not a {what}: nested too deeply", source) from None
+    if data is None:
+        raise ConfigError("", "the file is empty", source)
+    if not isinstance(data, dict):
+        raise ConfigError("", f"the top level must be a mapping, got {type(data).__name__}", source)
+    try:
+        return build(cls, data)
+    except ConfigError as err:
+        raise err.in_file(source) from None

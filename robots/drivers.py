@@ -1,0 +1,215 @@
+"""Robot drivers: the one interface between a physical agent and its robot (SPEC 7).
+
+A physical agent hands its driver a command; the robot keeps executing the last command
+until a new one comes, so a slow decision never stalls it. The driver reports feedback
+(position, the force the robot exerts on the box, what it is doing). ``SimDriver`` runs the
+robot's low-level controller inside the simulated world; a networked driver for real
+robots implements the same two methods, so nothing above this module assumes a simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+from robots.control import ControlConfig, HybridController, Selection, clip_force, path_waypoint
+from robots.kinds import CAN_SWEEP, make_drive
+from robots.scenario import ROBOT_RADIUS
+from robots.world import SimWorld
+
+APPROACH, PUSH, HOLD, SWEEP, IDLE = "approach", "push", "hold", "sweep", "idle"
+
+
+@dataclass(frozen=True)
+class PushCommand:
+    """Push the box at a contact point with a constant force (all vectors in the box frame)."""
+
+    contact: tuple[float, float]  # on the box outline
+    normal: tuple[float, float]  # inward normal there
+    direction: tuple[float, float]  # of the force: the normal turned by beta
+    force: float
+
+
+@dataclass(frozen=True)
+class HoldCommand:
+    """Stay at a point (world frame)."""
+
+    position: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class SweepCommand:
+    """Push these removable blocks out of the box's corridor to the goal, then come back."""
+
+    block_ids: tuple[int, ...]
+    goal: tuple[float, float]
+    return_to: tuple[float, float]
+
+
+Command = PushCommand | HoldCommand | SweepCommand
+
+
+@dataclass(frozen=True)
+class RobotFeedback:
+    name: str
+    position: tuple[float, float]
+    force_on_box: tuple[float, float]
+    phase: str
+    sweep_done: bool
+
+
+class RobotDriver(ABC):
+    """What a physical agent needs from its robot, simulated or real."""
+
+    name: str
+    kind: str
+
+    @property
+    def can_sweep(self) -> bool:
+        return CAN_SWEEP[self.kind]
+
+    @abstractmethod
+    def send(self, command: Command) -> None:
+        """Start executing ``command``; it stays in force until the next one."""
+
+    @abstractmethod
+    def feedback(self) -> RobotFeedback:
+        """The robot's latest position, force on the box and phase."""
+
+
+class SimDriver(RobotDriver):
+    """A simulated robot: its drive and hybrid controller, run once per physics frame."""
+
+    def __init__(self, world: SimWorld, index: int, control: ControlConfig):
+        self.world = world
+        self.robot = world.robots[index]
+        self.name, self.kind = self.robot.name, self.robot.kind
+        physics = world.physics
+        self.control = control
+        self.drive = make_drive(self.robot, physics, control.turn_gain)
+        self.controller = HybridController(control, physics.robot_mass, physics.robot_max_force, physics.robot_max_speed, physics.dt)
+        self.command: Command = HoldCommand(self.robot.position)
+        self.phase = HOLD
+        self._sweep_stage = 0
+        self._sweep_done = False
+        self._waypoint: tuple[float, float] | None = None
+        self._frames_to_replan = 0
+
+    def send(self, command: Command) -> None:
+        if command == self.command:
+            return  # the same command goes on as it was
+        self.command = command
+        self.controller.reset_force_loop()
+        self._waypoint, self._frames_to_replan = None, 0
+        if isinstance(command, PushCommand):
+            self.phase = APPROACH
+        elif isinstance(command, SweepCommand):
+            self.phase, self._sweep_stage, self._sweep_done = SWEEP, 0, False
+        else:
+            self.phase = HOLD
+
+    def feedback(self) -> RobotFeedback:
+        return RobotFeedback(self.name, self.robot.position, self.robot.contact_force, self.phase, self._sweep_done)
+
+    # -- one frame ----------------------------------------------------------------------
+
+    def control_frame(self) -> None:
+        """Compute and exert this frame's force (called by the simulation before each frame)."""
+        body = self.robot.body
+        position, velocity = self.robot.position, (body.velocity.x, body.velocity.y)
+        contact = self.robot.contact_force
+        self.controller.observe(velocity, (-contact[0], -contact[1]))
+        command = self.command
+        if isinstance(command, PushCommand):
+            force = self._push(command, position, velocity)
+        elif isinstance(command, SweepCommand):
+            force = self._sweep(command, position, velocity)
+        else:
+            force = self.controller.position_force(position, velocity, command.position)
+        self.controller.applied(self.drive.exert(clip_force(force, self.world.physics.robot_max_force)))
+
+    def _push(self, command: PushCommand, position, velocity) -> tuple[float, float]:
+        bx, by, angle = self.world.box_pose()
+        c, s = math.cos(angle), math.sin(angle)
+
+        def to_world(v):
+            return (c * v[0] - s * v[1], s * v[0] + c * v[1])
+
+        cx, cy = to_world(command.contact)
+        cx, cy = bx + cx, by + cy
+        nx, ny = to_world(command.normal)
+        standoff = ROBOT_RADIUS + 0.5
+        target = (cx - nx * standoff, cy - ny * standoff)
+        distance = math.dist(position, target)
+        if self.phase == PUSH and distance > self.control.lost_contact:
+            self.phase = APPROACH
+            self.controller.reset_force_loop()
+        if self.phase == APPROACH:
+            if distance <= self.control.contact_tolerance:
+                self.phase = PUSH
+            else:
+                # Step one: around the box to the entry of a lane along the normal, then in.
+                lane = self.control.clearance + ROBOT_RADIUS + 2.0
+                rx, ry = position[0] - cx, position[1] - cy
+                outside, lateral = -(rx * nx + ry * ny), -rx * ny + ry * nx
+                if 0.0 < outside <= lane + 2.0 and abs(lateral) <= self.control.contact_tolerance:
+                    return self.controller.position_force(position, velocity, target)
+                entry = (cx - nx * lane, cy - ny * lane)
+                return self.controller.position_force(position, velocity, self._toward(position, entry))
+        d = to_world(command.direction)
+        measured = self.robot.contact_force[0] * d[0] + self.robot.contact_force[1] * d[1]
+        return self.controller.hybrid_force(position, velocity, target, Selection(d), command.force, measured)
+
+    def _toward(self, position, goal) -> tuple[float, float]:
+        """The next waypoint towards ``goal`` around the box, re-planned every few frames."""
+        if self._waypoint is None or self._frames_to_replan <= 0 or math.dist(position, self._waypoint) < 2.0:
+            self._waypoint = path_waypoint(
+                position, goal, self.world.box_pose(), self.world.box_size, self.control.clearance
+            )
+            self._frames_to_replan = 10
+        self._frames_to_replan -= 1
+        return self._waypoint
+
+    def _sweep(self, command: SweepCommand, position, velocity) -> tuple[float, float]:
+        """Go behind each block, push it out of the corridor, then come back."""
+        blocks = {o.id: o for o in self.world.obstacles()}
+        while self._sweep_stage < 2 * len(command.block_ids):
+            index, pushing = divmod(self._sweep_stage, 2)
+            block_id = command.block_ids[index]
+            if block_id not in blocks:
+                self._sweep_stage = 2 * (index + 1)
+                continue
+            block = blocks[block_id]
+            push_dir, remaining = self._sweep_plan(command.goal, block)
+            half = 0.5 * block.size * math.sqrt(2) if block.shape == "square" else block.size
+            behind = (block.x - push_dir[0] * (half + ROBOT_RADIUS + 2), block.y - push_dir[1] * (half + ROBOT_RADIUS + 2))
+            if remaining <= 0:
+                self._sweep_stage = 2 * (index + 1)
+                continue
+            if not pushing:
+                if math.dist(position, behind) <= self.control.contact_tolerance:
+                    self._sweep_stage += 1
+                    continue
+                return self.controller.position_force(position, velocity, self._toward(position, behind))
+            # Push through the block towards where it is out of the way.
+            ahead = (behind[0] + push_dir[0] * (remaining + 5), behind[1] + push_dir[1] * (remaining + 5))
+            if math.dist(position, behind) > 3 * self.control.lost_contact:
+                self._sweep_stage -= 1  # lost the block: go behind it again
+            return self.controller.position_force(position, velocity, ahead)
+        if math.dist(position, command.return_to) <= self.control.contact_tolerance:
+            self._sweep_done = True
+        return self.controller.position_force(position, velocity, self._toward(position, command.return_to))
+
+    def _sweep_plan(self, goal, block) -> tuple[tuple[float, float], float]:
+        """Direction to push a block out of the corridor from the box to the goal, and how far."""
+        bx, by, _ = self.world.box_pose()
+        ux, uy = goal[0] - bx, goal[1] - by
+        length = math.hypot(ux, uy) or 1.0
+        ux, uy = ux / length, uy / length
+        offset = ux * (block.y - by) - uy * (block.x - bx)  # signed distance from the corridor's centre line
+        side = 1.0 if offset >= 0 else -1.0
+        push_dir = (-uy * side, ux * side)
+        half = 0.5 * block.size * math.sqrt(2) if block.shape == "square" else block.size
+        needed = self.world.box_radius + half + self.control.sweep_margin
+        return push_dir, needed - abs(offset)

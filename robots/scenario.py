@@ -1,0 +1,217 @@
+"""Scenario files (SPEC 1): arena, box, goal, robots in their sequence, obstacles.
+
+The format is public and kept stable; ``assets/scenarios/*.yaml`` are examples. Errors name
+the offending path, e.g. ``obstacles[3].radius: must be > 0, got -4``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from core.config import ASSETS
+from core.schema import ConfigError, bounded, build_from_yaml, read_text
+from core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
+
+SCENARIOS = ASSETS / "scenarios"
+MOBILE, ARM = "mobile", "arm"
+ROBOT_RADIUS = 5.0
+COORD = 1e5  # no coordinate or size in a scenario may be larger than this
+
+
+@dataclass(frozen=True)
+class ArenaSpec:
+    width: float = bounded(gt=0, le=COORD)
+    height: float = bounded(gt=0, le=COORD)
+
+
+@dataclass(frozen=True)
+class BoxSpec:
+    width: float = bounded(gt=0, le=COORD, doc="along the box's x axis (the long side)")
+    height: float = bounded(gt=0, le=COORD)
+    x: float = bounded(ge=-COORD, le=COORD)
+    y: float = bounded(ge=-COORD, le=COORD)
+    angle_deg: float = bounded(ge=-360, le=360, default=0.0)
+
+
+@dataclass(frozen=True)
+class GoalSpec:
+    x: float = bounded(ge=-COORD, le=COORD)
+    y: float = bounded(ge=-COORD, le=COORD)
+    tolerance: float = bounded(gt=0, le=COORD, default=25.0, doc="a round succeeds within this of the goal")
+
+
+@dataclass(frozen=True)
+class RobotEntry:
+    """A robot; the order of entries is the sequence of sequential Q-learning."""
+
+    name: str
+    kind: str = bounded(choices=(MOBILE, ARM))
+    x: float = bounded(ge=-COORD, le=COORD, doc="a mobile robot's start, an arm's base")
+    y: float = bounded(ge=-COORD, le=COORD)
+    reach: float | None = bounded(gt=0, le=COORD, default=None, doc="arm only: how far the end effector reaches")
+
+    def validate(self) -> None:
+        if not self.name or not self.name.replace("-", "").replace("_", "").isalnum():
+            raise ConfigError("name", f"must be letters, digits, - or _, got {self.name!r}")
+        if self.kind == ARM and self.reach is None:
+            raise ConfigError("reach", "missing required key (an arm needs its reach)")
+        if self.kind == MOBILE and self.reach is not None:
+            raise ConfigError("reach", "only an arm has a reach")
+
+
+@dataclass(frozen=True)
+class ObstacleEntry:
+    kind: str = bounded(choices=(FIXED, REMOVABLE))
+    shape: str = bounded(choices=(CIRCLE, SQUARE))
+    x: float = bounded(ge=-COORD, le=COORD)
+    y: float = bounded(ge=-COORD, le=COORD)
+    radius: float | None = bounded(gt=0, le=COORD, default=None, doc="circles")
+    size: float | None = bounded(gt=0, le=COORD, default=None, doc="squares: the side")
+
+    def validate(self) -> None:
+        if self.shape == CIRCLE:
+            if self.radius is None:
+                raise ConfigError("radius", "missing required key (a circle needs its radius)")
+            if self.size is not None:
+                raise ConfigError("size", "a circle has a radius, not a size")
+        else:
+            if self.size is None:
+                raise ConfigError("size", "missing required key (a square needs its size)")
+            if self.radius is not None:
+                raise ConfigError("radius", "a square has a size, not a radius")
+
+    @property
+    def extent(self) -> float:
+        """The obstacle's size as the learning core's ``Obstacle.size``: radius or side."""
+        return self.radius if self.shape == CIRCLE else self.size
+
+
+@dataclass(frozen=True)
+class RandomObstacles:
+    """Extra fixed posts placed at random (seeded) where they overlap nothing."""
+
+    count: int = bounded(ge=0, le=100, default=0)
+    seed: int = bounded(ge=0, le=2**32 - 1, default=0)
+    radius_min: float = bounded(gt=0, le=COORD, default=15.0)
+    radius_max: float = bounded(gt=0, le=COORD, default=35.0)
+
+    def validate(self) -> None:
+        if self.radius_min > self.radius_max:
+            raise ConfigError("radius_min", f"must be <= radius_max ({self.radius_max:g}), got {self.radius_min:g}")
+
+
+@dataclass(frozen=True)
+class DynamicSpec:
+    """Random appearance of removable blocks while a round runs."""
+
+    removable_rate_per_1000_steps: float = bounded(ge=0, le=1000, default=0.0)
+    size: float = bounded(gt=0, le=COORD, default=30.0, doc="side of the blocks that appear")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    arena: ArenaSpec
+    box: BoxSpec
+    goal: GoalSpec
+    robots: tuple[RobotEntry, ...] = bounded(min_len=1)
+    obstacles: tuple[ObstacleEntry, ...] = bounded(default=())
+    random_obstacles: RandomObstacles = bounded(default=RandomObstacles())
+    dynamic: DynamicSpec = bounded(default=DynamicSpec())
+
+    def validate(self) -> None:
+        names = [r.name for r in self.robots]
+        for i, name in enumerate(names):
+            if name in names[:i]:
+                raise ConfigError(f"robots[{i}].name", f"must be unique, got {name!r} twice")
+        w, h = self.arena.width, self.arena.height
+        box = self.box_polygon()
+        if not _inside(box, w, h):
+            raise ConfigError("box", "must lie inside the arena")
+        if not (0 <= self.goal.x <= w and 0 <= self.goal.y <= h):
+            raise ConfigError("goal", f"must lie inside the arena, got ({self.goal.x:g}, {self.goal.y:g})")
+        bodies: list[tuple[str, str, float, float, float]] = []  # path, shape, x, y, size
+        for i, o in enumerate(self.obstacles):
+            path = f"obstacles[{i}]"
+            poly = outline(o.shape, o.x, o.y, o.extent)
+            if not _inside(poly, w, h):
+                raise ConfigError(path, "must lie inside the arena")
+            if polygons_overlap(poly, box):
+                raise ConfigError(path, "overlaps the box")
+            for other, shape, x, y, size in bodies:
+                if polygons_overlap(poly, outline(shape, x, y, size)):
+                    raise ConfigError(path, f"overlaps {other}")
+            bodies.append((path, o.shape, o.x, o.y, o.extent))
+        for i, r in enumerate(self.robots):
+            path = f"robots[{i}]"
+            disc = outline(CIRCLE, r.x, r.y, ROBOT_RADIUS)
+            if not _inside(disc, w, h):
+                raise ConfigError(path, "must lie inside the arena")
+            if polygons_overlap(disc, box):
+                raise ConfigError(path, "overlaps the box")
+            for other, shape, x, y, size in bodies:
+                if polygons_overlap(disc, outline(shape, x, y, size)):
+                    raise ConfigError(path, f"overlaps {other}")
+            bodies.append((path, CIRCLE, r.x, r.y, ROBOT_RADIUS))
+            if r.kind == ARM and math.hypot(self.box.x - r.x, self.box.y - r.y) > r.reach:
+                raise ConfigError(f"{path}.reach", f"must reach the box, got {r.reach:g}")
+
+    def box_polygon(self) -> np.ndarray:
+        return rectangle(self.box.x, self.box.y, self.box.width, self.box.height, math.radians(self.box.angle_deg))
+
+
+def rectangle(x: float, y: float, width: float, height: float, angle: float) -> np.ndarray:
+    """Corners of a rotated rectangle, counter-clockwise, shape (4, 2)."""
+    c, s = math.cos(angle), math.sin(angle)
+    half = np.array([[-width, -height], [width, -height], [width, height], [-width, height]]) / 2
+    return half @ np.array([[c, s], [-s, c]]) + (x, y)
+
+
+def outline(shape: str, x: float, y: float, size: float) -> np.ndarray:
+    """A convex polygon for a shape: a square of side ``size``, or a circle of radius ``size``
+    (32 sides, circumscribed so that it contains the circle)."""
+    if shape == SQUARE:
+        return rectangle(x, y, size, size, 0.0)
+    k = 32
+    t = np.arange(k) * (2 * math.pi / k)
+    r = size / math.cos(math.pi / k)
+    return np.column_stack((x + r * np.cos(t), y + r * np.sin(t)))
+
+
+def polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test for two convex polygons (touching counts as no overlap)."""
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        normals = np.column_stack((-edges[:, 1], edges[:, 0]))
+        pa, pb = a @ normals.T, b @ normals.T
+        if ((pa.max(axis=0) <= pb.min(axis=0) + 1e-9) | (pb.max(axis=0) <= pa.min(axis=0) + 1e-9)).any():
+            return False
+    return True
+
+
+def _inside(poly: np.ndarray, width: float, height: float) -> bool:
+    return bool((poly[:, 0] >= 0).all() and (poly[:, 0] <= width).all() and (poly[:, 1] >= 0).all() and (poly[:, 1] <= height).all())
+
+
+def scenario_path(name_or_file: str) -> Path:
+    """A shipped scenario by name (``paper-8b``) or a file path."""
+    path = Path(name_or_file)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        return path
+    return SCENARIOS / f"{name_or_file}.yaml"
+
+
+def known_scenarios() -> list[str]:
+    return sorted(p.stem for p in SCENARIOS.glob("*.yaml"))
+
+
+def load_scenario(name_or_file: str) -> Scenario:
+    """Read and validate a scenario; every problem is a one-line ``ConfigError``."""
+    path = scenario_path(name_or_file)
+    if not path.exists() and path.parent == SCENARIOS:
+        raise ConfigError("", f"unknown scenario {name_or_file!r} (shipped: {', '.join(known_scenarios())})")
+    return build_from_yaml(Scenario, read_text(path, "scenario"), str(path), "scenario")

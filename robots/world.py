@@ -1,0 +1,310 @@
+"""The simulated world (SPEC 1): pymunk physics of the arena, box, obstacles and robot bodies.
+
+Top-down, no gravity. The box and the removable blocks slide on the floor with Coulomb
+friction, modelled by a pivot joint and a gear joint to the static body with
+``max_bias = 0`` and ``max_force`` = the friction force (torque), plus viscous drag
+(pymunk's space damping, which the robots feel too). Fixed posts are static. Robots are discs; they do not collide with each other (they
+are small and plan their own paths around the box), but with everything else.
+
+The world changes only through this class: obstacles are added, removed and moved through
+one API that refuses invalid requests with a reason and leaves the world unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pymunk
+
+from core.schema import bounded
+from core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Box, Obstacle, WorldView
+from robots.scenario import ARM, ROBOT_RADIUS, Scenario, outline, polygons_overlap, rectangle
+
+BOX_TYPE, ROBOT_TYPE, OBSTACLE_TYPE, WALL_TYPE = 1, 2, 3, 4
+ROBOTS_GROUP = 1  # shapes in one group do not collide with each other
+MIN_OBSTACLE_SIZE = 4.0
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """The simulated floor and bodies."""
+
+    dt: float = bounded(gt=0, le=0.1, doc="seconds per physics frame")
+    frames_per_step: int = bounded(ge=1, le=1000, doc="the push period of one decision step, in frames")
+    iterations: int = bounded(ge=1, le=100, doc="pymunk solver iterations")
+    box_mass: float = bounded(gt=0)
+    box_friction_force: float = bounded(ge=0, doc="Coulomb floor friction of the box")
+    box_friction_torque: float = bounded(ge=0, doc="Coulomb floor friction against turning the box")
+    block_mass: float = bounded(gt=0, doc="removable blocks")
+    block_friction_force: float = bounded(ge=0)
+    block_friction_torque: float = bounded(ge=0)
+    floor_damping: float = bounded(gt=0, le=1, doc="share of its velocity a moving body keeps after one second")
+    robot_mass: float = bounded(gt=0)
+    robot_max_force: float = bounded(gt=0, doc="largest force a robot's drive can exert")
+    robot_max_speed: float = bounded(gt=0, doc="units per second")
+    robot_turn_rate: float = bounded(gt=0, doc="largest turning rate of a mobile robot, rad/s")
+    max_obstacles: int = bounded(ge=0, le=500, doc="cap on obstacles in the world")
+    max_obstacle_size: float = bounded(gt=MIN_OBSTACLE_SIZE, doc="largest radius or side an operator may drop")
+
+
+class Refused(ValueError):
+    """A live change the world would not make; the message says why. The world is unchanged."""
+
+
+@dataclass
+class RobotBody:
+    """A robot's body in the simulation: a mobile base, or an arm's end effector."""
+
+    name: str
+    kind: str
+    body: pymunk.Body
+    shape: pymunk.Circle
+    base: tuple[float, float] | None = None  # arm only
+    reach: float = 0.0  # arm only
+    contact_force: tuple[float, float] = (0.0, 0.0)  # on the box, measured over the last frame
+
+    @property
+    def position(self) -> tuple[float, float]:
+        p = self.body.position
+        return (p.x, p.y)
+
+
+@dataclass
+class _ObstacleBody:
+    obstacle_id: int
+    kind: str
+    shape_name: str
+    size: float
+    body: pymunk.Body
+    parts: list = field(default_factory=list)  # shapes and constraints to add / remove together
+
+
+class SimWorld:
+    """The pymunk world of one scenario."""
+
+    def __init__(self, scenario: Scenario, physics: PhysicsConfig, rng: np.random.Generator):
+        self.scenario = scenario
+        self.physics = physics
+        self.rng = rng
+        self.width, self.height = scenario.arena.width, scenario.arena.height
+        self.goal = (scenario.goal.x, scenario.goal.y)
+        self.space = pymunk.Space()
+        self.space.iterations = physics.iterations
+        self.space.damping = physics.floor_damping
+        self.space.on_collision(ROBOT_TYPE, BOX_TYPE, post_solve=self._measure_contact)
+        self._obstacles: dict[int, _ObstacleBody] = {}
+        self._next_id = 0
+        self._add_walls()
+        spec = scenario.box
+        self.box_size = (spec.width, spec.height)
+        self.box = self._add_sliding_body(
+            spec.x, spec.y, math.radians(spec.angle_deg), rectangle(0.0, 0.0, *self.box_size, 0.0),
+            physics.box_mass, physics.box_friction_force, physics.box_friction_torque, BOX_TYPE,
+        )[0]
+        self.robots = [self._add_robot(r) for r in scenario.robots]
+        self._robot_of_shape = {r.shape: r for r in self.robots}
+        for o in scenario.obstacles:
+            self._create_obstacle(o.kind, o.shape, o.x, o.y, o.extent)
+        self._place_random_posts()
+
+    # -- construction -------------------------------------------------------------------
+
+    def _add_walls(self) -> None:
+        static = self.space.static_body
+        w, h = self.width, self.height
+        corners = [(0, 0), (w, 0), (w, h), (0, h)]
+        for a, b in zip(corners, corners[1:] + corners[:1]):
+            wall = pymunk.Segment(static, a, b, 1.0)
+            wall.collision_type = WALL_TYPE
+            wall.friction = 0.5
+            self.space.add(wall)
+
+    def _add_sliding_body(self, x, y, angle, vertices, mass, friction_force, friction_torque, collision_type):
+        """A dynamic body that slides on the floor, with Coulomb friction by joints."""
+        vertices = [tuple(v) for v in vertices]
+        body = pymunk.Body(mass, pymunk.moment_for_poly(mass, vertices))
+        body.position = (x, y)
+        body.angle = angle
+        shape = pymunk.Poly(body, vertices)
+        shape.friction = 0.5
+        shape.collision_type = collision_type
+        pivot = pymunk.PivotJoint(self.space.static_body, body, (0, 0), (0, 0))
+        pivot.max_bias, pivot.max_force = 0.0, friction_force
+        gear = pymunk.GearJoint(self.space.static_body, body, 0.0, 1.0)
+        gear.max_bias, gear.max_force = 0.0, friction_torque
+        parts = [body, shape, pivot, gear]
+        self.space.add(*parts)
+        return body, parts
+
+    def _add_robot(self, entry) -> RobotBody:
+        body = pymunk.Body(self.physics.robot_mass, math.inf)  # no spin from contacts
+        shape = pymunk.Circle(body, ROBOT_RADIUS)
+        shape.friction = 0.3
+        shape.collision_type = ROBOT_TYPE
+        shape.filter = pymunk.ShapeFilter(group=ROBOTS_GROUP)
+        robot = RobotBody(entry.name, entry.kind, body, shape)
+        if entry.kind == ARM:
+            # The end effector starts between the base and the box; a slide joint keeps it in reach.
+            bx, by = self.box.position
+            d = math.hypot(bx - entry.x, by - entry.y)
+            start = min(0.5 * entry.reach, max(d - self.box_radius - 2 * ROBOT_RADIUS, 0.2 * entry.reach))
+            body.position = (entry.x + (bx - entry.x) / d * start, entry.y + (by - entry.y) / d * start)
+            reach = pymunk.SlideJoint(self.space.static_body, body, (entry.x, entry.y), (0, 0), 0.0, entry.reach)
+            self.space.add(body, shape, reach)
+            robot.base, robot.reach = (entry.x, entry.y), entry.reach
+        else:
+            body.position = (entry.x, entry.y)
+            self.space.add(body, shape)
+        return robot
+
+    @property
+    def box_radius(self) -> float:
+        return 0.5 * math.hypot(*self.box_size)
+
+    def _place_random_posts(self) -> None:
+        spec = self.scenario.random_obstacles
+        rng = np.random.default_rng(spec.seed)
+        placed, tries = 0, 0
+        while placed < spec.count and tries < 1000 * max(spec.count, 1):
+            tries += 1
+            r = float(rng.uniform(spec.radius_min, spec.radius_max))
+            x, y = float(rng.uniform(r, self.width - r)), float(rng.uniform(r, self.height - r))
+            # Keep the start and the goal clear so that every seed gives a solvable floor.
+            clear = self.box_radius + r + 2 * ROBOT_RADIUS + 20
+            if math.hypot(x - self.goal[0], y - self.goal[1]) < clear:
+                continue
+            if self._why_not(FIXED, CIRCLE, x, y, r, margin=2 * ROBOT_RADIUS + 10) is None:
+                self._create_obstacle(FIXED, CIRCLE, x, y, r)
+                placed += 1
+
+    def _create_obstacle(self, kind: str, shape_name: str, x: float, y: float, size: float) -> int:
+        oid = self._next_id
+        self._next_id += 1
+        if kind == FIXED:
+            body = pymunk.Body(body_type=pymunk.Body.STATIC)
+            body.position = (x, y)
+            shape = pymunk.Circle(body, size) if shape_name == CIRCLE else pymunk.Poly.create_box(body, (size, size))
+            shape.friction = 0.5
+            shape.collision_type = OBSTACLE_TYPE
+            parts = [body, shape]
+            self.space.add(*parts)
+        else:
+            p = self.physics
+            body, parts = self._add_sliding_body(
+                x, y, 0.0, outline(shape_name, 0.0, 0.0, size), p.block_mass, p.block_friction_force,
+                p.block_friction_torque, OBSTACLE_TYPE,
+            )
+        self._obstacles[oid] = _ObstacleBody(oid, kind, shape_name, size, body, parts)
+        return oid
+
+    # -- live changes ---------------------------------------------------------------------
+
+    def add_obstacle(self, kind: str, shape: str, x: float, y: float, size: float) -> int:
+        """Add an obstacle now; its id, or ``Refused`` with the reason."""
+        reason = self._why_not(kind, shape, x, y, size)
+        if reason is not None:
+            raise Refused(reason)
+        if len(self._obstacles) >= self.physics.max_obstacles:
+            raise Refused(f"too many obstacles (the cap is {self.physics.max_obstacles})")
+        return self._create_obstacle(kind, shape, float(x), float(y), float(size))
+
+    def remove_obstacle(self, obstacle_id: int) -> None:
+        entry = self._obstacles.pop(self._known(obstacle_id), None)
+        self.space.remove(*entry.parts)
+
+    def move_obstacle(self, obstacle_id: int, x: float, y: float) -> None:
+        """Move an obstacle to a new centre, or ``Refused`` (it then stays where it was)."""
+        entry = self._obstacles[self._known(obstacle_id)]
+        reason = self._why_not(entry.kind, entry.shape_name, x, y, entry.size, ignore=obstacle_id)
+        if reason is not None:
+            raise Refused(reason)
+        entry.body.position = (float(x), float(y))
+        entry.body.velocity = (0.0, 0.0)
+        self.space.reindex_shapes_for_body(entry.body)
+
+    def _known(self, obstacle_id) -> int:
+        if isinstance(obstacle_id, bool) or not isinstance(obstacle_id, (int, np.integer)):
+            raise Refused(f"obstacle ids are integers, got {obstacle_id!r}")
+        if int(obstacle_id) not in self._obstacles:
+            raise Refused(f"no obstacle with id {obstacle_id}")
+        return int(obstacle_id)
+
+    def _why_not(self, kind, shape, x, y, size, *, ignore: int | None = None, margin: float = 0.0) -> str | None:
+        """Why an obstacle could not be placed there, or None."""
+        if kind not in (FIXED, REMOVABLE):
+            return f"kind must be {FIXED} or {REMOVABLE}, got {kind!r}"
+        if shape not in (CIRCLE, SQUARE):
+            return f"shape must be {CIRCLE} or {SQUARE}, got {shape!r}"
+        for name, value in (("x", x), ("y", y), ("size", size)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                return f"{name} must be a finite number, got {value!r}"
+        if not MIN_OBSTACLE_SIZE <= size <= self.physics.max_obstacle_size:
+            return f"size must be in [{MIN_OBSTACLE_SIZE:g}, {self.physics.max_obstacle_size:g}], got {size:g}"
+        poly = outline(shape, x, y, size)
+        if (poly[:, 0] < 0).any() or (poly[:, 0] > self.width).any() or (poly[:, 1] < 0).any() or (poly[:, 1] > self.height).any():
+            return "outside the arena"
+        grown = outline(shape, x, y, size + margin)
+        if polygons_overlap(grown, self.box_polygon()):
+            return "it would overlap the box"
+        for robot in self.robots:
+            if polygons_overlap(grown, outline(CIRCLE, *robot.position, ROBOT_RADIUS)):
+                return f"it would overlap robot {robot.name}"
+        for other in self.obstacles():
+            if other.id != ignore and polygons_overlap(grown, obstacle_polygon(other)):
+                return f"it would overlap obstacle {other.id}"
+        return None
+
+    def appear_random_block(self, size: float) -> int | None:
+        """A removable block at a random free spot (the dynamic scenarios' random appearance)."""
+        for _ in range(50):
+            x = float(self.rng.uniform(size, self.width - size))
+            y = float(self.rng.uniform(size, self.height - size))
+            if len(self._obstacles) < self.physics.max_obstacles and self._why_not(REMOVABLE, SQUARE, x, y, size, margin=2 * ROBOT_RADIUS) is None:
+                return self._create_obstacle(REMOVABLE, SQUARE, x, y, size)
+        return None
+
+    # -- reading the world -----------------------------------------------------------------
+
+    def box_pose(self) -> tuple[float, float, float]:
+        p = self.box.position
+        return (p.x, p.y, self.box.angle)
+
+    def box_polygon(self) -> np.ndarray:
+        x, y, a = self.box_pose()
+        return rectangle(x, y, *self.box_size, a)
+
+    def obstacles(self) -> tuple[Obstacle, ...]:
+        out = []
+        for o in self._obstacles.values():
+            p = o.body.position
+            out.append(Obstacle(o.obstacle_id, o.kind, o.shape_name, p.x, p.y, o.size, o.body.angle))
+        return tuple(out)
+
+    def view(self) -> WorldView:
+        """Ground truth, as the learning core sees a world."""
+        x, y, a = self.box_pose()
+        return WorldView(self.width, self.height, Box(x, y, a, *self.box_size), *self.goal, self.obstacles())
+
+    # -- time --------------------------------------------------------------------------------
+
+    def step(self) -> None:
+        """One physics frame; afterwards each robot's ``contact_force`` is its push on the box."""
+        for robot in self.robots:
+            robot.contact_force = (0.0, 0.0)
+        self.space.step(self.physics.dt)
+
+    def _measure_contact(self, arbiter: pymunk.Arbiter, space, data) -> None:
+        # The impulse acts on the first shape, the robot; the box gets the opposite.
+        robot = self._robot_of_shape[arbiter.shapes[0]]
+        ix, iy = arbiter.total_impulse
+        fx, fy = robot.contact_force
+        dt = self.physics.dt
+        robot.contact_force = (fx - ix / dt, fy - iy / dt)
+
+
+def obstacle_polygon(o: Obstacle) -> np.ndarray:
+    if o.shape == SQUARE:
+        return rectangle(o.x, o.y, o.size, o.size, o.angle)
+    return outline(CIRCLE, o.x, o.y, o.size)
