@@ -10,9 +10,9 @@ import argparse
 import signal
 import sys
 
-from core.config import DEFAULT_CONFIG, load_config
 from core.knowledge import KnowledgeError
 from core.schema import ConfigError
+from robots.config import DEFAULT_CONFIG, load_lab_config
 
 EXIT_USAGE = 2
 
@@ -22,13 +22,13 @@ class UsageError(Exception):
 
 
 def _check_config(args: argparse.Namespace) -> int:
-    load_config(args.file)
+    load_lab_config(args.file)
     print("ok")
     return 0
 
 
 def _serve(args: argparse.Namespace) -> int:
-    load_config(args.config)
+    load_lab_config(args.config)
     print("pushlab serve: the browser console is not built yet; the learning core is ready (see README).")
     return 0
 

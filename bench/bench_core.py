@@ -18,10 +18,10 @@ import time
 import numpy as np
 
 from core.actions import ActionSet
-from core.config import DEFAULT_CONFIG, load_config
 from core.ga import GeneticSearch
 from core.qlearning import make_learner
 from core.team import RobotSpec
+from robots.config import DEFAULT_CONFIG, load_lab_config
 
 ROBOTS = (RobotSpec("r1", "mobile", True), RobotSpec("r2", "mobile", True))
 
@@ -70,7 +70,7 @@ def main() -> None:
     parser.add_argument("--config", default=str(DEFAULT_CONFIG))
     parser.add_argument("--seconds", type=float, default=3.0, help="time spent on each measurement")
     args = parser.parse_args()
-    config = load_config(args.config)
+    config = load_lab_config(args.config)
     print(json.dumps({**bench_decisions(config, args.seconds), **bench_ga(config, args.seconds)}, indent=2))
 
 

@@ -1,6 +1,7 @@
 """The PushLab configuration file: YAML, read with ``yaml.safe_load`` only, into frozen dataclasses.
 
-The default is ``assets/configs/paper.yaml``, which holds every parameter of the paper.
+The learning core's sections are ``Config``; the simulated lab extends it with its own
+sections (``robots.config.LabConfig``), and the lab's files hold both.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ from core.schema import build_from_yaml, read_text, to_plain
 from core.state import StateConfig
 
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
-DEFAULT_CONFIG = ASSETS / "configs" / "paper.yaml"
 
 
 @dataclass(frozen=True)
@@ -33,11 +33,12 @@ class Config:
         return to_plain(self)
 
 
-def parse_config(text: str, source: str = "") -> Config:
-    """A ``Config`` from YAML text; every problem is a one-line ``ConfigError``."""
-    return build_from_yaml(Config, text, source, "config file")
+def parse_config(text: str, source: str = "", schema: type[Config] = Config) -> Config:
+    """A config (``schema``: ``Config`` or an extension of it) from YAML text; every problem is
+    a one-line ``ConfigError``."""
+    return build_from_yaml(schema, text, source, "config file")
 
 
-def load_config(path: str | Path = DEFAULT_CONFIG) -> Config:
+def load_config(path: str | Path, schema: type[Config] = Config) -> Config:
     """Read and validate a config file."""
-    return parse_config(read_text(path, "config file"), str(path))
+    return parse_config(read_text(path, "config file"), str(path), schema)

@@ -63,7 +63,7 @@ class DecisionMaker:
         robots: tuple[RobotSpec, ...],
         box_width: float,
         box_height: float,
-        seed: int,
+        seed: int | np.random.SeedSequence,
         *,
         algorithm: str | None = None,
     ):
@@ -71,7 +71,8 @@ class DecisionMaker:
         self.robots = robots
         self.encoder = StateEncoder(config.state)
         self.actions = ActionSet(config.actions, box_width, box_height)
-        learner_seed, arbiter_seed, ga_seed = np.random.SeedSequence(seed).spawn(3)
+        seeds = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+        learner_seed, arbiter_seed, ga_seed = seeds.spawn(3)
         self.learner: QLearner = make_learner(
             config.learning, self.actions, robots, np.random.default_rng(learner_seed), algorithm
         )

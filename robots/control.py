@@ -181,11 +181,12 @@ def clip_force(force: tuple[float, float], limit: float) -> tuple[float, float]:
     return force if norm <= limit else (force[0] * limit / norm, force[1] * limit / norm)
 
 
-def path_waypoint(start, goal, box_pose, box_size, clearance: float) -> tuple[float, float]:
-    """The next point to head for on the way from ``start`` to ``goal`` without crossing the box.
+def path_waypoint(start, goal, box_pose, box_size, *, clearance: float, radius: float, bounds) -> tuple[float, float] | None:
+    """The next point to head for on the way from ``start`` to ``goal`` without touching the box.
 
-    The box grown by ``clearance`` is an obstacle; paths run along its corners. Returns
-    ``goal`` when the straight line is clear.
+    A robot of ``radius`` must keep off the box; paths run around its corners at ``clearance``,
+    pulled in where a corner would leave the floor ``bounds`` (width, height). Returns ``goal``
+    when the straight line is clear, None when there is no way round.
     """
     bx, by, angle = box_pose
     c, s = math.cos(angle), math.sin(angle)
@@ -194,16 +195,22 @@ def path_waypoint(start, goal, box_pose, box_size, clearance: float) -> tuple[fl
         dx, dy = p[0] - bx, p[1] - by
         return (c * dx + s * dy, -s * dx + c * dy)
 
-    def world(q):
-        return (bx + c * q[0] - s * q[1], by + s * q[0] + c * q[1])
-
-    hw, hh = 0.5 * box_size[0] + clearance, 0.5 * box_size[1] + clearance
+    hx, hy = 0.5 * box_size[0] + radius + 0.5, 0.5 * box_size[1] + radius + 0.5
     a, b = local(start), local(goal)
-    # Slightly smaller box for the visibility test, so that corner-to-corner edges count as clear.
-    if not _segment_hits_rect(a, b, 0.98 * hw, 0.98 * hh):
+    if abs(a[0]) < hx and abs(a[1]) < hy:
+        # Pressed against the box: first step straight out through the nearest side.
+        qx, qy = (math.copysign(hx + 1.0, a[0]), a[1]) if hx - abs(a[0]) < hy - abs(a[1]) else (a[0], math.copysign(hy + 1.0, a[1]))
+        return (bx + c * qx - s * qy, by + s * qx + c * qy)
+    if not _segment_hits_rect(a, b, hx, hy):
         return goal
-    corners = [(hw, hh), (-hw, hh), (-hw, -hh), (hw, -hh)]
-    nodes = [a, b] + corners
+    width, height = bounds
+    cx, cy = 0.5 * box_size[0] + clearance, 0.5 * box_size[1] + clearance
+    corners = []
+    for qx, qy in ((cx, cy), (-cx, cy), (-cx, -cy), (cx, -cy)):
+        wx = min(max(bx + c * qx - s * qy, radius + 1.0), width - radius - 1.0)
+        wy = min(max(by + s * qx + c * qy, radius + 1.0), height - radius - 1.0)
+        corners.append((wx, wy))
+    nodes = [a, b] + [local(w) for w in corners]
     n = len(nodes)
     dist = [math.inf] * n
     previous = [-1] * n
@@ -215,16 +222,16 @@ def path_waypoint(start, goal, box_pose, box_size, clearance: float) -> tuple[fl
         if i == 1 or dist[i] == math.inf:
             break
         for j in range(n):
-            if not done[j] and not _segment_hits_rect(nodes[i], nodes[j], 0.98 * hw, 0.98 * hh):
+            if not done[j] and not _segment_hits_rect(nodes[i], nodes[j], hx, hy):
                 d = dist[i] + math.dist(nodes[i], nodes[j])
                 if d < dist[j]:
                     dist[j], previous[j] = d, i
     if previous[1] == -1:
-        return goal  # start or goal inside the grown box: head straight for it
+        return None
     step = 1
     while previous[step] != 0:
         step = previous[step]
-    return world(nodes[step])
+    return goal if step == 1 else corners[step - 2]
 
 
 def _segment_hits_rect(a, b, hw: float, hh: float) -> bool:

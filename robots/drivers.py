@@ -13,7 +13,7 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
-from robots.control import ControlConfig, HybridController, Selection, clip_force, path_waypoint
+from robots.control import ControlConfig, HybridController, Selection, path_waypoint
 from robots.kinds import CAN_SWEEP, make_drive
 from robots.scenario import ROBOT_RADIUS
 from robots.world import SimWorld
@@ -54,7 +54,8 @@ Command = PushCommand | HoldCommand | SweepCommand
 class RobotFeedback:
     name: str
     position: tuple[float, float]
-    force_on_box: tuple[float, float]
+    force_on_box: tuple[float, float]  # now
+    mean_force_on_box: tuple[float, float]  # over the frames since the last command period began
     phase: str
     sweep_done: bool
 
@@ -95,6 +96,10 @@ class SimDriver(RobotDriver):
         self._sweep_done = False
         self._waypoint: tuple[float, float] | None = None
         self._frames_to_replan = 0
+        self._force_sum = (0.0, 0.0)
+        self._frames = 0
+        # Pushing starts together: a robot at its contact point waits until released.
+        self.released = True
 
     def send(self, command: Command) -> None:
         if command == self.command:
@@ -110,14 +115,33 @@ class SimDriver(RobotDriver):
             self.phase = HOLD
 
     def feedback(self) -> RobotFeedback:
-        return RobotFeedback(self.name, self.robot.position, self.robot.contact_force, self.phase, self._sweep_done)
+        n = max(self._frames, 1)
+        mean = (self._force_sum[0] / n, self._force_sum[1] / n)
+        return RobotFeedback(self.name, self.robot.position, self.robot.contact_force, mean, self.phase, self._sweep_done)
+
+    def begin_period(self) -> None:
+        """Start averaging the force on the box afresh."""
+        self._force_sum, self._frames = (0.0, 0.0), 0
+
+    def after_frame(self) -> None:
+        fx, fy = self.robot.contact_force
+        self._force_sum = (self._force_sum[0] + fx, self._force_sum[1] + fy)
+        self._frames += 1
+
+    @property
+    def sweeping(self) -> bool:
+        return self.phase == SWEEP and not self._sweep_done
+
+    @property
+    def approaching(self) -> bool:
+        return self.phase == APPROACH
 
     # -- one frame ----------------------------------------------------------------------
 
     def control_frame(self) -> None:
         """Compute and exert this frame's force (called by the simulation before each frame)."""
         body = self.robot.body
-        position, velocity = self.robot.position, (body.velocity.x, body.velocity.y)
+        position, velocity = tuple(body.position), tuple(body.velocity)
         contact = self.robot.contact_force
         self.controller.observe(velocity, (-contact[0], -contact[1]))
         command = self.command
@@ -127,10 +151,10 @@ class SimDriver(RobotDriver):
             force = self._sweep(command, position, velocity)
         else:
             force = self.controller.position_force(position, velocity, command.position)
-        self.controller.applied(self.drive.exert(clip_force(force, self.world.physics.robot_max_force)))
+        self.controller.applied(self.drive.exert(force, velocity))
 
     def _push(self, command: PushCommand, position, velocity) -> tuple[float, float]:
-        bx, by, angle = self.world.box_pose()
+        bx, by, angle = self.world.box_state
         c, s = math.cos(angle), math.sin(angle)
 
         def to_world(v):
@@ -156,16 +180,25 @@ class SimDriver(RobotDriver):
                 if 0.0 < outside <= lane + 2.0 and abs(lateral) <= self.control.contact_tolerance:
                     return self.controller.position_force(position, velocity, target)
                 entry = (cx - nx * lane, cy - ny * lane)
-                return self.controller.position_force(position, velocity, self._toward(position, entry))
+                return self._go(position, velocity, entry)
+        if not self.released:
+            return self.controller.position_force(position, velocity, target)
         d = to_world(command.direction)
         measured = self.robot.contact_force[0] * d[0] + self.robot.contact_force[1] * d[1]
         return self.controller.hybrid_force(position, velocity, target, Selection(d), command.force, measured)
 
-    def _toward(self, position, goal) -> tuple[float, float]:
+    def _go(self, position, velocity, goal) -> tuple[float, float]:
+        """Position control towards ``goal`` around the box; where there is no way, stay put."""
+        waypoint = self._toward(position, goal)
+        return self.controller.position_force(position, velocity, position if waypoint is None else waypoint)
+
+    def _toward(self, position, goal) -> tuple[float, float] | None:
         """The next waypoint towards ``goal`` around the box, re-planned every few frames."""
-        if self._waypoint is None or self._frames_to_replan <= 0 or math.dist(position, self._waypoint) < 2.0:
+        if self._frames_to_replan <= 0 or (self._waypoint is not None and math.dist(position, self._waypoint) < 2.0):
+            world = self.world
             self._waypoint = path_waypoint(
-                position, goal, self.world.box_pose(), self.world.box_size, self.control.clearance
+                position, goal, world.box_state, world.box_size,
+                clearance=self.control.clearance, radius=ROBOT_RADIUS, bounds=(world.width, world.height),
             )
             self._frames_to_replan = 10
         self._frames_to_replan -= 1
@@ -191,7 +224,7 @@ class SimDriver(RobotDriver):
                 if math.dist(position, behind) <= self.control.contact_tolerance:
                     self._sweep_stage += 1
                     continue
-                return self.controller.position_force(position, velocity, self._toward(position, behind))
+                return self._go(position, velocity, behind)
             # Push through the block towards where it is out of the way.
             ahead = (behind[0] + push_dir[0] * (remaining + 5), behind[1] + push_dir[1] * (remaining + 5))
             if math.dist(position, behind) > 3 * self.control.lost_contact:
@@ -199,11 +232,11 @@ class SimDriver(RobotDriver):
             return self.controller.position_force(position, velocity, ahead)
         if math.dist(position, command.return_to) <= self.control.contact_tolerance:
             self._sweep_done = True
-        return self.controller.position_force(position, velocity, self._toward(position, command.return_to))
+        return self._go(position, velocity, command.return_to)
 
     def _sweep_plan(self, goal, block) -> tuple[tuple[float, float], float]:
         """Direction to push a block out of the corridor from the box to the goal, and how far."""
-        bx, by, _ = self.world.box_pose()
+        bx, by, _ = self.world.box_state
         ux, uy = goal[0] - bx, goal[1] - by
         length = math.hypot(ux, uy) or 1.0
         ux, uy = ux / length, uy / length

@@ -23,8 +23,9 @@ class Drive:
         self.robot = robot
         self.physics = physics
 
-    def exert(self, force: tuple[float, float]) -> tuple[float, float]:
-        """Apply the force for the coming frame; returns what was really applied."""
+    def exert(self, force: tuple[float, float], velocity: tuple[float, float]) -> tuple[float, float]:
+        """Apply the force for the coming frame (the body moving at ``velocity``); returns what
+        was really applied."""
         raise NotImplementedError
 
     def _limit_speed(self, vx: float, vy: float) -> None:
@@ -41,26 +42,22 @@ class DifferentialDrive(Drive):
         super().__init__(robot, physics)
         self.turn_gain = turn_gain
 
-    @property
-    def heading(self) -> float:
-        return self.robot.body.angle
-
-    def exert(self, force):
+    def exert(self, force, velocity):
         body, p = self.robot.body, self.physics
+        heading = body.angle
         if force[0] * force[0] + force[1] * force[1] > 1e-18:
             # Turn towards the desired force; drive forwards only (a push needs the front).
-            error = _wrap(math.atan2(force[1], force[0]) - body.angle)
+            error = _wrap(math.atan2(force[1], force[0]) - heading)
             body.angular_velocity = max(-p.robot_turn_rate, min(p.robot_turn_rate, self.turn_gain * error))
         else:
             body.angular_velocity = 0.0
-        hx, hy = math.cos(body.angle), math.sin(body.angle)
+        hx, hy = math.cos(heading), math.sin(heading)
         # No sideways slip: only the velocity along the heading survives.
-        vx, vy = body.velocity
-        speed = vx * hx + vy * hy
+        speed = velocity[0] * hx + velocity[1] * hy
         self._limit_speed(speed * hx, speed * hy)
         along = max(0.0, min(p.robot_max_force, force[0] * hx + force[1] * hy))
         applied = (along * hx, along * hy)
-        body.apply_force_at_world_point(applied, body.position)
+        body.force = applied
         return applied
 
 
@@ -68,14 +65,13 @@ class ArmDrive(Drive):
     """The end effector of a planar arm: force in any direction, position within reach
     (the world's slide joint enforces the reach)."""
 
-    def exert(self, force):
+    def exert(self, force, velocity):
         limit = self.physics.robot_max_force
         norm = math.hypot(force[0], force[1])
         scale = 1.0 if norm <= limit else limit / norm
         applied = (force[0] * scale, force[1] * scale)
-        body = self.robot.body
-        self._limit_speed(*body.velocity)
-        body.apply_force_at_world_point(applied, body.position)
+        self._limit_speed(*velocity)
+        self.robot.body.force = applied
         return applied
 
     def joint_angles(self, wrist_direction: float) -> tuple[float, float, float, float]:

@@ -23,7 +23,15 @@ from core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Box, Obstacle, WorldVie
 from robots.scenario import ARM, ROBOT_RADIUS, Scenario, outline, polygons_overlap, rectangle
 
 BOX_TYPE, ROBOT_TYPE, OBSTACLE_TYPE, WALL_TYPE = 1, 2, 3, 4
-ROBOTS_GROUP = 1  # shapes in one group do not collide with each other
+# Collision categories. Robots pass under the rail that keeps sliding bodies (box, blocks)
+# a robot's width off the walls, so a box is never pinned to a wall with no room left to
+# push it away. Robots also pass each other and the fixed posts: they are small and their
+# paths around the box do not plan around posts, so a post must not trap them.
+ROBOT_CAT, SLIDING_CAT, WALL_CAT, RAIL_CAT, POST_CAT = 1, 2, 4, 8, 16
+ROBOT_FILTER = pymunk.ShapeFilter(categories=ROBOT_CAT, mask=SLIDING_CAT | WALL_CAT)
+SLIDING_FILTER = pymunk.ShapeFilter(categories=SLIDING_CAT, mask=ROBOT_CAT | SLIDING_CAT | WALL_CAT | RAIL_CAT | POST_CAT)
+RAIL_FILTER = pymunk.ShapeFilter(categories=RAIL_CAT, mask=SLIDING_CAT)
+POST_FILTER = pymunk.ShapeFilter(categories=POST_CAT, mask=SLIDING_CAT)
 MIN_OBSTACLE_SIZE = 4.0
 
 
@@ -41,6 +49,7 @@ class PhysicsConfig:
     block_friction_force: float = bounded(ge=0)
     block_friction_torque: float = bounded(ge=0)
     floor_damping: float = bounded(gt=0, le=1, doc="share of its velocity a moving body keeps after one second")
+    rail_gap: float = bounded(ge=0, le=100, doc="the rail keeps the box and blocks this far off the walls")
     robot_mass: float = bounded(gt=0)
     robot_max_force: float = bounded(gt=0, doc="largest force a robot's drive can exert")
     robot_max_speed: float = bounded(gt=0, doc="units per second")
@@ -103,6 +112,7 @@ class SimWorld:
             spec.x, spec.y, math.radians(spec.angle_deg), rectangle(0.0, 0.0, *self.box_size, 0.0),
             physics.box_mass, physics.box_friction_force, physics.box_friction_torque, BOX_TYPE,
         )[0]
+        self.box_state = self.box_pose()
         self.robots = [self._add_robot(r) for r in scenario.robots]
         self._robot_of_shape = {r.shape: r for r in self.robots}
         for o in scenario.obstacles:
@@ -113,13 +123,15 @@ class SimWorld:
 
     def _add_walls(self) -> None:
         static = self.space.static_body
-        w, h = self.width, self.height
-        corners = [(0, 0), (w, 0), (w, h), (0, h)]
-        for a, b in zip(corners, corners[1:] + corners[:1]):
-            wall = pymunk.Segment(static, a, b, 1.0)
-            wall.collision_type = WALL_TYPE
-            wall.friction = 0.5
-            self.space.add(wall)
+        w, h, g = self.width, self.height, self.physics.rail_gap
+        for inset, shape_filter in ((0.0, pymunk.ShapeFilter(categories=WALL_CAT)), (g, RAIL_FILTER)):
+            corners = [(inset, inset), (w - inset, inset), (w - inset, h - inset), (inset, h - inset)]
+            for a, b in zip(corners, corners[1:] + corners[:1]):
+                wall = pymunk.Segment(static, a, b, 0.0)
+                wall.collision_type = WALL_TYPE
+                wall.friction = 0.5
+                wall.filter = shape_filter
+                self.space.add(wall)
 
     def _add_sliding_body(self, x, y, angle, vertices, mass, friction_force, friction_torque, collision_type):
         """A dynamic body that slides on the floor, with Coulomb friction by joints."""
@@ -130,6 +142,7 @@ class SimWorld:
         shape = pymunk.Poly(body, vertices)
         shape.friction = 0.5
         shape.collision_type = collision_type
+        shape.filter = SLIDING_FILTER
         pivot = pymunk.PivotJoint(self.space.static_body, body, (0, 0), (0, 0))
         pivot.max_bias, pivot.max_force = 0.0, friction_force
         gear = pymunk.GearJoint(self.space.static_body, body, 0.0, 1.0)
@@ -141,9 +154,9 @@ class SimWorld:
     def _add_robot(self, entry) -> RobotBody:
         body = pymunk.Body(self.physics.robot_mass, math.inf)  # no spin from contacts
         shape = pymunk.Circle(body, ROBOT_RADIUS)
-        shape.friction = 0.3
+        shape.friction = 1.0  # rubber bumpers: angled pushes hold on the box
         shape.collision_type = ROBOT_TYPE
-        shape.filter = pymunk.ShapeFilter(group=ROBOTS_GROUP)
+        shape.filter = ROBOT_FILTER
         robot = RobotBody(entry.name, entry.kind, body, shape)
         if entry.kind == ARM:
             # The end effector starts between the base and the box; a slide joint keeps it in reach.
@@ -188,6 +201,7 @@ class SimWorld:
             shape = pymunk.Circle(body, size) if shape_name == CIRCLE else pymunk.Poly.create_box(body, (size, size))
             shape.friction = 0.5
             shape.collision_type = OBSTACLE_TYPE
+            shape.filter = POST_FILTER
             parts = [body, shape]
             self.space.add(*parts)
         else:
@@ -268,8 +282,9 @@ class SimWorld:
     # -- reading the world -----------------------------------------------------------------
 
     def box_pose(self) -> tuple[float, float, float]:
-        p = self.box.position
-        return (p.x, p.y, self.box.angle)
+        """The box's centre and angle; ``box_state`` holds it as of the last frame."""
+        x, y = self.box.position
+        return (x, y, self.box.angle)
 
     def box_polygon(self) -> np.ndarray:
         x, y, a = self.box_pose()
@@ -294,6 +309,7 @@ class SimWorld:
         for robot in self.robots:
             robot.contact_force = (0.0, 0.0)
         self.space.step(self.physics.dt)
+        self.box_state = self.box_pose()
 
     def _measure_contact(self, arbiter: pymunk.Arbiter, space, data) -> None:
         # The impulse acts on the first shape, the robot; the box gets the opposite.

@@ -4,17 +4,18 @@ from __future__ import annotations
 
 import pytest
 
-from core.config import ASSETS, load_config
+from core.config import ASSETS
 from core.team import RobotSpec
+from robots.config import load_lab_config
 
 TWO_MOBILES = (RobotSpec("r1", "mobile", True), RobotSpec("r2", "mobile", True))
 
 
 @pytest.fixture(scope="session")
 def paper_config():
-    return load_config(ASSETS / "configs" / "paper.yaml")
+    return load_lab_config(ASSETS / "configs" / "paper.yaml")
 
 
 @pytest.fixture(scope="session")
 def tiny_config():
-    return load_config(ASSETS / "configs" / "tiny.yaml")
+    return load_lab_config(ASSETS / "configs" / "tiny.yaml")

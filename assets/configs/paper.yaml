@@ -38,3 +38,40 @@ ga:                         # SPEC 5, paper section 4.2
 
 arbitration:                # SPEC 6, paper section 4.3
   rl_probability: 0.7
+
+physics:                    # the simulated floor (SPEC 1); units, seconds
+  dt: 0.0166667             # 60 frames per second
+  frames_per_step: 15       # push period of one decision step: 0.25 s
+  iterations: 10
+  box_mass: 2.0
+  box_friction_force: 80    # one robot's F_high (60) cannot slide the box; two can
+  box_friction_torque: 2800
+  block_mass: 0.5
+  block_friction_force: 15
+  block_friction_torque: 300
+  floor_damping: 0.08       # share of velocity kept after 1 s: two robots at F_high move the box ~8 units/s
+  rail_gap: 12              # a rail keeps the box a robot's width off the walls
+  robot_mass: 1.0
+  robot_max_force: 400
+  robot_max_speed: 500
+  robot_turn_rate: 15.0     # rad/s
+  max_obstacles: 40
+  max_obstacle_size: 150
+
+control:                    # hybrid force/position control (SPEC 8)
+  position_bandwidth: 15.0  # rad/s
+  damping_ratio: 1.0
+  force_kp: 0.5
+  force_ki: 5.0
+  rls_forgetting: 0.995
+  clearance: 15             # robots travel this far around the box to a new contact point
+  contact_tolerance: 3
+  lost_contact: 20
+  turn_gain: 10.0
+  sweep_margin: 10
+
+rounds:
+  step_cap: 5000
+  approach_max_frames: 300  # robots get 5 s to reach their contact points
+  sweep_max_frames: 1200
+  message_log: 500

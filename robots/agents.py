@@ -1,0 +1,200 @@
+"""The agents of SPEC 7 (paper section 3, Fig. 2), talking only through the message bus.
+
+- the vision agent produces the world state and broadcasts it;
+- the learning/evolution agent builds the state, runs RL + GA + arbitrator, assigns roles
+  (pusher / sweeper / holder), broadcasts the strategy and monitors progress;
+- one robot assistant agent per robot turns the strategy into its robot's command
+  (contact point, force, constraint matrices) and forwards the robot's feedback upward;
+- one physical agent per robot hands commands to its driver and reports feedback.
+
+With two robots that is the paper's six agents; n robots give 2 + 2n.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from core.actions import contact_point
+from core.decision import HOLD, PUSH, SWEEP, Decision, DecisionMaker, Move, reward
+from core.world import WorldView
+from robots.bus import BROADCAST, Message, MessageBus
+from robots.control import Selection
+from robots.drivers import Command, HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
+
+VISION, LEARNING = "vision", "learning"
+ROLES = {PUSH: "pusher", SWEEP: "sweeper", HOLD: "holder"}
+
+
+def assistant_name(robot: str) -> str:
+    return f"assistant-{robot}"
+
+
+def physical_name(robot: str) -> str:
+    return f"robot-{robot}"
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """What the learning agent broadcasts: one move per robot, in the robots' order."""
+
+    step: int
+    moves: tuple[Move, ...]
+    removable_ids: tuple[int, ...]
+    goal: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One decision step, as a round's log keeps it."""
+
+    step: int
+    state: int
+    actions: tuple[int, ...]
+    mechanism: str
+    reward: float
+    box: tuple[float, float, float]  # x, y, angle after the step
+    forces: tuple[float, ...]  # each robot's mean push on the box over the step
+
+
+class VisionAgent:
+    """Turns what is seen (the simulator's ground truth, or camera frames) into the world state."""
+
+    name = VISION
+
+    def __init__(self, bus: MessageBus, source: Callable[[], WorldView]):
+        self.bus = bus
+        self.source = source
+        bus.register(self)
+
+    def observe(self) -> WorldView:
+        view = self.source()
+        b = view.box
+        summary = f"box at ({b.x:.0f}, {b.y:.0f}) {math.degrees(b.angle):.0f} deg, {len(view.obstacles)} obstacles"
+        self.bus.send(self.name, BROADCAST, "world_state", summary, view)
+        return view
+
+    def receive(self, message: Message) -> None:
+        pass
+
+
+class LearningAgent:
+    """The learning/evolution agent: decides, learns from the outcome, watches for the goal."""
+
+    name = LEARNING
+
+    def __init__(self, bus: MessageBus, maker: DecisionMaker, goal_tolerance: float, step_cap: int):
+        self.bus = bus
+        self.maker = maker
+        self.goal_tolerance = goal_tolerance
+        self.step_cap = step_cap
+        self.records: list[StepRecord] = []
+        self.done = False
+        self.success = False
+        self.decision: Decision | None = None
+        self._last_view: WorldView | None = None
+        self._forces: dict[str, tuple[float, float]] = {}
+        bus.register(self)
+
+    def receive(self, message: Message) -> None:
+        if message.kind == "world_state":
+            self._on_world(message.payload)
+        elif message.kind == "feedback":
+            self._forces[message.payload.name] = message.payload.mean_force_on_box
+
+    def _on_world(self, view: WorldView) -> None:
+        if self.decision is not None:
+            self._learn(view)
+        self._last_view = view
+        if view.goal_distance <= self.goal_tolerance:
+            self.done = self.success = True
+            self.bus.send(self.name, BROADCAST, "progress", f"goal reached after {len(self.records)} steps")
+            return
+        if len(self.records) >= self.step_cap:
+            self.done = True
+            self.bus.send(self.name, BROADCAST, "progress", f"step cap of {self.step_cap} reached")
+            return
+        decision = self.decision = self.maker.decide(view)
+        roles = ", ".join(f"{r.name}: {ROLES[m.kind]}" for r, m in zip(self.maker.robots, decision.moves))
+        strategy = Strategy(decision.step, decision.moves, decision.observation.removable_ids, (view.goal_x, view.goal_y))
+        self.bus.send(self.name, BROADCAST, "strategy", f"{decision.mechanism.upper()} wins; {roles}", strategy)
+
+    def _learn(self, view: WorldView) -> None:
+        decision, before = self.decision, self._last_view
+        r = reward(before, view)
+        self.maker.learn(decision, r, view)
+        b = view.box
+        forces = tuple(math.hypot(*self._forces.get(robot.name, (0.0, 0.0))) for robot in self.maker.robots)
+        self.records.append(
+            StepRecord(decision.step, decision.observation.index, decision.joint, decision.mechanism, r, (b.x, b.y, b.angle), forces)
+        )
+        self.decision = None
+
+
+class AssistantAgent:
+    """Turns its robot's move into a command for the robot, and forwards feedback upward."""
+
+    def __init__(self, bus: MessageBus, robot: str, index: int, box_size: tuple[float, float]):
+        self.name = assistant_name(robot)
+        self.robot = robot
+        self.index = index
+        self.box_size = box_size
+        self.bus = bus
+        self.feedback: RobotFeedback | None = None
+        self.selection = Selection(None)
+        bus.register(self)
+
+    def receive(self, message: Message) -> None:
+        if message.kind == "strategy":
+            command = self.command_for(message.payload)
+            self.bus.send(self.name, physical_name(self.robot), "command", describe(command, self.selection), command)
+        elif message.kind == "feedback" and message.sender == physical_name(self.robot):
+            self.feedback = message.payload
+            self.bus.send(self.name, LEARNING, "feedback", message.summary, message.payload)
+
+    def command_for(self, strategy: Strategy) -> Command:
+        move = strategy.moves[self.index]
+        here = self.feedback.position if self.feedback is not None else None
+        if move.kind == PUSH:
+            px, py, nx, ny = contact_point(move.alpha, *self.box_size)
+            cb, sb = math.cos(move.beta), math.sin(move.beta)
+            direction = (nx * cb - ny * sb, nx * sb + ny * cb)
+            # Lambda: position control across the push; Lambda' = I - Lambda: force along it.
+            self.selection = Selection(direction)
+            return PushCommand((px, py), (nx, ny), direction, move.force)
+        self.selection = Selection(None)
+        if move.kind == SWEEP:
+            return SweepCommand(strategy.removable_ids, strategy.goal, here)
+        return HoldCommand(here)
+
+
+class PhysicalAgent:
+    """A robot: hands each command to its driver, which keeps executing it until the next."""
+
+    def __init__(self, bus: MessageBus, driver: RobotDriver):
+        self.name = physical_name(driver.name)
+        self.driver = driver
+        self.bus = bus
+        bus.register(self)
+
+    def receive(self, message: Message) -> None:
+        if message.kind == "command" and message.recipient == self.name:
+            self.driver.send(message.payload)
+
+    def report(self) -> None:
+        fb = self.driver.feedback()
+        summary = f"{fb.phase} at ({fb.position[0]:.0f}, {fb.position[1]:.0f}), pushing {math.hypot(*fb.mean_force_on_box):.0f}"
+        self.bus.send(self.name, assistant_name(self.driver.name), "feedback", summary, fb)
+
+
+def describe(command: Command, selection: Selection) -> str:
+    if isinstance(command, PushCommand):
+        (a, b), (c, d) = selection.position_matrix
+        return (
+            f"push at ({command.contact[0]:.0f}, {command.contact[1]:.0f}) with {command.force:g}, "
+            f"Lambda = [[{a:.2f}, {b:.2f}], [{c:.2f}, {d:.2f}]]"
+        )
+    if isinstance(command, SweepCommand):
+        return f"sweep blocks {list(command.block_ids)} out of the path"
+    return "hold"

@@ -1,0 +1,157 @@
+"""Rounds of box-pushing: from the scenario's start until the box is at the goal or a step cap.
+
+One step is one decision of SPEC 4/6 and its execution: the vision agent broadcasts the
+world state, the learning agent learns from the last step and decides, the assistants
+command the robots, the robots execute for one push period and report back.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from core.decision import DecisionMaker
+from core.knowledge import load_knowledge
+from core.schema import bounded
+from core.team import RobotSpec
+from robots.agents import AssistantAgent, LearningAgent, PhysicalAgent, StepRecord, VisionAgent
+from robots.bus import MessageBus
+from robots.scenario import Scenario
+from robots.simulation import Simulation
+
+
+@dataclass(frozen=True)
+class RoundConfig:
+    """How rounds run."""
+
+    step_cap: int = bounded(ge=1, le=10_000_000, doc="a round that has not reached the goal after this many steps fails")
+    approach_max_frames: int = bounded(ge=0, le=1_000_000, doc="longest the robots may take to reach their contact points")
+    sweep_max_frames: int = bounded(ge=1, le=1_000_000, doc="longest a sweep may take, in physics frames")
+    message_log: int = bounded(ge=10, le=1_000_000, doc="messages kept in the bus's log")
+
+
+@dataclass(frozen=True)
+class RoundResult:
+    round: int
+    steps: int
+    total_reward: float
+    success: bool
+    frames: int
+    records: tuple[StepRecord, ...]
+
+
+class Lab:
+    """One round's world, agents and learner, wired through one message bus."""
+
+    def __init__(
+        self,
+        config,
+        scenario: Scenario,
+        seed: np.random.SeedSequence,
+        *,
+        algorithm: str | None = None,
+        knowledge: str | Path | None = None,
+    ):
+        self.config = config
+        self.scenario = scenario
+        world_seed, decision_seed = seed.spawn(2)
+        self.sim = Simulation(scenario, config.physics, config.control, np.random.default_rng(world_seed))
+        world = self.sim.world
+        robots = tuple(RobotSpec(d.name, d.kind, d.can_sweep) for d in self.sim.drivers)
+        self.maker = DecisionMaker(config, robots, *world.box_size, seed=decision_seed, algorithm=algorithm)
+        if knowledge is not None:
+            load_knowledge(knowledge, self.maker.learner, config.state)
+        self.bus = MessageBus(config.rounds.message_log)
+        self.vision = VisionAgent(self.bus, world.view)
+        self.learning = LearningAgent(self.bus, self.maker, scenario.goal.tolerance, config.rounds.step_cap)
+        self.assistants = [AssistantAgent(self.bus, d.name, i, world.box_size) for i, d in enumerate(self.sim.drivers)]
+        self.physical = [PhysicalAgent(self.bus, d) for d in self.sim.drivers]
+        for agent in self.physical:
+            agent.report()
+
+    @property
+    def done(self) -> bool:
+        return self.learning.done
+
+    def step(self) -> None:
+        """Observe (the learning agent learns from the last step, then decides), execute, report."""
+        self.bus.step = self.maker.step
+        self.vision.observe()
+        if self.learning.done:
+            return
+        self.sim.run_period(self.config.rounds.approach_max_frames, self.config.rounds.sweep_max_frames)
+        for agent in self.physical:
+            agent.report()
+        self.sim.maybe_drop_block()
+
+    def run(self, round_index: int = 0) -> RoundResult:
+        while not self.learning.done:
+            self.step()
+        records = tuple(self.learning.records)
+        return RoundResult(
+            round=round_index,
+            steps=len(records),
+            total_reward=float(sum(r.reward for r in records)),
+            success=self.learning.success,
+            frames=self.sim.frames,
+            records=records,
+        )
+
+
+def round_seed(seed: int, round_index: int) -> np.random.SeedSequence:
+    """Round r of a run with seed s draws from its own stream: rounds are independent."""
+    return np.random.SeedSequence([seed, round_index])
+
+
+def run_rounds(
+    config,
+    scenario: Scenario,
+    *,
+    rounds: int,
+    seed: int,
+    algorithm: str | None = None,
+    knowledge: str | Path | None = None,
+    on_round: Callable[[RoundResult], None] | None = None,
+) -> list[RoundResult]:
+    """N independent rounds, each from the knowledge base given (or empty tables), learning within it."""
+    results = []
+    for r in range(rounds):
+        lab = Lab(config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge)
+        result = lab.run(r)
+        results.append(result)
+        if on_round is not None:
+            on_round(result)
+    return results
+
+
+def summarize(results: list[RoundResult]) -> dict:
+    steps = np.array([r.steps for r in results], dtype=float)
+    rewards = np.array([r.total_reward for r in results], dtype=float)
+    return {
+        "rounds": len(results),
+        "success_rate": float(np.mean([r.success for r in results])) if results else 0.0,
+        "steps": {
+            "mean": float(steps.mean()) if len(steps) else math.nan,
+            "median": float(np.median(steps)) if len(steps) else math.nan,
+            "std": float(steps.std()) if len(steps) else math.nan,
+        },
+        "reward": {"mean": float(rewards.mean()) if len(rewards) else math.nan},
+    }
+
+
+def write_results(out: Path, results: list[RoundResult], extra: dict | None = None) -> None:
+    """``rounds.csv`` (round, steps, total_reward, success) and ``summary.json`` in ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "rounds.csv", "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["round", "steps", "total_reward", "success"])
+        for r in results:
+            writer.writerow([r.round, r.steps, f"{r.total_reward:.6f}", int(r.success)])
+    summary = {**summarize(results), **(extra or {})}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
