@@ -14,13 +14,17 @@ that were killed before they could clean up.
 
 from __future__ import annotations
 
+import glob
 import hashlib
 import io
 import json
+import math
 import os
+import signal
 import tempfile
+import threading
 import zipfile
-from contextlib import suppress
+from contextlib import contextmanager, suppress
 from pathlib import Path
 
 import numpy as np
@@ -67,23 +71,26 @@ def save_knowledge(path: str | Path, learner: QLearner, state: StateConfig) -> N
     for i, table in enumerate(learner.tables):
         arrays[f"table{i}_states"], arrays[f"table{i}_values"] = table.to_arrays()
     _remove_stale_temps(path)
-    try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=TEMP_SUFFIX)
-    except OSError as err:
-        raise KnowledgeError(f"{path}: cannot write in {folder} ({err.strerror})") from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException as err:
-        with suppress(FileNotFoundError):
-            os.unlink(tmp)
-        if isinstance(err, OSError):
-            raise KnowledgeError(f"{path}: cannot be written ({err.strerror})") from None
-        raise
-    _sync_folder(folder)
+    # Ctrl-C or SIGTERM during the few milliseconds of a save take effect right after it, so
+    # that an interrupted save never leaves a temporary file or a half-closed archive behind.
+    with _signals_deferred():
+        try:
+            fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=TEMP_SUFFIX)
+        except OSError as err:
+            raise KnowledgeError(f"{path}: cannot write in {folder} ({err.strerror})") from None
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, **arrays)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException as err:
+            with suppress(FileNotFoundError):
+                os.unlink(tmp)
+            if isinstance(err, OSError):
+                raise KnowledgeError(f"{path}: cannot be written ({err.strerror})") from None
+            raise
+        _sync_folder(folder)
 
 
 def load_knowledge(path: str | Path, learner: QLearner, state: StateConfig) -> None:
@@ -96,7 +103,10 @@ def load_knowledge(path: str | Path, learner: QLearner, state: StateConfig) -> N
         raise KnowledgeError(f"{path}: format version {header.get('version')!r}, this PushLab reads version {VERSION}")
     expected = meaning(learner, state)
     if header.get("fingerprint") != fingerprint(expected):
-        differences = describe_differences(header.get("meaning", {}), expected)
+        saved = header.get("meaning")
+        if not isinstance(saved, dict):
+            raise KnowledgeError(f"{path}: learned under another setup, which the file does not describe")
+        differences = describe_differences(saved, expected)
         raise KnowledgeError(f"{path}: learned under another setup ({differences})")
     if len(tables) != len(learner.tables):
         raise KnowledgeError(f"{path}: holds {len(tables)} tables, expected {len(learner.tables)}")
@@ -108,7 +118,7 @@ def load_knowledge(path: str | Path, learner: QLearner, state: StateConfig) -> N
         if len(states) and states.max() >= state.n_states:
             raise KnowledgeError(f"{path}: table {i} is damaged (invalid state indices)")
     tau, steps = header.get("tau"), header.get("steps")
-    if not isinstance(tau, float) or not tau > 0 or not isinstance(steps, int) or steps < 0:
+    if not isinstance(tau, float) or not 0 < tau < math.inf or not isinstance(steps, int) or steps < 0:
         raise KnowledgeError(f"{path}: invalid tau or step count in the header")
     for table, (states, values) in zip(learner.tables, tables):
         table.load_arrays(states, values)
@@ -162,8 +172,29 @@ def _read(path: Path) -> tuple[dict, list[tuple[np.ndarray, np.ndarray]]]:
     return header, tables
 
 
+@contextmanager
+def _signals_deferred():
+    """Hold back SIGINT and SIGTERM until the block ends, then deliver them as usual.
+
+    Python runs signal handlers in the main thread only, so a save in another thread cannot
+    be interrupted by one and needs nothing held back.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, frame: caught.append(signum)) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, signal.SIG_DFL if handler is None else handler)
+        for signum in caught:
+            signal.raise_signal(signum)
+
+
 def _remove_stale_temps(path: Path) -> None:
-    for stale in path.parent.glob(f".{path.name}.*{TEMP_SUFFIX}"):
+    for stale in path.parent.glob(f".{glob.escape(path.name)}.*{TEMP_SUFFIX}"):
         with suppress(OSError):
             stale.unlink()
 

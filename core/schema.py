@@ -29,7 +29,7 @@ class ConfigError(ValueError):
     def __init__(self, path: str, message: str, source: str = ""):
         self.path = path
         self.message = message
-        self.source = source
+        self.source = source = source if source.isprintable() else repr(source)
         located = f"{path}: {message}" if path else message
         super().__init__(f"{source}: {located}" if source else located)
 
@@ -93,7 +93,8 @@ def _describe(value: Any) -> str:
     return _short(repr(value))
 
 
-def _check_bounds(path: str, value: float, meta: Mapping[str, Any]) -> None:
+def _check_bounds(path: str, value: float, meta: Mapping[str, Any], shown: Any = None) -> None:
+    """Raise unless ``value`` is within the field's bounds; the error quotes ``shown`` (default: value)."""
     gt, ge, lt, le = meta.get("gt"), meta.get("ge"), meta.get("lt"), meta.get("le")
     lower_ok = (gt is None or value > gt) and (ge is None or value >= ge)
     upper_ok = (lt is None or value < lt) and (le is None or value <= le)
@@ -107,7 +108,7 @@ def _check_bounds(path: str, value: float, meta: Mapping[str, Any]) -> None:
         rule = f"must be > {gt:g}" if gt is not None else f"must be >= {ge:g}"
     else:
         rule = f"must be < {lt:g}" if lt is not None else f"must be <= {le:g}"
-    raise ConfigError(path, f"{rule}, got {_describe(value)}")
+    raise ConfigError(path, f"{rule}, got {_describe(value if shown is None else shown)}")
 
 
 def _scalar(path: str, kind: type, value: Any, meta: Mapping[str, Any]) -> Any:
@@ -129,7 +130,7 @@ def _scalar(path: str, kind: type, value: Any, meta: Mapping[str, Any]) -> Any:
             raise ConfigError(path, f"must be a finite number, got {_describe(value)}") from None
         if not math.isfinite(number):
             raise ConfigError(path, f"must be a finite number, got {number!r}")
-        _check_bounds(path, number, meta)
+        _check_bounds(path, number, meta, shown=value)
         return number
     if kind is str:
         if not isinstance(value, str):

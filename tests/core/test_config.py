@@ -1,0 +1,437 @@
+"""Config files (core/config.py, core/schema.py): the shipped files, and one-line errors naming the dotted path.
+
+The shipped files also hold the simulated lab's sections (physics, control, ...), which the
+lab reads through its extension of ``Config``. The problems below are built from the
+learning core's sections of paper.yaml and read with the core's own ``Config``.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from pathlib import Path
+
+import pytest
+import yaml
+
+from core.actions import ActionSet
+from core.config import Config, load_config, parse_config
+from core.schema import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER = ROOT / "assets" / "configs" / "paper.yaml"
+TINY = ROOT / "assets" / "configs" / "tiny.yaml"
+
+UNSET = object()
+MAX_CONFIG_BYTES = 1 << 20  # 1 MiB: larger files are refused unread
+CORE_SECTIONS = tuple(f.name for f in dataclasses.fields(Config))
+
+
+def core_sections(path: Path) -> dict:
+    """The learning core's sections of a shipped config file."""
+    data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    return {name: data[name] for name in CORE_SECTIONS}
+
+
+def paper_data() -> dict:
+    return core_sections(PAPER)
+
+
+def core_config(path: Path) -> Config:
+    return parse_config(yaml.safe_dump(core_sections(path)), str(path))
+
+
+def write_config(tmp_path: Path, data, name: str = "bad.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return path
+
+
+def with_value(section: str, key: str, value) -> dict:
+    """paper.yaml with one value changed (UNSET: the key removed)."""
+    data = copy.deepcopy(paper_data())
+    if value is UNSET:
+        del data[section][key]
+    else:
+        data[section][key] = value
+    return data
+
+
+def config_error(path: Path) -> ConfigError:
+    """The ConfigError of loading ``path``, checked to be a single line."""
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    text = str(info.value)
+    assert "\n" not in text and "\r" not in text, f"message is not one line: {text!r}"
+    assert type(info.value) is ConfigError
+    return info.value
+
+
+def assert_error(tmp_path: Path, data, dotted: str, message: str) -> None:
+    path = write_config(tmp_path, data)
+    err = config_error(path)
+    assert str(err) == f"{path}: {dotted}: {message}"
+    assert err.path == dotted
+    assert err.message == message
+    assert err.source == str(path)
+
+
+# --- the shipped files ----------------------------------------------------------------------
+
+
+def test_core_sections_are_the_five_of_the_spec():
+    assert CORE_SECTIONS == ("state", "actions", "learning", "ga", "arbitration")
+
+
+@pytest.mark.parametrize("path", [PAPER, TINY], ids=["paper", "tiny"])
+def test_shipped_files_load_with_the_lab_sections(path):
+    from robots.config import LabConfig  # the lab's extension of Config, which the shipped files are written for
+
+    cfg = load_config(path, LabConfig)
+    assert isinstance(cfg, Config)
+    assert core_config(path) == Config(**{name: getattr(cfg, name) for name in CORE_SECTIONS})
+
+
+def test_paper_yaml_holds_the_papers_values():
+    cfg = core_config(PAPER)
+    assert isinstance(cfg, Config)
+    lr = cfg.learning
+    assert (lr.algorithm, lr.epsilon, lr.mu, lr.tau0, lr.tau_decay, lr.tau_min) == ("sequential", 0.9, 0.8, 0.99, 0.999, 0.02)
+    ga = cfg.ga
+    assert ga.population == 10
+    assert ga.crossover_fraction == 0.2
+    assert ga.mutation_rate == 0.5
+    assert ga.sweep_fitness == 10
+    assert ga.weights == (0.4, 0.3, 0.05, 0.1, 0.15)
+    assert (ga.fitness_threshold, ga.max_generations) == (0.9, 30)
+    assert (ga.force_min, ga.force_max) == (30, 60)
+    # eta p / 2 = 1 pair of offspring, (1 - eta) p = 8 kept members.
+    assert (ga.n_pairs, ga.n_kept) == (1, 8)
+    assert cfg.arbitration.rl_probability == 0.7
+    st = cfg.state
+    assert (st.n_theta, st.n_sectors, st.detection_range) == (8, 16, 72)
+    assert st.measured_from == "outline" and st.walls_are_obstacles is True
+    assert st.n_states == 8 * 2**16
+    # SPEC 3: 12 contact points x 1 beta x 2 forces = 24 pushes, then sweep and hold.
+    assert cfg.actions.forces == (30, 60) and cfg.actions.betas_deg == (0,)
+    assert cfg.actions.exclusion == "location"
+    actions = ActionSet(cfg.actions, 120, 80)
+    assert (actions.n_push, actions.sweep, actions.hold, actions.size) == (24, 24, 25, 26)
+    assert len(actions.contact_xy) == 12
+
+
+def test_tiny_yaml_loads():
+    cfg = core_config(TINY)
+    assert cfg.state.n_theta == 4
+    assert cfg.actions.contact_fractions == (0.0,)
+    assert cfg.ga.max_generations == 5
+    assert ActionSet(cfg.actions, 120, 80).n_push == 8
+
+
+@pytest.mark.parametrize("path", [PAPER, TINY], ids=["paper", "tiny"])
+def test_config_keeps_every_value_as_written(path, tmp_path):
+    cfg = load_config(write_config(tmp_path, core_sections(path), "core.yaml"))
+    assert cfg.to_dict() == core_sections(path)
+    assert parse_config(yaml.safe_dump(cfg.to_dict())) == cfg
+
+
+def test_config_values_have_the_declared_types_and_are_frozen():
+    cfg = core_config(PAPER)
+    assert type(cfg.state.detection_range) is float  # written as 72
+    assert type(cfg.state.n_theta) is int
+    assert type(cfg.actions.forces) is tuple and all(type(f) is float for f in cfg.actions.forces)
+    hash(cfg)  # frozen all the way down: tuples, not lists
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.learning.epsilon = 0.5
+
+
+@pytest.mark.parametrize(
+    "section, key, value",
+    [
+        ("learning", "tau_decay", 1.0),  # le=1: the end is allowed
+        ("arbitration", "rl_probability", 0.0),
+        ("arbitration", "rl_probability", 1.0),
+        ("ga", "mutation_rate", 0.0),
+        ("state", "n_theta", 1),
+        ("state", "n_sectors", 32),
+        ("learning", "tau_min", 0.99),  # equal to tau0
+        ("learning", "epsilon", 1e-9),
+    ],
+)
+def test_values_at_the_ends_of_their_ranges_load(tmp_path, section, key, value):
+    cfg = load_config(write_config(tmp_path, with_value(section, key, value), "edge.yaml"))
+    assert getattr(getattr(cfg, section), key) == value
+
+
+# --- the message of each kind of problem ---------------------------------------------------
+
+
+def test_message_without_a_source_is_path_and_rule():
+    text = yaml.safe_dump(with_value("learning", "epsilon", 1.7))
+    with pytest.raises(ConfigError) as info:
+        parse_config(text)
+    assert str(info.value) == "learning.epsilon: must be in (0, 1), got 1.7"
+
+
+def test_unknown_top_level_key(tmp_path):
+    data = paper_data()
+    data["extra"] = 1
+    assert_error(tmp_path, data, "extra", "unknown key (known keys here: state, actions, learning, ga, arbitration)")
+
+
+def test_unknown_nested_key(tmp_path):
+    data = with_value("learning", "epsilonn", 0.5)
+    assert_error(tmp_path, data, "learning.epsilonn", "unknown key (known keys here: algorithm, epsilon, mu, tau0, tau_decay, tau_min)")
+
+
+def test_missing_section(tmp_path):
+    data = paper_data()
+    del data["ga"]
+    assert_error(tmp_path, data, "ga", "missing required key")
+
+
+def test_missing_nested_key(tmp_path):
+    assert_error(tmp_path, with_value("learning", "mu", UNSET), "learning.mu", "missing required key")
+
+
+@pytest.mark.parametrize(
+    "section, key, value, message",
+    [
+        ("learning", "epsilon", "0.9", "must be a number, got '0.9'"),
+        ("learning", "mu", True, "must be a number, got True"),
+        ("learning", "epsilon", None, "must be a number, got nothing (null)"),
+        ("state", "n_theta", True, "must be an integer, got True"),
+        ("state", "n_theta", 8.0, "must be an integer, got 8.0"),
+        ("state", "n_theta", 8.5, "must be an integer, got 8.5"),
+        ("state", "n_theta", "8", "must be an integer, got '8'"),
+        ("state", "detection_range", [72], "must be a number, got a list"),
+        ("state", "n_theta", [8], "must be an integer, got a list"),
+        ("state", "measured_from", {"a": 1}, "must be a string, got a mapping"),
+        ("actions", "forces", {"low": 30, "high": 60}, "must be a list, got a mapping"),
+        ("actions", "forces", 30, "must be a list, got 30"),
+        ("actions", "forces", "30, 60", "must be a list, got '30, 60'"),
+        ("state", "walls_are_obstacles", 1, "must be true or false, got 1"),
+        ("state", "walls_are_obstacles", "yes", "must be true or false, got 'yes'"),
+        ("learning", "algorithm", 1, "must be a string, got 1"),
+    ],
+)
+def test_wrong_type(tmp_path, section, key, value, message):
+    assert_error(tmp_path, with_value(section, key, value), f"{section}.{key}", message)
+
+
+@pytest.mark.parametrize("section", ["state", "actions", "learning", "ga", "arbitration"])
+def test_section_that_is_not_a_mapping(tmp_path, section):
+    data = paper_data()
+    data[section] = [1, 2]
+    assert_error(tmp_path, data, section, "must be a mapping, got a list")
+
+
+@pytest.mark.parametrize(
+    "section, key, value, message",
+    [
+        ("learning", "epsilon", 1.7, "must be in (0, 1), got 1.7"),
+        ("learning", "epsilon", 0.0, "must be in (0, 1), got 0.0"),
+        ("learning", "mu", -0.5, "must be in (0, 1), got -0.5"),
+        ("learning", "tau0", 0.0, "must be > 0, got 0.0"),
+        ("learning", "tau_decay", 1.5, "must be in (0, 1], got 1.5"),
+        ("arbitration", "rl_probability", 1.5, "must be in [0, 1], got 1.5"),
+        ("arbitration", "rl_probability", -0.1, "must be in [0, 1], got -0.1"),
+        ("state", "n_sectors", 40, "must be in [4, 32], got 40"),
+        ("state", "n_theta", 0, "must be in [1, 360], got 0"),
+        ("state", "detection_range", -5.5, "must be > 0, got -5.5"),
+        ("state", "outline_spacing", 20.5, "must be in (0, 20], got 20.5"),
+        ("ga", "population", 3, "must be in [4, 1000], got 3"),
+        ("ga", "max_generations", 0, "must be in [1, 10000], got 0"),
+        ("ga", "beta_max_deg", 90.0, "must be in [0, 90), got 90.0"),
+    ],
+)
+def test_out_of_range(tmp_path, section, key, value, message):
+    assert_error(tmp_path, with_value(section, key, value), f"{section}.{key}", message)
+
+
+@pytest.mark.parametrize(
+    "section, key, literal, dotted, message",
+    [
+        ("learning", "epsilon", ".nan", "learning.epsilon", "must be a finite number, got nan"),
+        ("learning", "tau0", ".inf", "learning.tau0", "must be a finite number, got inf"),
+        ("learning", "tau0", "-.inf", "learning.tau0", "must be a finite number, got -inf"),
+        ("state", "detection_range", ".NaN", "state.detection_range", "must be a finite number, got nan"),
+        ("actions", "forces", "[30, .inf]", "actions.forces[1]", "must be a finite number, got inf"),
+    ],
+)
+def test_non_finite_number(tmp_path, section, key, literal, dotted, message):
+    text = yaml.safe_dump(with_value(section, key, "SENTINEL-VALUE"))
+    assert text.count("SENTINEL-VALUE") == 1
+    path = tmp_path / "nonfinite.yaml"
+    path.write_text(text.replace("SENTINEL-VALUE", literal), encoding="utf-8")  # as a user writes it
+    err = config_error(path)
+    assert str(err) == f"{path}: {dotted}: {message}"
+
+
+@pytest.mark.parametrize(
+    "section, key, value, message",
+    [
+        ("learning", "algorithm", "double", "must be one of sequential, single, team, got 'double'"),
+        ("learning", "algorithm", "Sequential", "must be one of sequential, single, team, got 'Sequential'"),
+        ("actions", "exclusion", "nearby", "must be one of location, exact, got 'nearby'"),
+        ("state", "measured_from", "", "must be one of outline, center, got ''"),
+    ],
+)
+def test_bad_choice(tmp_path, section, key, value, message):
+    assert_error(tmp_path, with_value(section, key, value), f"{section}.{key}", message)
+
+
+@pytest.mark.parametrize(
+    "section, key, value, dotted, message",
+    [
+        ("actions", "forces", [30, -1.5], "actions.forces[1]", "must be > 0, got -1.5"),
+        ("actions", "forces", [30, "high"], "actions.forces[1]", "must be a number, got 'high'"),
+        ("actions", "forces", [30, [60]], "actions.forces[1]", "must be a number, got a list"),
+        ("actions", "contact_fractions", [0.0, 0.5, 1.5], "actions.contact_fractions[2]", "must be in [-0.99, 0.99], got 1.5"),
+        ("actions", "betas_deg", [0, 95.5], "actions.betas_deg[1]", "must be in (-90, 90), got 95.5"),
+        ("ga", "weights", [0.4, 0.3, -0.1, 0.1, 0.15], "ga.weights[2]", "must be >= 0, got -0.1"),
+        ("ga", "weights", [0.4, 0.3, 0.05, True, 0.15], "ga.weights[3]", "must be a number, got True"),
+        ("actions", "forces", [], "actions.forces", "must have at least 1 entries, got 0"),
+    ],
+)
+def test_list_element_errors_carry_the_index(tmp_path, section, key, value, dotted, message):
+    assert_error(tmp_path, with_value(section, key, value), dotted, message)
+
+
+@pytest.mark.parametrize(
+    "section, key, value, dotted, message",
+    [
+        ("learning", "tau_min", 1.5, "learning.tau_min", "must be <= tau0 (0.99), got 1.5"),
+        ("ga", "force_min", 60, "ga.force_min", "must be < force_max (60), got 60"),
+        ("ga", "force_min", 70.5, "ga.force_min", "must be < force_max (60), got 70.5"),
+        ("ga", "weights", [0.4, 0.3, 0.05, 0.1, 0.1, 0.05], "ga.weights", "must have exactly 5 entries (k1 .. k5), got 6"),
+        ("ga", "weights", [0.4, 0.3, 0.05, 0.1], "ga.weights", "must have at least 5 entries, got 4"),
+        ("ga", "weights", [0, 0, 0, 0, 0], "ga.weights", "must not all be 0, got [0.0, 0.0, 0.0, 0.0, 0.0]"),
+        ("ga", "crossover_fraction", 0.05, "ga.crossover_fraction", "gives no crossover pair for population 10, got 0.05"),
+        ("actions", "forces", [30, 30], "actions.forces", "entries must differ, got [30.0, 30.0]"),
+    ],
+)
+def test_cross_field_checks(tmp_path, section, key, value, dotted, message):
+    assert_error(tmp_path, with_value(section, key, value), dotted, message)
+
+
+def test_force_max_below_force_min_is_reported_on_force_min(tmp_path):
+    assert_error(tmp_path, with_value("ga", "force_max", 20.5), "ga.force_min", "must be < force_max (20.5), got 30")
+
+
+# --- file-level problems -------------------------------------------------------------------
+
+
+def test_yaml_python_tag_is_refused_and_not_run(tmp_path):
+    marker = tmp_path / "ran"
+    path = tmp_path / "tag.yaml"
+    path.write_text(f'learning: !!python/object/apply:os.system ["touch {marker}"]\n', encoding="utf-8")
+    err = config_error(path)
+    assert str(err) == (
+        f"{path}: not valid YAML at line 1, column 11: "
+        "could not determine a constructor for the tag 'tag:yaml.org,2002:python/object/apply:os.system'"
+    )
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("content", ["", "\n\n", "# only a comment\n", "---\n"], ids=["empty", "blank", "comment", "doc-start"])
+def test_empty_file(tmp_path, content):
+    path = tmp_path / "empty.yaml"
+    path.write_text(content, encoding="utf-8")
+    assert str(config_error(path)) == f"{path}: the file is empty"
+
+
+@pytest.mark.parametrize(
+    "content, kind", [("[1, 2]\n", "list"), ("just some text\n", "str"), ("42\n", "int")], ids=["list", "str", "int"]
+)
+def test_top_level_not_a_mapping(tmp_path, content, kind):
+    path = tmp_path / "top.yaml"
+    path.write_text(content, encoding="utf-8")
+    assert str(config_error(path)) == f"{path}: the top level must be a mapping, got {kind}"
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ("state: [1, 2\n", "not valid YAML at line 2, column 1: expected ',' or ']', but got '<stream end>'"),
+        ("a: b: c\n", "not valid YAML at line 1, column 5: mapping values are not allowed here"),
+        ("state:\n  n_theta: 8\n n_sectors: 16\n", "not valid YAML at line 3, column 2: expected <block end>, but found '<block mapping start>'"),
+        ("a: \x07\n", "not valid YAML: unacceptable character #x0007: special characters are not allowed"),
+    ],
+    ids=["unclosed-list", "nested-colon", "bad-indent", "control-char"],
+)
+def test_invalid_yaml_syntax(tmp_path, content, message):
+    path = tmp_path / "syntax.yaml"
+    path.write_text(content, encoding="utf-8")
+    assert str(config_error(path)) == f"{path}: {message}"
+
+
+def test_missing_file(tmp_path):
+    path = tmp_path / "nope.yaml"
+    assert str(config_error(path)) == f"{path}: no such file"
+
+
+def test_folder_instead_of_file(tmp_path):
+    assert str(config_error(tmp_path)) == f"{tmp_path}: is a folder, not a file"
+
+
+def test_non_utf8_bytes(tmp_path):
+    path = tmp_path / "latin1.yaml"
+    path.write_bytes("# café\n".encode("latin-1") + yaml.safe_dump(paper_data()).encode())
+    assert str(config_error(path)) == f"{path}: not UTF-8 text"
+
+
+def test_oversized_file(tmp_path):
+    path = tmp_path / "big.yaml"
+    path.write_bytes(yaml.safe_dump(paper_data()).encode() + b"#" * MAX_CONFIG_BYTES + b"\n")
+    assert str(config_error(path)) == f"{path}: larger than {MAX_CONFIG_BYTES} bytes, not a config file"
+
+
+# --- input that must still give a one-line ConfigError -------------------------------------
+
+
+def test_unknown_key_with_a_line_break_gives_one_line(tmp_path):
+    assert_error(
+        tmp_path, with_value("learning", "eps\nilon", 0.5), "learning.'eps\\nilon'",
+        "unknown key (known keys here: algorithm, epsilon, mu, tau0, tau_decay, tau_min)",
+    )
+
+
+def test_unknown_key_that_is_not_a_string_is_quoted(tmp_path):
+    data = paper_data()
+    data["state"][7] = 1
+    path = write_config(tmp_path, data)
+    err = config_error(path)
+    assert err.path == "state.7" and err.message.startswith("unknown key (known keys here: n_theta, ")
+
+
+HUGE = 10**400
+HUGE_QUOTED = "1" + "0" * 56 + "..."  # long values are cut to 60 characters
+
+
+@pytest.mark.parametrize("section, key", [("state", "detection_range"), ("learning", "tau0")])
+def test_integer_too_large_for_a_float_is_a_config_error(tmp_path, section, key):
+    assert_error(tmp_path, with_value(section, key, HUGE), f"{section}.{key}", f"must be a finite number, got {HUGE_QUOTED}")
+
+
+def test_integer_too_large_for_a_float_in_a_list_is_a_config_error(tmp_path):
+    assert_error(tmp_path, with_value("actions", "forces", [30, HUGE]), "actions.forces[1]", f"must be a finite number, got {HUGE_QUOTED}")
+
+
+def test_huge_integer_for_an_integer_field_is_quoted_short(tmp_path):
+    assert_error(tmp_path, with_value("state", "n_theta", HUGE), "state.n_theta", f"must be in [1, 360], got {HUGE_QUOTED}")
+
+
+def test_long_bad_string_is_quoted_short(tmp_path):
+    value = "x" * 500
+    assert_error(
+        tmp_path, with_value("learning", "algorithm", value), "learning.algorithm",
+        f"must be one of sequential, single, team, got {repr(value)[:57]}...",
+    )
+
+
+def test_deeply_nested_yaml_is_a_config_error(tmp_path):
+    path = tmp_path / "deep.yaml"
+    path.write_text("[" * 10_000 + "]" * 10_000, encoding="utf-8")
+    assert path.stat().st_size < MAX_CONFIG_BYTES
+    assert str(config_error(path)) == f"{path}: not a config file: nested too deeply"

@@ -1,0 +1,704 @@
+"""Knowledge-base files (core/knowledge.py): exact round trips, refusals with one-line reasons, atomic saves."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import random
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from core.actions import ActionSet
+from core.config import Config, parse_config
+from core.knowledge import KnowledgeError, load_knowledge, save_knowledge
+from core.qlearning import make_learner
+from core.team import RobotSpec
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def core_config_text(path: Path) -> str:
+    """The learning core's sections of a shipped config file (which also holds the lab's), as YAML."""
+    data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    return yaml.safe_dump({f.name: data[f.name] for f in dataclasses.fields(Config)})
+
+
+TINY_TEXT = core_config_text(ROOT / "assets" / "configs" / "tiny.yaml")
+TINY = parse_config(TINY_TEXT)
+PAPER = parse_config(core_config_text(ROOT / "assets" / "configs" / "paper.yaml"))
+ROBOTS = (RobotSpec("r1", "mobile", True), RobotSpec("r2", "arm", False), RobotSpec("r3", "mobile", True))
+ALGORITHMS = ("sequential", "single", "team")
+
+
+def new_learner(algorithm="sequential", *, seed=0, config=TINY, robots=ROBOTS, actions_config=None):
+    actions = ActionSet(actions_config or config.actions, 120, 80)
+    return make_learner(config.learning, actions, robots, np.random.default_rng(seed), algorithm)
+
+
+def make_script(algorithm, *, steps=300, seed=0, n_states=12, config=TINY, robots=ROBOTS):
+    """A fixed training script: (s, joint, r, s', removable in s') per step, with feasible joints.
+
+    The joints come from a separate, untrained learner, so replaying the script through
+    ``update`` never touches the trained learner's own random stream.
+    """
+    rng = np.random.default_rng(seed)
+    driver = new_learner(algorithm, seed=seed + 1000, config=config, robots=robots)
+    pool = rng.choice(config.state.n_states, size=n_states, replace=False).tolist()
+    script, state, removable = [], pool[0], False
+    for _ in range(steps):
+        joint = driver.select(state, removable)
+        next_state, next_removable = pool[int(rng.integers(len(pool)))], bool(rng.random() < 0.3)
+        script.append((state, joint, float(rng.normal()), next_state, next_removable))
+        state, removable = next_state, next_removable
+    return script
+
+
+def replay(learner, script):
+    for state, joint, reward, next_state, next_removable in script:
+        learner.update(state, joint, reward, next_state, next_removable)
+        learner.end_step()
+    return learner
+
+
+def trained(algorithm="sequential", *, seed=0, script_seed=0, steps=300, **kwargs):
+    script_kwargs = {k: v for k, v in kwargs.items() if k in ("config", "robots")}
+    return replay(new_learner(algorithm, seed=seed, **kwargs), make_script(algorithm, steps=steps, seed=script_seed, **script_kwargs))
+
+
+def snapshot(learner):
+    """Everything a knowledge base holds, as bytes: tau, steps and every block of every table."""
+    tables = []
+    for table in learner.tables:
+        blocks = {}
+        for state, block in table.blocks.items():
+            blocks[state] = (block.dtype.str, block.shape, block.tobytes())
+        tables.append(blocks)
+    return learner.tau.hex(), learner.steps, tables
+
+
+def drive(learner, *, steps=200, seed=7, config=TINY, n_states=12):
+    """Run select / update / end_step on a fixed sequence of states and rewards; the joints chosen."""
+    rng = np.random.default_rng(seed)
+    # The states the script of make_script(seed=0) visited, so the learned values matter.
+    pool = np.random.default_rng(0).choice(config.state.n_states, size=n_states, replace=False).tolist()
+    chosen, state, removable = [], pool[0], False
+    for _ in range(steps):
+        joint = learner.select(state, removable)
+        chosen.append(joint)
+        next_state, next_removable = pool[int(rng.integers(len(pool)))], bool(rng.random() < 0.3)
+        learner.update(state, joint, float(rng.normal()), next_state, next_removable)
+        learner.end_step()
+        state, removable = next_state, next_removable
+    return chosen
+
+
+def one_line_error(call) -> str:
+    with pytest.raises(KnowledgeError) as info:
+        call()
+    text = str(info.value)
+    assert text and "\n" not in text and "\r" not in text, f"not one line: {text!r}"
+    return text
+
+
+def assert_refused(path, learner, state_config, *fragments) -> str:
+    """Loading ``path`` fails with a one-line KnowledgeError holding ``fragments``; ``learner`` is untouched."""
+    before = snapshot(learner)
+    text = one_line_error(lambda: load_knowledge(path, learner, state_config))
+    assert text.startswith(f"{path}: "), text
+    for fragment in fragments:
+        assert fragment in text, f"{fragment!r} not in {text!r}"
+    assert snapshot(learner) == before
+    return text
+
+
+def temp_files(folder: Path, name: str) -> list[Path]:
+    return sorted(folder.glob(f".{name}.*.tmp"))
+
+
+def npz_arrays(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as archive:
+        return {k: archive[k] for k in archive.files}
+
+
+def header_of(arrays) -> dict:
+    return json.loads(arrays["header"].tobytes().decode())
+
+
+def with_header(arrays, **changes) -> dict:
+    header = {**header_of(arrays), **changes}
+    return {**arrays, "header": np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)}
+
+
+@pytest.fixture
+def saved(tmp_path):
+    """A trained sequential learner (three robots, tiny config) and its knowledge base."""
+    learner = trained("sequential", script_seed=4)
+    path = tmp_path / "kb.npz"
+    save_knowledge(path, learner, TINY.state)
+    return learner, path
+
+
+# --- round trips ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_round_trip_restores_every_block_tau_and_steps(tmp_path, algorithm):
+    original = trained(algorithm)
+    assert original.steps == 300 and original.tau < TINY.learning.tau0
+    assert all(len(t) > 0 for t in original.tables)
+    assert any(np.any(np.isfinite(b) & (b != 0)) for t in original.tables for b in t.blocks.values())
+    path = tmp_path / f"{algorithm}.npz"
+    save_knowledge(path, original, TINY.state)
+
+    reloaded = new_learner(algorithm, seed=99)
+    assert all(len(t) == 0 for t in reloaded.tables)
+    load_knowledge(path, reloaded, TINY.state)
+    assert snapshot(reloaded) == snapshot(original)
+    assert reloaded.tau == original.tau and reloaded.steps == 300
+    # The maxima used by the update must come from the loaded values.
+    for mine, theirs in zip(reloaded.tables, original.tables):
+        for state in theirs.blocks:
+            assert mine.best(state, True) == theirs.best(state, True)
+            assert mine.best(state, False) == theirs.best(state, False)
+
+
+def test_round_trip_with_the_paper_action_set(tmp_path):
+    robots = ROBOTS[:2]
+    original = trained("sequential", config=PAPER, robots=robots)
+    assert original.tables[1].shape == (26, 26)
+    path = tmp_path / "paper.npz"
+    save_knowledge(path, original, PAPER.state)
+    reloaded = new_learner("sequential", seed=3, config=PAPER, robots=robots)
+    load_knowledge(path, reloaded, PAPER.state)
+    assert snapshot(reloaded) == snapshot(original)
+
+
+def test_saving_an_untrained_learner_round_trips(tmp_path):
+    empty = new_learner("sequential")
+    path = tmp_path / "empty.npz"
+    save_knowledge(path, empty, TINY.state)
+    target = trained("sequential")
+    load_knowledge(path, target, TINY.state)
+    assert snapshot(target) == snapshot(empty)
+    assert all(len(t) == 0 for t in target.tables) and target.steps == 0 and target.tau == TINY.learning.tau0
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_reloaded_learner_decides_like_the_original(tmp_path, algorithm):
+    script = make_script(algorithm)
+    # update() draws no random numbers, so both learners below hold the same tables and
+    # start their own random streams from the same seed.
+    original = replay(new_learner(algorithm, seed=1), script)
+    path = tmp_path / "kb.npz"
+    save_knowledge(path, original, TINY.state)
+
+    same_seed_original = replay(new_learner(algorithm, seed=5), script)
+    reloaded = new_learner(algorithm, seed=5)
+    load_knowledge(path, reloaded, TINY.state)
+    assert drive(reloaded) == drive(same_seed_original)
+    assert snapshot(reloaded) == snapshot(same_seed_original)
+    # The learned values do steer the decisions: without them the same seed decides otherwise.
+    assert drive(new_learner(algorithm, seed=5)) != drive(replay(new_learner(algorithm, seed=5), script))
+
+
+def test_load_replaces_tables_rather_than_merging(tmp_path):
+    small = trained("sequential", script_seed=1, steps=20)
+    path = tmp_path / "small.npz"
+    save_knowledge(path, small, TINY.state)
+    big = trained("sequential", script_seed=2, steps=400)
+    assert set(big.tables[0].blocks) - set(small.tables[0].blocks)
+    load_knowledge(path, big, TINY.state)
+    assert snapshot(big) == snapshot(small)
+
+
+# --- another setup -------------------------------------------------------------------------
+
+
+def test_another_algorithm_is_refused(saved):
+    _, path = saved
+    text = assert_refused(path, trained("single"), TINY.state, "learned under another setup", "algorithm", '"sequential"', '"single"')
+    assert "robots" not in text and "state." not in text and "actions." not in text
+
+
+def test_another_robot_order_is_refused(saved):
+    _, path = saved
+    reordered = trained("sequential", robots=(ROBOTS[1], ROBOTS[0], ROBOTS[2]))
+    text = assert_refused(path, reordered, TINY.state, "learned under another setup (robots: file has ")
+    assert "algorithm" not in text and "actions." not in text and "state." not in text
+
+
+def test_another_robot_kind_is_refused(saved):
+    _, path = saved
+    robots = (ROBOTS[0], RobotSpec("r2", "mobile", True), ROBOTS[2])
+    assert_refused(path, trained("sequential", robots=robots), TINY.state, "robots: file has ")
+
+
+def test_another_exclusion_rule_is_refused(saved):
+    _, path = saved
+    exact = dataclasses.replace(TINY.actions, exclusion="exact")
+    text = assert_refused(
+        path, trained("sequential", actions_config=exact), TINY.state,
+        'actions.exclusion: file has "location", this setup has "exact"',
+    )
+    assert "robots" not in text and "algorithm" not in text
+
+
+def test_another_force_set_is_refused(saved):
+    _, path = saved
+    forces = dataclasses.replace(TINY.actions, forces=(30.0, 90.0))
+    assert_refused(path, trained("sequential", actions_config=forces), TINY.state, "actions.forces: file has [30.0, 60.0], this setup has [30.0, 90.0]")
+
+
+def test_another_state_encoding_is_refused(saved):
+    _, path = saved
+    other = dataclasses.replace(TINY.state, n_theta=8)
+    text = assert_refused(path, trained("sequential", script_seed=3), other, "state.n_theta: file has 4, this setup has 8")
+    assert "actions." not in text and "robots" not in text
+
+
+def test_every_difference_is_listed(saved):
+    _, path = saved
+    learner = trained("sequential", script_seed=4, actions_config=dataclasses.replace(TINY.actions, exclusion="exact"))
+    state = dataclasses.replace(TINY.state, measured_from="center", detection_range=80.0)
+    text = assert_refused(path, learner, state, "actions.exclusion", "state.detection_range", "state.measured_from")
+    assert text.count(";") == 2
+
+
+# --- damaged and foreign files -------------------------------------------------------------
+
+
+def test_random_bytes_are_refused(tmp_path):
+    path = tmp_path / "random.npz"
+    path.write_bytes(np.random.default_rng(3).bytes(4096))
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "not a PushLab knowledge base")
+
+
+def test_truncated_file_is_refused(saved, tmp_path):
+    _, good = saved
+    raw = good.read_bytes()
+    path = tmp_path / "half.npz"
+    path.write_bytes(raw[: len(raw) // 2])
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "corrupt or truncated knowledge base")
+
+
+def test_flipped_byte_inside_a_table_is_refused(saved, tmp_path):
+    _, good = saved
+    raw = bytearray(good.read_bytes())
+    with zipfile.ZipFile(good) as archive:
+        info = archive.getinfo("table1_values.npy")
+    assert info.compress_type == zipfile.ZIP_STORED
+    name_len, extra_len = struct.unpack("<HH", raw[info.header_offset + 26 : info.header_offset + 30])
+    raw[info.header_offset + 30 + name_len + extra_len + info.file_size // 2] ^= 0xFF
+    path = tmp_path / "flipped.npz"
+    path.write_bytes(bytes(raw))
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "corrupt or truncated knowledge base")
+
+
+def test_foreign_npz_is_refused(tmp_path):
+    path = tmp_path / "foreign.npz"
+    np.savez(path, weights=np.arange(10.0), bias=np.zeros(3))
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "not a PushLab knowledge base")
+
+
+def test_npz_with_another_programs_header_is_refused(saved, tmp_path):
+    _, good = saved
+    path = tmp_path / "other.npz"
+    np.savez(path, **with_header(npz_arrays(good), format="someone-else"))
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "not a PushLab knowledge base")
+
+
+def test_npy_file_is_refused(tmp_path):
+    path = tmp_path / "table.npy"
+    np.save(path, np.zeros((4, 10)))
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "not a PushLab knowledge base")
+
+
+def test_empty_file_is_refused(tmp_path):
+    path = tmp_path / "empty.npz"
+    path.write_bytes(b"")
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "corrupt or truncated knowledge base")
+
+
+def test_missing_file_and_folder_are_refused(tmp_path):
+    learner = trained("sequential", script_seed=4)
+    assert assert_refused(tmp_path / "nope.npz", learner, TINY.state) == f"{tmp_path / 'nope.npz'}: no such file"
+    assert assert_refused(tmp_path, learner, TINY.state) == f"{tmp_path}: is a folder, not a knowledge base"
+
+
+def test_other_format_version_is_refused(saved, tmp_path):
+    _, good = saved
+    path = tmp_path / "v2.npz"
+    np.savez(path, **with_header(npz_arrays(good), version=2))
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "format version 2, this PushLab reads version 1")
+
+
+def test_arrays_written_back_untouched_load(saved, tmp_path):
+    """The control for the tampering tests below: rewriting the arrays as they are is accepted."""
+    original, good = saved
+    path = tmp_path / "rewritten.npz"
+    np.savez(path, **npz_arrays(good))
+    reloaded = new_learner("sequential")
+    load_knowledge(path, reloaded, TINY.state)
+    assert snapshot(reloaded) == snapshot(original)
+
+
+def _tamper_values(arrays, table, change):
+    values = arrays[f"table{table}_values"].copy()
+    change(values)
+    return {**arrays, f"table{table}_values": values}
+
+
+def _first_feasible(values):
+    return tuple(int(i) for i in np.argwhere(np.isfinite(values))[0])
+
+
+def _first_infeasible(values):
+    return tuple(int(i) for i in np.argwhere(np.isneginf(values))[0])
+
+
+@pytest.mark.parametrize(
+    "table, change",
+    [
+        (1, lambda v: v.__setitem__(_first_feasible(v), np.nan)),
+        (2, lambda v: v.__setitem__(_first_feasible(v), np.inf)),
+        (0, lambda v: v.__setitem__(_first_feasible(v), -np.inf)),
+        (1, lambda v: v.__setitem__(_first_infeasible(v), 0.5)),
+        (2, lambda v: v.__setitem__(_first_infeasible(v), 0.0)),
+    ],
+    ids=["nan-feasible", "inf-feasible", "neginf-feasible", "finite-infeasible-t1", "zero-infeasible-t2"],
+)
+def test_tampered_values_are_refused(saved, tmp_path, table, change):
+    _, good = saved
+    path = tmp_path / "tampered.npz"
+    np.savez(path, **_tamper_values(npz_arrays(good), table, change))
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state,
+                   f"table {table} is damaged (values must be finite where feasible and -inf elsewhere)")
+
+
+@pytest.mark.parametrize(
+    "key, change, reason",
+    [
+        ("table0_states", lambda a: a.astype(np.int32), "wrong data types"),
+        ("table1_values", lambda a: a.astype(np.float32), "wrong data types"),
+        ("table0_states", lambda a: np.concatenate([a[:1], a[:-1]]), "invalid state indices"),
+        ("table0_states", lambda a: np.where(np.arange(len(a)) == 0, -1, a), "invalid state indices"),
+        ("table0_states", lambda a: np.where(np.arange(len(a)) == len(a) - 1, TINY.state.n_states, a), "invalid state indices"),
+        ("table2_values", lambda a: a[:-1], "shape"),
+        ("table1_values", lambda a: a[:, :, :5], "shape"),
+    ],
+    ids=["states-int32", "values-float32", "duplicate-state", "negative-state", "state-too-large", "missing-row", "narrow-block"],
+)
+def test_tampered_tables_are_refused(saved, tmp_path, key, change, reason):
+    _, good = saved
+    arrays = npz_arrays(good)
+    arrays[key] = change(arrays[key])
+    path = tmp_path / "tampered.npz"
+    np.savez(path, **arrays)
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, f"table {key[5]} is damaged", reason)
+
+
+def test_missing_table_is_refused(saved, tmp_path):
+    _, good = saved
+    arrays = npz_arrays(good)
+    del arrays["table2_states"], arrays["table2_values"]
+    path = tmp_path / "two_tables.npz"
+    np.savez(path, **arrays)
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "holds 2 tables, expected 3")
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [{"tau": -0.5}, {"tau": 0.0}, {"tau": float("nan")}, {"tau": "0.5"}, {"steps": -1}, {"steps": 2.5}, {"tau": float("inf")}],
+    ids=["tau-negative", "tau-zero", "tau-nan", "tau-string", "steps-negative", "steps-float", "tau-inf"],
+)
+def test_tampered_tau_or_steps_are_refused(saved, tmp_path, changes):
+    _, good = saved
+    path = tmp_path / "header.npz"
+    np.savez(path, **with_header(npz_arrays(good), **changes))
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "invalid tau or step count in the header")
+
+
+@pytest.mark.parametrize("meaning", [5, [1, 2], "sequential", None], ids=["int", "list", "str", "null"])
+def test_header_whose_setup_is_not_a_mapping_is_refused(saved, tmp_path, meaning):
+    _, good = saved
+    path = tmp_path / "meaning.npz"
+    np.savez(path, **with_header(npz_arrays(good), meaning=meaning, fingerprint="0" * 16))
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state)
+
+
+class _Trap:
+    """Unpickling this runs a shell command that leaves a marker file."""
+
+    def __init__(self, marker: Path):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+@pytest.mark.parametrize("key", ["header", "table0_states", "table1_values"])
+def test_object_arrays_are_never_unpickled(saved, tmp_path, key):
+    _, good = saved
+    marker = tmp_path / "unpickled"
+    arrays = npz_arrays(good)
+    trap = np.empty(1, dtype=object)
+    trap[0] = _Trap(marker)
+    arrays[key] = trap
+    path = tmp_path / "pickle.npz"
+    np.savez(path, **arrays)
+    with zipfile.ZipFile(path) as archive:  # the trap really is in the file
+        assert b"system" in archive.read(f"{key}.npy")
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state)
+    assert not marker.exists()
+
+
+# --- saving --------------------------------------------------------------------------------
+
+
+def test_save_into_a_missing_folder_fails_clearly(tmp_path):
+    path = tmp_path / "no" / "such" / "kb.npz"
+    text = one_line_error(lambda: save_knowledge(path, trained("sequential"), TINY.state))
+    assert text == f"{path}: the folder {path.parent} does not exist"
+    assert not (tmp_path / "no").exists()
+
+
+def test_save_over_a_folder_fails_clearly_and_leaves_no_temp(tmp_path):
+    target = tmp_path / "kb.npz"
+    target.mkdir()
+    text = one_line_error(lambda: save_knowledge(target, trained("sequential"), TINY.state))
+    assert text == f"{target}: cannot be written (Is a directory)"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kb.npz"]
+
+
+def test_save_replaces_the_old_version_and_removes_stale_temps(tmp_path):
+    path = tmp_path / "kb.npz"
+    first, second = trained("sequential", script_seed=1), trained("sequential", script_seed=2, steps=350)
+    save_knowledge(path, first, TINY.state)
+    stale = [tmp_path / ".kb.npz.abc123.tmp", tmp_path / ".kb.npz.zzz.tmp"]
+    for p in stale:
+        p.write_bytes(b"half a save")
+    unrelated = [tmp_path / ".other.npz.abc.tmp", tmp_path / "kb.npz.tmp", tmp_path / "notes.txt"]
+    for p in unrelated:
+        p.write_bytes(b"keep me")
+    save_knowledge(path, second, TINY.state)
+    assert temp_files(tmp_path, "kb.npz") == []
+    assert all(p.exists() for p in unrelated)
+    reloaded = new_learner("sequential")
+    load_knowledge(path, reloaded, TINY.state)
+    assert snapshot(reloaded) == snapshot(second)
+
+
+def test_stale_temps_of_a_name_with_glob_characters_are_removed(tmp_path):
+    path = tmp_path / "kb[1].npz"
+    stale = tmp_path / ".kb[1].npz.abc123.tmp"
+    stale.write_bytes(b"half a save")
+    other = tmp_path / ".kb1.npz.abc123.tmp"  # belongs to kb1.npz, not to kb[1].npz
+    other.write_bytes(b"keep me")
+    save_knowledge(path, trained("sequential"), TINY.state)
+    assert not stale.exists()
+    assert other.exists()
+
+
+@pytest.mark.parametrize("exit_exception", [SystemExit(143), KeyboardInterrupt()], ids=["SystemExit", "KeyboardInterrupt"])
+def test_exit_while_writing_a_table_propagates_and_leaves_no_temp(tmp_path, monkeypatch, exit_exception):
+    """What a SIGTERM handler calling sys.exit (or Ctrl-C) does when it fires while a table is written."""
+    path = tmp_path / "kb.npz"
+    old = trained("sequential", script_seed=1)
+    save_knowledge(path, old, TINY.state)
+    real_write = np.lib.format.write_array
+    calls = []
+
+    def write_then_exit(fp, array, *args, **kwargs):
+        calls.append(array.shape)
+        if len(calls) == 3:
+            fp.write(b"\0" * 1000)  # part of the table is in the temp file
+            raise exit_exception
+        return real_write(fp, array, *args, **kwargs)
+
+    monkeypatch.setattr(np.lib.format, "write_array", write_then_exit)
+    with pytest.raises(type(exit_exception)):
+        save_knowledge(path, trained("sequential", script_seed=2), TINY.state)
+    assert len(calls) == 3
+    monkeypatch.undo()
+    assert temp_files(tmp_path, "kb.npz") == []
+    reloaded = new_learner("sequential")
+    load_knowledge(path, reloaded, TINY.state)
+    assert snapshot(reloaded) == snapshot(old)
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the abandoned ZipFile
+def test_a_signal_during_a_save_takes_effect_after_it(tmp_path, monkeypatch):
+    """SIGTERM (handler: sys.exit(143), as in the CLI) sent in the middle of writing the archive
+    is held back until the new file is in place: then the program exits cleanly, no temp left."""
+    path = tmp_path / "kb.npz"
+    save_knowledge(path, trained("sequential", script_seed=1), TINY.state)
+    newer = trained("sequential", script_seed=2)
+    real_savez = np.savez
+
+    def savez_with_signal(file, **arrays):
+        os.kill(os.getpid(), signal.SIGTERM)  # arrives while the archive is being written
+        real_savez(file, **arrays)
+
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(143))
+    monkeypatch.setattr("core.knowledge.np.savez", savez_with_signal)
+    try:
+        with pytest.raises(SystemExit) as exit_info:
+            save_knowledge(path, newer, TINY.state)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        monkeypatch.undo()
+    assert exit_info.value.code == 143
+    assert temp_files(tmp_path, "kb.npz") == []
+    reloaded = new_learner("sequential")
+    load_knowledge(path, reloaded, TINY.state)
+    assert snapshot(reloaded) == snapshot(newer)
+
+
+# --- atomic saves under SIGKILL and SIGTERM -------------------------------------------------
+
+CHILD = textwrap.dedent(
+    """
+    import itertools, signal, sys
+    from pathlib import Path
+
+    import numpy as np
+
+    from core.actions import ActionSet
+    from core.config import load_config
+    from core.knowledge import load_knowledge, save_knowledge
+    from core.qlearning import make_learner
+    from core.team import RobotSpec
+
+    mode, config_path, target, ready, a_path, b_path, at_signal = sys.argv[1:]
+    target = Path(target)
+    if mode == "term":
+        def on_term(signum, frame):
+            # Evidence for the test: was a save still in progress when the handler ran?
+            Path(at_signal).write_text(str(len(list(target.parent.glob("." + target.name + ".*.tmp")))))
+            sys.exit(143)
+        signal.signal(signal.SIGTERM, on_term)
+    config = load_config(config_path)
+    robots = (RobotSpec("r1", "mobile", True), RobotSpec("r2", "arm", False))
+    learners = []
+    for source in (a_path, b_path):
+        learner = make_learner(config.learning, ActionSet(config.actions, 120, 80), robots, np.random.default_rng(0))
+        load_knowledge(source, learner, config.state)
+        learners.append(learner)
+    save_knowledge(target, learners[0], config.state)
+    Path(ready).write_text("ready")
+    for learner in itertools.cycle(learners[::-1]):
+        save_knowledge(target, learner, config.state)
+    """
+)
+
+KILL_ROBOTS = ROBOTS[:2]
+
+
+def big_learner(n_states: int, reward: float, steps: int):
+    """A sequential learner that has visited ``n_states`` states (a save takes several ms)."""
+    learner = new_learner("sequential", robots=KILL_ROBOTS)
+    states = np.random.default_rng(11).choice(TINY.state.n_states, size=n_states, replace=False).tolist()
+    joints = make_script("sequential", steps=50, robots=KILL_ROBOTS)
+    for k in range(steps):
+        joint = joints[k % len(joints)][1]
+        learner.update(states[k % n_states], joint, reward + 0.001 * k, states[(k + 1) % n_states], False)
+        learner.end_step()
+    return learner
+
+
+@pytest.fixture(scope="module")
+def two_versions(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("versions")
+    config = folder / "tiny-core.yaml"
+    config.write_text(TINY_TEXT, encoding="utf-8")
+    a, b = big_learner(4000, 1.0, 4000), big_learner(4000, -2.0, 4321)
+    paths = folder / "a.npz", folder / "b.npz"
+    save_knowledge(paths[0], a, TINY.state)
+    save_knowledge(paths[1], b, TINY.state)
+    assert paths[0].stat().st_size > 3_000_000
+    return {"config": config, "paths": paths, "snapshots": {a.steps: snapshot(a), b.steps: snapshot(b)}}
+
+
+def start_child(tmp_path, mode, target, versions, iteration):
+    script = tmp_path / "child.py"
+    if not script.exists():
+        script.write_text(CHILD)
+    ready, at_signal = tmp_path / f"ready{iteration}", tmp_path / f"signal{iteration}"
+    log = open(tmp_path / f"child{iteration}.log", "wb")
+    args = [sys.executable, str(script), mode, str(versions["config"]), str(target), str(ready), *map(str, versions["paths"]), str(at_signal)]
+    proc = subprocess.Popen(args, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    log.close()
+    deadline = time.monotonic() + 30
+    while not ready.exists():
+        if proc.poll() is not None:
+            pytest.fail(f"child exited with {proc.returncode}: {(tmp_path / f'child{iteration}.log').read_text()}")
+        if time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail("child never reported ready")
+        time.sleep(0.005)
+    return proc, at_signal
+
+
+def version_on_disk(target, versions) -> int:
+    """The steps of the version in ``target``, after checking it equals that version exactly."""
+    learner = new_learner("sequential", robots=KILL_ROBOTS)
+    load_knowledge(target, learner, TINY.state)
+    assert learner.steps in versions["snapshots"], learner.steps
+    assert snapshot(learner) == versions["snapshots"][learner.steps]
+    return learner.steps
+
+
+def test_sigkill_mid_save_leaves_a_complete_old_or_new_version(tmp_path, two_versions):
+    target = tmp_path / "kb.npz"
+    delays = random.Random(20240607)
+    seen, kills_mid_save, left_behind = set(), 0, []
+    for iteration in range(32):
+        proc, _ = start_child(tmp_path, "loop", target, two_versions, iteration)
+        # The previous child's leftovers are gone once this child has saved once.
+        assert not any(p.exists() for p in left_behind)
+        time.sleep(delays.uniform(0.0, 0.06))  # a random moment to kill at, not a wait for state
+        proc.send_signal(signal.SIGKILL)
+        assert proc.wait(timeout=30) == -signal.SIGKILL
+        seen.add(version_on_disk(target, two_versions))
+        left_behind = temp_files(tmp_path, "kb.npz")
+        kills_mid_save += bool(left_behind)
+    assert seen == set(two_versions["snapshots"])
+    assert kills_mid_save >= 8, f"only {kills_mid_save} of 32 kills hit a save in progress"
+
+    survivor = new_learner("sequential", robots=KILL_ROBOTS)
+    load_knowledge(two_versions["paths"][0], survivor, TINY.state)
+    save_knowledge(target, survivor, TINY.state)
+    assert temp_files(tmp_path, "kb.npz") == []
+    assert version_on_disk(target, two_versions) == survivor.steps
+
+
+def test_sigterm_mid_save_leaves_no_temp_file(tmp_path, two_versions):
+    target = tmp_path / "kb.npz"
+    delays = random.Random(7)
+    for iteration in range(12):
+        proc, at_signal = start_child(tmp_path, "term", target, two_versions, iteration)
+        deadline = time.monotonic() + 30
+        while not temp_files(tmp_path, "kb.npz"):  # a save has begun
+            assert time.monotonic() < deadline, "the child never started a save"
+            time.sleep(0.0005)
+        time.sleep(delays.uniform(0.0, 0.004))  # a random moment within the save, not a wait for state
+        proc.send_signal(signal.SIGTERM)
+        status = proc.wait(timeout=30)
+        log = (tmp_path / f"child{iteration}.log").read_text()
+        assert temp_files(tmp_path, "kb.npz") == []
+        assert status == 143, f"SIGTERM did not end the child through sys.exit(143): status {status}, output:\n{log}"
+        # The signal came while a save was writing; it was handled only once the save was done.
+        assert int(at_signal.read_text()) == 0
+        version_on_disk(target, two_versions)

@@ -1,0 +1,186 @@
+"""The dependency rules of STYLE.md, checked on the source: app -> robots, vision -> core.
+
+- core imports only the standard library, numpy, yaml and core itself;
+- robots and vision may import core and third-party libraries, but not each other and not app;
+- nothing outside app imports app.
+
+Every ``import`` and ``from ... import`` counts, relative ones and those inside functions too,
+as do ``importlib.import_module("...")`` and ``__import__("...")`` with a literal name.
+"""
+
+from __future__ import annotations
+
+import ast
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("core", "robots", "vision", "app")
+CORE_THIRD_PARTY = {"numpy", "yaml"}
+STDLIB = set(sys.stdlib_module_names)
+
+
+def module_name(root: Path, path: Path) -> tuple[str, bool]:
+    """The dotted module name of ``path`` under ``root``, and whether it is a package's __init__."""
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    is_package = parts[-1] == "__init__"
+    if is_package:
+        parts.pop()
+    return ".".join(parts), is_package
+
+
+def resolve(module: str, is_package: bool, level: int, target: str | None) -> str:
+    """The absolute module a relative import refers to; raises ValueError beyond the top level."""
+    if level == 0:
+        return target or ""
+    package = module.split(".") if is_package else module.split(".")[:-1]
+    if level - 1 >= len(package):
+        raise ValueError(f"relative import beyond the top-level package in {module}")
+    base = package[: len(package) - (level - 1)]
+    return ".".join(base + ([target] if target else []))
+
+
+def imports_of(root: Path, path: Path) -> list[tuple[int, str]]:
+    """(line, absolute module) for every import in the file, wherever it is in the file."""
+    module, is_package = module_name(root, path)
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.extend((node.lineno, alias.name) for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = resolve(module, is_package, node.level, node.module)
+            found.append((node.lineno, base))
+            if node.module is None:  # from . import x: x may itself be a module
+                found.extend((node.lineno, f"{base}.{alias.name}") for alias in node.names)
+        elif isinstance(node, ast.Call) and node.args and isinstance(node.args[0], ast.Constant):
+            func = node.func
+            name = func.attr if isinstance(func, ast.Attribute) else func.id if isinstance(func, ast.Name) else None
+            if name in ("import_module", "__import__") and isinstance(node.args[0].value, str):
+                found.append((node.lineno, node.args[0].value))
+    return found
+
+
+def sources(root: Path, package: str) -> list[Path]:
+    return sorted((root / package).rglob("*.py"))
+
+
+def violations(root: Path) -> list[str]:
+    """Every import that breaks a rule, as 'file:line: imports X (why)'."""
+    problems = []
+    for package in PACKAGES:
+        for path in sources(root, package):
+            for line, name in imports_of(root, path):
+                top = name.split(".")[0]
+                where = f"{path.relative_to(root)}:{line}: imports {name}"
+                if package == "core" and top not in STDLIB | CORE_THIRD_PARTY | {"core"}:
+                    problems.append(f"{where} (core may import only the standard library, numpy, yaml and core)")
+                if package == "robots" and top == "vision" or package == "vision" and top == "robots":
+                    problems.append(f"{where} (robots and vision do not import each other)")
+                if package != "app" and top == "app":
+                    problems.append(f"{where} (only app imports app)")
+    return problems
+
+
+# --- the rules on PushLab's own source --------------------------------------------------------
+
+
+def test_dependency_rules_hold():
+    assert violations(ROOT) == []
+
+
+def test_walker_sees_the_real_source():
+    for package in PACKAGES:
+        assert (ROOT / package / "__init__.py").is_file(), package
+    core_files = {p.name for p in sources(ROOT, "core")}
+    assert {"qlearning.py", "config.py", "knowledge.py", "state.py", "schema.py"} <= core_files
+    qlearning = {name for _, name in imports_of(ROOT, ROOT / "core" / "qlearning.py")}
+    assert {"numpy", "math", "core.actions", "core.schema", "core.team"} <= qlearning
+    config = {name for _, name in imports_of(ROOT, ROOT / "core" / "config.py")}
+    assert {"core.qlearning", "core.state", "core.schema"} <= config
+    in_core = {name.split(".")[0] for path in sources(ROOT, "core") for _, name in imports_of(ROOT, path)}
+    assert {"numpy", "yaml", "core", "math"} <= in_core
+    cli = {name for _, name in imports_of(ROOT, ROOT / "app" / "cli.py")}
+    assert "argparse" in cli and any(name.startswith("core.") for name in cli)
+
+
+def test_stdlib_list_is_what_the_rule_needs():
+    assert {"math", "json", "os", "dataclasses", "typing", "__future__", "collections"} <= STDLIB
+    assert not {"numpy", "yaml", "pymunk", "cv2", "viser", "core", "app"} & STDLIB
+
+
+# --- the walker and the rules on a made-up tree ----------------------------------------------
+
+
+def write_tree(root: Path, files: dict[str, str]) -> None:
+    for package in PACKAGES:
+        (root / package).mkdir(parents=True, exist_ok=True)
+        (root / package / "__init__.py").touch()
+    for name, text in files.items():
+        path = root / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(textwrap.dedent(text), encoding="utf-8")
+
+
+def test_walker_finds_every_kind_of_import(tmp_path):
+    write_tree(tmp_path, {
+        "core/sub/__init__.py": "from . import helper\nfrom .. import schema\n",
+        "core/sub/helper.py": """
+            import os, json as j
+            from .. import schema
+            from ..schema import build
+            from . import sibling
+            from .sibling import thing
+
+            def late():
+                import numpy
+                from collections import abc
+                import importlib
+                importlib.import_module("pymunk")
+                return __import__("cv2")
+
+            class Lazy:
+                def method(self):
+                    try:
+                        import yaml
+                    except ImportError:
+                        pass
+            """,
+    })
+    found = sorted({name for _, name in imports_of(tmp_path, tmp_path / "core" / "sub" / "helper.py")})
+    assert found == sorted([
+        "os", "json", "core", "core.schema", "core.sub", "core.sub.sibling", "numpy", "collections",
+        "importlib", "pymunk", "cv2", "yaml",
+    ])
+    init = {name for _, name in imports_of(tmp_path, tmp_path / "core" / "sub" / "__init__.py")}
+    assert init == {"core.sub", "core.sub.helper", "core", "core.schema"}
+
+
+def test_relative_import_beyond_the_top_is_an_error(tmp_path):
+    write_tree(tmp_path, {"core/bad.py": "from .. import app\n"})
+    with pytest.raises(ValueError, match="beyond the top-level package"):
+        imports_of(tmp_path, tmp_path / "core" / "bad.py")
+
+
+def test_every_rule_reports_its_violations(tmp_path):
+    write_tree(tmp_path, {
+        "core/ok.py": "import math\nimport numpy as np\nimport yaml\nfrom core.schema import build\nfrom . import state\n",
+        "core/physics.py": "def f():\n    import pymunk\n",
+        "core/console.py": "from app import cli\n",
+        "core/relative.py": "from .state import x\nfrom .sub import y\n",
+        "robots/sim.py": "import pymunk\nfrom core.state import StateConfig\nfrom vision.camera import Camera\n",
+        "robots/ui.py": "from app.cli import main\n",
+        "vision/camera.py": "import cv2\nimport core\nfrom robots import sim\n",
+        "app/cli.py": "import viser\nimport robots, vision, core\nfrom app import web\n",
+    })
+    assert violations(tmp_path) == [
+        "core/console.py:1: imports app (core may import only the standard library, numpy, yaml and core)",
+        "core/console.py:1: imports app (only app imports app)",
+        "core/physics.py:2: imports pymunk (core may import only the standard library, numpy, yaml and core)",
+        "robots/sim.py:3: imports vision.camera (robots and vision do not import each other)",
+        "robots/ui.py:1: imports app.cli (only app imports app)",
+        "vision/camera.py:3: imports robots (robots and vision do not import each other)",
+    ]
