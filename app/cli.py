@@ -7,12 +7,19 @@ of any kind ends with one line on stderr and exit status 2; no traceback reaches
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
+import time
+from pathlib import Path
 
+from app.bench import run_bench
 from core.knowledge import KnowledgeError
+from core.qlearning import ALGORITHMS
 from core.schema import ConfigError
 from robots.config import DEFAULT_CONFIG, load_lab_config
+from robots.rounds import RoundResult, run_rounds, write_results
+from robots.scenario import load_scenario
 
 EXIT_USAGE = 2
 
@@ -31,6 +38,83 @@ def _serve(args: argparse.Namespace) -> int:
     load_lab_config(args.config)
     print("pushlab serve: the browser console is not built yet; the learning core is ready (see README).")
     return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    config = load_lab_config(args.config)
+    scenario = load_scenario(args.scenario)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a folder")
+    if (out / "rounds.csv").exists() and not args.force:
+        raise UsageError(f"--out {out}: already holds results (rounds.csv); use --force to overwrite")
+    if args.kb is not None and not Path(args.kb).is_file():
+        raise UsageError(f"--kb {args.kb}: no such file")
+    started = time.perf_counter()
+
+    def progress(result: RoundResult) -> None:
+        elapsed = time.perf_counter() - started
+        done = result.round + 1
+        eta = elapsed / done * (args.rounds - done)
+        outcome = "goal" if result.success else "step cap"
+        print(
+            f"round {done}/{args.rounds}: {result.steps} steps ({outcome}), reward {result.total_reward:.1f}, "
+            f"{elapsed:.0f} s elapsed, ETA {eta:.0f} s",
+            file=sys.stderr,
+        )
+
+    results = run_rounds(
+        config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, knowledge=args.kb, on_round=progress
+    )
+    write_results(out, results, {"scenario": scenario.name, "algorithm": args.algorithm or config.learning.algorithm, "seed": args.seed})
+    summary = json.loads((out / "summary.json").read_text())
+    print(
+        f"{summary['rounds']} rounds on {scenario.name}: success {summary['success_rate']:.0%}, "
+        f"steps mean {summary['steps']['mean']:.0f} (median {summary['steps']['median']:.0f}); "
+        f"results in {out}/rounds.csv and {out}/summary.json"
+    )
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    config = load_lab_config(args.config)
+    figures = run_bench(config, load_scenario(args.scenario), seconds=args.seconds, seed=args.seed)
+    if args.json:
+        print(json.dumps(figures, indent=2))
+    else:
+        for key, value in figures.items():
+            print(f"{key:28s} {value:,.1f}" if isinstance(value, float) else f"{key:28s} {value}")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2^63), got {value}")
+    return value
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not 0.1 <= value <= 3600:
+        raise argparse.ArgumentTypeError(f"must be in [0.1, 3600], got {value:g}")
+    return value
 
 
 class _Parser(argparse.ArgumentParser):
@@ -61,6 +145,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     serve = commands.add_parser("serve", parents=[common], help="start the browser lab console")
     serve.set_defaults(run=_serve)
+
+    run = commands.add_parser("run", parents=[common], help="run independent rounds of box-pushing, headless")
+    run.add_argument("--scenario", required=True, metavar="NAME|FILE", help="a shipped scenario (e.g. paper-8b) or a file")
+    run.add_argument("--rounds", type=_positive_int, default=1, metavar="N")
+    run.add_argument("--seed", type=_seed, default=0, metavar="S")
+    run.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
+    run.add_argument("--kb", metavar="FILE", help="knowledge base every round starts from (default: empty tables)")
+    run.add_argument("--out", required=True, metavar="DIR", help="folder for rounds.csv and summary.json")
+    run.add_argument("--force", action="store_true", help="overwrite results already in --out")
+    run.set_defaults(run=_run)
+
+    bench = commands.add_parser("bench", parents=[common], help="measure decision steps and physics frames per second")
+    bench.add_argument("--json", action="store_true", help="print the figures as JSON")
+    bench.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE")
+    bench.add_argument("--seconds", type=_seconds, default=10.0, help="time spent on each measurement (default: 10)")
+    bench.add_argument("--seed", type=_seed, default=0, metavar="S")
+    bench.set_defaults(run=_bench)
     return parser
 
 

@@ -95,6 +95,7 @@ class SimDriver(RobotDriver):
         self._sweep_stage = 0
         self._sweep_done = False
         self._waypoint: tuple[float, float] | None = None
+        self._goal: tuple[float, float] | None = None
         self._frames_to_replan = 0
         self._force_sum = (0.0, 0.0)
         self._frames = 0
@@ -188,21 +189,36 @@ class SimDriver(RobotDriver):
         return self.controller.hybrid_force(position, velocity, target, Selection(d), command.force, measured)
 
     def _go(self, position, velocity, goal) -> tuple[float, float]:
-        """Position control towards ``goal`` around the box; where there is no way, stay put."""
+        """Position control towards ``goal`` around the box; where there is no way, stay put.
+
+        Corners on the way are passed at full speed: the position loop aims beyond them.
+        """
         waypoint = self._toward(position, goal)
-        return self.controller.position_force(position, velocity, position if waypoint is None else waypoint)
+        if waypoint is None:
+            return self.controller.position_force(position, velocity, position)
+        if waypoint is not goal:
+            dx, dy = waypoint[0] - position[0], waypoint[1] - position[1]
+            far = self.world.physics.robot_max_speed / max(self.control.position_bandwidth, 1e-9) * 4.0
+            norm = math.hypot(dx, dy) or 1.0
+            waypoint = (position[0] + dx / norm * far, position[1] + dy / norm * far)
+        return self.controller.position_force(position, velocity, waypoint)
 
     def _toward(self, position, goal) -> tuple[float, float] | None:
-        """The next waypoint towards ``goal`` around the box, re-planned every few frames."""
-        if self._frames_to_replan <= 0 or (self._waypoint is not None and math.dist(position, self._waypoint) < 2.0):
+        """The next waypoint towards ``goal`` around the box, re-planned every few frames and
+        whenever a corner is (nearly) reached."""
+        waypoint = self._waypoint
+        near_corner = waypoint is not None and waypoint != self._goal and math.dist(position, waypoint) < 0.7 * self.control.clearance
+        moved = self._goal is None or math.dist(goal, self._goal) > 2.0
+        if self._frames_to_replan <= 0 or near_corner or moved:
             world = self.world
             self._waypoint = path_waypoint(
                 position, goal, world.box_state, world.box_size,
                 clearance=self.control.clearance, radius=ROBOT_RADIUS, bounds=(world.width, world.height),
             )
+            self._goal = goal
             self._frames_to_replan = 10
         self._frames_to_replan -= 1
-        return self._waypoint
+        return goal if self._waypoint == self._goal else self._waypoint
 
     def _sweep(self, command: SweepCommand, position, velocity) -> tuple[float, float]:
         """Go behind each block, push it out of the corridor, then come back."""
