@@ -22,7 +22,8 @@ from core.schema import bounded
 from core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Box, Obstacle, WorldView
 from robots.scenario import ARM, ROBOT_RADIUS, Scenario, outline, polygons_overlap, rectangle
 
-BOX_TYPE, ROBOT_TYPE, OBSTACLE_TYPE, WALL_TYPE = 1, 2, 3, 4
+BOX_TYPE, OBSTACLE_TYPE, WALL_TYPE = 1, 3, 4
+FIRST_ROBOT_TYPE = 100  # robot i has collision type FIRST_ROBOT_TYPE + i
 # Collision categories. Robots pass under the rail that keeps sliding bodies (box, blocks)
 # a robot's width off the walls, so a box is never pinned to a wall with no room left to
 # push it away. Robots also pass each other and the fixed posts: they are small and their
@@ -102,7 +103,6 @@ class SimWorld:
         self.space = pymunk.Space()
         self.space.iterations = physics.iterations
         self.space.damping = physics.floor_damping
-        self.space.on_collision(ROBOT_TYPE, BOX_TYPE, post_solve=self._measure_contact)
         self._obstacles: dict[int, _ObstacleBody] = {}
         self._next_id = 0
         self._add_walls()
@@ -113,8 +113,7 @@ class SimWorld:
             physics.box_mass, physics.box_friction_force, physics.box_friction_torque, BOX_TYPE,
         )[0]
         self.box_state = self.box_pose()
-        self.robots = [self._add_robot(r) for r in scenario.robots]
-        self._robot_of_shape = {r.shape: r for r in self.robots}
+        self.robots = [self._add_robot(i, r) for i, r in enumerate(scenario.robots)]
         for o in scenario.obstacles:
             self._create_obstacle(o.kind, o.shape, o.x, o.y, o.extent)
         self._place_random_posts()
@@ -151,13 +150,15 @@ class SimWorld:
         self.space.add(*parts)
         return body, parts
 
-    def _add_robot(self, entry) -> RobotBody:
+    def _add_robot(self, index: int, entry) -> RobotBody:
         body = pymunk.Body(self.physics.robot_mass, math.inf)  # no spin from contacts
         shape = pymunk.Circle(body, ROBOT_RADIUS)
         shape.friction = 1.0  # rubber bumpers: angled pushes hold on the box
-        shape.collision_type = ROBOT_TYPE
+        shape.collision_type = FIRST_ROBOT_TYPE + index
         shape.filter = ROBOT_FILTER
         robot = RobotBody(entry.name, entry.kind, body, shape)
+        # Its own collision type lets the contact callback know the robot without a lookup.
+        self.space.on_collision(shape.collision_type, BOX_TYPE, post_solve=self._measure_contact, data=robot)
         if entry.kind == ARM:
             # The end effector starts between the base and the box; a slide joint keeps it in reach.
             bx, by = self.box.position
@@ -311,9 +312,8 @@ class SimWorld:
         self.space.step(self.physics.dt)
         self.box_state = self.box_pose()
 
-    def _measure_contact(self, arbiter: pymunk.Arbiter, space, data) -> None:
+    def _measure_contact(self, arbiter: pymunk.Arbiter, space, robot: RobotBody) -> None:
         # The impulse acts on the first shape, the robot; the box gets the opposite.
-        robot = self._robot_of_shape[arbiter.shapes[0]]
         ix, iy = arbiter.total_impulse
         fx, fy = robot.contact_force
         dt = self.physics.dt
