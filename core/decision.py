@@ -80,13 +80,21 @@ class DecisionMaker:
         self.ga = GeneticSearch(config.ga, len(robots), box_width, box_height)
         self._ga_streams = StepStreams(ga_seed)
         self.counts = {RL: 0, GA: 0}
+        self._encoded: tuple[WorldView, Observation] | None = None
+
+    def observe(self, view: WorldView) -> Observation:
+        """The encoded state of ``view``; the view a step ends in is the next one's start, so the
+        last encoding is kept."""
+        if self._encoded is None or self._encoded[0] is not view:
+            self._encoded = (view, self.encoder.encode(view))
+        return self._encoded[1]
 
     @property
     def step(self) -> int:
         return self.learner.steps
 
     def decide(self, view: WorldView) -> Decision:
-        obs = self.encoder.encode(view)
+        obs = self.observe(view)
         rl_joint = self.learner.select(obs.index, obs.removable_in_path)
         mechanism = self.arbitrator.choose()
         result = None
@@ -113,7 +121,7 @@ class DecisionMaker:
 
     def learn(self, decision: Decision, reward_value: float, after: WorldView) -> Observation:
         """Eq. 1 for the executed step, then the tau schedule; returns the new observation."""
-        next_obs = self.encoder.encode(after)
+        next_obs = self.observe(after)
         obs = decision.observation
         self.learner.update(obs.index, decision.joint, reward_value, next_obs.index, next_obs.removable_in_path)
         self.learner.end_step()
