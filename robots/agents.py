@@ -97,6 +97,11 @@ class LearningAgent:
         self._forces: dict[str, tuple[float, float]] = {}
         bus.register(self)
 
+    @property
+    def upcoming_step(self) -> int:
+        """The step the next decision will belong to (the last one is still to be learned from)."""
+        return self.maker.step + (self.decision is not None)
+
     def receive(self, message: Message) -> None:
         if message.kind == "world_state":
             self._on_world(message.payload)

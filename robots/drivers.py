@@ -152,7 +152,7 @@ class SimDriver(RobotDriver):
             force = self._sweep(command, position, velocity)
         else:
             force = self.controller.position_force(position, velocity, command.position)
-        self.controller.applied(self.drive.exert(force, velocity))
+        self.controller.applied(self.drive.exert(force, position, velocity))
 
     def _push(self, command: PushCommand, position, velocity) -> tuple[float, float]:
         bx, by, angle = self.world.box_state
@@ -241,10 +241,15 @@ class SimDriver(RobotDriver):
                     self._sweep_stage += 1
                     continue
                 return self._go(position, velocity, behind)
-            # Push through the block towards where it is out of the way.
-            ahead = (behind[0] + push_dir[0] * (remaining + 5), behind[1] + push_dir[1] * (remaining + 5))
-            if math.dist(position, behind) > 3 * self.control.lost_contact:
-                self._sweep_stage -= 1  # lost the block: go behind it again
+            # Push through the block's centre towards where it is out of the way; once the block
+            # has slipped off to a side, go behind it again.
+            rx, ry = position[0] - block.x, position[1] - block.y
+            lateral = abs(rx * push_dir[1] - ry * push_dir[0])
+            # (Above the approach's tolerance, so that a robot just behind the block pushes.)
+            if lateral > max(0.5 * half, self.control.contact_tolerance + 1.0) or rx * push_dir[0] + ry * push_dir[1] > 0:
+                self._sweep_stage -= 1
+                continue
+            ahead = (block.x + push_dir[0] * (remaining + half), block.y + push_dir[1] * (remaining + half))
             return self.controller.position_force(position, velocity, ahead)
         if math.dist(position, command.return_to) <= self.control.contact_tolerance:
             self._sweep_done = True

@@ -23,9 +23,9 @@ class Drive:
         self.robot = robot
         self.physics = physics
 
-    def exert(self, force: tuple[float, float], velocity: tuple[float, float]) -> tuple[float, float]:
-        """Apply the force for the coming frame (the body moving at ``velocity``); returns what
-        was really applied."""
+    def exert(self, force: tuple[float, float], position: tuple[float, float], velocity: tuple[float, float]) -> tuple[float, float]:
+        """Apply the force for the coming frame (the body at ``position``, moving at ``velocity``);
+        returns what was really applied."""
         raise NotImplementedError
 
     def _limit_speed(self, vx: float, vy: float) -> None:
@@ -42,7 +42,7 @@ class DifferentialDrive(Drive):
         super().__init__(robot, physics)
         self.turn_gain = turn_gain
 
-    def exert(self, force, velocity):
+    def exert(self, force, position, velocity):
         body, p = self.robot.body, self.physics
         heading = body.angle
         if force[0] * force[0] + force[1] * force[1] > 1e-18:
@@ -65,14 +65,27 @@ class ArmDrive(Drive):
     """The end effector of a planar arm: force in any direction, position within reach
     (the world's slide joint enforces the reach)."""
 
-    def exert(self, force, velocity):
+    def exert(self, force, position, velocity):
         limit = self.physics.robot_max_force
         norm = math.hypot(force[0], force[1])
         scale = 1.0 if norm <= limit else limit / norm
-        applied = (force[0] * scale, force[1] * scale)
-        self._limit_speed(*velocity)
-        self.robot.body.force = applied
-        return applied
+        fx, fy = force[0] * scale, force[1] * scale
+        vx, vy = velocity
+        (bx, by), reach = self.robot.base, self.robot.reach
+        dx, dy = position[0] - bx, position[1] - by
+        d = math.hypot(dx, dy)
+        if d >= reach - 1.0:
+            # Stretched out: the joints can neither push nor move the end effector further out.
+            ux, uy = dx / d, dy / d
+            out = fx * ux + fy * uy
+            if out > 0:
+                fx, fy = fx - out * ux, fy - out * uy
+            out = vx * ux + vy * uy
+            if out > 0:
+                vx, vy = vx - out * ux, vy - out * uy
+        self._limit_speed(vx, vy)
+        self.robot.body.force = (fx, fy)
+        return (fx, fy)
 
     def joint_angles(self, wrist_direction: float) -> tuple[float, float, float, float]:
         """Shoulder, elbow, wrist and wrist roll angles (radians) that put the end effector where

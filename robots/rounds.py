@@ -81,7 +81,7 @@ class Lab:
 
     def step(self) -> None:
         """Observe (the learning agent learns from the last step, then decides), execute, report."""
-        self.bus.step = self.maker.step
+        self.bus.step = self.learning.upcoming_step
         self.vision.observe()
         if self.learning.done:
             return

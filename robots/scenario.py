@@ -19,7 +19,7 @@ from core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
 SCENARIOS = ASSETS / "scenarios"
 MOBILE, ARM = "mobile", "arm"
 ROBOT_RADIUS = 5.0
-COORD = 1e5  # no coordinate or size in a scenario may be larger than this
+COORD = 1e5  # the largest arena side: positions and sizes are checked against the arena
 
 
 @dataclass(frozen=True)
@@ -30,18 +30,18 @@ class ArenaSpec:
 
 @dataclass(frozen=True)
 class BoxSpec:
-    width: float = bounded(gt=0, le=COORD, doc="along the box's x axis (the long side)")
-    height: float = bounded(gt=0, le=COORD)
-    x: float = bounded(ge=-COORD, le=COORD)
-    y: float = bounded(ge=-COORD, le=COORD)
+    width: float = bounded(gt=0, doc="along the box's x axis (the long side)")
+    height: float = bounded(gt=0)
+    x: float
+    y: float
     angle_deg: float = bounded(ge=-360, le=360, default=0.0)
 
 
 @dataclass(frozen=True)
 class GoalSpec:
-    x: float = bounded(ge=-COORD, le=COORD)
-    y: float = bounded(ge=-COORD, le=COORD)
-    tolerance: float = bounded(gt=0, le=COORD, default=25.0, doc="a round succeeds within this of the goal")
+    x: float
+    y: float
+    tolerance: float = bounded(gt=0, default=25.0, doc="a round succeeds within this of the goal")
 
 
 @dataclass(frozen=True)
@@ -50,9 +50,9 @@ class RobotEntry:
 
     name: str
     kind: str = bounded(choices=(MOBILE, ARM))
-    x: float = bounded(ge=-COORD, le=COORD, doc="a mobile robot's start, an arm's base")
-    y: float = bounded(ge=-COORD, le=COORD)
-    reach: float | None = bounded(gt=0, le=COORD, default=None, doc="arm only: how far the end effector reaches")
+    x: float = bounded(doc="a mobile robot's start, an arm's base")
+    y: float
+    reach: float | None = bounded(gt=0, default=None, doc="arm only: how far the end effector reaches")
 
     def validate(self) -> None:
         if not self.name or not self.name.replace("-", "").replace("_", "").isalnum():
@@ -67,10 +67,10 @@ class RobotEntry:
 class ObstacleEntry:
     kind: str = bounded(choices=(FIXED, REMOVABLE))
     shape: str = bounded(choices=(CIRCLE, SQUARE))
-    x: float = bounded(ge=-COORD, le=COORD)
-    y: float = bounded(ge=-COORD, le=COORD)
-    radius: float | None = bounded(gt=0, le=COORD, default=None, doc="circles")
-    size: float | None = bounded(gt=0, le=COORD, default=None, doc="squares: the side")
+    x: float
+    y: float
+    radius: float | None = bounded(gt=0, default=None, doc="circles")
+    size: float | None = bounded(gt=0, default=None, doc="squares: the side")
 
     def validate(self) -> None:
         if self.shape == CIRCLE:
@@ -96,8 +96,8 @@ class RandomObstacles:
 
     count: int = bounded(ge=0, le=100, default=0)
     seed: int = bounded(ge=0, le=2**32 - 1, default=0)
-    radius_min: float = bounded(gt=0, le=COORD, default=15.0)
-    radius_max: float = bounded(gt=0, le=COORD, default=35.0)
+    radius_min: float = bounded(gt=0, default=15.0)
+    radius_max: float = bounded(gt=0, default=35.0)
 
     def validate(self) -> None:
         if self.radius_min > self.radius_max:
@@ -109,7 +109,7 @@ class DynamicSpec:
     """Random appearance of removable blocks while a round runs."""
 
     removable_rate_per_1000_steps: float = bounded(ge=0, le=1000, default=0.0)
-    size: float = bounded(gt=0, le=COORD, default=30.0, doc="side of the blocks that appear")
+    size: float = bounded(gt=0, default=30.0, doc="side of the blocks that appear")
 
 
 @dataclass(frozen=True)

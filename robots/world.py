@@ -160,11 +160,9 @@ class SimWorld:
         # Its own collision type lets the contact callback know the robot without a lookup.
         self.space.on_collision(shape.collision_type, BOX_TYPE, post_solve=self._measure_contact, data=robot)
         if entry.kind == ARM:
-            # The end effector starts between the base and the box; a slide joint keeps it in reach.
-            bx, by = self.box.position
-            d = math.hypot(bx - entry.x, by - entry.y)
-            start = min(0.5 * entry.reach, max(d - self.box_radius - 2 * ROBOT_RADIUS, 0.2 * entry.reach))
-            body.position = (entry.x + (bx - entry.x) / d * start, entry.y + (by - entry.y) / d * start)
+            # The end effector starts on the way from the base to the box, as far out as it can
+            # without touching the box; a slide joint keeps it within reach.
+            body.position = self._arm_start(entry)
             reach = pymunk.SlideJoint(self.space.static_body, body, (entry.x, entry.y), (0, 0), 0.0, entry.reach)
             self.space.add(body, shape, reach)
             robot.base, robot.reach = (entry.x, entry.y), entry.reach
@@ -172,6 +170,17 @@ class SimWorld:
             body.position = (entry.x, entry.y)
             self.space.add(body, shape)
         return robot
+
+    def _arm_start(self, entry) -> tuple[float, float]:
+        bx, by = self.box.position
+        d = math.hypot(bx - entry.x, by - entry.y)
+        box = self.box_polygon()
+        for step in range(20, -1, -1):
+            t = 0.5 * entry.reach * step / 20
+            x, y = entry.x + (bx - entry.x) / d * t, entry.y + (by - entry.y) / d * t
+            if not polygons_overlap(outline(CIRCLE, x, y, ROBOT_RADIUS + 2.0), box):
+                return (x, y)
+        return (entry.x, entry.y)
 
     @property
     def box_radius(self) -> float:
@@ -253,8 +262,8 @@ class SimWorld:
         if shape not in (CIRCLE, SQUARE):
             return f"shape must be {CIRCLE} or {SQUARE}, got {shape!r}"
         for name, value in (("x", x), ("y", y), ("size", size)):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                return f"{name} must be a finite number, got {value!r}"
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not _finite(value):
+                return f"{name} must be a finite number, got {_short_repr(value)}"
         if not MIN_OBSTACLE_SIZE <= size <= self.physics.max_obstacle_size:
             return f"size must be in [{MIN_OBSTACLE_SIZE:g}, {self.physics.max_obstacle_size:g}], got {size:g}"
         poly = outline(shape, x, y, size)
@@ -318,6 +327,18 @@ class SimWorld:
         fx, fy = robot.contact_force
         dt = self.physics.dt
         robot.contact_force = (fx - ix / dt, fy - iy / dt)
+
+
+def _finite(value: int | float) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer too large for a float
+        return False
+
+
+def _short_repr(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def obstacle_polygon(o: Obstacle) -> np.ndarray:

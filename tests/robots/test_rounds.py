@@ -1,0 +1,132 @@
+"""Rounds (robots/rounds.py): reproducibility, the step cap, step records, result files."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import statistics
+
+import pytest
+
+from robots.agents import StepRecord
+from robots.rounds import Lab, RoundResult, round_seed, run_rounds, summarize, write_results
+from robots.scenario import load_scenario
+from simtools import scenario_data, with_rounds, write_scenario
+
+CAP = 12
+
+
+@pytest.fixture(scope="module")
+def short(tiny_config):
+    return with_rounds(tiny_config, step_cap=CAP)
+
+
+def _key(results):
+    return [
+        (r.round, r.steps, r.total_reward, r.success, r.frames, [(s.state, s.actions, s.mechanism, s.reward, s.box, s.forces) for s in r.records])
+        for r in results
+    ]
+
+
+def test_same_seed_same_rounds_other_seed_other_rounds(short):
+    scenario = load_scenario("open")
+    a = run_rounds(short, scenario, rounds=2, seed=11)
+    b = run_rounds(short, scenario, rounds=2, seed=11)
+    c = run_rounds(short, scenario, rounds=2, seed=12)
+    assert _key(a) == _key(b)
+    assert [r.total_reward for r in a] != [r.total_reward for r in c]
+    assert _key(a) != _key(c)
+    # rounds of one run are independent draws, not copies
+    assert a[0].records != a[1].records
+
+
+def test_step_cap_ends_the_round_unsuccessfully(short):
+    (result,) = run_rounds(short, load_scenario("paper-8b"), rounds=1, seed=3)
+    assert isinstance(result, RoundResult)
+    assert result.steps == CAP == len(result.records)
+    assert result.success is False
+    assert result.frames >= CAP * short.physics.frames_per_step
+    assert result.total_reward == pytest.approx(sum(r.reward for r in result.records))
+
+
+def test_round_already_at_the_goal_succeeds_at_once(short, tmp_path):
+    data = scenario_data("open")
+    data["goal"] = {"x": 160, "y": 130, "tolerance": 25}
+    (result,) = run_rounds(short, load_scenario(str(write_scenario(tmp_path, data))), rounds=1, seed=0)
+    assert (result.steps, result.success, result.total_reward) == (0, True, 0.0)
+
+
+def test_step_records_hold_state_actions_mechanism_reward_box_and_forces(short):
+    scenario = load_scenario("open")
+    lab = Lab(short, scenario, round_seed(5, 0))
+    result = lab.run()
+    records = result.records
+    assert len(records) == CAP
+    n_actions = lab.maker.actions.n_push + 2  # pushes, then sweep and hold
+    n_states = short.state.n_theta * 2**short.state.n_sectors
+    goal = (scenario.goal.x, scenario.goal.y)
+    previous = (scenario.box.x, scenario.box.y)
+    for k, r in enumerate(records):
+        assert isinstance(r, StepRecord)
+        assert r.step == k
+        assert isinstance(r.state, int) and 0 <= r.state < n_states
+        assert len(r.actions) == 2 and all(isinstance(a, int) and 0 <= a < n_actions for a in r.actions)
+        assert r.mechanism in ("rl", "ga")
+        # eq. 2 (our reading): r = D(t-1) - D(t)
+        expected = math.dist(previous, goal) - math.dist(r.box[:2], goal)
+        assert r.reward == pytest.approx(expected, abs=1e-9)
+        previous = r.box[:2]
+        assert len(r.box) == 3 and all(math.isfinite(v) for v in r.box)
+        assert len(r.forces) == 2 and all(f >= 0 for f in r.forces)
+    assert {r.mechanism for r in records} == {"rl", "ga"}  # with p(RL) = 0.7 both show up in 12 steps
+    assert max(max(r.forces) for r in records) > 10  # the robots did push
+    # the last record is the world as it ended, and the rewards add up to the distance gained
+    x, y, a = lab.sim.world.box_pose()
+    assert records[-1].box == pytest.approx((x, y, a))
+    assert result.total_reward == pytest.approx(math.dist((scenario.box.x, scenario.box.y), goal) - math.dist((x, y), goal))
+    # the forces are the robots' reported mean pushes over the last step
+    last_feedback = {}
+    for m in lab.bus.log:
+        if m.kind == "feedback" and m.recipient == "learning":
+            last_feedback[m.payload.name] = m.payload.mean_force_on_box
+    assert records[-1].forces == pytest.approx(tuple(math.hypot(*last_feedback[n]) for n in ("r1", "r2")))
+
+
+@pytest.mark.parametrize("rl_probability, mechanisms", [(1.0, {"rl"}), (0.0, {"ga"})])
+def test_mechanism_follows_the_arbitrator(short, rl_probability, mechanisms):
+    config = dataclasses.replace(short, arbitration=dataclasses.replace(short.arbitration, rl_probability=rl_probability))
+    (result,) = run_rounds(with_rounds(config, step_cap=5), load_scenario("open"), rounds=1, seed=1)
+    assert {r.mechanism for r in result.records} == mechanisms
+
+
+def test_write_results_files(tmp_path, short):
+    results = run_rounds(short, load_scenario("open"), rounds=3, seed=2)
+    fake = RoundResult(3, 4, -1.25, True, 100, ())
+    results.append(fake)
+    out = tmp_path / "out" / "nested"
+    write_results(out, results, extra={"scenario": "open"})
+
+    with open(out / "rounds.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["round", "steps", "total_reward", "success"]
+    assert len(rows) == 1 + len(results)
+    for row, r in zip(rows[1:], results):
+        assert int(row[0]) == r.round and int(row[1]) == r.steps
+        assert float(row[2]) == pytest.approx(r.total_reward, abs=1e-6)
+        assert row[3] in ("0", "1", "True", "False", "true", "false")
+        assert (row[3] in ("1", "True", "true")) == r.success
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert {"rounds", "success_rate", "steps", "reward"} <= set(summary)
+    assert set(summary["steps"]) >= {"mean", "median", "std"} and "mean" in summary["reward"]
+    steps = [r.steps for r in results]
+    assert summary["rounds"] == 4
+    assert summary["success_rate"] == pytest.approx(sum(r.success for r in results) / 4)
+    assert summary["steps"]["mean"] == pytest.approx(statistics.mean(steps))
+    assert summary["steps"]["median"] == pytest.approx(statistics.median(steps))
+    assert summary["steps"]["std"] in (pytest.approx(statistics.pstdev(steps)), pytest.approx(statistics.stdev(steps)))
+    assert summary["reward"]["mean"] == pytest.approx(statistics.mean(r.total_reward for r in results))
+    assert summary["scenario"] == "open"
+    assert summarize(results) == {k: v for k, v in summary.items() if k != "scenario"}

@@ -1,0 +1,485 @@
+"""The simulated world (robots/world.py, SPEC 1): live obstacle changes, random blocks, floor friction.
+
+Everything runs in the real pymunk world; the tests look at it through its public readings
+(``obstacles()``, ``view()``, ``box_pose()``) and through pymunk queries on its space.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pymunk
+import pytest
+
+from robots.drivers import HoldCommand
+from robots.rounds import Lab, round_seed
+from robots.scenario import ROBOT_RADIUS, load_scenario
+from robots.world import Refused, SimWorld
+from simtools import (
+    ALL_SHAPES,
+    SHIPPED,
+    circle_rectangle_gap,
+    distance_to_box,
+    make_sim,
+    side_push,
+    square_corners,
+    with_physics,
+)
+
+HH = 40.0  # half the box's short side
+LEFT_PUSHERS = (side_push((-60, -2 / 3 * HH), (1, 0), 60.0), side_push((-60, 2 / 3 * HH), (1, 0), 60.0))
+
+
+def new_world(config, name="paper-8b", seed=0) -> SimWorld:
+    return SimWorld(load_scenario(name), config.physics, np.random.default_rng(seed))
+
+
+def snapshot(world: SimWorld):
+    """Everything a live change could alter: obstacles, bodies, their poses, the space's contents."""
+    space = world.space
+    return (
+        world.obstacles(),
+        world.view(),
+        world.box_pose(),
+        tuple(r.position for r in world.robots),
+        len(space.bodies),
+        len(space.shapes),
+        len(space.constraints),
+        tuple(sorted((round(b.position.x, 9), round(b.position.y, 9)) for b in space.bodies)),
+    )
+
+
+def hit(world: SimWorld, point):
+    """The shape of the world at a point, or None."""
+    info = world.space.point_query_nearest(point, 0.0, ALL_SHAPES)
+    return None if info is None or info.distance > 0 else info.shape
+
+
+# -- adding, removing, moving ------------------------------------------------------------------
+
+
+def test_added_post_appears_in_obstacles_view_and_physics(paper_config):
+    world = new_world(paper_config)
+    before = world.obstacles()
+    assert hit(world, (600, 200)) is None
+    oid = world.add_obstacle("fixed", "circle", 600, 200, 20)
+    assert oid not in [o.id for o in before]
+    added = [o for o in world.obstacles() if o.id == oid]
+    assert len(added) == 1
+    o = added[0]
+    assert (o.kind, o.shape, o.x, o.y, o.size) == ("fixed", "circle", 600.0, 200.0, 20.0)
+    assert world.obstacles()[: len(before)] == before
+    assert o in world.view().obstacles
+    shape = hit(world, (600, 200))
+    assert shape is not None and shape.body.body_type == pymunk.Body.STATIC
+    assert hit(world, (600 + 19.5, 200)) is shape and hit(world, (600 + 20.5, 200)) is None
+
+
+def test_added_block_is_a_dynamic_body_of_block_mass(paper_config):
+    world = new_world(paper_config)
+    oid = world.add_obstacle("removable", "square", 650, 120, 24)
+    o = next(o for o in world.obstacles() if o.id == oid)
+    assert (o.kind, o.shape, o.size) == ("removable", "square", 24.0)
+    shape = hit(world, (650, 120))
+    assert shape is not None and shape.body.body_type == pymunk.Body.DYNAMIC
+    assert shape.body.mass == pytest.approx(paper_config.physics.block_mass)
+    assert hit(world, (650 + 11.5, 120 + 11.5)) is shape  # a square, not a disc
+    assert o in world.view().obstacles
+
+
+def test_removed_obstacle_is_gone_from_everything(paper_config):
+    world = new_world(paper_config)
+    start = snapshot(world)
+    oid = world.add_obstacle("fixed", "square", 600, 200, 30)
+    world.remove_obstacle(oid)
+    assert oid not in [o.id for o in world.obstacles()]
+    assert hit(world, (600, 200)) is None
+    assert snapshot(world) == start
+    # a scenario obstacle can be removed too
+    world.remove_obstacle(3)
+    assert 3 not in [o.id for o in world.obstacles()] and hit(world, (592, 433)) is None
+    assert all(o.id != 3 for o in world.view().obstacles)
+
+
+def test_moved_obstacle_is_at_its_new_place_only(paper_config):
+    world = new_world(paper_config)
+    world.move_obstacle(0, 600, 200)
+    o = next(o for o in world.obstacles() if o.id == 0)
+    assert (o.x, o.y) == (600.0, 200.0)
+    assert hit(world, (600, 200)) is not None and hit(world, (268, 339)) is None
+    world.move_obstacle(3, 620, 120)  # the removable block
+    b = next(o for o in world.obstacles() if o.id == 3)
+    assert (b.x, b.y) == (620.0, 120.0)
+    body = hit(world, (620, 120)).body
+    assert tuple(body.velocity) == (0.0, 0.0)
+    for _ in range(30):
+        world.step()
+    b = next(o for o in world.obstacles() if o.id == 3)
+    assert (b.x, b.y) == pytest.approx((620.0, 120.0), abs=1e-9)  # friction: it stays put
+
+
+def test_ids_are_not_reused(paper_config):
+    world = new_world(paper_config)
+    a = world.add_obstacle("fixed", "circle", 600, 200, 20)
+    world.remove_obstacle(a)
+    b = world.add_obstacle("fixed", "circle", 600, 200, 20)
+    assert b != a
+
+
+def _push_box_right(config, setup, periods):
+    """Two robots push the open scenario's box towards +x; returns the world after ``periods``."""
+    sim = make_sim(config, load_scenario("open"))
+    setup(sim.world)
+    for driver, command in zip(sim.drivers, LEFT_PUSHERS):
+        driver.send(command)
+    for _ in range(periods):
+        sim.run_period(config.rounds.approach_max_frames, config.rounds.sweep_max_frames)
+    return sim.world
+
+
+def test_dropped_post_stops_the_pushed_box(paper_config):
+    free = _push_box_right(paper_config, lambda w: None, 40)
+    assert free.box_pose()[0] > 210  # without the post the box travels well past x = 210
+    blocked = _push_box_right(paper_config, lambda w: w.add_obstacle("fixed", "circle", 265, 120, 20), 40)
+    x, y, _ = blocked.box_pose()
+    # right side of the box (x + 60 when unrotated) never passes the post's left edge at 245
+    assert x < 245 - 60 + 5
+    assert x > 175  # it did get pushed up to the post
+    post = next(o for o in blocked.obstacles() if o.kind == "fixed")
+    assert (post.x, post.y) == (265, 120)
+    pose = blocked.box_pose()
+    assert circle_rectangle_gap((post.x, post.y), post.size, pose, blocked.box_size) > -1.0
+
+
+def test_dropped_block_is_pushed_along_by_the_box(paper_config):
+    world = _push_box_right(paper_config, lambda w: w.add_obstacle("removable", "square", 240, 120, 20), 40)
+    block = next(o for o in world.obstacles() if o.kind == "removable")
+    assert block.x > 250  # it moved with the box
+    assert world.box_pose()[0] > 190
+
+
+# -- refusals ------------------------------------------------------------------------------------
+
+REFUSED_ADDS = [
+    ("outside", ("fixed", "circle", -50, 200, 20), "outside"),
+    ("partly outside", ("fixed", "circle", 5, 200, 20), "outside"),
+    ("beyond the top", ("removable", "square", 500, 695, 20), "outside"),
+    ("on the box", ("fixed", "circle", 200, 120, 20), "box"),
+    ("touching into the box", ("removable", "square", 150, 166, 20), "box"),
+    ("on robot r1", ("fixed", "circle", 150, 45, 8), "r1"),
+    ("on robot r2", ("removable", "square", 80, 130, 10), "r2"),
+    ("on obstacle 0", ("fixed", "circle", 268, 339, 10), "obstacle 0"),
+    ("on the block", ("fixed", "square", 600, 440, 20), "obstacle 3"),
+    ("nan x", ("fixed", "circle", float("nan"), 200, 20), "x"),
+    ("inf y", ("fixed", "circle", 600, float("inf"), 20), "y"),
+    ("-inf size", ("fixed", "circle", 600, 200, float("-inf")), "size"),
+    ("nan size", ("fixed", "circle", 600, 200, float("nan")), "size"),
+    ("bool x", ("fixed", "circle", True, 200, 20), "x"),
+    ("bool size", ("fixed", "circle", 600, 200, True), "size"),
+    ("string x", ("fixed", "circle", "600", 200, 20), "x"),
+    ("None size", ("fixed", "circle", 600, 200, None), "size"),
+    ("list y", ("fixed", "circle", 600, [200], 20), "y"),
+    ("size 0", ("fixed", "circle", 600, 200, 0), "size"),
+    ("negative size", ("fixed", "circle", 600, 200, -5), "size"),
+    ("tiny size", ("fixed", "square", 600, 200, 1e-300), "size"),
+    ("size above max_obstacle_size", ("fixed", "circle", 600, 200, 151), "size"),
+    ("absurd size", ("removable", "square", 600, 200, 1e300), "size"),
+    ("huge integer x", ("fixed", "circle", 10**400, 200, 20), "x"),
+    ("huge integer size", ("fixed", "circle", 600, 200, 10**400), "size"),
+    ("unknown kind", ("lava", "circle", 600, 200, 20), "kind"),
+    ("no kind", (None, "circle", 600, 200, 20), "kind"),
+    ("unknown shape", ("fixed", "triangle", 600, 200, 20), "shape"),
+    ("unhashable shape", ("fixed", ["circle"], 600, 200, 20), "shape"),
+]
+
+
+def _check_refused(world, call, reason_word):
+    before = snapshot(world)
+    with pytest.raises(Refused) as info:
+        call()
+    reason = str(info.value)
+    assert reason and "\n" not in reason
+    assert reason_word.lower() in reason.lower(), reason
+    assert snapshot(world) == before
+    return reason
+
+
+def _still_works(config, world, ops):
+    """The world steps on, nothing moves while nobody pushes, and the next valid add gets the id a
+    fresh world gives after the same valid operations."""
+    pose = world.box_pose()
+    for _ in range(30):
+        world.step()
+    assert world.box_pose() == pytest.approx(pose, abs=1e-9)
+    fresh = new_world(config)
+    for op in ops:
+        op(fresh)
+    assert world.add_obstacle("fixed", "circle", 820, 120, 15) == fresh.add_obstacle("fixed", "circle", 820, 120, 15)
+
+
+@pytest.mark.parametrize("label, args, reason_word", REFUSED_ADDS, ids=[r[0] for r in REFUSED_ADDS])
+def test_invalid_add_is_refused_and_changes_nothing(paper_config, label, args, reason_word):
+    world = new_world(paper_config)
+    _check_refused(world, lambda: world.add_obstacle(*args), reason_word)
+    _still_works(paper_config, world, [])
+
+
+REFUSED_IDS = [("unknown id", 99), ("negative id", -1), ("string id", "1"), ("float id", 1.0), ("bool id", True), ("None id", None), ("huge id", 2**80)]
+
+
+@pytest.mark.parametrize("label, oid", REFUSED_IDS, ids=[r[0] for r in REFUSED_IDS])
+def test_remove_with_a_bad_id_is_refused(paper_config, label, oid):
+    world = new_world(paper_config)
+    _check_refused(world, lambda: world.remove_obstacle(oid), "id")
+    _still_works(paper_config, world, [])
+
+
+@pytest.mark.parametrize("label, oid", REFUSED_IDS, ids=[r[0] for r in REFUSED_IDS])
+def test_move_with_a_bad_id_is_refused(paper_config, label, oid):
+    world = new_world(paper_config)
+    _check_refused(world, lambda: world.move_obstacle(oid, 600, 200), "id")
+    _still_works(paper_config, world, [])
+
+
+REFUSED_MOVES = [
+    ("onto the box", 0, (150, 120), "box"),
+    ("onto robot r1", 0, (150, 40), "r1"),
+    ("onto another obstacle", 0, (400, 165), "obstacle 1"),
+    ("block onto a post", 3, (705, 450), "obstacle 4"),
+    ("out of the arena", 0, (960, 300), "outside"),
+    ("partly out", 5, (930, 250), "outside"),
+    ("nan", 0, (float("nan"), 300), "x"),
+    ("inf", 3, (600, float("inf")), "y"),
+    ("bool", 0, (True, 300), "x"),
+    ("string", 0, ("600", 300), "x"),
+    ("huge integer", 0, (10**400, 300), "x"),
+]
+
+
+@pytest.mark.parametrize("label, oid, where, reason_word", REFUSED_MOVES, ids=[r[0] for r in REFUSED_MOVES])
+def test_invalid_move_is_refused_and_the_obstacle_stays(paper_config, label, oid, where, reason_word):
+    world = new_world(paper_config)
+    _check_refused(world, lambda: world.move_obstacle(oid, *where), reason_word)
+    _still_works(paper_config, world, [])
+
+
+def test_obstacle_cap_refuses_and_changes_nothing(paper_config):
+    config = with_physics(paper_config, max_obstacles=9)  # paper-8b has 8
+    world = new_world(config)
+    first = world.add_obstacle("fixed", "circle", 600, 200, 20)
+    assert len(world.obstacles()) == 9
+    reason = _check_refused(world, lambda: world.add_obstacle("fixed", "circle", 820, 120, 15), "too many")
+    assert "9" in reason
+    assert world.appear_random_block(20) is None
+    assert len(world.obstacles()) == 9
+    # removing one makes room again
+    world.remove_obstacle(first)
+    world.add_obstacle("fixed", "circle", 820, 120, 15)
+    assert len(world.obstacles()) == 9
+
+
+def test_refusals_in_a_row_leave_a_working_world(paper_config):
+    world = new_world(paper_config)
+    start = snapshot(world)
+    for label, args, _ in REFUSED_ADDS:
+        if label.startswith("huge"):
+            continue  # tested on their own above
+        try:
+            world.add_obstacle(*args)
+        except Refused:
+            pass
+        except Exception as err:  # noqa: BLE001 - report which request broke the API
+            pytest.fail(f"{label}: {type(err).__name__}: {err}")
+    assert snapshot(world) == start
+
+
+# -- the world at rest ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_no_robot_starts_on_the_box(paper_config, name):
+    world = new_world(paper_config, name)
+    for robot in world.robots:
+        assert distance_to_box(world, robot.position) >= ROBOT_RADIUS, (robot.name, robot.position)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_idle_world_stays_at_rest(paper_config, name):
+    """Nobody is told to push: the box must not move (every driver holds where it starts)."""
+    sim = make_sim(paper_config, load_scenario(name))
+    start = sim.world.box_pose()
+    for driver in sim.drivers:
+        driver.send(HoldCommand(driver.robot.position))
+    sim.run_period(0, 1)
+    for _ in range(7):
+        sim.run_period(0, 1)
+    assert sim.world.box_pose() == pytest.approx(start, abs=1e-6)
+
+
+# -- random appearance of removable blocks ------------------------------------------------------------
+
+
+def _dynamic(rate: float, name="paper-8b"):
+    sc = load_scenario(name)
+    return dataclasses.replace(sc, dynamic=dataclasses.replace(sc.dynamic, removable_rate_per_1000_steps=rate))
+
+
+def _drops(config, scenario, seed, calls):
+    sim = make_sim(config, scenario, seed)
+    ids = [sim.maybe_drop_block() for _ in range(calls)]
+    return sim, ids
+
+
+def test_blocks_appear_at_free_spots_at_a_high_rate(paper_config):
+    scenario = _dynamic(1000)  # one per step
+    sim, ids = _drops(paper_config, scenario, 5, 12)
+    world = sim.world
+    assert None not in ids and len(set(ids)) == 12
+    existing = [o for o in world.obstacles() if o.id not in ids]
+    new = [o for o in world.obstacles() if o.id in ids]
+    assert len(new) == 12
+    size = scenario.dynamic.size
+    for i, b in enumerate(new):
+        assert (b.kind, b.shape, b.size) == ("removable", "square", size)
+        corners = square_corners(b.x, b.y, b.size)
+        assert (corners >= 0).all() and (corners[:, 0] <= world.width).all() and (corners[:, 1] <= world.height).all()
+        # free: off the box, the robots and every other obstacle
+        assert min(distance_to_box(world, c) for c in corners) > 0 and distance_to_box(world, (b.x, b.y)) > 0.5 * b.size
+        for r in world.robots:
+            assert circle_rectangle_gap(r.position, ROBOT_RADIUS, (b.x, b.y, 0.0), (b.size, b.size)) > 0
+        for o in existing + new[:i]:
+            if o.shape == "circle":
+                assert circle_rectangle_gap((o.x, o.y), o.size, (b.x, b.y, 0.0), (b.size, b.size)) > 0
+            else:  # both squares unrotated: separated along x or along y
+                reach = 0.5 * (b.size + o.size)
+                assert abs(b.x - o.x) >= reach or abs(b.y - o.y) >= reach
+        assert hit(world, (b.x, b.y)) is not None  # the physics sees it
+    assert [o for o in world.view().obstacles if o.id in ids] == new
+
+
+def test_block_appearance_is_deterministic_for_a_seed(paper_config):
+    scenario = _dynamic(400)
+    a, ids_a = _drops(paper_config, scenario, 11, 60)
+    b, ids_b = _drops(paper_config, scenario, 11, 60)
+    c, ids_c = _drops(paper_config, scenario, 12, 60)
+    assert ids_a == ids_b
+    assert a.world.obstacles() == b.world.obstacles()
+    assert a.world.obstacles() != c.world.obstacles()
+    dropped = sum(i is not None for i in ids_a)
+    assert 10 <= dropped <= 40  # about 0.4 per step
+
+
+def test_no_blocks_at_rate_zero_and_never_above_the_cap(paper_config):
+    _, ids = _drops(paper_config, _dynamic(0), 1, 200)
+    assert ids == [None] * 200
+    sim, ids = _drops(paper_config, _dynamic(1000), 1, 60)
+    assert len(sim.world.obstacles()) <= paper_config.physics.max_obstacles
+
+
+# -- floor friction -------------------------------------------------------------------------------------
+
+
+def _box_speed(world):
+    return world.box.velocity.length
+
+
+@pytest.mark.parametrize("force, moves", [(30, False), (60, False), (79, False), (81, True), (120, True)])
+def test_coulomb_threshold_of_the_box(paper_config, force, moves):
+    """A constant force on the box: below box_friction_force (80) it does not move at all."""
+    world = new_world(paper_config, "open")
+    for _ in range(120):
+        world.box.force = (float(force), 0.0)
+        world.step()
+    moved = world.box_pose()[0] - 150.0
+    if moves:
+        assert moved > 0.1
+    else:
+        assert moved == pytest.approx(0.0, abs=1e-9) and _box_speed(world) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_one_robot_at_f_high_does_not_slide_the_box(paper_config):
+    sim = make_sim(paper_config, load_scenario("open"))
+    sim.drivers[1].send(side_push((-60, 0), (1, 0), 60.0))  # r2 starts on the left of the box
+    rounds = paper_config.rounds
+    for _ in range(8):
+        sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames)
+    assert sim.drivers[1].phase == "push"
+    mid = sim.world.box_pose()
+    for _ in range(8):  # two more seconds of pushing
+        sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames)
+    end = sim.world.box_pose()
+    assert math.dist(mid[:2], end[:2]) < 0.25
+    assert math.dist(end[:2], (150, 120)) < 3.0  # at most the nudge of the first contact
+
+
+def test_two_robots_at_f_high_slide_the_box_at_the_friction_limited_speed(paper_config):
+    sim = make_sim(paper_config, load_scenario("open"))
+    for driver, command in zip(sim.drivers, LEFT_PUSHERS):
+        driver.send(command)
+    rounds = paper_config.rounds
+    for _ in range(8):
+        sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames)
+    x0 = sim.world.box_pose()[0]
+    for _ in range(8):
+        sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames)
+    speed = (sim.world.box_pose()[0] - x0) / (8 * 15 * paper_config.physics.dt)
+    # (2 * 60 - 80) / (m * drag), drag = -ln(floor_damping): about 7.9 units/s. Without Coulomb
+    # friction it would be about 24.
+    p = paper_config.physics
+    expected = (2 * 60 - p.box_friction_force) / (p.box_mass * -math.log(p.floor_damping))
+    assert speed == pytest.approx(expected, rel=0.2)
+
+
+@pytest.mark.parametrize("what", ["box", "block"])
+def test_friction_stops_a_sliding_body_completely(paper_config, what):
+    world = new_world(paper_config, "open")
+    if what == "box":
+        body = world.box
+        body.velocity, body.angular_velocity = (100.0, 0.0), 2.0
+    else:
+        world.add_obstacle("removable", "square", 500, 400, 20)
+        body = hit(world, (500, 400)).body
+        body.velocity = (0.0, 80.0)
+    dt = paper_config.physics.dt
+    stopped_at = None
+    for frame in range(int(3.0 / dt)):
+        world.step()
+        if body.velocity.length == 0.0 and body.angular_velocity == 0.0:
+            stopped_at = frame
+            break
+    # viscous damping alone would still leave 100 * 0.08**3 = 0.05 units/s after 3 s
+    assert stopped_at is not None
+    at = tuple(body.position)
+    for _ in range(60):
+        world.step()
+    assert tuple(body.position) == pytest.approx(at, abs=1e-12)
+
+
+# -- live changes while a round runs ----------------------------------------------------------------------
+
+
+def test_operator_drop_shows_in_the_next_world_state(tiny_config):
+    lab = Lab(tiny_config, load_scenario("open"), round_seed(0, 0))
+    lab.step()
+    x, y, _ = lab.sim.world.box_pose()
+    code_before = lab.maker.encoder.encode(lab.sim.world.view()).code
+    oid = lab.sim.world.add_obstacle("fixed", "circle", x, y + 40 + 30, 15)  # just above the box
+    lab.step()
+    states = [m for m in lab.bus.log if m.kind == "world_state"]
+    assert any(o.id == oid for o in states[-1].payload.obstacles)
+    assert "1 obstacles" in states[-1].summary
+    obs = lab.learning.decision.observation
+    assert obs.code != code_before and obs.nearest_obstacle is not None
+
+
+def test_blocks_appear_while_a_round_runs(tiny_config):
+    scenario = _dynamic(1000, "open")
+    lab = Lab(tiny_config, scenario, round_seed(0, 0))
+    for _ in range(5):
+        lab.step()
+    blocks = [o for o in lab.sim.world.obstacles() if o.kind == "removable"]
+    assert len(blocks) == 5
+    last_state = [m for m in lab.bus.log if m.kind == "world_state"][-1].payload
+    assert len([o for o in last_state.obstacles if o.kind == "removable"]) == 4  # seen before the 5th drop
