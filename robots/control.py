@@ -167,9 +167,12 @@ class HybridController:
         force fed forward), position held across it (PD)."""
         error = desired - measured
         ki = self.config.force_ki
-        # Anti-windup: the integral alone may not ask for more than the drive can give.
-        limit = self.max_force / ki if ki > 0 else 0.0
-        self.force_integral = min(max(self.force_integral + error * self.dt, -limit), limit)
+        # Integrate only while in steady contact: the impact of arriving at the box (a spike far
+        # above the desired force) or a lost contact must not wind the integral up.
+        if abs(error) < 0.5 * desired:
+            # Anti-windup: the integral alone may not ask for more than the drive can give.
+            limit = self.max_force / ki if ki > 0 else 0.0
+            self.force_integral = min(max(self.force_integral + error * self.dt, -limit), limit)
         along = desired + self.config.force_kp * error + ki * self.force_integral
         px, py = self.position_force(position, velocity, target, selection)
         dx, dy = selection.force_direction

@@ -171,7 +171,9 @@ class SimDriver(RobotDriver):
             self.phase = APPROACH
             self.controller.reset_force_loop()
         if self.phase == APPROACH:
-            if distance <= self.control.contact_tolerance:
+            # At the contact point and nearly at rest: arriving fast would hit the box.
+            settled = math.hypot(*velocity) <= 0.5 * self.control.contact_tolerance * self.control.position_bandwidth
+            if distance <= self.control.contact_tolerance and settled:
                 self.phase = PUSH
             else:
                 # Step one: around the box to the entry of a lane along the normal, then in.
