@@ -134,29 +134,21 @@ class Scenario:
             raise ConfigError("box", "must lie inside the arena")
         if not (0 <= self.goal.x <= w and 0 <= self.goal.y <= h):
             raise ConfigError("goal", f"must lie inside the arena, got ({self.goal.x:g}, {self.goal.y:g})")
-        bodies: list[tuple[str, str, float, float, float]] = []  # path, shape, x, y, size
-        for i, o in enumerate(self.obstacles):
-            path = f"obstacles[{i}]"
-            poly = outline(o.shape, o.x, o.y, o.extent)
+        placed: list[tuple[str, np.ndarray]] = []  # path, outline
+        bodies = [(f"obstacles[{i}]", o.shape, o.x, o.y, o.extent) for i, o in enumerate(self.obstacles)]
+        bodies += [(f"robots[{i}]", CIRCLE, r.x, r.y, ROBOT_RADIUS) for i, r in enumerate(self.robots)]
+        for path, shape, x, y, size in bodies:
+            poly = outline(shape, x, y, size)
             if not _inside(poly, w, h):
                 raise ConfigError(path, "must lie inside the arena")
             if polygons_overlap(poly, box):
                 raise ConfigError(path, "overlaps the box")
-            for other, shape, x, y, size in bodies:
-                if polygons_overlap(poly, outline(shape, x, y, size)):
+            for other, other_poly in placed:
+                if polygons_overlap(poly, other_poly):
                     raise ConfigError(path, f"overlaps {other}")
-            bodies.append((path, o.shape, o.x, o.y, o.extent))
+            placed.append((path, poly))
         for i, r in enumerate(self.robots):
             path = f"robots[{i}]"
-            disc = outline(CIRCLE, r.x, r.y, ROBOT_RADIUS)
-            if not _inside(disc, w, h):
-                raise ConfigError(path, "must lie inside the arena")
-            if polygons_overlap(disc, box):
-                raise ConfigError(path, "overlaps the box")
-            for other, shape, x, y, size in bodies:
-                if polygons_overlap(disc, outline(shape, x, y, size)):
-                    raise ConfigError(path, f"overlaps {other}")
-            bodies.append((path, CIRCLE, r.x, r.y, ROBOT_RADIUS))
             if r.kind == ARM and math.hypot(self.box.x - r.x, self.box.y - r.y) > r.reach:
                 raise ConfigError(f"{path}.reach", f"must reach the box, got {r.reach:g}")
 
