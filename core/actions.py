@@ -102,14 +102,6 @@ class ActionSet:
         m[self.sweep, self.hold] = False  # after a sweep, hold is the only choice
         return m
 
-    def name(self, action: int) -> str:
-        if action == self.sweep:
-            return "sweep"
-        if action == self.hold:
-            return "hold"
-        p = self.pushes[action]
-        return f"push(alpha={math.degrees(p.alpha):.1f}, beta={math.degrees(p.beta):.0f}, F={p.force:g})"
-
     def available(self, prefix: tuple[int, ...], sweep_ok: bool) -> np.ndarray:
         """D_i as a boolean mask: L_i minus everything that conflicts with the predecessors' ``prefix``.
 

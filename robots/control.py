@@ -179,11 +179,6 @@ class HybridController:
         return px + along * dx, py + along * dy
 
 
-def clip_force(force: tuple[float, float], limit: float) -> tuple[float, float]:
-    norm = math.hypot(force[0], force[1])
-    return force if norm <= limit else (force[0] * limit / norm, force[1] * limit / norm)
-
-
 def path_waypoint(start, goal, box_pose, box_size, *, clearance: float, radius: float, bounds) -> tuple[float, float] | None:
     """The next point to head for on the way from ``start`` to ``goal`` without touching the box.
 
