@@ -36,7 +36,7 @@ def _check_config(args: argparse.Namespace) -> int:
 
 def _serve(args: argparse.Namespace) -> int:
     load_lab_config(args.config)
-    print("pushlab serve: the browser console is not built yet; the learning core is ready (see README).")
+    print("pushlab serve: the browser console is not built yet; rounds run headless with `pushlab run` (see README).")
     return 0
 
 
