@@ -66,23 +66,26 @@ class ArmDrive(Drive):
     (the world's slide joint enforces the reach)."""
 
     def exert(self, force, position, velocity):
-        limit = self.physics.robot_max_force
+        p = self.physics
         norm = math.hypot(force[0], force[1])
-        scale = 1.0 if norm <= limit else limit / norm
+        scale = 1.0 if norm <= p.robot_max_force else p.robot_max_force / norm
         fx, fy = force[0] * scale, force[1] * scale
         vx, vy = velocity
         (bx, by), reach = self.robot.base, self.robot.reach
         dx, dy = position[0] - bx, position[1] - by
         d = math.hypot(dx, dy)
-        if d >= reach - 1.0:
-            # Stretched out: the joints can neither push nor move the end effector further out.
-            ux, uy = dx / d, dy / d
-            out = fx * ux + fy * uy
-            if out > 0:
-                fx, fy = fx - out * ux, fy - out * uy
-            out = vx * ux + vy * uy
-            if out > 0:
-                vx, vy = vx - out * ux, vy - out * uy
+        ux, uy = (dx / d, dy / d) if d > 1e-9 else (0.0, 0.0)
+        # The joints cannot stretch the arm beyond its reach: near it, no outward push, and
+        # no faster outward motion than stops at the reach by the end of the frame (with
+        # what this frame's force adds).
+        out_force = fx * ux + fy * uy
+        if out_force > 0 and d >= reach - 1.0:
+            fx, fy = fx - out_force * ux, fy - out_force * uy
+            out_force = 0.0
+        room = max(reach - 1.0 - d, 0.0) / p.dt - max(out_force, 0.0) / p.robot_mass * p.dt
+        out_speed = vx * ux + vy * uy
+        if out_speed > room:
+            vx, vy = vx - (out_speed - max(room, 0.0)) * ux, vy - (out_speed - max(room, 0.0)) * uy
         self._limit_speed(vx, vy)
         self.robot.body.force = (fx, fy)
         return (fx, fy)

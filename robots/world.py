@@ -164,6 +164,7 @@ class SimWorld:
             # without touching the box; a slide joint keeps it within reach.
             body.position = self._arm_start(entry)
             reach = pymunk.SlideJoint(self.space.static_body, body, (entry.x, entry.y), (0, 0), 0.0, entry.reach)
+            reach.error_bias = 1e-9  # a stretched arm gives way by almost nothing
             self.space.add(body, shape, reach)
             robot.base, robot.reach = (entry.x, entry.y), entry.reach
         else:

@@ -52,9 +52,9 @@ physics:                    # the simulated floor (SPEC 1); units, seconds
   floor_damping: 0.08       # share of velocity kept after 1 s: two robots at F_high move the box ~8 units/s
   rail_gap: 12              # a rail keeps the box a robot's width off the walls
   robot_mass: 1.0
-  robot_max_force: 400
-  robot_max_speed: 500
-  robot_turn_rate: 15.0     # rad/s
+  robot_max_force: 1000
+  robot_max_speed: 1000
+  robot_turn_rate: 30.0     # rad/s
   max_obstacles: 40
   max_obstacle_size: 150
 
