@@ -28,6 +28,7 @@ class ControlConfig:
     damping_ratio: float = bounded(gt=0, le=5, doc="of the position loop")
     force_kp: float = bounded(ge=0, le=10, doc="proportional gain of the force loop (per unit force error)")
     force_ki: float = bounded(ge=0, le=100, doc="integral gain of the force loop, 1/s")
+    lateral_ratio: float = bounded(ge=0, le=10, doc="pushing, the position loop across the push asks for at most this share of the push force")
     rls_forgetting: float = bounded(gt=0.5, le=1, doc="forgetting factor of the model identification")
     clearance: float = bounded(gt=0, le=100, doc="how far around the box robots travel to a new contact point")
     contact_tolerance: float = bounded(gt=0, le=20, doc="distance from the contact point at which pushing starts")
@@ -122,11 +123,12 @@ class HybridController:
         self.force_integral = 0.0
         self._last_velocity: tuple[float, float] | None = None
         self._last_applied = (0.0, 0.0)
+        self._gains = self._tuned_gains()
 
     def reset_force_loop(self) -> None:
         self.force_integral = 0.0
 
-    def gains(self) -> tuple[float, float]:
+    def _tuned_gains(self) -> tuple[float, float]:
         """PD gains from the identified model: both poles at the bandwidth for damping ratio 1."""
         w, z = self.config.position_bandwidth, self.config.damping_ratio
         m = self.model.mass
@@ -145,6 +147,7 @@ class HybridController:
         acceleration = ((velocity[0] - last[0]) * ux + (velocity[1] - last[1]) * uy) / self.dt
         speed = velocity[0] * ux + velocity[1] * uy
         self.model.update(acceleration, speed, norm + contact_on_robot[0] * ux + contact_on_robot[1] * uy)
+        self._gains = self._tuned_gains()
 
     def applied(self, force: tuple[float, float]) -> None:
         """What the drive really exerted this frame (after its limits)."""
@@ -153,7 +156,7 @@ class HybridController:
     def position_force(self, position, velocity, target, selection: Selection = HOLD_ALL) -> tuple[float, float]:
         """PD on the position-controlled directions: F = Lambda (Kp e - Kd v), with the error
         capped so that the approach speed stays within the robot's top speed (Kp e_max = Kd v_max)."""
-        kp, kd = self.gains()
+        kp, kd = self._gains
         ex, ey = selection.position_part(target[0] - position[0], target[1] - position[1])
         vx, vy = selection.position_part(velocity[0], velocity[1])
         e_max = self.max_speed * kd / kp
@@ -175,6 +178,11 @@ class HybridController:
             self.force_integral = min(max(self.force_integral + error * self.dt, -limit), limit)
         along = desired + self.config.force_kp * error + ki * self.force_integral
         px, py = self.position_force(position, velocity, target, selection)
+        # Across the push, more than friction at the contact can hold would only slide the robot
+        # along the box and turn it.
+        lateral, most = math.hypot(px, py), self.config.lateral_ratio * desired
+        if lateral > most:
+            px, py = px * most / lateral, py * most / lateral
         dx, dy = selection.force_direction
         return px + along * dx, py + along * dy
 

@@ -142,7 +142,7 @@ class SimDriver(RobotDriver):
     def control_frame(self) -> None:
         """Compute and exert this frame's force (called by the simulation before each frame)."""
         body = self.robot.body
-        position, velocity = tuple(body.position), tuple(body.velocity)
+        position, velocity = body.position, body.velocity  # Vec2d: tuples
         contact = self.robot.contact_force
         self.controller.observe(velocity, (-contact[0], -contact[1]))
         command = self.command

@@ -52,9 +52,9 @@ physics:                    # the simulated floor (SPEC 1); units, seconds
   floor_damping: 0.08       # share of velocity kept after 1 s: two robots at F_high move the box ~8 units/s
   rail_gap: 12              # a rail keeps the box a robot's width off the walls
   robot_mass: 1.0
-  robot_max_force: 1000
-  robot_max_speed: 1000
-  robot_turn_rate: 30.0     # rad/s
+  robot_max_force: 400
+  robot_max_speed: 500
+  robot_turn_rate: 15.0     # rad/s
   max_obstacles: 40
   max_obstacle_size: 150
 
@@ -63,6 +63,7 @@ control:                    # hybrid force/position control (SPEC 8)
   damping_ratio: 1.0
   force_kp: 0.5
   force_ki: 5.0
+  lateral_ratio: 0.5         # about the robot-box friction: more would slide the contact
   rls_forgetting: 0.995
   clearance: 15             # robots travel this far around the box to a new contact point
   contact_tolerance: 3
