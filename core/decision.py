@@ -13,11 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.actions import ActionSet
 from core.arbitration import GA, RL, Arbitrator
 from core.config import Config
 from core.ga import GeneticSearch, SearchResult
 from core.qlearning import QLearner, make_learner
-from core.actions import ActionSet
 from core.sampling import StepStreams
 from core.state import Observation, StateEncoder
 from core.team import RobotSpec

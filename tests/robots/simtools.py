@@ -17,7 +17,7 @@ import yaml
 
 from core.actions import contact_point
 from robots.drivers import PushCommand
-from robots.scenario import ROBOT_RADIUS, SCENARIOS
+from robots.scenario import SCENARIOS
 from robots.simulation import Simulation
 
 SHIPPED = ("open", "paper-8a", "paper-8b", "random", "testbed")

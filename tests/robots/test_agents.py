@@ -9,6 +9,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from simtools import make_sim, scenario_data, with_rounds, write_scenario
 
 from core.actions import contact_point
 from core.decision import HOLD, PUSH, SWEEP, Move
@@ -18,7 +19,6 @@ from robots.bus import BROADCAST, MessageBus
 from robots.drivers import HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
 from robots.rounds import Lab, round_seed
 from robots.scenario import load_scenario
-from simtools import make_sim, scenario_data, with_rounds, write_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -10,11 +10,6 @@ import math
 
 import numpy as np
 import pytest
-
-from robots.control import HOLD_ALL, ModelIdentifier, Selection, path_waypoint
-from robots.drivers import HoldCommand
-from robots.rounds import Lab, round_seed
-from robots.scenario import ROBOT_RADIUS, load_scenario
 from simtools import (
     distance_to_rectangle,
     force_along,
@@ -28,6 +23,11 @@ from simtools import (
     to_world,
     write_scenario,
 )
+
+from robots.control import HOLD_ALL, ModelIdentifier, Selection, path_waypoint
+from robots.drivers import HoldCommand
+from robots.rounds import Lab, round_seed
+from robots.scenario import ROBOT_RADIUS, load_scenario
 
 PERIOD_FRAMES = 15
 INSIDE_TOLERANCE = 1.5  # how far a robot's disc may sink into the box (contact slop, solver)

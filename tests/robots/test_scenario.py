@@ -8,11 +8,11 @@ import re
 
 import numpy as np
 import pytest
+from simtools import SHIPPED, circle_rectangle_gap, scenario_data, write_scenario
 
 from core.schema import ConfigError
 from robots.scenario import ROBOT_RADIUS, SCENARIOS, known_scenarios, load_scenario
 from robots.world import SimWorld
-from simtools import SHIPPED, circle_rectangle_gap, scenario_data, write_scenario
 
 # -- the shipped scenarios ---------------------------------------------------------------------
 

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import math
 
-from robots.scenario import load_scenario
 from simtools import make_sim, side_push, to_box_frame
+
+from robots.scenario import load_scenario
 
 STEP_BOUND = 800  # the staircase path is about 1110 units at about 2 units per step: some 550 steps
 

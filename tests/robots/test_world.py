@@ -12,11 +12,6 @@ import math
 import numpy as np
 import pymunk
 import pytest
-
-from robots.drivers import HoldCommand
-from robots.rounds import Lab, round_seed
-from robots.scenario import ROBOT_RADIUS, load_scenario
-from robots.world import Refused, SimWorld
 from simtools import (
     ALL_SHAPES,
     SHIPPED,
@@ -27,6 +22,11 @@ from simtools import (
     square_corners,
     with_physics,
 )
+
+from robots.drivers import HoldCommand
+from robots.rounds import Lab, round_seed
+from robots.scenario import ROBOT_RADIUS, load_scenario
+from robots.world import Refused, SimWorld
 
 HH = 40.0  # half the box's short side
 LEFT_PUSHERS = (side_push((-60, -2 / 3 * HH), (1, 0), 60.0), side_push((-60, 2 / 3 * HH), (1, 0), 60.0))
