@@ -18,7 +18,7 @@ from robots.kinds import CAN_SWEEP, make_drive
 from robots.scenario import ROBOT_RADIUS
 from robots.world import SimWorld
 
-APPROACH, PUSH, HOLD, SWEEP, IDLE = "approach", "push", "hold", "sweep", "idle"
+APPROACH, PUSH, HOLD, SWEEP = "approach", "push", "hold", "sweep"
 
 
 @dataclass(frozen=True)
@@ -232,8 +232,7 @@ class SimDriver(RobotDriver):
                 self._sweep_stage = 2 * (index + 1)
                 continue
             block = blocks[block_id]
-            push_dir, remaining = self._sweep_plan(command.goal, block)
-            half = 0.5 * block.size * math.sqrt(2) if block.shape == "square" else block.size
+            push_dir, remaining, half = self._sweep_plan(command.goal, block)
             behind = (block.x - push_dir[0] * (half + ROBOT_RADIUS + 2), block.y - push_dir[1] * (half + ROBOT_RADIUS + 2))
             if remaining <= 0:
                 self._sweep_stage = 2 * (index + 1)
@@ -257,8 +256,9 @@ class SimDriver(RobotDriver):
             self._sweep_done = True
         return self._go(position, velocity, command.return_to)
 
-    def _sweep_plan(self, goal, block) -> tuple[tuple[float, float], float]:
-        """Direction to push a block out of the corridor from the box to the goal, and how far."""
+    def _sweep_plan(self, goal, block) -> tuple[tuple[float, float], float, float]:
+        """Direction to push a block out of the corridor from the box to the goal, how far, and
+        the block's half extent (its circumradius)."""
         bx, by, _ = self.world.box_state
         ux, uy = goal[0] - bx, goal[1] - by
         length = math.hypot(ux, uy) or 1.0
@@ -268,4 +268,4 @@ class SimDriver(RobotDriver):
         push_dir = (-uy * side, ux * side)
         half = 0.5 * block.size * math.sqrt(2) if block.shape == "square" else block.size
         needed = self.world.box_radius + half + self.control.sweep_margin
-        return push_dir, needed - abs(offset)
+        return push_dir, needed - abs(offset), half

@@ -130,7 +130,7 @@ class Scenario:
                 raise ConfigError(f"robots[{i}].name", f"must be unique, got {name!r} twice")
         w, h = self.arena.width, self.arena.height
         box = self.box_polygon()
-        if not _inside(box, w, h):
+        if not inside(box, w, h):
             raise ConfigError("box", "must lie inside the arena")
         if not (0 <= self.goal.x <= w and 0 <= self.goal.y <= h):
             raise ConfigError("goal", f"must lie inside the arena, got ({self.goal.x:g}, {self.goal.y:g})")
@@ -139,7 +139,7 @@ class Scenario:
         bodies += [(f"robots[{i}]", CIRCLE, r.x, r.y, ROBOT_RADIUS) for i, r in enumerate(self.robots)]
         for path, shape, x, y, size in bodies:
             poly = outline(shape, x, y, size)
-            if not _inside(poly, w, h):
+            if not inside(poly, w, h):
                 raise ConfigError(path, "must lie inside the arena")
             if polygons_overlap(poly, box):
                 raise ConfigError(path, "overlaps the box")
@@ -185,8 +185,9 @@ def polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
     return True
 
 
-def _inside(poly: np.ndarray, width: float, height: float) -> bool:
-    return bool((poly[:, 0] >= 0).all() and (poly[:, 0] <= width).all() and (poly[:, 1] >= 0).all() and (poly[:, 1] <= height).all())
+def inside(poly: np.ndarray, width: float, height: float, margin: float = 0.0) -> bool:
+    """Is the polygon on the floor, at least ``margin`` off the walls?"""
+    return bool((poly >= margin).all() and (poly[:, 0] <= width - margin).all() and (poly[:, 1] <= height - margin).all())
 
 
 def scenario_path(name_or_file: str) -> Path:

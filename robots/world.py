@@ -3,8 +3,9 @@
 Top-down, no gravity. The box and the removable blocks slide on the floor with Coulomb
 friction, modelled by a pivot joint and a gear joint to the static body with
 ``max_bias = 0`` and ``max_force`` = the friction force (torque), plus viscous drag
-(pymunk's space damping, which the robots feel too). Fixed posts are static. Robots are discs; they do not collide with each other (they
-are small and plan their own paths around the box), but with everything else.
+(pymunk's space damping, which the robots feel too). Fixed posts are static. A rail keeps
+the box and the blocks ``rail_gap`` off the walls. Robots are discs that collide with the
+box, the blocks and the walls, but pass each other, the posts and the rail.
 
 The world changes only through this class: obstacles are added, removed and moved through
 one API that refuses invalid requests with a reason and leaves the world unchanged.
@@ -18,9 +19,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pymunk
 
-from core.schema import bounded
+from core.schema import ConfigError, bounded
 from core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Box, Obstacle, WorldView
-from robots.scenario import ARM, ROBOT_RADIUS, Scenario, outline, polygons_overlap, rectangle
+from robots.scenario import ARM, ROBOT_RADIUS, Scenario, inside, outline, polygons_overlap, rectangle
 
 BOX_TYPE, OBSTACLE_TYPE, WALL_TYPE = 1, 3, 4
 FIRST_ROBOT_TYPE = 100  # robot i has collision type FIRST_ROBOT_TYPE + i
@@ -113,6 +114,7 @@ class SimWorld:
             physics.box_mass, physics.box_friction_force, physics.box_friction_torque, BOX_TYPE,
         )[0]
         self.box_state = self.box_pose()
+        self._check_rail(scenario)
         self.robots = [self._add_robot(i, r) for i, r in enumerate(scenario.robots)]
         for o in scenario.obstacles:
             self._create_obstacle(o.kind, o.shape, o.x, o.y, o.extent)
@@ -171,6 +173,15 @@ class SimWorld:
             body.position = (entry.x, entry.y)
             self.space.add(body, shape)
         return robot
+
+    def _check_rail(self, scenario: Scenario) -> None:
+        """The box and the removable blocks of a scenario must start inside the rail."""
+        g = self.physics.rail_gap
+        bodies = [("box", self.box_polygon())]
+        bodies += [(f"obstacles[{i}]", outline(o.shape, o.x, o.y, o.extent)) for i, o in enumerate(scenario.obstacles) if o.kind == REMOVABLE]
+        for path, poly in bodies:
+            if not inside(poly, self.width, self.height, g):
+                raise ConfigError(path, f"must keep physics.rail_gap ({g:g}) off the walls", f"scenario {scenario.name}")
 
     def _arm_start(self, entry) -> tuple[float, float]:
         bx, by = self.box.position
@@ -236,8 +247,7 @@ class SimWorld:
         return self._create_obstacle(kind, shape, float(x), float(y), float(size))
 
     def remove_obstacle(self, obstacle_id: int) -> None:
-        entry = self._obstacles.pop(self._known(obstacle_id), None)
-        self.space.remove(*entry.parts)
+        self.space.remove(*self._obstacles.pop(self._known(obstacle_id)).parts)
 
     def move_obstacle(self, obstacle_id: int, x: float, y: float) -> None:
         """Move an obstacle to a new centre, or ``Refused`` (it then stays where it was)."""
@@ -268,8 +278,10 @@ class SimWorld:
         if not MIN_OBSTACLE_SIZE <= size <= self.physics.max_obstacle_size:
             return f"size must be in [{MIN_OBSTACLE_SIZE:g}, {self.physics.max_obstacle_size:g}], got {size:g}"
         poly = outline(shape, x, y, size)
-        if (poly[:, 0] < 0).any() or (poly[:, 0] > self.width).any() or (poly[:, 1] < 0).any() or (poly[:, 1] > self.height).any():
+        if not inside(poly, self.width, self.height):
             return "outside the arena"
+        if kind == REMOVABLE and not inside(poly, self.width, self.height, self.physics.rail_gap):
+            return "too close to a wall (a block slides inside the rail)"
         grown = outline(shape, x, y, size + margin)
         if polygons_overlap(grown, self.box_polygon()):
             return "it would overlap the box"
@@ -283,10 +295,12 @@ class SimWorld:
 
     def appear_random_block(self, size: float) -> int | None:
         """A removable block at a random free spot (the dynamic scenarios' random appearance)."""
+        if len(self._obstacles) >= self.physics.max_obstacles:
+            return None
         for _ in range(50):
             x = float(self.rng.uniform(size, self.width - size))
             y = float(self.rng.uniform(size, self.height - size))
-            if len(self._obstacles) < self.physics.max_obstacles and self._why_not(REMOVABLE, SQUARE, x, y, size, margin=2 * ROBOT_RADIUS) is None:
+            if self._why_not(REMOVABLE, SQUARE, x, y, size, margin=2 * ROBOT_RADIUS) is None:
                 return self._create_obstacle(REMOVABLE, SQUARE, x, y, size)
         return None
 

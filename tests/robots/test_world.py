@@ -18,11 +18,14 @@ from simtools import (
     circle_rectangle_gap,
     distance_to_box,
     make_sim,
+    scenario_data,
     side_push,
     square_corners,
     with_physics,
+    write_scenario,
 )
 
+from core.schema import ConfigError
 from robots.drivers import HoldCommand
 from robots.rounds import Lab, round_seed
 from robots.scenario import ROBOT_RADIUS, load_scenario
@@ -483,3 +486,29 @@ def test_blocks_appear_while_a_round_runs(tiny_config):
     assert len(blocks) == 5
     last_state = [m for m in lab.bus.log if m.kind == "world_state"][-1].payload
     assert len([o for o in last_state.obstacles if o.kind == "removable"]) == 4  # seen before the 5th drop
+
+
+# -- the rail --------------------------------------------------------------------------------------
+
+
+def test_a_block_dropped_between_the_rail_and_the_wall_is_refused(paper_config):
+    world = make_sim(paper_config, load_scenario("open")).world
+    before = world.obstacles()
+    gap = paper_config.physics.rail_gap
+    with pytest.raises(Refused, match="inside the rail"):
+        world.add_obstacle("removable", "square", 500.0, world.height - gap + 2.0, 10.0)
+    assert world.obstacles() == before
+    # A post may stand there: posts do not slide.
+    world.add_obstacle("fixed", "circle", 500.0, world.height - gap + 2.0, 5.0)
+    # Just inside the rail, a block is fine.
+    world.add_obstacle("removable", "square", 600.0, world.height - gap - 6.0, 10.0)
+
+
+def test_a_scenario_box_across_the_rail_is_a_config_error(paper_config, tmp_path):
+    data = scenario_data("open")
+    data["box"]["y"] = 45.0  # bottom side at 5, inside the 12-unit rail gap
+    data["robots"][0]["y"] = 100.0
+    data["robots"][0]["x"] = 300.0
+    scenario = load_scenario(str(write_scenario(tmp_path, data)))
+    with pytest.raises(ConfigError, match=r"box: must keep physics.rail_gap \(12\) off the walls"):
+        make_sim(paper_config, scenario)
