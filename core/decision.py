@@ -20,7 +20,7 @@ from core.ga import GeneticSearch, SearchResult
 from core.qlearning import QLearner, make_learner
 from core.sampling import StepStreams
 from core.state import Observation, StateEncoder
-from core.team import RobotSpec
+from core.team import RobotSpec, sweeper
 from core.world import WorldView
 
 PUSH, SWEEP, HOLD = "push", "sweep", "hold"
@@ -150,8 +150,8 @@ class DecisionMaker:
         return tuple(Move(PUSH, a, b, f) for a, b, f in result.moves())
 
     def _sweep_moves(self) -> tuple[Move, ...]:
-        sweeper = next(i for i, r in enumerate(self.robots) if r.can_sweep)
-        return tuple(Move(SWEEP) if i == sweeper else Move(HOLD) for i in range(len(self.robots)))
+        who = sweeper(self.robots)
+        return tuple(Move(SWEEP) if i == who else Move(HOLD) for i in range(len(self.robots)))
 
     def _genes_of(self, joint: tuple[int, ...]) -> tuple[tuple[float, float, float], ...] | None:
         if any(a >= self.actions.n_push for a in joint):

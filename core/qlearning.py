@@ -16,7 +16,7 @@ import numpy as np
 from core.actions import ActionSet
 from core.sampling import UniformStream, boltzmann_draw
 from core.schema import ConfigError, bounded
-from core.team import RobotSpec, team_can_sweep
+from core.team import RobotSpec, sweeper, team_can_sweep
 
 ALGORITHMS = ("sequential", "single", "team")
 
@@ -231,8 +231,15 @@ class SingleAgentQLearner(QLearner):
 
     def update(self, state, joint, reward, next_state, next_removable):
         for robot, table, a in zip(self.robots, self.tables, joint):
+            if a == self.actions.hold:
+                continue  # holding was not this robot's choice (the GA's sweep was): nothing to learn
             best = table.best(next_state, next_removable and robot.can_sweep)
             self.q_update(table, state, (a,), reward, best)
+
+    def sweep_joint(self):
+        """The sweep individual: the first robot that can sweep sweeps, the others hold."""
+        who = sweeper(self.robots)
+        return tuple(self.actions.sweep if i == who else self.actions.hold for i in range(len(self.robots)))
 
     def snap(self, moves):
         free = self.actions.unconstrained(False)

@@ -16,3 +16,8 @@ class RobotSpec:
 
 def team_can_sweep(robots: tuple[RobotSpec, ...]) -> bool:
     return any(r.can_sweep for r in robots)
+
+
+def sweeper(robots: tuple[RobotSpec, ...]) -> int:
+    """Which robot a team sweep goes to: the first one that can sweep."""
+    return next(i for i, r in enumerate(robots) if r.can_sweep)

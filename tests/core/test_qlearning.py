@@ -180,3 +180,13 @@ def test_snap_respects_exclusion_for_sequential_not_for_single(paper_config):
     assert seq.actions.pushes[a1].location == 1 and seq.actions.pushes[a2].location in (0, 2)
     b1, b2 = single.snap(both_at_right_centre)
     assert b1 == b2 == a1
+
+
+def test_single_credits_a_ga_sweep_to_the_robot_that_sweeps(paper_config):
+    arm_first = (RobotSpec("arm", "arm", False), RobotSpec("r2", "mobile", True))
+    q = learner(paper_config, "single", robots=arm_first)
+    joint = q.sweep_joint()
+    assert joint == (q.actions.hold, q.actions.sweep)
+    q.update(3, joint, 5.0, 3, True)
+    assert q.tables[1].value(3, (q.actions.sweep,)) == pytest.approx(4.5)
+    assert 3 not in q.tables[0].blocks  # the holding arm learned nothing
