@@ -10,16 +10,22 @@ import argparse
 import json
 import signal
 import sys
-import time
+from collections.abc import Callable
 from pathlib import Path
 
 from app.bench import run_bench
-from core.knowledge import KnowledgeError
+from app.experiment import MARKER, run_experiment
+from app.jobs import BACKENDS, BackendError
+from app.progress import Progress
+from core.knowledge import KnowledgeError, save_knowledge
 from core.qlearning import ALGORITHMS
 from core.schema import ConfigError
 from robots.config import DEFAULT_CONFIG, load_lab_config
-from robots.rounds import RoundResult, run_rounds, write_results
+from robots.experiment import Protocol
+from robots.rounds import RoundResult, run_rounds, train_rounds, write_results
 from robots.scenario import load_scenario
+
+KNOWLEDGE_FILE = "knowledge.npz"
 
 EXIT_USAGE = 2
 
@@ -40,38 +46,111 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _results_folder(out: str, force: bool, marker: str, what: str) -> Path:
+    """The --out folder, refused when it holds ``marker`` (results of ``what``) unless --force."""
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"--out {folder}: exists and is not a folder")
+    if (folder / marker).exists() and not force:
+        raise UsageError(f"--out {folder}: already holds {what} ({marker}); use --force to overwrite")
+    return folder
+
+
+def _knowledge_file(path: str | None) -> str | None:
+    if path is not None and not Path(path).is_file():
+        raise UsageError(f"--kb {path}: no such file")
+    return path
+
+
+def _round_progress(label: str, rounds: int) -> tuple[Progress, Callable[[RoundResult], None]]:
+    """A progress line and the callback that advances it by one finished round."""
+    progress = Progress(label, rounds)
+    done = {"rounds": 0, "steps": 0}
+
+    def on_round(result: RoundResult) -> None:
+        done["rounds"] += 1
+        done["steps"] += result.steps
+        progress.update(done["rounds"], done["steps"])
+
+    return progress, on_round
+
+
 def _run(args: argparse.Namespace) -> int:
     config = load_lab_config(args.config)
     scenario = load_scenario(args.scenario)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out}: exists and is not a folder")
-    if (out / "rounds.csv").exists() and not args.force:
-        raise UsageError(f"--out {out}: already holds results (rounds.csv); use --force to overwrite")
-    if args.kb is not None and not Path(args.kb).is_file():
-        raise UsageError(f"--kb {args.kb}: no such file")
-    started = time.perf_counter()
-
-    def progress(result: RoundResult) -> None:
-        elapsed = time.perf_counter() - started
-        done = result.round + 1
-        eta = elapsed / done * (args.rounds - done)
-        outcome = "goal" if result.success else "step cap"
-        print(
-            f"round {done}/{args.rounds}: {result.steps} steps ({outcome}), reward {result.total_reward:.1f}, "
-            f"{elapsed:.0f} s elapsed, ETA {eta:.0f} s",
-            file=sys.stderr,
+    out = _results_folder(args.out, args.force, "rounds.csv", "results")
+    knowledge = _knowledge_file(args.kb)
+    progress, on_round = _round_progress("run", args.rounds)
+    results: list[RoundResult] = []
+    try:
+        run_rounds(
+            config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, knowledge=knowledge,
+            on_round=lambda r: (results.append(r), on_round(r)),
         )
+    finally:
+        progress.close()
+        _finish(out, results, args.rounds, {"scenario": scenario.name, "algorithm": args.algorithm or config.learning.algorithm, "seed": args.seed})
+    return 0
 
-    results = run_rounds(
-        config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, knowledge=args.kb, on_round=progress
-    )
-    write_results(out, results, {"scenario": scenario.name, "algorithm": args.algorithm or config.learning.algorithm, "seed": args.seed})
+
+def _train(args: argparse.Namespace) -> int:
+    config = load_lab_config(args.config)
+    scenario = load_scenario(args.scenario)
+    out = _results_folder(args.out, args.force, KNOWLEDGE_FILE, "a knowledge base")
+    out.mkdir(parents=True, exist_ok=True)
+    progress, on_round = _round_progress("train", args.rounds)
+    results: list[RoundResult] = []
+    learned = []
+
+    def finished(result: RoundResult, learner) -> None:
+        results.append(result)
+        learned[:] = [learner]
+        on_round(result)
+
+    try:
+        train_rounds(config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, on_round=finished)
+    finally:
+        progress.close()
+        if learned:
+            # Interrupted, the tables hold the finished rounds and what the last one had learned.
+            save_knowledge(out / KNOWLEDGE_FILE, learned[0], config.state)
+        _finish(out, results, args.rounds, {"scenario": scenario.name, "algorithm": args.algorithm or config.learning.algorithm, "seed": args.seed})
+    print(f"knowledge base in {out / KNOWLEDGE_FILE}")
+    return 0
+
+
+def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict) -> None:
+    """Write what finished (also when interrupted) and say so."""
+    if not results:
+        return
+    complete = len(results) == planned
+    write_results(out, results, {**extra, "complete": complete})
     summary = json.loads((out / "summary.json").read_text())
     print(
-        f"{summary['rounds']} rounds on {scenario.name}: success {summary['success_rate']:.0%}, "
-        f"steps mean {summary['steps']['mean']:.0f} (median {summary['steps']['median']:.0f}); "
-        f"results in {out}/rounds.csv and {out}/summary.json"
+        f"{summary['rounds']} rounds on {extra['scenario']}{'' if complete else f' (interrupted, of {planned})'}: "
+        f"success {summary['success_rate']:.0%}, steps mean {summary['steps']['mean']:.0f} "
+        f"(median {summary['steps']['median']:.0f}); results in {out}/rounds.csv and {out}/summary.json"
+    )
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    config = load_lab_config(args.config)
+    scenario = load_scenario(args.scenario)
+    out = _results_folder(args.out, args.force, MARKER, "another experiment")
+    if args.address and args.backend != "ray":
+        raise UsageError("--address is for --backend ray")
+    algorithms = ("sequential", "single") + (("team",) if args.team else ())
+    protocol = Protocol().scaled(args.scale)
+    results = run_experiment(
+        config, scenario, out, protocol=protocol, scale=args.scale, algorithms=algorithms, seeds=tuple(range(args.seeds)),
+        backend=args.backend, workers=args.workers, address=args.address,
+    )
+    ratios = results["ratios"]
+    trained, single = ratios["trained_over_untrained"], ratios["single_over_sequential"]
+    print(
+        f"experiment on {scenario.name}, {args.seeds} seeds, scale {args.scale:g}: "
+        f"trained / untrained {trained['value']:.2f}, single / sequential {single['value']:.2f}; "
+        f"{results['elapsed_s']:.0f} s; results in {out}/results.json, report in {out}/report.md"
     )
     return 0
 
@@ -105,6 +184,7 @@ def _number(kind: type, low: float, high: float, rule: str):
 _positive_int = _number(int, 1, 10**9, "at least 1")
 _seed = _number(int, 0, 2**63 - 1, "in [0, 2^63)")
 _seconds = _number(float, 0.1, 3600, "in [0.1, 3600]")
+_scale = _number(float, 1e-4, 10.0, "in [0.0001, 10]")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -146,6 +226,28 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--force", action="store_true", help="overwrite results already in --out")
     run.set_defaults(run=_run)
 
+    train = commands.add_parser("train", parents=[common], help="continuous learning over N rounds; saves the knowledge base")
+    train.add_argument("--scenario", required=True, metavar="NAME|FILE", help="a shipped scenario (e.g. paper-8b) or a file")
+    train.add_argument("--rounds", type=_positive_int, default=1, metavar="N")
+    train.add_argument("--seed", type=_seed, default=0, metavar="S")
+    train.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
+    train.add_argument("--out", required=True, metavar="DIR", help=f"folder for {KNOWLEDGE_FILE}, rounds.csv and summary.json")
+    train.add_argument("--force", action="store_true", help="overwrite a knowledge base already in --out")
+    train.set_defaults(run=_train)
+
+    experiment = commands.add_parser("experiment", parents=[common], help="run an experiment protocol (paper: SPEC 10)")
+    experiment.add_argument("protocol", choices=("paper",), help="paper: 500 untrained, 1000 training, 500 trained rounds")
+    experiment.add_argument("--out", required=True, metavar="DIR", help="folder for results.json, figures and report.md")
+    experiment.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE")
+    experiment.add_argument("--scale", type=_scale, default=1.0, metavar="F", help="every round count times F (0.1: a quick look)")
+    experiment.add_argument("--seeds", type=_positive_int, default=5, metavar="N", help="seeds 0 .. N-1 (default: 5)")
+    experiment.add_argument("--workers", type=_positive_int, metavar="W", help="parallel jobs (default: 2; ray: the cluster's CPUs)")
+    experiment.add_argument("--backend", choices=BACKENDS, default="local", help="local processes (default) or a Ray cluster")
+    experiment.add_argument("--address", metavar="ADDR", help="Ray cluster to join (default: start a local Ray)")
+    experiment.add_argument("--team", action="store_true", help="also run team Q-learning")
+    experiment.add_argument("--force", action="store_true", help="overwrite an experiment already in --out")
+    experiment.set_defaults(run=_experiment)
+
     bench = commands.add_parser("bench", parents=[common], help="measure decision steps and physics frames per second")
     bench.add_argument("--json", action="store_true", help="print the figures as JSON")
     bench.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE")
@@ -162,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return args.run(args)
-    except (UsageError, ConfigError, KnowledgeError) as err:
+    except (UsageError, ConfigError, KnowledgeError, BackendError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -141,6 +141,13 @@ class QLearner:
         self._uniform = UniformStream(rng)
         self.tables: list[QTable] = []
 
+    def continue_from(self, previous: QLearner) -> None:
+        """Take over what ``previous`` has learned (tables, tau, step count): continuous learning
+        across rounds, each with a random stream of its own."""
+        if previous.meaning() != self.meaning():
+            raise ValueError("cannot continue from a learner of another setup")
+        self.tables, self.tau, self.steps = previous.tables, previous.tau, previous.steps
+
     def end_step(self) -> None:
         """tau <- tau * decay, with the floor tau_min (SPEC 4 step 5)."""
         self.tau = max(self.tau * self.config.tau_decay, self.config.tau_min)

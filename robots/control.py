@@ -128,6 +128,12 @@ class HybridController:
     def reset_force_loop(self) -> None:
         self.force_integral = 0.0
 
+    def restart(self) -> None:
+        """The robot was put somewhere at rest: no frame to learn from, no force integrated."""
+        self.force_integral = 0.0
+        self._last_velocity = None
+        self._last_applied = (0.0, 0.0)
+
     def _tuned_gains(self) -> tuple[float, float]:
         """PD gains from the identified model: both poles at the bandwidth for damping ratio 1."""
         w, z = self.config.position_bandwidth, self.config.damping_ratio

@@ -18,7 +18,7 @@ from robots.kinds import CAN_SWEEP, make_drive
 from robots.scenario import ROBOT_RADIUS
 from robots.world import SimWorld
 
-APPROACH, PUSH, HOLD, SWEEP = "approach", "push", "hold", "sweep"
+APPROACH, PUSH, HOLD, SWEEP, BLOCKED = "approach", "push", "hold", "sweep", "blocked"
 
 
 @dataclass(frozen=True)
@@ -94,6 +94,7 @@ class SimDriver(RobotDriver):
         self.phase = HOLD
         self._sweep_stage = 0
         self._sweep_done = False
+        self._blocked_at = self.robot.position
         self._waypoint: tuple[float, float] | None = None
         self._goal: tuple[float, float] | None = None
         self._frames_to_replan = 0
@@ -146,7 +147,9 @@ class SimDriver(RobotDriver):
         contact = self.robot.contact_force
         self.controller.observe(velocity, (-contact[0], -contact[1]))
         command = self.command
-        if isinstance(command, PushCommand):
+        if self.phase == BLOCKED:
+            force = self.controller.position_force(position, velocity, self._blocked_at)
+        elif isinstance(command, PushCommand):
             force = self._push(command, position, velocity)
         elif isinstance(command, SweepCommand):
             force = self._sweep(command, position, velocity)
@@ -154,18 +157,49 @@ class SimDriver(RobotDriver):
             force = self.controller.position_force(position, velocity, command.position)
         self.controller.applied(self.drive.exert(force, position, velocity))
 
-    def _push(self, command: PushCommand, position, velocity) -> tuple[float, float]:
+    def push_spot(self) -> tuple[float, float] | None:
+        """Where this robot stands to push (touching the box), while it has a push to do."""
+        if self.phase not in (APPROACH, PUSH, BLOCKED):
+            return None
+        (cx, cy), (nx, ny), _, _ = self._push_geometry(self.command)
+        return (cx - nx * ROBOT_RADIUS, cy - ny * ROBOT_RADIUS)
+
+    def block(self) -> None:
+        """Another robot has this robot's contact point: it waits where it is for this period
+        (two robots cannot stand on one spot; the sequential learners avoid that, SPEC 4)."""
+        self.phase = BLOCKED
+        self._blocked_at = self.robot.position
+
+    def unblock(self) -> None:
+        if self.phase == BLOCKED:
+            self.phase = APPROACH
+
+    def place(self) -> bool:
+        """Put an approaching robot at rest at its contact point, facing along the push, as if it
+        had driven there; False (and nothing changed) when the spot is taken or out of reach."""
+        if self.phase != APPROACH:
+            return False
+        spot = self.push_spot()  # touching the box, as a robot that drove there ends up leaning on it
+        _, _, _, (dx, dy) = self._push_geometry(self.command)
+        if not self.world.robot_fits(self.robot, spot):
+            return False
+        self.world.put_robot(self.robot, spot, math.atan2(dy, dx))
+        self.controller.restart()
+        return True
+
+    def _push_geometry(self, command: PushCommand):
+        """In the world frame as the box lies now: the contact point, the inward normal there,
+        where the robot's centre goes to push (just off the contact point) and the force's direction."""
         bx, by, angle = self.world.box_state
         c, s = math.cos(angle), math.sin(angle)
-
-        def to_world(v):
-            return (c * v[0] - s * v[1], s * v[0] + c * v[1])
-
-        cx, cy = to_world(command.contact)
-        cx, cy = bx + cx, by + cy
-        nx, ny = to_world(command.normal)
+        (px, py), (nx, ny), (dx, dy) = command.contact, command.normal, command.direction
+        cx, cy = bx + c * px - s * py, by + s * px + c * py
+        nx, ny = c * nx - s * ny, s * nx + c * ny
         standoff = ROBOT_RADIUS + 0.5
-        target = (cx - nx * standoff, cy - ny * standoff)
+        return (cx, cy), (nx, ny), (cx - nx * standoff, cy - ny * standoff), (c * dx - s * dy, s * dx + c * dy)
+
+    def _push(self, command: PushCommand, position, velocity) -> tuple[float, float]:
+        (cx, cy), (nx, ny), target, d = self._push_geometry(command)
         distance = math.dist(position, target)
         if self.phase == PUSH and distance > self.control.lost_contact:
             self.phase = APPROACH
@@ -186,7 +220,6 @@ class SimDriver(RobotDriver):
                 return self._go(position, velocity, entry)
         if not self.released:
             return self.controller.position_force(position, velocity, target)
-        d = to_world(command.direction)
         measured = self.robot.contact_force[0] * d[0] + self.robot.contact_force[1] * d[1]
         return self.controller.hybrid_force(position, velocity, target, Selection(d), command.force, measured)
 

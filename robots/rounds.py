@@ -18,6 +18,7 @@ import numpy as np
 
 from core.decision import DecisionMaker
 from core.knowledge import load_knowledge
+from core.qlearning import QLearner
 from core.schema import bounded
 from core.team import RobotSpec
 from robots.agents import AssistantAgent, LearningAgent, PhysicalAgent, StepRecord, VisionAgent
@@ -31,6 +32,7 @@ class RoundConfig:
     """How rounds run."""
 
     step_cap: int = bounded(ge=1, le=10_000_000, doc="a round that has not reached the goal after this many steps fails")
+    approach: str = bounded(choices=("driven", "placed"), doc="robots drive around the box to their contact points, or are put there")
     approach_max_frames: int = bounded(ge=0, le=1_000_000, doc="longest the robots may take to reach their contact points")
     sweep_max_frames: int = bounded(ge=1, le=1_000_000, doc="longest a sweep may take, in physics frames")
     message_log: int = bounded(ge=10, le=1_000_000, doc="messages kept in the bus's log")
@@ -57,7 +59,10 @@ class Lab:
         *,
         algorithm: str | None = None,
         knowledge: str | Path | None = None,
+        learned: QLearner | None = None,
     ):
+        """``knowledge``: a knowledge-base file to start from; ``learned``: a learner (of the last
+        round) whose tables, tau and step count this round takes over. Neither: empty tables."""
         self.config = config
         self.scenario = scenario
         world_seed, decision_seed = seed.spawn(2)
@@ -67,6 +72,8 @@ class Lab:
         self.maker = DecisionMaker(config, robots, *world.box_size, seed=decision_seed, algorithm=algorithm)
         if knowledge is not None:
             load_knowledge(knowledge, self.maker.learner, config.state)
+        if learned is not None:
+            self.maker.learner.continue_from(learned)
         self.bus = MessageBus(config.rounds.message_log)
         self.vision = VisionAgent(self.bus, world.view)
         self.learning = LearningAgent(self.bus, self.maker, scenario.goal.tolerance, config.rounds.step_cap)
@@ -85,7 +92,8 @@ class Lab:
         self.vision.observe()
         if self.learning.done:
             return
-        self.sim.run_period(self.config.rounds.approach_max_frames, self.config.rounds.sweep_max_frames)
+        rounds = self.config.rounds
+        self.sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=rounds.approach == "placed")
         for agent in self.physical:
             agent.report()
         self.sim.maybe_drop_block()
@@ -117,17 +125,48 @@ def run_rounds(
     seed: int,
     algorithm: str | None = None,
     knowledge: str | Path | None = None,
+    first: int = 0,
     on_round: Callable[[RoundResult], None] | None = None,
 ) -> list[RoundResult]:
-    """N independent rounds, each from the knowledge base given (or empty tables), learning within it."""
+    """N independent rounds (``first`` .. ``first + rounds - 1``), each from the knowledge base
+    given (or empty tables), learning within it."""
     results = []
-    for r in range(rounds):
+    for r in range(first, first + rounds):
         lab = Lab(config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge)
         result = lab.run(r)
         results.append(result)
         if on_round is not None:
             on_round(result)
     return results
+
+
+def train_rounds(
+    config,
+    scenario: Scenario,
+    *,
+    rounds: int,
+    seed: int,
+    algorithm: str | None = None,
+    knowledge: str | Path | None = None,
+    first: int = 0,
+    on_round: Callable[[RoundResult, QLearner], None] | None = None,
+) -> tuple[list[RoundResult], QLearner]:
+    """Continuous learning (SPEC 10): rounds ``first`` .. ``first + rounds - 1``, each starting
+    from the tables, tau and step count the last one ended with (the first from ``knowledge``,
+    or empty tables). Returns the rounds and the learner, to be saved.
+
+    Round r draws from ``round_seed(seed, r)`` whichever chunk it runs in, so training in chunks
+    that hand the knowledge base on gives the same result as one long run.
+    """
+    results: list[RoundResult] = []
+    learner = None
+    for r in range(first, first + rounds):
+        lab = Lab(config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge if learner is None else None, learned=learner)
+        results.append(lab.run(r))
+        learner = lab.maker.learner
+        if on_round is not None:
+            on_round(results[-1], learner)
+    return results, learner
 
 
 def summarize(results: list[RoundResult]) -> dict:

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from robots.control import ControlConfig
-from robots.drivers import SimDriver
-from robots.scenario import Scenario
+from robots.drivers import PUSH, SimDriver
+from robots.scenario import ROBOT_RADIUS, Scenario
 from robots.world import PhysicsConfig, SimWorld
+
+SETTLED_SPEED = 0.05  # units/s: the box counts as at rest
 
 
 class Simulation:
@@ -19,18 +23,28 @@ class Simulation:
         self.rng = rng
         self.frames = 0
 
-    def run_period(self, approach_max_frames: int, sweep_max_frames: int) -> int:
+    def run_period(self, approach_max_frames: int, sweep_max_frames: int, *, placed: bool = False) -> int:
         """Execute the commands of one step; returns the frames it took.
 
         Step one: the pushers go to their contact points (at most ``approach_max_frames``), and
         those that arrive wait for the others. Step two, all together: they push for one push
         period of ``frames_per_step`` frames. A sweep runs until the sweeper is back (at most
-        ``sweep_max_frames``), while the others hold.
+        ``sweep_max_frames``), while the others hold. Two robots cannot push from one spot: the
+        second waits the period out (see ``_claim_spots``).
+
+        ``placed``: step one is not simulated. The robots stop, the box comes to rest (as it does
+        while they drive), and each pusher is put at its contact point; one whose spot is taken
+        (a block, a wall, out of an arm's reach) drives there as usual.
         """
         world, drivers = self.world, self.drivers
         for driver in drivers:
             driver.released = False
+        self._claim_spots()
         frames = 0
+        if placed and any(d.approaching for d in drivers):
+            frames = self._settle(approach_max_frames)
+            for driver in drivers:
+                driver.place()
         while frames < approach_max_frames and any(d.approaching for d in drivers):
             self._frame()
             frames += 1
@@ -43,6 +57,30 @@ class Simulation:
             pushed += 1
         frames += pushed
         self.frames += frames
+        return frames
+
+    def _claim_spots(self) -> None:
+        """Two robots cannot push from one spot: a robot already pushing there keeps it, else the
+        first in the sequence; the other waits this period out."""
+        for driver in self.drivers:
+            driver.unblock()
+        taken: list[tuple[float, float]] = []
+        for driver in sorted(self.drivers, key=lambda d: d.phase != PUSH):  # stable: then in order
+            spot = driver.push_spot()
+            if spot is None:
+                continue
+            if any(math.dist(spot, other) < 2 * ROBOT_RADIUS for other in taken):
+                driver.block()
+            else:
+                taken.append(spot)
+
+    def _settle(self, max_frames: int) -> int:
+        """Bare physics frames, robots braked, until the box is at rest; returns how many."""
+        frames = 0
+        while frames < max_frames and self.world.box_speed > SETTLED_SPEED:
+            self.world.brake_robots()
+            self.world.step()
+            frames += 1
         return frames
 
     def _frame(self) -> None:

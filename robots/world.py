@@ -304,6 +304,42 @@ class SimWorld:
                 return self._create_obstacle(REMOVABLE, SQUARE, x, y, size)
         return None
 
+    # -- robots ------------------------------------------------------------------------------
+
+    def robot_fits(self, robot: RobotBody, position: tuple[float, float]) -> bool:
+        """Could ``robot`` stand at ``position``: on the floor, within an arm's reach, touching
+        no block and no wall (the box it is about to push may be as close as it likes)?"""
+        x, y = position
+        r = ROBOT_RADIUS
+        if not (r <= x <= self.width - r and r <= y <= self.height - r):
+            return False
+        if robot.base is not None and math.dist(robot.base, position) > robot.reach - 1.0:
+            return False
+        hits = self.space.point_query(position, r, ROBOT_FILTER)
+        return all(hit.shape.body is self.box or hit.shape.body is robot.body for hit in hits)
+
+    def put_robot(self, robot: RobotBody, position: tuple[float, float], heading: float) -> None:
+        """Move ``robot`` there at rest (a mobile robot facing ``heading``)."""
+        body = robot.body
+        body.position = position
+        body.velocity = (0.0, 0.0)
+        body.force = (0.0, 0.0)
+        if robot.base is None:
+            body.angle = heading
+        self.space.reindex_shapes_for_body(body)
+        robot.contact_force = (0.0, 0.0)
+
+    def brake_robots(self) -> None:
+        """Every robot stops where it is."""
+        for robot in self.robots:
+            robot.body.velocity = (0.0, 0.0)
+            robot.body.force = (0.0, 0.0)
+            robot.body.angular_velocity = 0.0
+
+    @property
+    def box_speed(self) -> float:
+        return self.box.velocity.length + abs(self.box.angular_velocity) * self.box_radius
+
     # -- reading the world -----------------------------------------------------------------
 
     def box_pose(self) -> tuple[float, float, float]:

@@ -73,6 +73,7 @@ control:                    # hybrid force/position control (SPEC 8)
 
 rounds:
   step_cap: 5000
+  approach: placed          # placed: robots are put at their contact points (fast); driven: they drive there around the box
   approach_max_frames: 300  # robots get 5 s to reach their contact points
   sweep_max_frames: 1200
   message_log: 500

@@ -88,4 +88,4 @@ def test_bench_prints_the_figures_as_json():
     figures = json.loads(result.stdout)
     assert figures["scenario"] == "paper-8b"
     assert figures["decision_steps_per_s"] > 0 and figures["physics_frames_per_s"] > 0
-    assert figures["physics_frames_per_step"] >= 15  # at least one push period per step
+    assert figures["physics_frames_per_step"] >= 15  # at least one push period (paper.yaml: 15 frames) per step

@@ -1,0 +1,95 @@
+"""`pushlab experiment paper`: the protocol of SPEC 10, run on a backend, summarised,
+plotted and reported beside the paper.
+
+Writes into the output folder: ``results.json``, the figures, ``report.md``, and per
+algorithm and seed the rounds of each phase (``<algorithm>/seed<k>/<phase>.csv``) and the
+trained knowledge base (``<algorithm>/seed<k>/knowledge.npz``). Interrupted, it writes all
+of that for the jobs that finished, with ``"complete": false``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from pathlib import Path
+
+from app.figures import write_figures
+from app.jobs import make_backend, run_plan
+from app.progress import Progress
+from app.report import write_report
+from robots.experiment import PHASES, JobResult, Plan, Protocol, summarize_runs
+from robots.scenario import Scenario
+
+MARKER = "results.json"  # what makes a folder an experiment's
+
+
+def run_experiment(
+    config,
+    scenario: Scenario,
+    out: Path,
+    *,
+    protocol: Protocol,
+    scale: float,
+    algorithms: tuple[str, ...],
+    seeds: tuple[int, ...],
+    backend: str,
+    workers: int | None,
+    address: str | None,
+) -> dict:
+    """Run the whole protocol; returns what ``results.json`` holds."""
+    plan = Plan(out, protocol, algorithms, seeds)
+    for algorithm in algorithms:
+        for seed in seeds:
+            (out / algorithm / f"seed{seed}").mkdir(parents=True, exist_ok=True)
+    progress = Progress("experiment", plan.total_rounds)
+    counts = {"rounds": 0, "steps": 0}
+
+    def finished(result: JobResult) -> None:
+        counts["rounds"] += len(result.steps)
+        counts["steps"] += sum(result.steps)
+        progress.update(counts["rounds"], counts["steps"])
+
+    started = time.perf_counter()
+    runner = make_backend(backend, config, scenario, workers=workers, address=address)
+    try:
+        run_plan(plan, runner, finished)
+        runner.close()
+    except BaseException:
+        runner.stop()
+        raise
+    finally:
+        progress.close()
+        write_outputs(out, plan, scenario, scale, time.perf_counter() - started)
+    return json.loads((out / MARKER).read_text())
+
+
+def write_outputs(out: Path, plan: Plan, scenario: Scenario, scale: float, elapsed: float) -> None:
+    """Everything the finished jobs support: round files, results.json, figures, report."""
+    runs = plan.runs()
+    for algorithm, phases in runs.items():
+        for phase, per_seed in phases.items():
+            for seed, run in zip(plan.seeds, per_seed):
+                _write_rounds(out / algorithm / f"seed{seed}" / f"{phase}.csv", run)
+    algorithms, ratios = summarize_runs(runs)
+    results = {
+        "scenario": scenario.name,
+        "seeds": list(plan.seeds),
+        "scale": scale,
+        "rounds": {phase: plan.protocol.rounds(phase) for phase in PHASES},
+        "algorithms": algorithms,
+        "ratios": ratios,
+        "elapsed_s": round(elapsed, 1),
+        "complete": plan.complete,
+    }
+    (out / MARKER).write_text(json.dumps(results, indent=2) + "\n")
+    figures = write_figures(out, runs)
+    write_report(out, results, figures)
+
+
+def _write_rounds(path: Path, run: dict) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["round", "steps", "total_reward", "success"])
+        for r, (steps, reward, success) in enumerate(zip(run["steps"], run["reward"], run["success"])):
+            writer.writerow([r, steps, f"{reward:.6f}", int(success)])

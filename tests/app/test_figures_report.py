@@ -1,0 +1,205 @@
+"""Figures and report.md from synthetic results: what is written, what is skipped, how numbers read."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from app.figures import write_figures
+from app.report import write_report
+
+FIGURES = ("fig9_steps_density.png", "fig10_reward_per_round.png", "fig11_steps_density_seq_vs_single.png", "learning_curve.png")
+ROUNDS = 40
+SEEDS = 3
+# Typical steps per round: trained robots need far fewer than untrained ones, single-agent ones about twice as many.
+TYPICAL_STEPS = {"sequential": (1500, 500), "single": (1500, 1050)}
+
+
+def _phase(rng: np.random.Generator, typical_steps: np.ndarray) -> dict:
+    steps = np.maximum(1, rng.normal(typical_steps, 0.15 * typical_steps)).round().astype(int)
+    reward = rng.normal(3.0, 0.2, steps.size)
+    return {"steps": steps.tolist(), "reward": reward.tolist(), "success": (steps < 2000).tolist()}
+
+
+@pytest.fixture
+def runs() -> dict:
+    rng = np.random.default_rng(0)
+    runs = {}
+    for algorithm, (untrained, trained) in TYPICAL_STEPS.items():
+        typical = {
+            "untrained": np.full(ROUNDS, float(untrained)),
+            "training": np.linspace(untrained, trained, ROUNDS),
+            "trained": np.full(ROUNDS, float(trained)),
+        }
+        runs[algorithm] = {phase: [_phase(rng, steps) for _ in range(SEEDS)] for phase, steps in typical.items()}
+    return runs
+
+
+def _summary(mean: float, ci: list[float] | None) -> dict:
+    return {"rounds": 150, "steps": {"mean": mean, "median": mean - 20, "std": 150.4, "ci95": ci}, "success_rate": 0.96, "reward_per_step": 0.004}
+
+
+@pytest.fixture
+def results() -> dict:
+    return {
+        "scenario": "paper-8b",
+        "seeds": [0, 1, 2],
+        "scale": 0.1,
+        "rounds": {"untrained": 50, "training": 100, "trained": 50},
+        "algorithms": {
+            "sequential": {
+                "untrained": _summary(1487.6, [1400.2, 1575.0]),
+                "training": _summary(903.1, [850.0, 960.0]),
+                "trained": _summary(512.4, [480.4, 544.6]),
+            },
+            "single": {
+                "untrained": _summary(1490.0, [1410.0, 1570.0]),
+                "training": _summary(1220.0, [1150.0, 1290.0]),
+                "trained": _summary(1063.5, None),
+            },
+        },
+        "ratios": {
+            "trained_over_untrained": {"value": 0.3456, "ci95": [0.31, 0.38]},
+            "single_over_sequential": {"value": 2.0755, "ci95": None},
+        },
+        "elapsed_s": 812.3,
+        "complete": True,
+    }
+
+
+def _png_size(data: bytes) -> tuple[int, int]:
+    """Width and height from a PNG's IHDR chunk."""
+    return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+
+
+def _cells(text: str, *first: str) -> list[str]:
+    """The cells after ``first`` of the one table row that starts with ``first``."""
+    prefix = "| " + " | ".join(first) + " |"
+    (row,) = [line for line in text.splitlines() if line.startswith(prefix)]
+    return [cell.strip() for cell in row[len(prefix) : -1].split("|")]
+
+
+# --- figures
+
+
+def test_all_four_figures_are_written_as_pngs(tmp_path, runs):
+    written = write_figures(tmp_path, runs)
+
+    assert written == [tmp_path / name for name in FIGURES]
+    assert sorted(path.name for path in tmp_path.iterdir()) == sorted(FIGURES)
+    for path in written:
+        data = path.read_bytes()
+        assert data.startswith(b"\x89PNG"), path.name
+        assert len(data) > 10_000, path.name
+        assert _png_size(data) == (770, 495), path.name  # 7 x 4.5 in at 110 dpi
+
+
+def test_without_trained_rounds_the_density_figures_are_skipped(tmp_path, runs):
+    for phases in runs.values():
+        del phases["trained"]
+
+    written = write_figures(tmp_path, runs)
+
+    assert [path.name for path in written] == ["fig10_reward_per_round.png", "learning_curve.png"]
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["fig10_reward_per_round.png", "learning_curve.png"]
+
+
+def test_without_a_single_agent_run_fig11_is_skipped(tmp_path, runs):
+    del runs["single"]
+
+    written = write_figures(tmp_path, runs)
+
+    assert [path.name for path in written] == ["fig9_steps_density.png", "fig10_reward_per_round.png", "learning_curve.png"]
+
+
+def test_seeds_cut_short_by_an_interruption_still_give_training_curves(tmp_path, runs):
+    last_seed = runs["sequential"]["training"][-1]
+    for series in last_seed.values():
+        del series[ROUNDS // 2 :]
+    runs["single"]["training"].append({"steps": [], "reward": [], "success": []})
+
+    written = write_figures(tmp_path, runs)
+
+    assert [path.name for path in written] == list(FIGURES)
+
+
+def test_empty_runs_write_nothing(tmp_path):
+    assert write_figures(tmp_path, {}) == []
+    assert list(tmp_path.iterdir()) == []
+
+
+# --- report
+
+
+def test_report_is_written_to_report_md(tmp_path, results):
+    path = write_report(tmp_path, results, [])
+
+    assert path == tmp_path / "report.md"
+    assert path.read_text(encoding="utf-8").startswith("# ")
+
+
+def test_header_gives_the_settings(tmp_path, results):
+    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+
+    assert "paper-8b" in text
+    assert "Seeds: 0, 1, 2" in text
+    assert "Scale: 0.1" in text
+    assert "50 untrained, 100 training, 50 trained" in text
+    assert "812 s" in text
+
+
+def test_phase_table_rounds_steps_to_whole_numbers(tmp_path, results):
+    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+
+    assert _cells(text, "sequential", "trained") == ["150", "512", "492", "150", "480–545", "96.0%"]
+
+
+def test_phase_table_prints_a_null_interval_as_na(tmp_path, results):
+    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+
+    assert _cells(text, "single", "trained")[4] == "n/a"
+
+
+def test_beside_the_paper_gives_paper_values_and_ours(tmp_path, results):
+    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+
+    assert _cells(text, "Fig. 9 untrained mean steps") == ["about 1500", "1488 (95 % CI 1400–1575)"]
+    assert _cells(text, "Fig. 9 trained mean steps") == ["about 500", "512 (95 % CI 480–545)"]
+    assert _cells(text, "trained / untrained") == ["about 1/3 = 0.33", "0.35 (95 % CI 0.31–0.38)"]
+    assert _cells(text, "Fig. 11 sequential trained mean steps") == ["about 500", "512 (95 % CI 480–545)"]
+    assert _cells(text, "Fig. 11 single trained mean steps") == ["about 1050", "1064"]
+    assert _cells(text, "single / sequential") == ["about 2.1", "2.08"]
+    assert "the ratios are what" in text
+
+
+def test_a_null_ratio_prints_as_na(tmp_path, results):
+    results["ratios"]["single_over_sequential"] = None
+
+    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+
+    assert _cells(text, "single / sequential") == ["about 2.1", "n/a"]
+
+
+def test_only_the_figures_passed_are_linked_relative_to_the_report(tmp_path, results):
+    figures = [tmp_path / "fig9_steps_density.png", tmp_path / "learning_curve.png"]
+
+    text = write_report(tmp_path, results, figures).read_text(encoding="utf-8")
+
+    assert re.findall(r"!\[[^\]]+\]\(([^)]+)\)", text) == ["fig9_steps_density.png", "learning_curve.png"]
+
+
+def test_no_figures_no_image_links(tmp_path, results):
+    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+
+    assert "![" not in text
+
+
+def test_an_interrupted_experiment_is_flagged(tmp_path, results):
+    complete = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+    results["complete"] = False
+    interrupted = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+
+    assert "interrupted" not in complete.lower()
+    assert "**Interrupted:**" in interrupted
