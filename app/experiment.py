@@ -18,7 +18,7 @@ from app.figures import write_figures
 from app.jobs import make_backend, run_plan
 from app.progress import Progress
 from app.report import write_report
-from robots.experiment import PHASES, JobResult, Plan, Protocol, summarize_runs
+from robots.experiment import CHUNK, PHASES, JobResult, Plan, Protocol, summarize_runs
 from robots.scenario import Scenario
 
 MARKER = "results.json"  # what makes a folder an experiment's
@@ -36,9 +36,10 @@ def run_experiment(
     backend: str,
     workers: int | None,
     address: str | None,
+    chunk: int = CHUNK,
 ) -> dict:
     """Run the whole protocol; returns what ``results.json`` holds."""
-    plan = Plan(out, protocol, algorithms, seeds)
+    plan = Plan(out, protocol, algorithms, seeds, chunk)
     for algorithm in algorithms:
         for seed in seeds:
             (out / algorithm / f"seed{seed}").mkdir(parents=True, exist_ok=True)

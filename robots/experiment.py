@@ -98,9 +98,9 @@ def knowledge_path(out: Path, algorithm: str, seed: int) -> Path:
     return out / algorithm / f"seed{seed}" / "knowledge.npz"
 
 
-def chunks(total: int) -> list[tuple[int, int]]:
+def chunks(total: int, size: int = CHUNK) -> list[tuple[int, int]]:
     """(first, count) of the chunks of a phase of ``total`` rounds."""
-    return [(first, min(CHUNK, total - first)) for first in range(0, total, CHUNK)]
+    return [(first, min(size, total - first)) for first in range(0, total, size)]
 
 
 class Plan:
@@ -108,8 +108,9 @@ class Plan:
     (algorithm, seed) at once; the next training chunk when one finishes; the trained chunks
     when training is done."""
 
-    def __init__(self, out: Path, protocol: Protocol, algorithms: tuple[str, ...], seeds: tuple[int, ...]):
+    def __init__(self, out: Path, protocol: Protocol, algorithms: tuple[str, ...], seeds: tuple[int, ...], chunk: int = CHUNK):
         self.out = out
+        self.chunk = chunk
         self.protocol = protocol
         self.algorithms = algorithms
         self.seeds = seeds
@@ -125,7 +126,7 @@ class Plan:
         for algorithm in self.algorithms:
             for seed in self.seeds:
                 jobs.append(self._training_job(algorithm, seed, 0))
-                jobs += [Job(algorithm, seed, UNTRAINED, first, count) for first, count in chunks(self.protocol.untrained)]
+                jobs += [Job(algorithm, seed, UNTRAINED, first, count) for first, count in chunks(self.protocol.untrained, self.chunk)]
         # Training is the long chain: its chunks go first.
         return sorted(jobs, key=lambda job: job.phase != TRAINING)
 
@@ -139,11 +140,11 @@ class Plan:
         if following < self.protocol.training:
             return [self._training_job(job.algorithm, job.seed, following)]
         kb = str(knowledge_path(self.out, job.algorithm, job.seed))
-        return [Job(job.algorithm, job.seed, TRAINED, first, count, knowledge=kb) for first, count in chunks(self.protocol.trained)]
+        return [Job(job.algorithm, job.seed, TRAINED, first, count, knowledge=kb) for first, count in chunks(self.protocol.trained, self.chunk)]
 
     def _training_job(self, algorithm: str, seed: int, first: int) -> Job:
         kb = str(knowledge_path(self.out, algorithm, seed))
-        count = min(CHUNK, self.protocol.training - first)
+        count = min(self.chunk, self.protocol.training - first)
         return Job(algorithm, seed, TRAINING, first, count, knowledge=kb if first > 0 else None, save=kb)
 
     def runs(self) -> dict:

@@ -36,7 +36,7 @@ def test_run_writes_rounds_and_summary(quick_config, tmp_path):
     assert summary["steps"]["mean"] == pytest.approx(sum(steps) / 2)
     assert summary["reward"]["mean"] == pytest.approx(sum(float(r["total_reward"]) for r in rows) / 2, abs=1e-5)
     assert summary["success_rate"] == sum(r["success"] == "1" for r in rows) / 2
-    assert "round 2/2" in result.stderr and "Traceback" not in result.stderr
+    assert "2/2 rounds" in result.stderr and "Traceback" not in result.stderr
 
 
 def test_same_seed_same_files(quick_config, tmp_path):

@@ -1,0 +1,172 @@
+"""`pushlab train`, `pushlab run --kb` and `pushlab experiment`, run as a user runs them."""
+
+from __future__ import annotations
+
+import csv
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from tests.app.test_cli import ROOT, TINY, assert_usage_error
+
+CAP = 40  # short rounds: these runs check the commands, not what is learned
+
+
+@pytest.fixture(scope="module")
+def quick_config(tmp_path_factory):
+    path = tmp_path_factory.mktemp("config") / "quick.yaml"
+    path.write_text(TINY.read_text().replace("step_cap: 5000", f"step_cap: {CAP}"))
+    return path
+
+
+def pushlab(config, *args: str, timeout: float = 240) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "app", "--config", str(config), *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout
+    )
+
+
+def rows(path):
+    return list(csv.DictReader(open(path)))
+
+
+# -- train and evaluate ---------------------------------------------------------------------------
+
+
+def test_train_writes_the_knowledge_base_and_rounds(quick_config, tmp_path):
+    out = tmp_path / "trained"
+    result = pushlab(quick_config, "train", "--scenario", "open", "--rounds", "3", "--seed", "4", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert (out / "knowledge.npz").is_file()
+    assert [r["round"] for r in rows(out / "rounds.csv")] == ["0", "1", "2"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["rounds"] == 3 and summary["complete"] is True
+    assert "3/3 rounds" in result.stderr and "steps/s" in result.stderr and "ETA" in result.stderr
+
+    evaluated = tmp_path / "eval"
+    result = pushlab(quick_config, "run", "--scenario", "open", "--rounds", "2", "--kb", str(out / "knowledge.npz"), "--out", str(evaluated))
+    assert result.returncode == 0, result.stderr
+    assert len(rows(evaluated / "rounds.csv")) == 2
+
+    again = pushlab(quick_config, "train", "--scenario", "open", "--rounds", "1", "--out", str(out))
+    assert_usage_error(again, "already holds a knowledge base", "--force")
+    forced = pushlab(quick_config, "train", "--scenario", "open", "--rounds", "1", "--out", str(out), "--force")
+    assert forced.returncode == 0, forced.stderr
+    assert len(rows(out / "rounds.csv")) == 1
+
+
+def test_evaluating_a_knowledge_base_of_another_algorithm_is_refused(quick_config, tmp_path):
+    out = tmp_path / "single"
+    assert pushlab(quick_config, "train", "--scenario", "open", "--algorithm", "single", "--out", str(out)).returncode == 0
+    result = pushlab(quick_config, "run", "--scenario", "open", "--algorithm", "sequential", "--kb", str(out / "knowledge.npz"), "--out", str(tmp_path / "e"))
+    assert_usage_error(result, "learned under another setup", "algorithm")
+    assert not (tmp_path / "e" / "rounds.csv").exists()
+
+
+@pytest.mark.parametrize(
+    "args, fragments",
+    [
+        (("run", "--scenario", "open", "--kb", "missing.npz", "--out", "{tmp}/o"), ("--kb missing.npz", "no such file")),
+        (("train", "--scenario", "nowhere", "--out", "{tmp}/o"), ("nowhere",)),
+        (("train", "--scenario", "open", "--rounds", "0", "--out", "{tmp}/o"), ("--rounds", "at least 1")),
+        (("train", "--scenario", "open", "--rounds", "-3", "--out", "{tmp}/o"), ("--rounds",)),
+        (("experiment", "paper", "--out", "{tmp}/o", "--scale", "0"), ("--scale",)),
+        (("experiment", "paper", "--out", "{tmp}/o", "--seeds", "0"), ("--seeds", "at least 1")),
+        (("experiment", "paper", "--out", "{tmp}/o", "--workers", "-1"), ("--workers",)),
+        (("experiment", "paper", "--out", "{tmp}/o", "--scenario", "nowhere"), ("nowhere",)),
+        (("experiment", "paper", "--out", "{tmp}/o", "--address", "10.0.0.1:6379"), ("--address", "ray")),
+        (("experiment", "nonsense", "--out", "{tmp}/o"), ("nonsense",)),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(quick_config, tmp_path, args, fragments):
+    result = pushlab(quick_config, *(a.replace("{tmp}", str(tmp_path)) for a in args), timeout=60)
+    assert_usage_error(result, *fragments)
+    assert not (tmp_path / "o" / "results.json").exists()
+
+
+# -- the experiment --------------------------------------------------------------------------------
+
+
+def experiment(config, out, *extra, timeout=300):
+    return pushlab(config, "experiment", "paper", "--scenario", "open", "--scale", "0.004", "--seeds", "2", "--out", str(out), *extra, timeout=timeout)
+
+
+def test_experiment_writes_results_figures_and_report(quick_config, tmp_path):
+    out = tmp_path / "exp"
+    result = experiment(quick_config, out, "--workers", "2")
+    assert result.returncode == 0, result.stderr
+    results = json.loads((out / "results.json").read_text())
+    assert results["rounds"] == {"untrained": 2, "training": 4, "trained": 2}
+    assert results["complete"] is True and results["seeds"] == [0, 1]
+    for algorithm in ("sequential", "single"):
+        for phase, count in results["rounds"].items():
+            summary = results["algorithms"][algorithm][phase]
+            assert summary["rounds"] == 2 * count
+            assert summary["steps"]["mean"] <= CAP and len(summary["steps"]["ci95"]) == 2
+            for seed in (0, 1):
+                assert len(rows(out / algorithm / f"seed{seed}" / f"{phase}.csv")) == count
+        assert (out / algorithm / "seed1" / "knowledge.npz").is_file()
+    assert results["ratios"]["trained_over_untrained"]["value"] > 0
+    assert results["ratios"]["single_over_sequential"]["value"] > 0
+    for name in ("fig9_steps_density.png", "fig10_reward_per_round.png", "fig11_steps_density_seq_vs_single.png", "learning_curve.png"):
+        assert (out / name).read_bytes()[:4] == b"\x89PNG"
+    assert "fig9_steps_density.png" in (out / "report.md").read_text()
+    assert "rounds" in result.stderr and "ETA" in result.stderr
+
+    again = experiment(quick_config, out)
+    assert_usage_error(again, "already holds another experiment", "--force")
+
+
+def results_without_time(out):
+    results = json.loads((out / "results.json").read_text())
+    results.pop("elapsed_s")
+    return results
+
+
+def round_files(out):
+    return {p.relative_to(out): p.read_text() for p in sorted(out.rglob("*.csv"))}
+
+
+def test_results_do_not_depend_on_the_worker_count(quick_config, tmp_path):
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert experiment(quick_config, one, "--workers", "1").returncode == 0
+    assert experiment(quick_config, two, "--workers", "2").returncode == 0
+    assert results_without_time(one) == results_without_time(two)
+    assert round_files(one) == round_files(two)
+
+
+def test_ray_backend_gives_the_same_results(quick_config, tmp_path):
+    pytest.importorskip("ray")
+    local, ray = tmp_path / "local", tmp_path / "ray"
+    assert experiment(quick_config, local, "--workers", "2").returncode == 0
+    result = experiment(quick_config, ray, "--backend", "ray", "--workers", "2", timeout=600)
+    assert result.returncode == 0, result.stderr
+    assert results_without_time(local) == results_without_time(ray)
+    assert round_files(local) == round_files(ray)
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_what_finished(quick_config, tmp_path):
+    out = tmp_path / "stopped"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "app", "--config", str(quick_config), "experiment", "paper", "--scenario", "open",
+         "--scale", "0.1", "--seeds", "2", "--workers", "2", "--out", str(out)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    # Wait on state: the first finished job shows as a progress line.
+    deadline = time.monotonic() + 120
+    line = ""
+    while "rounds" not in line and time.monotonic() < deadline:
+        line = process.stderr.readline()
+    assert "rounds" in line
+    process.send_signal(signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr and "interrupted" in stderr
+    results = json.loads((out / "results.json").read_text())
+    assert results["complete"] is False
+    finished = sum(s["rounds"] for a in results["algorithms"].values() for s in a.values())
+    assert 0 < finished < 2 * 2 * (50 + 100 + 50)
+    assert (out / "report.md").is_file()
