@@ -170,3 +170,23 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(quick_config, tmp_path):
     finished = sum(s["rounds"] for a in results["algorithms"].values() for s in a.values())
     assert 0 < finished < 2 * 2 * (50 + 100 + 50)
     assert (out / "report.md").is_file()
+
+
+def test_ctrl_c_during_training_keeps_the_finished_rounds_and_the_knowledge_base(quick_config, tmp_path):
+    out = tmp_path / "train"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "app", "--config", str(quick_config), "train", "--scenario", "open", "--rounds", "500", "--out", str(out)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    line = process.stderr.readline()  # the first finished round shows as a progress line
+    assert "1/500 rounds" in line, line
+    process.send_signal(signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr and "interrupted" in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False and 1 <= summary["rounds"] < 500
+    assert len(rows(out / "rounds.csv")) == summary["rounds"]
+    # The knowledge base is whole and usable.
+    evaluated = pushlab(quick_config, "run", "--scenario", "open", "--kb", str(out / "knowledge.npz"), "--out", str(tmp_path / "e"))
+    assert evaluated.returncode == 0, evaluated.stderr
