@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from robots.control import ControlConfig
-from robots.drivers import SimDriver
+from robots.drivers import PUSH, SimDriver
 from robots.scenario import ROBOT_RADIUS, Scenario
 from robots.world import PhysicsConfig, SimWorld
 
@@ -60,15 +60,16 @@ class Simulation:
         return frames
 
     def _claim_spots(self) -> None:
-        """Two robots cannot push from one spot: a robot already standing there keeps it, else the
-        first in the sequence; the other waits this period out."""
+        """Two robots cannot push from one spot: a robot already pushing or standing there keeps
+        it, else the first in the sequence; the other waits this period out."""
         for driver in self.drivers:
             driver.unblock()
         spots = [(driver, driver.push_spot()) for driver in self.drivers]
         claims = [(d, spot) for d, spot in spots if spot is not None]
         tolerance = self.drivers[0].control.contact_tolerance if self.drivers else 0.0
-        # Stable sort: those standing on their spot first, then in the sequence's order.
-        claims.sort(key=lambda claim: math.dist(claim[0].robot.position, claim[1]) > tolerance)
+        # Stable sort: first those pushing on from there or standing on their spot, then in the
+        # sequence's order.
+        claims.sort(key=lambda claim: not (claim[0].phase == PUSH or math.dist(claim[0].robot.position, claim[1]) <= tolerance))
         taken: list[tuple[float, float]] = []
         for driver, spot in claims:
             if any(math.dist(spot, other) < 2 * ROBOT_RADIUS for other in taken):

@@ -39,9 +39,13 @@ ga:                         # SPEC 5, paper section 4.2
 arbitration:                # SPEC 6, paper section 4.3
   rl_probability: 0.7
 
+# The push period is 1 s: long enough that a push's start from rest is a small part of it.
+# With 0.25 s, a push after a change of contact points moved the box a quarter as far as one
+# that went on from the last step, so a step's reward hung on the previous action, which the
+# state does not hold, and learning stalled (trained rounds 0.6 x untrained instead of 1/3).
 physics:                    # the simulated floor (SPEC 1); units, seconds
   dt: 0.0166667             # 60 frames per second
-  frames_per_step: 15       # push period of one decision step: 0.25 s
+  frames_per_step: 60       # push period of one decision step: 1 s (see above)
   iterations: 10
   box_mass: 2.0
   box_friction_force: 80    # one robot's F_high (60) cannot slide the box; two can

@@ -54,7 +54,7 @@ def spy_place(sim) -> list[dict]:
         original = driver.place
 
         def spy(driver=driver, original=original):
-            record = {"name": driver.name, "box_speed": driver.world.box_speed, "before": driver.robot.position}
+            record = {"name": driver.name, "box_speed": driver.world.box_speed, "box_x": driver.world.box_pose()[0], "before": driver.robot.position}
             record["ok"] = original()
             record["after"], record["angle"] = driver.robot.position, driver.robot.body.angle
             calls.append(record)
@@ -125,7 +125,8 @@ def test_placed_approach_takes_far_fewer_frames_than_driving(paper_config):
     period = paper_config.physics.frames_per_step
     # Placed from a box at rest: no settling, one frame to arrive, then the push period.
     assert frames[True] == period + 1
-    assert frames[False] > 3 * frames[True], frames
+    # The approach alone: one frame placed, dozens driven.
+    assert frames[False] - period > 50 * (frames[True] - period), frames
 
 
 # -- 2. settling ---------------------------------------------------------------------------------
@@ -145,13 +146,13 @@ def test_box_is_at_rest_before_robots_are_placed(paper_config):
     pose_before = sim.world.box_pose()
     frames = run(sim, paper_config)
     assert [c["ok"] for c in calls] == [True, True]
+    assert calls[0]["box_x"] > pose_before[0]  # it slid on (+x) while settling
     for call in calls:
         assert call["box_speed"] < SETTLED_SPEED, call
     # Settling took frames (counted in the period), and the box slid on meanwhile: the robots
     # were placed against where it came to rest, not where it was.
     assert frames > paper_config.physics.frames_per_step + 1
     assert [d.phase for d in sim.drivers] == ["push", "push"]
-    assert sim.world.box_pose()[0] > pose_before[0]
 
 
 # -- 3. fallback: the spot is taken ------------------------------------------------------------------
@@ -302,6 +303,6 @@ def test_placed_runs_are_deterministic(paper_config):
 
     first, second = trace(), trace()
     assert first == second  # bit for bit
-    assert first[-1][3] == ("blocked", "push")  # the last period covers a blocked robot too
+    assert "blocked" in first[-1][3]  # the last period covers a blocked robot too
     x0 = load_scenario("open").box.x
     assert first[-1][1][0] - x0 > 1.0  # the box did move: the comparison is not of a still world

@@ -427,7 +427,7 @@ def test_two_robots_at_f_high_slide_the_box_at_the_friction_limited_speed(paper_
     x0 = sim.world.box_pose()[0]
     for _ in range(8):
         sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames)
-    speed = (sim.world.box_pose()[0] - x0) / (8 * 15 * paper_config.physics.dt)
+    speed = (sim.world.box_pose()[0] - x0) / (8 * paper_config.physics.frames_per_step * paper_config.physics.dt)
     # (2 * 60 - 80) / (m * drag), drag = -ln(floor_damping): about 7.9 units/s. Without Coulomb
     # friction it would be about 24.
     p = paper_config.physics
