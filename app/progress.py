@@ -31,6 +31,7 @@ class Progress:
         self.started = time.perf_counter()
         self._last_print = -float("inf")
         self._line = ""
+        self.update(0, 0)  # at once: the first round may take a while
 
     def line(self, rounds: int, steps: int) -> str:
         elapsed = time.perf_counter() - self.started

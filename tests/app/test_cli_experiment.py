@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -155,12 +155,9 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(quick_config, tmp_path):
          "--scale", "0.1", "--seeds", "2", "--workers", "2", "--out", str(out)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
-    # Wait on state: the first finished job shows as a progress line.
-    deadline = time.monotonic() + 120
-    line = ""
-    while "rounds" not in line and time.monotonic() < deadline:
-        line = process.stderr.readline()
-    assert "rounds" in line
+    # Wait on state: the first finished job shows as a progress line after the opening one.
+    assert " 0/" in process.stderr.readline()
+    assert "rounds" in process.stderr.readline()
     process.send_signal(signal.SIGINT)
     stdout, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
@@ -178,8 +175,9 @@ def test_ctrl_c_during_training_keeps_the_finished_rounds_and_the_knowledge_base
         [sys.executable, "-m", "app", "--config", str(quick_config), "train", "--scenario", "open", "--rounds", "500", "--out", str(out)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
-    line = process.stderr.readline()  # the first finished round shows as a progress line
-    assert "1/500 rounds" in line, line
+    assert "0/500 rounds" in process.stderr.readline()
+    line = process.stderr.readline()  # finished rounds show as a progress line
+    assert re.search(r" [1-9]\d*/500 rounds", line), line
     process.send_signal(signal.SIGINT)
     stdout, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
