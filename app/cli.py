@@ -24,6 +24,7 @@ from robots.config import DEFAULT_CONFIG, load_lab_config
 from robots.experiment import Protocol
 from robots.rounds import RoundResult, run_rounds, train_rounds, write_results
 from robots.scenario import load_scenario
+from robots.world import raise_when_safe
 
 KNOWLEDGE_FILE = "knowledge.npz"
 
@@ -259,8 +260,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     # SIGTERM ends the program through the normal exit path, so that files being written
-    # (knowledge bases, results) are cleaned up rather than left half-written.
-    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
+    # (knowledge bases, results) are cleaned up rather than left half-written. Neither it nor
+    # Ctrl-C may strike inside a physics callback, where the exception would be lost.
+    signal.signal(signal.SIGTERM, lambda signum, frame: raise_when_safe(SystemExit(128 + signum)))
+    signal.signal(signal.SIGINT, lambda signum, frame: raise_when_safe(KeyboardInterrupt()))
     try:
         args = build_parser().parse_args(argv)
         return args.run(args)

@@ -45,7 +45,11 @@ _worker_setup: tuple | None = None
 
 def _start_worker(config, scenario) -> None:
     # Ctrl-C is the main process's to handle: it stops the workers and keeps what finished.
+    # It stops them with SIGTERM, which must end a worker at once, not run the handler the
+    # command line installed before forking (an exception raised inside a physics callback
+    # would be printed and ignored, and the worker would go on).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     global _worker_setup
     _worker_setup = (config, scenario)
 

@@ -369,8 +369,14 @@ class SimWorld:
         """One physics frame; afterwards each robot's ``contact_force`` is its push on the box."""
         for robot in self.robots:
             robot.contact_force = (0.0, 0.0)
-        self.space.step(self.physics.dt)
+        _solving[0] = True
+        try:
+            self.space.step(self.physics.dt)
+        finally:
+            _solving[0] = False
         self.box_state = self.box_pose()
+        if _held:
+            raise _held.pop()
 
     def _measure_contact(self, arbiter: pymunk.Arbiter, space, robot: RobotBody) -> None:
         # The impulse acts on the first shape, the robot; the box gets the opposite.
@@ -378,6 +384,22 @@ class SimWorld:
         fx, fy = robot.contact_force
         dt = self.physics.dt
         robot.contact_force = (fx - ix / dt, fy - iy / dt)
+
+
+# An exception raised inside a pymunk callback (the contact measurement) is printed and
+# dropped by cffi, and the program goes on. Signal handlers therefore hand their exception
+# (KeyboardInterrupt, SystemExit) to ``raise_when_safe``: during a frame it is held, and
+# raised as soon as the frame is done.
+_solving = [False]
+_held: list[BaseException] = []
+
+
+def raise_when_safe(error: BaseException) -> None:
+    """Raise ``error`` now, or right after the physics frame being solved."""
+    if _solving[0]:
+        _held[:] = [error]
+        return
+    raise error
 
 
 def _finite(value: int | float) -> bool:

@@ -8,6 +8,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -188,3 +189,20 @@ def test_ctrl_c_during_training_keeps_the_finished_rounds_and_the_knowledge_base
     # The knowledge base is whole and usable.
     evaluated = pushlab(quick_config, "run", "--scenario", "open", "--kb", str(out / "knowledge.npz"), "--out", str(tmp_path / "e"))
     assert evaluated.returncode == 0, evaluated.stderr
+
+
+@pytest.mark.parametrize("delay", [0.05, 0.13, 0.29, 0.41, 0.67])
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_in_the_middle_of_physics_is_never_lost(quick_config, tmp_path, delay, signum):
+    """Most of a round's time is spent solving physics frames, whose contact callback must not
+    swallow the interrupt: whenever the signal comes, the command stops at once and cleanly."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "app", "--config", str(quick_config), "train", "--scenario", "open", "--rounds", "500", "--out", str(tmp_path / "t")],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    assert "0/500 rounds" in process.stderr.readline()  # running
+    time.sleep(delay)  # not a wait for state: it picks the moment of the interrupt
+    process.send_signal(signum)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == (130 if signum == signal.SIGINT else 128 + signum), stderr
+    assert "Exception ignored" not in stderr and "Traceback" not in stderr
