@@ -146,14 +146,17 @@ def _experiment(args: argparse.Namespace) -> int:
         config, scenario, out, protocol=protocol, scale=args.scale, algorithms=algorithms, seeds=tuple(range(args.seeds)),
         backend=args.backend, workers=args.workers, address=args.address,
     )
-    ratios = results["ratios"]
-    trained, single = ratios["trained_over_untrained"], ratios["single_over_sequential"]
+    trained, single = (_ratio_text(results["ratios"][key]) for key in ("trained_over_untrained", "single_over_sequential"))
     print(
-        f"experiment on {scenario.name}, {args.seeds} seeds, scale {args.scale:g}: "
-        f"trained / untrained {trained['value']:.2f}, single / sequential {single['value']:.2f}; "
+        f"experiment on {scenario.name}, {args.seeds} seed{'s' if args.seeds > 1 else ''}, scale {args.scale:g}: "
+        f"trained / untrained {trained}, single / sequential {single}; "
         f"{results['elapsed_s']:.0f} s; results in {out}/results.json, report in {out}/report.md"
     )
     return 0
+
+
+def _ratio_text(ratio: dict | None) -> str:
+    return "n/a" if ratio is None else f"{ratio['value']:.2f}"
 
 
 def _bench(args: argparse.Namespace) -> int:
