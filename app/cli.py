@@ -22,7 +22,7 @@ from core.qlearning import ALGORITHMS
 from core.schema import ConfigError
 from robots.config import DEFAULT_CONFIG, load_lab_config
 from robots.experiment import Protocol
-from robots.rounds import RoundResult, run_rounds, train_rounds, write_results
+from robots.rounds import Lab, RoundResult, round_seed, run_rounds, train_rounds, write_results
 from robots.scenario import load_scenario
 from robots.world import raise_when_safe
 
@@ -81,6 +81,8 @@ def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     out = _results_folder(args.out, args.force, "rounds.csv", "results")
     knowledge = _knowledge_file(args.kb)
+    if knowledge is not None:
+        Lab(config, scenario, round_seed(args.seed, 0), algorithm=args.algorithm, knowledge=knowledge)  # a bad file fails here, before any output
     progress, on_round = _round_progress("run", args.rounds)
     results: list[RoundResult] = []
     try:

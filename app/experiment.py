@@ -40,6 +40,8 @@ def run_experiment(
 ) -> dict:
     """Run the whole protocol; returns what ``results.json`` holds."""
     plan = Plan(out, protocol, algorithms, seeds, chunk)
+    started = time.perf_counter()
+    runner = make_backend(backend, config, scenario, workers=workers, address=address)
     for algorithm in algorithms:
         for seed in seeds:
             (out / algorithm / f"seed{seed}").mkdir(parents=True, exist_ok=True)
@@ -51,8 +53,6 @@ def run_experiment(
         counts["steps"] += sum(result.steps)
         progress.update(counts["rounds"], counts["steps"])
 
-    started = time.perf_counter()
-    runner = make_backend(backend, config, scenario, workers=workers, address=address)
     try:
         run_plan(plan, runner, finished)
         runner.close()
