@@ -54,6 +54,10 @@ def _results_folder(out: str, force: bool, marker: str, what: str) -> Path:
         raise UsageError(f"--out {folder}: exists and is not a folder")
     if (folder / marker).exists() and not force:
         raise UsageError(f"--out {folder}: already holds {what} ({marker}); use --force to overwrite")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UsageError(f"--out {folder}: cannot be created ({err.strerror})") from None
     return folder
 
 
@@ -100,7 +104,6 @@ def _train(args: argparse.Namespace) -> int:
     config = load_lab_config(args.config)
     scenario = load_scenario(args.scenario)
     out = _results_folder(args.out, args.force, KNOWLEDGE_FILE, "a knowledge base")
-    out.mkdir(parents=True, exist_ok=True)
     progress, on_round = _round_progress("train", args.rounds)
     results: list[RoundResult] = []
     learned = []

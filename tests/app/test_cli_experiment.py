@@ -80,6 +80,7 @@ def test_evaluating_a_knowledge_base_of_another_algorithm_is_refused(quick_confi
         (("experiment", "paper", "--out", "{tmp}/o", "--scenario", "nowhere"), ("nowhere",)),
         (("experiment", "paper", "--out", "{tmp}/o", "--address", "10.0.0.1:6379"), ("--address", "ray")),
         (("experiment", "nonsense", "--out", "{tmp}/o"), ("nonsense",)),
+        (("train", "--scenario", "open", "--out", "/proc/pushlab"), ("--out /proc/pushlab", "cannot be created")),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(quick_config, tmp_path, args, fragments):
