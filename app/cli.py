@@ -54,11 +54,15 @@ def _results_folder(out: str, force: bool, marker: str, what: str) -> Path:
         raise UsageError(f"--out {folder}: exists and is not a folder")
     if (folder / marker).exists() and not force:
         raise UsageError(f"--out {folder}: already holds {what} ({marker}); use --force to overwrite")
+    return folder
+
+
+def _create(folder: Path) -> None:
+    """Create the --out folder once every input has been checked."""
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise UsageError(f"--out {folder}: cannot be created ({err.strerror})") from None
-    return folder
 
 
 def _knowledge_file(path: str | None) -> str | None:
@@ -87,6 +91,7 @@ def _run(args: argparse.Namespace) -> int:
     knowledge = _knowledge_file(args.kb)
     if knowledge is not None:
         Lab(config, scenario, round_seed(args.seed, 0), algorithm=args.algorithm, knowledge=knowledge)  # a bad file fails here, before any output
+    _create(out)
     progress, on_round = _round_progress("run", args.rounds)
     results: list[RoundResult] = []
     try:
@@ -104,6 +109,7 @@ def _train(args: argparse.Namespace) -> int:
     config = load_lab_config(args.config)
     scenario = load_scenario(args.scenario)
     out = _results_folder(args.out, args.force, KNOWLEDGE_FILE, "a knowledge base")
+    _create(out)
     progress, on_round = _round_progress("train", args.rounds)
     results: list[RoundResult] = []
     learned = []
@@ -147,6 +153,7 @@ def _experiment(args: argparse.Namespace) -> int:
         raise UsageError("--address is for --backend ray")
     algorithms = ("sequential", "single") + (("team",) if args.team else ())
     protocol = Protocol().scaled(args.scale)
+    _create(out)
     results = run_experiment(
         config, scenario, out, protocol=protocol, scale=args.scale, algorithms=algorithms, seeds=tuple(range(args.seeds)),
         backend=args.backend, workers=args.workers, address=args.address,
