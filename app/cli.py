@@ -101,7 +101,7 @@ def _run(args: argparse.Namespace) -> int:
         )
     finally:
         progress.close()
-        _finish(out, results, args.rounds, {"scenario": scenario.name, "algorithm": args.algorithm or config.learning.algorithm, "seed": args.seed})
+        _finish(out, results, args.rounds, _what_ran(args, config, scenario))
     return 0
 
 
@@ -126,9 +126,13 @@ def _train(args: argparse.Namespace) -> int:
         if learned:
             # Interrupted, the tables hold the finished rounds and what the last one had learned.
             save_knowledge(out / KNOWLEDGE_FILE, learned[0], config.state)
-        _finish(out, results, args.rounds, {"scenario": scenario.name, "algorithm": args.algorithm or config.learning.algorithm, "seed": args.seed})
+        _finish(out, results, args.rounds, _what_ran(args, config, scenario))
     print(f"knowledge base in {out / KNOWLEDGE_FILE}")
     return 0
+
+
+def _what_ran(args: argparse.Namespace, config, scenario) -> dict:
+    return {"scenario": scenario.name, "algorithm": args.algorithm or config.learning.algorithm, "seed": args.seed}
 
 
 def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict) -> None:
@@ -232,21 +236,20 @@ def build_parser() -> argparse.ArgumentParser:
     serve = commands.add_parser("serve", parents=[common], help="start the browser lab console")
     serve.set_defaults(run=_serve)
 
-    run = commands.add_parser("run", parents=[common], help="run independent rounds of box-pushing, headless")
-    run.add_argument("--scenario", required=True, metavar="NAME|FILE", help="a shipped scenario (e.g. paper-8b) or a file")
-    run.add_argument("--rounds", type=_positive_int, default=1, metavar="N")
-    run.add_argument("--seed", type=_seed, default=0, metavar="S")
-    run.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
+    # What `run` and `train` share: which rounds, of which algorithm.
+    rounds = _Parser(add_help=False)
+    rounds.add_argument("--scenario", required=True, metavar="NAME|FILE", help="a shipped scenario (e.g. paper-8b) or a file")
+    rounds.add_argument("--rounds", type=_positive_int, default=1, metavar="N")
+    rounds.add_argument("--seed", type=_seed, default=0, metavar="S")
+    rounds.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
+
+    run = commands.add_parser("run", parents=[common, rounds], help="run independent rounds of box-pushing, headless")
     run.add_argument("--kb", metavar="FILE", help="knowledge base every round starts from (default: empty tables)")
     run.add_argument("--out", required=True, metavar="DIR", help="folder for rounds.csv and summary.json")
     run.add_argument("--force", action="store_true", help="overwrite results already in --out")
     run.set_defaults(run=_run)
 
-    train = commands.add_parser("train", parents=[common], help="continuous learning over N rounds; saves the knowledge base")
-    train.add_argument("--scenario", required=True, metavar="NAME|FILE", help="a shipped scenario (e.g. paper-8b) or a file")
-    train.add_argument("--rounds", type=_positive_int, default=1, metavar="N")
-    train.add_argument("--seed", type=_seed, default=0, metavar="S")
-    train.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
+    train = commands.add_parser("train", parents=[common, rounds], help="continuous learning over N rounds; saves the knowledge base")
     train.add_argument("--out", required=True, metavar="DIR", help=f"folder for {KNOWLEDGE_FILE}, rounds.csv and summary.json")
     train.add_argument("--force", action="store_true", help="overwrite a knowledge base already in --out")
     train.set_defaults(run=_train)

@@ -15,10 +15,11 @@ from matplotlib.axes import Axes
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 
+from core.qlearning import ALGORITHMS
+
 FIGURE_SIZE_IN = (7.0, 4.5)
 DPI = 110
 DENSITY_BINS = 40
-ALGORITHMS = ("sequential", "single", "team")
 ALGORITHM_COLORS = {"sequential": "tab:blue", "single": "tab:orange", "team": "tab:green"}
 PHASE_COLORS = {"untrained": "tab:red", "trained": "tab:blue"}
 PAPER = "Wang & de Silva 2008"

@@ -11,7 +11,8 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-PHASES = ("untrained", "training", "trained")
+from robots.experiment import PHASES
+
 MISSING = "n/a"
 FIGURE_CAPTIONS = {
     "fig9_steps_density.png": "Steps per round, untrained vs trained (Fig. 9)",

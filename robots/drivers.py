@@ -161,8 +161,8 @@ class SimDriver(RobotDriver):
         """Where this robot stands to push (touching the box), while it has a push to do."""
         if self.phase not in (APPROACH, PUSH, BLOCKED):
             return None
-        (cx, cy), (nx, ny), _, _ = self._push_geometry(self.command)
-        return (cx - nx * ROBOT_RADIUS, cy - ny * ROBOT_RADIUS)
+        contact, normal, _, _ = self._push_geometry(self.command)
+        return _touching(contact, normal)
 
     def block(self) -> None:
         """Another robot has this robot's contact point: it waits where it is for this period
@@ -179,8 +179,8 @@ class SimDriver(RobotDriver):
         had driven there; False (and nothing changed) when the spot is taken or out of reach."""
         if self.phase != APPROACH:
             return False
-        spot = self.push_spot()  # touching the box, as a robot that drove there ends up leaning on it
-        _, _, _, (dx, dy) = self._push_geometry(self.command)
+        contact, normal, _, (dx, dy) = self._push_geometry(self.command)
+        spot = _touching(contact, normal)  # as a robot that drove there ends up, leaning on the box
         if not self.world.robot_fits(self.robot, spot):
             return False
         self.world.put_robot(self.robot, spot, math.atan2(dy, dx))
@@ -302,3 +302,8 @@ class SimDriver(RobotDriver):
         half = 0.5 * block.size * math.sqrt(2) if block.shape == "square" else block.size
         needed = self.world.box_radius + half + self.control.sweep_margin
         return push_dir, needed - abs(offset), half
+
+
+def _touching(contact: tuple[float, float], normal: tuple[float, float]) -> tuple[float, float]:
+    """A robot's centre when it touches the box at ``contact`` (``normal`` pointing inwards)."""
+    return (contact[0] - normal[0] * ROBOT_RADIUS, contact[1] - normal[1] * ROBOT_RADIUS)

@@ -127,8 +127,7 @@ class Plan:
             for seed in self.seeds:
                 jobs.append(self._training_job(algorithm, seed, 0))
                 jobs += [Job(algorithm, seed, UNTRAINED, first, count) for first, count in chunks(self.protocol.untrained, self.chunk)]
-        # Training is the long chain: its chunks go first.
-        return sorted(jobs, key=lambda job: job.phase != TRAINING)
+        return jobs
 
     def finished(self, result: JobResult) -> list[Job]:
         """Record a finished job; returns the jobs it makes ready."""

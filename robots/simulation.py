@@ -19,6 +19,7 @@ class Simulation:
 
     def __init__(self, scenario: Scenario, physics: PhysicsConfig, control: ControlConfig, rng: np.random.Generator):
         self.world = SimWorld(scenario, physics, rng)
+        self.control = control
         self.drivers = [SimDriver(self.world, i, control) for i in range(len(self.world.robots))]
         self.rng = rng
         self.frames = 0
@@ -66,7 +67,7 @@ class Simulation:
             driver.unblock()
         spots = [(driver, driver.push_spot()) for driver in self.drivers]
         claims = [(d, spot) for d, spot in spots if spot is not None]
-        tolerance = self.drivers[0].control.contact_tolerance if self.drivers else 0.0
+        tolerance = self.control.contact_tolerance
         # Stable sort: first those pushing on from there or standing on their spot, then in the
         # sequence's order.
         claims.sort(key=lambda claim: not (claim[0].phase == PUSH or math.dist(claim[0].robot.position, claim[1]) <= tolerance))

@@ -62,8 +62,10 @@ def fake_result(job: Job, steps: int) -> JobResult:
 def test_plan_chains_training_and_releases_trained_rounds_at_its_end(tmp_path):
     plan = Plan(tmp_path, Protocol(untrained=3, training=4, trained=2), ("sequential", "single"), (0, 1), chunk=2)
     first = plan.first_jobs()
-    # Every (algorithm, seed): its first training chunk and all its untrained chunks; training first.
-    assert [j.phase for j in first[:4]] == [TRAINING] * 4
+    # Every (algorithm, seed): its first training chunk and all its untrained chunks.
+    assert sorted((j.algorithm, j.seed, j.first) for j in first if j.phase == TRAINING) == [
+        (a, s, 0) for a in ("sequential", "single") for s in (0, 1)
+    ]
     assert sorted((j.algorithm, j.seed, j.first, j.count) for j in first if j.phase == UNTRAINED) == sorted(
         (a, s, f, c) for a in ("sequential", "single") for s in (0, 1) for f, c in ((0, 2), (2, 1))
     )
