@@ -1,0 +1,304 @@
+"""Colour-blob detection (SPEC 9): marker pixels by HSV thresholds, blobs by contours, poses by moments.
+
+Each marker class (box, robot, fixed, removable) has an HSV box in the profile. A blob is an
+outer contour of a class's mask. Its outline is mapped to world units through the calibration
+before anything is measured, so areas, centres and angles are right under a perspective too:
+
+- centre: the centroid of the outline polygon (its first moments);
+- box orientation: the principal axis of the second central moments. For a w x h rectangle the
+  covariance's eigenvalues are w^2 / 12 and h^2 / 12, so the larger one's axis is the long side
+  and the sides are sqrt(12 lambda). The box frame's x is the long side (SPEC 1); a rectangle
+  looks the same turned by 180 degrees, so the angle is given in (-90, 90] degrees;
+- obstacle kind: decided by colour (purple fixed, orange removable) and confirmed by shape: a
+  blob filling more than ``square_fill_min`` of its smallest bounding rectangle is a square
+  (a disc fills pi / 4 = 0.785). A blob whose shape contradicts its colour is reported
+  unconfirmed, as a fixed obstacle: nothing that might be a post is ever offered for sweeping;
+- sizes: a contour runs through the centres of the blob's edge pixels, half a pixel inside
+  the true edge, so half a pixel (in world units at that spot) is added to every radius.
+
+With ``roi_tracking`` the full-resolution pipeline runs only in regions of interest: around
+last frame's blobs, and wherever a coarse scan of the frame shrunk ``scan_scale`` times sees a
+marker colour (with halved saturation and value thresholds, as shrinking blends small blobs
+with the floor). Every blob lies wholly inside one region, so the result is the whole-frame
+result; new blobs are found on the frame they appear in.
+
+A frame that cannot give a world state (empty, not 8-bit colour, all black, no box, two boxes)
+gives ``Detections`` with ``problem`` set and no box: never an exception, never a made-up pose.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
+from vision.calibration import Calibration
+from vision.profile import MARKER_CLASSES, MarkerClass, VisionProfile
+
+Rect = tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive), pixels
+
+
+@dataclass(frozen=True)
+class BoxDetection:
+    x: float
+    y: float
+    angle: float  # radians, in (-pi/2, pi/2]: the long side's direction
+    width: float  # along the long side
+    height: float
+    pixel: tuple[float, float]
+    outline_px: tuple[tuple[float, float], ...]  # the four corners, pixels
+
+
+@dataclass(frozen=True)
+class RobotDetection:
+    x: float
+    y: float
+    radius: float
+    pixel: tuple[float, float]
+    radius_px: float
+
+
+@dataclass(frozen=True)
+class ObstacleDetection:
+    x: float
+    y: float
+    kind: str  # fixed | removable
+    shape: str  # circle | square
+    size: float  # a disc's radius, a square's side (as core.world.Obstacle)
+    angle: float  # a square's orientation, radians in [-pi/4, pi/4)
+    confirmed: bool  # the shape agrees with the colour
+    pixel: tuple[float, float]
+    outline_px: tuple[tuple[float, float], ...]  # a square's corners, or a disc's bounding square
+
+
+@dataclass(frozen=True)
+class Detections:
+    """What one frame shows. ``problem`` says why there is no world state in it (None: there is)."""
+
+    box: BoxDetection | None
+    robots: tuple[RobotDetection, ...] = ()
+    obstacles: tuple[ObstacleDetection, ...] = ()
+    problem: str | None = None
+    regions: tuple[Rect, ...] = field(default=(), compare=False)  # where the detector looked
+
+    @property
+    def ok(self) -> bool:
+        return self.problem is None
+
+    def to_json(self) -> dict:
+        """World units (angles in degrees), with each blob's pixel position."""
+        def pixel(p):
+            return [round(p[0], 2), round(p[1], 2)]
+
+        box = None
+        if self.box is not None:
+            b = self.box
+            box = {"x": _r(b.x), "y": _r(b.y), "angle_deg": _r(math.degrees(b.angle)), "width": _r(b.width), "height": _r(b.height), "pixel": pixel(b.pixel)}
+        return {
+            "detected": self.ok,
+            "problem": self.problem,
+            "box": box,
+            "robots": [{"x": _r(r.x), "y": _r(r.y), "radius": _r(r.radius), "pixel": pixel(r.pixel)} for r in self.robots],
+            "obstacles": [
+                {"x": _r(o.x), "y": _r(o.y), "kind": o.kind, "shape": o.shape, "size": _r(o.size), "angle_deg": _r(math.degrees(o.angle)),
+                 "confirmed": o.confirmed, "pixel": pixel(o.pixel)}
+                for o in self.obstacles
+            ],
+        }
+
+
+def _r(value: float) -> float:
+    return round(float(value), 3)
+
+
+def frame_problem(image, black_level: int) -> str | None:
+    """Why ``image`` is not a frame to detect in, or None."""
+    if not isinstance(image, np.ndarray):
+        return f"not an image (got {type(image).__name__})"
+    if image.size == 0:
+        return "empty frame"
+    if image.dtype != np.uint8:
+        return f"frames must be 8-bit (uint8), got {image.dtype}"
+    if image.ndim != 3 or image.shape[2] != 3:
+        return f"frames must be colour (height x width x 3, BGR), got shape {image.shape}"
+    if int(image.max()) < black_level:
+        return "the frame is all black (camera covered, off or unplugged?)"
+    return None
+
+
+class BlobDetector:
+    """Finds the box, robots and obstacles in BGR frames.
+
+    ``arena``: (width, height) the default calibration maps the frame onto (default: the
+    profile's); ignored when the profile has a homography.
+    """
+
+    def __init__(self, profile: VisionProfile, *, arena: tuple[float, float] | None = None, roi_tracking: bool | None = None):
+        self.profile = profile
+        self.classes = profile.markers.classes()
+        self.config = profile.detection
+        self.roi_tracking = profile.detection.roi_tracking if roi_tracking is None else roi_tracking
+        cal = profile.calibration
+        self.arena = arena or (cal.arena_width, cal.arena_height)
+        self._fixed_calibration = Calibration(cal.homography) if cal.homography is not None else None
+        self._calibrations: dict[tuple[int, int], Calibration] = {}
+        self._last_blobs: list[Rect] = []
+
+    def calibration(self, width: int, height: int) -> Calibration:
+        """Pixels -> world for a frame of this size."""
+        if self._fixed_calibration is not None:
+            return self._fixed_calibration
+        key = (width, height)
+        if key not in self._calibrations:
+            self._calibrations[key] = Calibration.whole_frame(width, height, *self.arena)
+        return self._calibrations[key]
+
+    def reset(self) -> None:
+        """Forget last frame's blobs (the next frame is searched from scratch)."""
+        self._last_blobs = []
+
+    def detect(self, image) -> Detections:
+        problem = frame_problem(image, self.config.black_level)
+        if problem is not None:
+            self.reset()
+            return Detections(None, problem=problem)
+        height, width = image.shape[:2]
+        cal = self.calibration(width, height)
+        regions = self._regions(image) if self.roi_tracking else [(0, 0, width, height)]
+        blobs: dict[str, list[np.ndarray]] = {name: [] for name in MARKER_CLASSES}
+        for region in regions:
+            x0, y0, x1, y1 = region
+            hsv = cv2.cvtColor(image[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)
+            inner = (x0 > 0, y0 > 0, x1 < width, y1 < height)  # region sides that are not the frame's
+            for name, marker in self.classes.items():
+                contours, _ = cv2.findContours(in_range(hsv, marker), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE, offset=(x0, y0))
+                for contour in contours:
+                    if cv2.contourArea(contour) >= marker.min_area_px and not _cut(contour, region, inner):
+                        blobs[name].append(contour)
+        self._last_blobs = [cv2.boundingRect(c) for found in blobs.values() for c in found]
+        robots = tuple(_robot(c, cal) for c in blobs["robot"])
+        obstacles = tuple(self._obstacle(c, cal, kind) for kind in (FIXED, REMOVABLE) for c in blobs[kind])
+        boxes = blobs["box"]
+        problem = None if len(boxes) == 1 else "no box visible" if not boxes else f"{len(boxes)} boxes visible, expected one"
+        box = _box(boxes[0], cal) if len(boxes) == 1 else None
+        return Detections(box, robots, obstacles, problem, tuple(regions))
+
+    # -- regions of interest -----------------------------------------------------------------
+
+    def _regions(self, image: np.ndarray) -> list[Rect]:
+        height, width = image.shape[:2]
+        k, margin = self.config.scan_scale, self.config.roi_margin_px
+        rects = [(x, y, x + w, y + h) for x, y, w, h in self._last_blobs]
+        small = cv2.resize(image, (max(1, width // k), max(1, height // k)), interpolation=cv2.INTER_AREA)
+        hsv = cv2.cvtColor(small, cv2.COLOR_BGR2HSV)
+        mask = None
+        for marker in self.classes.values():
+            m = in_range(hsv, marker, loosen=True)
+            mask = m if mask is None else cv2.bitwise_or(mask, m)
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        sx, sy = width / small.shape[1], height / small.shape[0]
+        for contour in contours:
+            x, y, w, h = cv2.boundingRect(contour)
+            rects.append((int(x * sx), int(y * sy), math.ceil((x + w) * sx), math.ceil((y + h) * sy)))
+        grown = [(max(0, a - margin), max(0, b - margin), min(width, c + margin), min(height, d + margin)) for a, b, c, d in rects]
+        return merge_rects(grown)
+
+    # -- measuring blobs ------------------------------------------------------------------------
+
+    def _obstacle(self, contour: np.ndarray, cal: Calibration, kind: str) -> ObstacleDetection:
+        world, (cx, cy), area, half_px, pixel = _measure(contour, cal)
+        (_, _), (rw, rh), rect_angle = cv2.minAreaRect(world.astype(np.float32))
+        fill = area / max(rw * rh, 1e-9)
+        shape = SQUARE if fill >= self.config.square_fill_min else CIRCLE
+        confirmed = shape == (CIRCLE if kind == FIXED else SQUARE)
+        u, v = pixel
+        if shape == SQUARE:
+            side = math.sqrt(area) + 2 * half_px
+            angle = (math.radians(rect_angle) + math.pi / 4) % (math.pi / 2) - math.pi / 4
+            c, s = math.cos(angle), math.sin(angle)
+            corners = [(cx + 0.5 * side * (c * a - s * b), cy + 0.5 * side * (s * a + c * b)) for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+            size = side
+        else:
+            size = math.sqrt(area / math.pi) + half_px
+            angle = 0.0
+            corners = [(cx - size, cy - size), (cx + size, cy - size), (cx + size, cy + size), (cx - size, cy + size)]
+        outline = tuple(map(tuple, cal.to_pixels(corners).tolist()))
+        return ObstacleDetection(cx, cy, kind if confirmed else FIXED, shape, size, angle, confirmed, (u, v), outline)
+
+
+def in_range(hsv: np.ndarray, marker: MarkerClass, *, loosen: bool = False) -> np.ndarray:
+    """The pixels of ``hsv`` in the marker's HSV box (a lower hue above the upper one wraps through 0).
+    ``loosen``: saturation and value thresholds halved (the coarse scan)."""
+    (h0, s0, v0), (h1, s1, v1) = marker.hsv_low, marker.hsv_high
+    if loosen:
+        s0, v0 = s0 // 2, v0 // 2
+    if h0 <= h1:
+        return cv2.inRange(hsv, (h0, s0, v0), (h1, s1, v1))
+    return cv2.bitwise_or(cv2.inRange(hsv, (h0, s0, v0), (179, s1, v1)), cv2.inRange(hsv, (0, s0, v0), (h1, s1, v1)))
+
+
+def merge_rects(rects: list[Rect]) -> list[Rect]:
+    """Rectangles merged until none overlap: a blob inside one of the inputs lies wholly in one output."""
+    rects = list(rects)
+    merged = True
+    while merged:
+        merged = False
+        out: list[Rect] = []
+        for r in rects:
+            for i, o in enumerate(out):
+                if r[0] < o[2] and o[0] < r[2] and r[1] < o[3] and o[1] < r[3]:
+                    out[i] = (min(r[0], o[0]), min(r[1], o[1]), max(r[2], o[2]), max(r[3], o[3]))
+                    merged = True
+                    break
+            else:
+                out.append(r)
+        rects = out
+    return sorted(rects)
+
+
+def _cut(contour: np.ndarray, region: Rect, inner: tuple[bool, bool, bool, bool]) -> bool:
+    """Does the blob touch a side of its region that is inside the frame (so part of it is outside)?"""
+    x, y, w, h = cv2.boundingRect(contour)
+    x0, y0, x1, y1 = region
+    return (inner[0] and x <= x0) or (inner[1] and y <= y0) or (inner[2] and x + w >= x1) or (inner[3] and y + h >= y1)
+
+
+def _measure(contour: np.ndarray, cal: Calibration):
+    """A blob's outline in world units, its centroid, area, half a pixel in world units, pixel centroid."""
+    pixels = contour.reshape(-1, 2).astype(np.float64)
+    world = cal.to_world(pixels)
+    m = cv2.moments(world.astype(np.float32))
+    area = abs(m["m00"])
+    if area < 1e-12:  # a degenerate outline (a line of pixels): its points' mean
+        cx, cy = world.mean(axis=0)
+    else:
+        cx, cy = m["m10"] / m["m00"], m["m01"] / m["m00"]
+    u, v = cal.to_pixels([[cx, cy]])[0]
+    return world, (float(cx), float(cy)), area, 0.5 * cal.scale_at(u, v), (float(u), float(v))
+
+
+def _box(contour: np.ndarray, cal: Calibration) -> BoxDetection:
+    world, (cx, cy), area, half_px, pixel = _measure(contour, cal)
+    m = cv2.moments(world.astype(np.float32))
+    sign = 1.0 if m["m00"] >= 0 else -1.0  # the y flip reverses the outline's direction
+    a = max(area, 1e-12)
+    cxx, cxy, cyy = sign * m["mu20"] / a, sign * m["mu11"] / a, sign * m["mu02"] / a
+    # Eigen-decomposition of the 2 x 2 covariance [[cxx, cxy], [cxy, cyy]].
+    mean, diff = 0.5 * (cxx + cyy), math.hypot(0.5 * (cxx - cyy), cxy)
+    long_var, short_var = mean + diff, max(mean - diff, 0.0)
+    angle = 0.5 * math.atan2(2 * cxy, cxx - cyy)
+    if angle <= -math.pi / 2:
+        angle += math.pi
+    width, height = math.sqrt(12 * long_var) + 2 * half_px, math.sqrt(12 * short_var) + 2 * half_px
+    c, s = math.cos(angle), math.sin(angle)
+    corners = [(cx + 0.5 * (c * p * width - s * q * height), cy + 0.5 * (s * p * width + c * q * height)) for p, q in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    return BoxDetection(cx, cy, angle, width, height, pixel, tuple(map(tuple, cal.to_pixels(corners).tolist())))
+
+
+def _robot(contour: np.ndarray, cal: Calibration) -> RobotDetection:
+    _, (cx, cy), area, half_px, pixel = _measure(contour, cal)
+    radius = math.sqrt(area / math.pi) + half_px
+    return RobotDetection(cx, cy, radius, pixel, radius / max(2 * half_px, 1e-12))
