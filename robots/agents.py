@@ -59,17 +59,24 @@ class StepRecord:
 
 
 class VisionAgent:
-    """Turns what is seen (the simulator's ground truth, or camera frames) into the world state."""
+    """Turns what is seen (the simulator's ground truth, or camera frames) into the world state.
+
+    A source returns None when it has no current world state (camera frames stale, or the box
+    not seen): the agent then broadcasts ``stale`` and every robot holds until views return.
+    """
 
     name = VISION
 
-    def __init__(self, bus: MessageBus, source: Callable[[], WorldView]):
+    def __init__(self, bus: MessageBus, source: Callable[[], WorldView | None]):
         self.bus = bus
         self.source = source
         bus.register(self)
 
-    def observe(self) -> WorldView:
+    def observe(self) -> WorldView | None:
         view = self.source()
+        if view is None:
+            self.bus.send(self.name, BROADCAST, "stale", "no current world state: robots hold")
+            return None
         b = view.box
         summary = f"box at ({b.x:.0f}, {b.y:.0f}) {math.degrees(b.angle):.0f} deg, {len(view.obstacles)} obstacles"
         self.bus.send(self.name, BROADCAST, "world_state", summary, view)
@@ -105,6 +112,9 @@ class LearningAgent:
     def receive(self, message: Message) -> None:
         if message.kind == "world_state":
             self._on_world(message.payload)
+        elif message.kind == "stale":
+            # The step's outcome was not seen when it ended: it is neither learned from nor counted.
+            self.decision = None
         elif message.kind == "feedback":
             self._forces[message.payload.name] = message.payload.mean_force_on_box
 
@@ -153,6 +163,10 @@ class AssistantAgent:
     def receive(self, message: Message) -> None:
         if message.kind == "strategy":
             command = self.command_for(message.payload)
+            self.bus.send(self.name, physical_name(self.robot), "command", describe(command, self.selection), command)
+        elif message.kind == "stale":
+            self.selection = Selection(None)
+            command = HoldCommand(self.feedback.position if self.feedback is not None else None)
             self.bus.send(self.name, physical_name(self.robot), "command", describe(command, self.selection), command)
         elif message.kind == "feedback" and message.sender == physical_name(self.robot):
             self.feedback = message.payload

@@ -21,10 +21,16 @@ from core.knowledge import load_knowledge
 from core.qlearning import QLearner
 from core.schema import bounded
 from core.team import RobotSpec
+from core.world import WorldView
 from robots.agents import AssistantAgent, LearningAgent, PhysicalAgent, StepRecord, VisionAgent
 from robots.bus import MessageBus
 from robots.scenario import Scenario
 from robots.simulation import Simulation
+from robots.world import SimWorld
+
+
+# Builds, from a round's simulated world, the vision agent's source of world states (None: no current one).
+WorldSource = Callable[[SimWorld], Callable[[], WorldView | None]]
 
 
 @dataclass(frozen=True)
@@ -60,9 +66,12 @@ class Lab:
         algorithm: str | None = None,
         knowledge: str | Path | None = None,
         learned: QLearner | None = None,
+        world_source: WorldSource | None = None,
     ):
         """``knowledge``: a knowledge-base file to start from; ``learned``: a learner (of the last
-        round) whose tables, tau and step count this round takes over. Neither: empty tables."""
+        round) whose tables, tau and step count this round takes over. Neither: empty tables.
+        ``world_source``: what the vision agent reads the world state from, built from the
+        world (e.g. a camera on it); default: the simulator's ground truth."""
         self.config = config
         self.scenario = scenario
         world_seed, decision_seed = seed.spawn(2)
@@ -75,7 +84,8 @@ class Lab:
         if learned is not None:
             self.maker.learner.continue_from(learned)
         self.bus = MessageBus(config.rounds.message_log)
-        self.vision = VisionAgent(self.bus, world.view)
+        self.vision = VisionAgent(self.bus, world.view if world_source is None else world_source(world))
+        self.held_periods = 0  # push periods the robots held for want of a current world state
         self.learning = LearningAgent(self.bus, self.maker, scenario.goal.tolerance, config.rounds.step_cap)
         self.assistants = [AssistantAgent(self.bus, d.name, i, world.box_size) for i, d in enumerate(self.sim.drivers)]
         self.physical = [PhysicalAgent(self.bus, d) for d in self.sim.drivers]
@@ -89,14 +99,18 @@ class Lab:
     def step(self) -> None:
         """Observe (the learning agent learns from the last step, then decides), execute, report."""
         self.bus.step = self.learning.upcoming_step
-        self.vision.observe()
+        seen = self.vision.observe() is not None
         if self.learning.done:
             return
         rounds = self.config.rounds
+        # Without a current world state the robots hold for a period (time goes on, so frames can return).
         self.sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=rounds.approach == "placed")
         for agent in self.physical:
             agent.report()
-        self.sim.maybe_drop_block()
+        if seen:
+            self.sim.maybe_drop_block()
+        else:
+            self.held_periods += 1
 
     def run(self, round_index: int = 0) -> RoundResult:
         while not self.learning.done:
@@ -127,12 +141,13 @@ def run_rounds(
     knowledge: str | Path | None = None,
     first: int = 0,
     on_round: Callable[[RoundResult], None] | None = None,
+    world_source: WorldSource | None = None,
 ) -> list[RoundResult]:
     """N independent rounds (``first`` .. ``first + rounds - 1``), each from the knowledge base
     given (or empty tables), learning within it."""
     results = []
     for r in range(first, first + rounds):
-        lab = Lab(config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge)
+        lab = Lab(config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge, world_source=world_source)
         result = lab.run(r)
         results.append(result)
         if on_round is not None:
@@ -150,6 +165,7 @@ def train_rounds(
     knowledge: str | Path | None = None,
     first: int = 0,
     on_round: Callable[[RoundResult, QLearner], None] | None = None,
+    world_source: WorldSource | None = None,
 ) -> tuple[list[RoundResult], QLearner]:
     """Continuous learning (SPEC 10): rounds ``first`` .. ``first + rounds - 1``, each starting
     from the tables, tau and step count the last one ended with (the first from ``knowledge``,
@@ -161,7 +177,10 @@ def train_rounds(
     results: list[RoundResult] = []
     learner = None
     for r in range(first, first + rounds):
-        lab = Lab(config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge if learner is None else None, learned=learner)
+        lab = Lab(
+            config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge if learner is None else None, learned=learner,
+            world_source=world_source,
+        )
         results.append(lab.run(r))
         learner = lab.maker.learner
         if on_round is not None:

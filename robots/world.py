@@ -106,6 +106,7 @@ class SimWorld:
         self.space.damping = physics.floor_damping
         self._obstacles: dict[int, _ObstacleBody] = {}
         self._next_id = 0
+        self.time = 0.0  # simulated seconds: the clock a camera on this world stamps its frames with
         self._add_walls()
         spec = scenario.box
         self.box_size = (spec.width, spec.height)
@@ -374,6 +375,7 @@ class SimWorld:
             self.space.step(self.physics.dt)
         finally:
             _solving[0] = False
+        self.time += self.physics.dt
         self.box_state = self.box_pose()
         if _held:
             raise _held.pop()

@@ -130,3 +130,64 @@ def test_write_results_files(tmp_path, short):
     assert summary["reward"]["mean"] == pytest.approx(statistics.mean(r.total_reward for r in results))
     assert summary["scenario"] == "open"
     assert summarize(results) == {k: v for k, v in summary.items() if k != "scenario"}
+
+
+# -- a world source other than the ground truth (vision in the loop), and staleness -----------
+
+
+def _key_of(result):
+    return [(s.state, s.actions, s.mechanism, s.reward, s.box) for s in result.records]
+
+
+def test_ground_truth_given_as_a_source_changes_nothing(short):
+    scenario = load_scenario("open")
+    default = Lab(short, scenario, round_seed(4, 0)).run()
+    given = Lab(short, scenario, round_seed(4, 0), world_source=lambda world: world.view).run()
+    assert _key_of(default) == _key_of(given)
+
+
+def test_stale_world_state_holds_the_robots_and_is_not_learned_from(short):
+    """Calls 3, 4 and 5 of the source have no world state: three held periods, then it goes on."""
+    calls = []
+    boxes_when_stale = []
+
+    def source_of(world):
+        def source():
+            calls.append(len(calls))
+            if len(calls) in (3, 4, 5):
+                boxes_when_stale.append(world.box_pose())
+                return None
+            return world.view()
+
+        return source
+
+    lab = Lab(short, load_scenario("open"), round_seed(6, 0), world_source=source_of)
+    result = lab.run()
+    assert lab.held_periods == 3
+    assert result.steps == CAP == len(result.records)  # held periods are not steps
+    # One observation before the first decision, one per step learned from, one per held
+    # period, and one more to decide again after the pause.
+    assert len(calls) == 1 + CAP + 3 + 1
+    # Step 0 was learned from; the decision of step 1 met a stale view and was dropped: not
+    # learned from (the learner's step count and tau moved on only for the steps recorded), not
+    # counted; step 1 was decided again after the pause.
+    assert [r.step for r in result.records] == list(range(CAP))
+    assert lab.maker.step == CAP
+    assert sum(lab.maker.counts.values()) == CAP + 1
+    stale = [m for m in lab.bus.log if m.kind == "stale"]
+    assert len(stale) == 3 and all(m.sender == "vision" for m in stale)
+    holds = [m for m in lab.bus.log if m.kind == "command" and m.summary == "hold"]
+    assert len(holds) >= 3 * 2
+    # While held, nobody pushed: the box stood still (it had settled before the first stale look).
+    assert math.dist(boxes_when_stale[1][:2], boxes_when_stale[2][:2]) < 0.05
+    assert abs(boxes_when_stale[1][2] - boxes_when_stale[2][2]) < 1e-3
+    # After the pause, pushing resumed.
+    assert max(max(r.forces) for r in result.records[1:]) > 10
+
+
+def test_the_world_keeps_simulated_time(short):
+    lab = Lab(short, load_scenario("open"), round_seed(1, 0))
+    assert lab.sim.world.time == 0.0
+    result = lab.run()
+    assert lab.sim.world.time == pytest.approx(lab.sim.frames * short.physics.dt, rel=1e-9)
+    assert result.frames == lab.sim.frames > 0
