@@ -14,9 +14,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 from app.bench import run_bench
+from app.config import load_app_config
 from app.experiment import MARKER, run_experiment
 from app.jobs import BACKENDS, BackendError
 from app.progress import Progress
+from app.vision_cli import VisionUsageError, add_vision_commands
+from app.vision_loop import world_source
 from core.knowledge import KnowledgeError, save_knowledge
 from core.qlearning import ALGORITHMS
 from core.schema import ConfigError
@@ -36,7 +39,7 @@ class UsageError(Exception):
 
 
 def _check_config(args: argparse.Namespace) -> int:
-    load_lab_config(args.file)
+    load_app_config(args.file)
     print("ok")
     return 0
 
@@ -85,7 +88,7 @@ def _round_progress(label: str, rounds: int) -> tuple[Progress, Callable[[RoundR
 
 
 def _run(args: argparse.Namespace) -> int:
-    config = load_lab_config(args.config)
+    config = load_app_config(args.config)
     scenario = load_scenario(args.scenario)
     out = _results_folder(args.out, args.force, "rounds.csv", "results")
     knowledge = _knowledge_file(args.kb)
@@ -97,7 +100,7 @@ def _run(args: argparse.Namespace) -> int:
     try:
         run_rounds(
             config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, knowledge=knowledge,
-            on_round=lambda r: (results.append(r), on_round(r)),
+            on_round=lambda r: (results.append(r), on_round(r)), world_source=world_source(config),
         )
     finally:
         progress.close()
@@ -106,7 +109,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    config = load_lab_config(args.config)
+    config = load_app_config(args.config)
     scenario = load_scenario(args.scenario)
     out = _results_folder(args.out, args.force, KNOWLEDGE_FILE, "a knowledge base")
     _create(out)
@@ -120,7 +123,10 @@ def _train(args: argparse.Namespace) -> int:
         on_round(result)
 
     try:
-        train_rounds(config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, on_round=finished)
+        train_rounds(
+            config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, on_round=finished,
+            world_source=world_source(config),
+        )
     finally:
         progress.close()
         if learned:
@@ -150,7 +156,9 @@ def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict) ->
 
 
 def _experiment(args: argparse.Namespace) -> int:
-    config = load_lab_config(args.config)
+    config = load_app_config(args.config)
+    if config.vision.in_loop:
+        raise UsageError(f"{args.config}: vision.in_loop is for run and train; experiments read the simulator's ground truth")
     scenario = load_scenario(args.scenario)
     out = _results_folder(args.out, args.force, MARKER, "another experiment")
     if args.address and args.backend != "ray":
@@ -176,7 +184,7 @@ def _ratio_text(ratio: dict | None) -> str:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    config = load_lab_config(args.config)
+    config = load_app_config(args.config)
     figures = run_bench(config, load_scenario(args.scenario), seconds=args.seconds, seed=args.seed)
     if args.json:
         print(json.dumps(figures, indent=2))
@@ -273,6 +281,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seconds", type=_seconds, default=10.0, help="time spent on each measurement (default: 10)")
     bench.add_argument("--seed", type=_seed, default=0, metavar="S")
     bench.set_defaults(run=_bench)
+
+    add_vision_commands(commands, [common])
     return parser
 
 
@@ -285,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return args.run(args)
-    except (UsageError, ConfigError, KnowledgeError, BackendError) as err:
+    except (UsageError, ConfigError, KnowledgeError, BackendError, VisionUsageError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -1,10 +1,11 @@
 """Colour-blob detection (SPEC 9): marker pixels by HSV thresholds, blobs by contours, poses by moments.
 
 Each marker class (box, robot, fixed, removable) has an HSV box in the profile. A blob is an
-outer contour of a class's mask. Its outline is mapped to world units through the calibration
-before anything is measured, so areas, centres and angles are right under a perspective too:
+outer contour of a class's mask. It is measured by the moments of its coverage (each edge
+pixel counts with the share of it the marker covers, see ``_measure``), so a pose is not
+rounded to the pixel grid; the moments are mapped to world units through the calibration:
 
-- centre: the centroid of the outline polygon (its first moments);
+- centre: the centroid;
 - box orientation: the principal axis of the second central moments. For a w x h rectangle the
   covariance's eigenvalues are w^2 / 12 and h^2 / 12, so the larger one's axis is the long side
   and the sides are sqrt(12 lambda). The box frame's x is the long side (SPEC 1); a rectangle
@@ -13,13 +14,12 @@ before anything is measured, so areas, centres and angles are right under a pers
   blob filling more than ``square_fill_min`` of its smallest bounding rectangle is a square
   (a disc fills pi / 4 = 0.785). A blob whose shape contradicts its colour is reported
   unconfirmed, as a fixed obstacle: nothing that might be a post is ever offered for sweeping;
-- sizes: a contour runs through the centres of the blob's edge pixels, half a pixel inside
-  the true edge, so half a pixel (in world units at that spot) is added to every radius.
+- sizes: from the area, a disc's radius sqrt(A / pi), a square's side sqrt(A).
 
 With ``roi_tracking`` the full-resolution pipeline runs only in regions of interest: around
-last frame's blobs, and wherever a coarse scan of the frame shrunk ``scan_scale`` times sees a
-marker colour (with halved saturation and value thresholds, as shrinking blends small blobs
-with the floor). Every blob lies wholly inside one region, so the result is the whole-frame
+last frame's blobs, and wherever a coarse scan sees a marker colour: every ``scan_scale``-th
+pixel of every ``scan_scale``-th row, which puts samples inside any blob wider than
+``scan_scale`` pixels (a robot of radius 5 at 1 pixel per unit holds at least four). Every blob lies wholly inside one region, so the result is the whole-frame
 result; new blobs are found on the frame they appear in.
 
 A frame that cannot give a world state (empty, not 8-bit colour, all black, no box, two boxes)
@@ -179,11 +179,11 @@ class BlobDetector:
                     if cv2.contourArea(contour) >= marker.min_area_px and not _cut(contour, region, inner):
                         blobs[name].append(contour)
         self._last_blobs = [cv2.boundingRect(c) for found in blobs.values() for c in found]
-        robots = tuple(_robot(c, cal) for c in blobs["robot"])
-        obstacles = tuple(self._obstacle(c, cal, kind) for kind in (FIXED, REMOVABLE) for c in blobs[kind])
+        robots = tuple(_robot(image, c, cal) for c in blobs["robot"])
+        obstacles = tuple(self._obstacle(image, c, cal, kind) for kind in (FIXED, REMOVABLE) for c in blobs[kind])
         boxes = blobs["box"]
         problem = None if len(boxes) == 1 else "no box visible" if not boxes else f"{len(boxes)} boxes visible, expected one"
-        box = _box(boxes[0], cal) if len(boxes) == 1 else None
+        box = _box(image, boxes[0], cal) if len(boxes) == 1 else None
         return Detections(box, robots, obstacles, problem, tuple(regions))
 
     # -- regions of interest -----------------------------------------------------------------
@@ -192,49 +192,44 @@ class BlobDetector:
         height, width = image.shape[:2]
         k, margin = self.config.scan_scale, self.config.roi_margin_px
         rects = [(x, y, x + w, y + h) for x, y, w, h in self._last_blobs]
-        small = cv2.resize(image, (max(1, width // k), max(1, height // k)), interpolation=cv2.INTER_AREA)
-        hsv = cv2.cvtColor(small, cv2.COLOR_BGR2HSV)
+        samples = cv2.resize(image, (max(1, width // k), max(1, height // k)), interpolation=cv2.INTER_NEAREST)
+        hsv = cv2.cvtColor(samples, cv2.COLOR_BGR2HSV)
         mask = None
         for marker in self.classes.values():
-            m = in_range(hsv, marker, loosen=True)
+            m = in_range(hsv, marker)
             mask = m if mask is None else cv2.bitwise_or(mask, m)
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-        sx, sy = width / small.shape[1], height / small.shape[0]
         for contour in contours:
             x, y, w, h = cv2.boundingRect(contour)
-            rects.append((int(x * sx), int(y * sy), math.ceil((x + w) * sx), math.ceil((y + h) * sy)))
+            rects.append((x * k, y * k, (x + w) * k, (y + h) * k))
         grown = [(max(0, a - margin), max(0, b - margin), min(width, c + margin), min(height, d + margin)) for a, b, c, d in rects]
         return merge_rects(grown)
 
     # -- measuring blobs ------------------------------------------------------------------------
 
-    def _obstacle(self, contour: np.ndarray, cal: Calibration, kind: str) -> ObstacleDetection:
-        world, (cx, cy), area, half_px, pixel = _measure(contour, cal)
-        (_, _), (rw, rh), rect_angle = cv2.minAreaRect(world.astype(np.float32))
-        fill = area / max(rw * rh, 1e-9)
+    def _obstacle(self, image: np.ndarray, contour: np.ndarray, cal: Calibration, kind: str) -> ObstacleDetection:
+        blob = _measure(image, contour, cal)
+        (_, _), (rw, rh), rect_angle = cv2.minAreaRect(blob.outline.astype(np.float32))
+        fill = abs(cv2.contourArea(blob.outline.astype(np.float32))) / max(rw * rh, 1e-9)
         shape = SQUARE if fill >= self.config.square_fill_min else CIRCLE
         confirmed = shape == (CIRCLE if kind == FIXED else SQUARE)
-        u, v = pixel
+        cx, cy = blob.x, blob.y
         if shape == SQUARE:
-            side = math.sqrt(area) + 2 * half_px
+            size = math.sqrt(blob.area)
             angle = (math.radians(rect_angle) + math.pi / 4) % (math.pi / 2) - math.pi / 4
             c, s = math.cos(angle), math.sin(angle)
-            corners = [(cx + 0.5 * side * (c * a - s * b), cy + 0.5 * side * (s * a + c * b)) for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
-            size = side
+            corners = [(cx + 0.5 * size * (c * a - s * b), cy + 0.5 * size * (s * a + c * b)) for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
         else:
-            size = math.sqrt(area / math.pi) + half_px
+            size = math.sqrt(blob.area / math.pi)
             angle = 0.0
             corners = [(cx - size, cy - size), (cx + size, cy - size), (cx + size, cy + size), (cx - size, cy + size)]
         outline = tuple(map(tuple, cal.to_pixels(corners).tolist()))
-        return ObstacleDetection(cx, cy, kind if confirmed else FIXED, shape, size, angle, confirmed, (u, v), outline)
+        return ObstacleDetection(cx, cy, kind if confirmed else FIXED, shape, size, angle, confirmed, blob.pixel, outline)
 
 
-def in_range(hsv: np.ndarray, marker: MarkerClass, *, loosen: bool = False) -> np.ndarray:
-    """The pixels of ``hsv`` in the marker's HSV box (a lower hue above the upper one wraps through 0).
-    ``loosen``: saturation and value thresholds halved (the coarse scan)."""
+def in_range(hsv: np.ndarray, marker: MarkerClass) -> np.ndarray:
+    """The pixels of ``hsv`` in the marker's HSV box (a lower hue above the upper one wraps through 0)."""
     (h0, s0, v0), (h1, s1, v1) = marker.hsv_low, marker.hsv_high
-    if loosen:
-        s0, v0 = s0 // 2, v0 // 2
     if h0 <= h1:
         return cv2.inRange(hsv, (h0, s0, v0), (h1, s1, v1))
     return cv2.bitwise_or(cv2.inRange(hsv, (h0, s0, v0), (179, s1, v1)), cv2.inRange(hsv, (0, s0, v0), (h1, s1, v1)))
@@ -266,39 +261,73 @@ def _cut(contour: np.ndarray, region: Rect, inner: tuple[bool, bool, bool, bool]
     return (inner[0] and x <= x0) or (inner[1] and y <= y0) or (inner[2] and x + w >= x1) or (inner[3] and y + h >= y1)
 
 
-def _measure(contour: np.ndarray, cal: Calibration):
-    """A blob's outline in world units, its centroid, area, half a pixel in world units, pixel centroid."""
-    pixels = contour.reshape(-1, 2).astype(np.float64)
-    world = cal.to_world(pixels)
-    m = cv2.moments(world.astype(np.float32))
-    area = abs(m["m00"])
-    if area < 1e-12:  # a degenerate outline (a line of pixels): its points' mean
-        cx, cy = world.mean(axis=0)
-    else:
-        cx, cy = m["m10"] / m["m00"], m["m01"] / m["m00"]
-    u, v = cal.to_pixels([[cx, cy]])[0]
-    return world, (float(cx), float(cy)), area, 0.5 * cal.scale_at(u, v), (float(u), float(v))
+@dataclass(frozen=True)
+class _Blob:
+    """A blob measured in world units: centroid, area, covariance, and where it is in the frame."""
+
+    x: float
+    y: float
+    area: float
+    covariance: np.ndarray  # 2 x 2, world units squared
+    pixel: tuple[float, float]
+    outline: np.ndarray  # the contour in world units, N x 2
 
 
-def _box(contour: np.ndarray, cal: Calibration) -> BoxDetection:
-    world, (cx, cy), area, half_px, pixel = _measure(contour, cal)
-    m = cv2.moments(world.astype(np.float32))
-    sign = 1.0 if m["m00"] >= 0 else -1.0  # the y flip reverses the outline's direction
-    a = max(area, 1e-12)
-    cxx, cxy, cyy = sign * m["mu20"] / a, sign * m["mu11"] / a, sign * m["mu02"] / a
-    # Eigen-decomposition of the 2 x 2 covariance [[cxx, cxy], [cxy, cyy]].
+def _measure(image: np.ndarray, contour: np.ndarray, cal: Calibration) -> _Blob:
+    """Moments of the blob's coverage: 1 inside, and on its edge the share of each pixel the
+    marker covers. A pixel's colour is a mix c = a m + (1 - a) f of marker m and floor f, and
+    so is its chroma (the colour minus its grey mean), in which the floor is near 0 and other
+    markers point elsewhere: a = (c - f) . (m - f) / |m - f|^2 on chroma, clipped to [0, 1],
+    with m the mean chroma inside the blob and f the median just outside (where a robot may
+    touch it). The moments are then exact to a small part of a pixel, where a thresholded
+    mask's edge jumps by whole pixels."""
+    height, width = image.shape[:2]
+    x, y, w, h = cv2.boundingRect(contour)
+    pad = 4
+    x0, y0, x1, y1 = max(0, x - pad), max(0, y - pad), min(width, x + w + pad), min(height, y + h + pad)
+    crop = image[y0:y1, x0:x1]
+    mask = np.zeros(crop.shape[:2], np.uint8)
+    cv2.drawContours(mask, [contour], -1, 255, -1, offset=(-x0, -y0))
+    kernel = np.ones((3, 3), np.uint8)
+    inner, near, outer = cv2.erode(mask, kernel), cv2.dilate(mask, kernel, iterations=2), cv2.dilate(mask, kernel, iterations=4)
+    band = (near > 0) & (inner == 0)
+    ring = (outer > 0) & (near == 0)
+
+    def chroma(pixels: np.ndarray) -> np.ndarray:
+        c = pixels.astype(np.float32)
+        return c - c.mean(axis=-1, keepdims=True)
+
+    marker = chroma(np.array(cv2.mean(crop, mask=inner if inner.any() else mask)[:3]))  # chroma is linear: of the mean
+    floor = np.median(chroma(crop[ring]), axis=0) if ring.any() else np.zeros(3, np.float32)
+    axis = marker - floor
+    coverage = (inner > 0).astype(np.float32)
+    coverage[band] = np.clip((chroma(crop[band]) - floor) @ axis / max(float(axis @ axis), 1e-6), 0.0, 1.0)
+    m = cv2.moments(coverage)
+    area_px = max(m["m00"], 1e-9)
+    u, v = x0 + m["m10"] / area_px, y0 + m["m01"] / area_px
+    cov_px = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / area_px
+    (wx, wy), right, down = cal.to_world([[u, v], [u + 0.5, v], [u, v + 0.5]])
+    jacobian = np.column_stack([(right - (wx, wy)) * 2, (down - (wx, wy)) * 2])  # d(world) / d(pixel)
+    outline = cal.to_world(contour.reshape(-1, 2).astype(np.float64))
+    return _Blob(float(wx), float(wy), area_px * abs(np.linalg.det(jacobian)), jacobian @ cov_px @ jacobian.T, (float(u), float(v)), outline)
+
+
+def _box(image: np.ndarray, contour: np.ndarray, cal: Calibration) -> BoxDetection:
+    blob = _measure(image, contour, cal)
+    (cxx, cxy), (_, cyy) = blob.covariance
+    # The eigenvalues of [[cxx, cxy], [cxy, cyy]] are w^2 / 12 and h^2 / 12; the larger one's axis is the long side.
     mean, diff = 0.5 * (cxx + cyy), math.hypot(0.5 * (cxx - cyy), cxy)
-    long_var, short_var = mean + diff, max(mean - diff, 0.0)
+    width, height = math.sqrt(12 * (mean + diff)), math.sqrt(12 * max(mean - diff, 0.0))
     angle = 0.5 * math.atan2(2 * cxy, cxx - cyy)
     if angle <= -math.pi / 2:
         angle += math.pi
-    width, height = math.sqrt(12 * long_var) + 2 * half_px, math.sqrt(12 * short_var) + 2 * half_px
     c, s = math.cos(angle), math.sin(angle)
+    cx, cy = blob.x, blob.y
     corners = [(cx + 0.5 * (c * p * width - s * q * height), cy + 0.5 * (s * p * width + c * q * height)) for p, q in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
-    return BoxDetection(cx, cy, angle, width, height, pixel, tuple(map(tuple, cal.to_pixels(corners).tolist())))
+    return BoxDetection(cx, cy, angle, width, height, blob.pixel, tuple(map(tuple, cal.to_pixels(corners).tolist())))
 
 
-def _robot(contour: np.ndarray, cal: Calibration) -> RobotDetection:
-    _, (cx, cy), area, half_px, pixel = _measure(contour, cal)
-    radius = math.sqrt(area / math.pi) + half_px
-    return RobotDetection(cx, cy, radius, pixel, radius / max(2 * half_px, 1e-12))
+def _robot(image: np.ndarray, contour: np.ndarray, cal: Calibration) -> RobotDetection:
+    blob = _measure(image, contour, cal)
+    radius = math.sqrt(blob.area / math.pi)
+    return RobotDetection(blob.x, blob.y, radius, blob.pixel, radius / cal.scale_at(*blob.pixel))

@@ -26,7 +26,7 @@ SHIFT = 4  # OpenCV's fixed-point drawing: coordinates in 1/16 pixel, so poses a
 # shrunk back by area: a pixel then holds the share of its area each colour covers, as a
 # camera's pixel integrates light. (OpenCV's anti-aliased fill is not area-true: it grows
 # shapes by up to a pixel towards the lower right.)
-SUPERSAMPLE = 4
+SUPERSAMPLE = 8
 OFF_FLOOR_BGR = (70, 70, 70)  # what a tilted camera sees beyond the arena: dark, unsaturated
 
 

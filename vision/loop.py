@@ -1,0 +1,95 @@
+"""Vision in the loop: camera frames -> the world state the vision agent broadcasts (SPEC 7, 9).
+
+``VisionLoop`` is a world-state source: called once per decision step, it returns a
+``WorldView`` built from the newest fresh frame, or None when there is no current one:
+
+- stale: no fresh frame (by timestamp or content, see ``vision.cameras``) for longer than
+  ``camera.stale_after_s``; pushing stops until frames return;
+- not detected: the newest fresh frame shows no box, or two, or is unusable (the detector's
+  ``problem``);
+- after ``camera.give_up_after_s`` without a fresh frame it raises ``CameraError``.
+
+The goal is not seen: it comes from the task. The box angle is kept continuous between frames
+(the detector gives it modulo 180 degrees; of the candidates the one nearest the last frame's
+is taken), so the box frame does not flip when the box turns past 90 degrees.
+
+``frame``, ``detections`` and ``status`` hold what the last call saw, for the console to draw.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from core.world import Box, Obstacle, WorldView
+from vision.cameras import CameraError, Frame, Freshness
+from vision.detector import BlobDetector, Detections
+from vision.profile import CameraConfig
+from vision.tracking import ObstacleTracker
+
+OK, STALE, NOT_DETECTED = "ok", "stale", "not detected"
+
+
+class VisionLoop:
+    def __init__(
+        self,
+        camera,
+        detector: BlobDetector,
+        tracker: ObstacleTracker,
+        *,
+        arena: tuple[float, float],
+        goal: tuple[float, float],
+        timing: CameraConfig,
+        clock: Callable[[], float] = time.monotonic,
+    ):
+        """``camera``: anything with ``read() -> Frame | None`` and a ``name``; ``clock``: seconds
+        (simulated time for the virtual camera)."""
+        self.camera = camera
+        self.detector = detector
+        self.tracker = tracker
+        self.arena = arena
+        self.goal = goal
+        self.timing = timing
+        self.clock = clock
+        self.freshness = Freshness()
+        self.frame: np.ndarray | None = None
+        self.detections: Detections | None = None
+        self.view: WorldView | None = None
+        self.status = STALE
+        self.reason = "no frame yet"
+        self._last_fresh = clock()
+        self._angle: float | None = None
+
+    def __call__(self) -> WorldView | None:
+        now = self.clock()
+        frame: Frame | None = self.camera.read()
+        if self.freshness.is_fresh(frame):
+            self._last_fresh = now
+            self.frame = frame.image
+            self.detections = self.detector.detect(frame.image)
+            self.view = self._world_view(self.detections) if self.detections.ok else None
+        age = now - self._last_fresh
+        if age > self.timing.give_up_after_s:
+            raise CameraError(f"{self.camera.name}: no fresh frame for {age:.0f} s (camera lost?)")
+        if age > self.timing.stale_after_s:
+            self.status, self.reason = STALE, f"no fresh frame for {age:.1f} s"
+            return None
+        if self.view is None:
+            self.status, self.reason = NOT_DETECTED, self.detections.problem if self.detections else "no frame yet"
+            return None
+        self.status, self.reason = OK, ""
+        return self.view
+
+    def _world_view(self, detections: Detections) -> WorldView:
+        b = detections.box
+        angle = b.angle
+        if self._angle is not None:
+            angle += math.pi * round((self._angle - angle) / math.pi)
+        self._angle = angle
+        obstacles = tuple(
+            Obstacle(oid, o.kind, o.shape, o.x, o.y, o.size, o.angle) for oid, o in self.tracker.update(detections.obstacles)
+        )
+        return WorldView(self.arena[0], self.arena[1], Box(b.x, b.y, angle, b.width, b.height), self.goal[0], self.goal[1], obstacles)
