@@ -210,7 +210,8 @@ class BlobDetector:
     def _obstacle(self, image: np.ndarray, contour: np.ndarray, cal: Calibration, kind: str) -> ObstacleDetection:
         blob = _measure(image, contour, cal)
         (_, _), (rw, rh), rect_angle = cv2.minAreaRect(blob.outline.astype(np.float32))
-        fill = abs(cv2.contourArea(blob.outline.astype(np.float32))) / max(rw * rh, 1e-9)
+        # The coverage area counts every edge pixel's share, so a blurred corner does not round it off.
+        fill = blob.area / max(rw * rh, 1e-9)
         shape = SQUARE if fill >= self.config.square_fill_min else CIRCLE
         confirmed = shape == (CIRCLE if kind == FIXED else SQUARE)
         cx, cy = blob.x, blob.y
