@@ -179,8 +179,9 @@ class BlobDetector:
                     if cv2.contourArea(contour) >= marker.min_area_px and not _cut(contour, region, inner):
                         blobs[name].append(contour)
         self._last_blobs = [cv2.boundingRect(c) for found in blobs.values() for c in found]
-        robots = tuple(_robot(image, c, cal) for c in blobs["robot"])
-        obstacles = tuple(self._obstacle(image, c, cal, kind) for kind in (FIXED, REMOVABLE) for c in blobs[kind])
+        # In reading order (top to bottom in the frame), whichever regions they were found in.
+        robots = tuple(sorted((_robot(image, c, cal) for c in blobs["robot"]), key=_reading_order))
+        obstacles = tuple(sorted((self._obstacle(image, c, cal, kind) for kind in (FIXED, REMOVABLE) for c in blobs[kind]), key=_reading_order))
         boxes = blobs["box"]
         problem = None if len(boxes) == 1 else "no box visible" if not boxes else f"{len(boxes)} boxes visible, expected one"
         box = _box(image, boxes[0], cal) if len(boxes) == 1 else None
@@ -209,9 +210,14 @@ class BlobDetector:
 
     def _obstacle(self, image: np.ndarray, contour: np.ndarray, cal: Calibration, kind: str) -> ObstacleDetection:
         blob = _measure(image, contour, cal)
-        (_, _), (rw, rh), rect_angle = cv2.minAreaRect(blob.outline.astype(np.float32))
-        # The coverage area counts every edge pixel's share, so a blurred corner does not round it off.
-        fill = blob.area / max(rw * rh, 1e-9)
+        outline = blob.outline.astype(np.float32)
+        (_, _), (rw, rh), rect_angle = cv2.minAreaRect(outline)
+        # The contour runs a little inside the blob's edge (through the centres of the edge pixels
+        # that passed the threshold). The coverage area A counts every edge pixel's share, so the
+        # contour's area is about A - P d for an inset d along its perimeter P: the rectangle grown
+        # by d on every side bounds the blob itself, which a disc fills pi / 4, a square nearly 1.
+        inset = max(0.0, (blob.area - abs(cv2.contourArea(outline))) / max(cv2.arcLength(outline, True), 1e-9))
+        fill = blob.area / max((rw + 2 * inset) * (rh + 2 * inset), 1e-9)
         shape = SQUARE if fill >= self.config.square_fill_min else CIRCLE
         confirmed = shape == (CIRCLE if kind == FIXED else SQUARE)
         cx, cy = blob.x, blob.y
@@ -226,6 +232,10 @@ class BlobDetector:
             corners = [(cx - size, cy - size), (cx + size, cy - size), (cx + size, cy + size), (cx - size, cy + size)]
         outline = tuple(map(tuple, cal.to_pixels(corners).tolist()))
         return ObstacleDetection(cx, cy, kind if confirmed else FIXED, shape, size, angle, confirmed, blob.pixel, outline)
+
+
+def _reading_order(blob) -> tuple[float, float]:
+    return (blob.pixel[1], blob.pixel[0])
 
 
 def in_range(hsv: np.ndarray, marker: MarkerClass) -> np.ndarray:

@@ -26,7 +26,7 @@ markers:
   floor_bgr: [200, 200, 200] # light grey: no saturation, so no marker class
 
 detection:
-  square_fill_min: 0.87     # blob area / its smallest bounding rectangle's: disc 0.785, square 1.0 (0.95 blurred)
+  square_fill_min: 0.81     # blob area / its bounding rectangle (grown to the edge): disc 0.785, square 1 (0.83-0.93 blurred, noisy)
   black_level: 16           # brightest pixel below this: the frame is all black
   roi_tracking: true        # look only around last frame's blobs and where a coarse scan sees colour
   scan_scale: 4             # the coarse scan shrinks the frame 4 times (1/16 of the pixels)
