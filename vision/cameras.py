@@ -10,6 +10,7 @@ frozen buffer repeats byte for byte).
 from __future__ import annotations
 
 import hashlib
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -18,6 +19,11 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
+# A source that fails is reported here in one line; OpenCV's and FFmpeg's own messages would go
+# straight to stderr. (FFmpeg reads its level when first loaded, so this is set on import.)
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
