@@ -1,0 +1,96 @@
+"""The learning-state images: sizes, the colour of cells that cannot be chosen, the framed cell."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from app.heatmaps import LUT, MARK, NO_VALUE, colour, ga_image, q_image, visited_image
+
+CELL = 10
+GAP, CAPTION = 4, 14  # q_image's layout below the Q cells
+
+
+def cell_rgb(image, row, col, cell, top=0):
+    """The colour at the centre of a cell (away from any frame)."""
+    return tuple(image[top + row * cell + cell // 2, col * cell + cell // 2])
+
+
+def framed(image, row, col, cell, top=0) -> bool:
+    """Is the cell's border drawn in the mark colour (all four sides)?"""
+    y, x = top + row * cell, col * cell
+    sides = [image[y, x : x + cell], image[y + cell - 1, x : x + cell], image[y : y + cell, x], image[y : y + cell, x + cell - 1]]
+    return all((side == MARK).all() for side in sides)
+
+
+def test_colour_scales_over_the_finite_range():
+    rgb = colour(np.array([-np.inf, 1.0, 2.0, 3.0]))
+    assert rgb.shape == (4, 3) and rgb.dtype == np.uint8
+    assert (rgb[0] == NO_VALUE).all()
+    assert (rgb[1] == LUT[0]).all() and (rgb[3] == LUT[255]).all() and (rgb[2] == LUT[127]).all()
+    flat = colour(np.full((2, 2), 5.0))  # one value: the bottom of the map, not a division by zero
+    assert (flat == LUT[0]).all()
+    assert (colour(np.full(3, -np.inf)) == NO_VALUE).all()
+    assert (colour(np.array([np.nan, 0.0, 1.0]))[0] == NO_VALUE).all()
+
+
+def test_q_image_1d_layout_no_value_and_frames():
+    values = np.array([0.0, 1.0, -np.inf, 4.0, 2.0])
+    p = np.array([0.1, 0.2, 0.0, 0.6, 0.1])
+    image = q_image(values, (3,), p, cell=CELL)
+    assert image.shape == (CELL + GAP + CELL + CAPTION, 5 * CELL, 3) and image.dtype == np.uint8
+    assert cell_rgb(image, 0, 2, CELL) == tuple(NO_VALUE)
+    assert cell_rgb(image, 0, 3, CELL) == tuple(LUT[255]) and cell_rgb(image, 0, 0, CELL) == tuple(LUT[0])
+    assert framed(image, 0, 3, CELL)  # the chosen action...
+    assert framed(image, 0, 3, CELL, top=CELL + GAP)  # ...and its probability below
+    assert not any(framed(image, 0, c, CELL) for c in (0, 1, 2, 4))
+    # Probabilities as grey: white is 0, darker is more likely.
+    greys = [cell_rgb(image, 0, c, CELL, top=CELL + GAP)[0] for c in range(5)]
+    assert greys[2] == 255 and greys[1] < greys[0] and greys[0] > greys[3]
+    assert greys[1] == 255 - int(0.2 * 255)
+
+
+def test_q_image_2d_frames_the_pair_chosen():
+    values = np.arange(12, dtype=float).reshape(3, 4)
+    values[1, 1] = -np.inf  # the same contact point as the first robot: excluded
+    p = np.array([0.25, 0.0, 0.5, 0.25])
+    image = q_image(values, (2, 3), p, cell=CELL)
+    assert image.shape == (3 * CELL + GAP + CELL + CAPTION, 4 * CELL, 3)
+    assert cell_rgb(image, 1, 1, CELL) == tuple(NO_VALUE)
+    assert framed(image, 2, 3, CELL) and framed(image, 0, 3, CELL, top=3 * CELL + GAP)
+    assert not framed(image, 0, 3, CELL) and not framed(image, 2, 2, CELL)
+
+
+def test_q_image_nothing_chosen_nothing_framed():
+    image = q_image(np.zeros(4), (), np.full(4, 0.25), cell=CELL)
+    assert not (image[: CELL + GAP + CELL] == MARK).all(axis=2).any()
+
+
+def test_q_image_unvisited_state_all_no_value_except_zeros():
+    values = np.array([0.0, 0.0, -np.inf])
+    image = q_image(values, (0,), np.array([0.5, 0.5, 0.0]), cell=CELL)
+    assert cell_rgb(image, 0, 2, CELL) == tuple(NO_VALUE) and cell_rgb(image, 0, 1, CELL) == tuple(LUT[0])
+
+
+def test_visited_image_log_scale_zero_is_no_value_current_framed():
+    grid = np.zeros((4, 17), dtype=int)
+    grid[0, 0], grid[1, 2], grid[3, 16] = 1, 100, 10
+    image = visited_image(grid, (1, 2), cell=14)
+    assert image.shape == (4 * 14, 17 * 14, 3)
+    assert cell_rgb(image, 2, 5, 14) == tuple(NO_VALUE)
+    assert cell_rgb(image, 1, 2, 14) != tuple(NO_VALUE) and cell_rgb(image, 0, 0, 14) == tuple(LUT[0])
+    assert framed(image, 1, 2, 14) and not framed(image, 3, 16, 14)
+    # log1p: 10 visits sit well above the middle of the scale between 1 and 100
+    expected = int((np.log1p(10) - np.log1p(1)) / (np.log1p(100) - np.log1p(1)) * 255)
+    assert cell_rgb(image, 3, 16, 14) == tuple(LUT[expected])
+    assert not (visited_image(grid, None, cell=14) == MARK).all(axis=2).any()
+
+
+def test_ga_image_marks_sweep_column_and_winner():
+    history = np.array([[10.0, 0.2, 0.4], [10.0, 0.5, 0.7]])  # 2 generations, 3 individuals
+    marker, cell = 4, 12
+    image = ga_image(history, 2, cell=cell)
+    assert image.shape == (marker + 2 * cell, 3 * cell, 3)
+    assert (image[:marker, :cell] == MARK).all() and (image[:marker, cell:] == 255).all()
+    assert framed(image, 1, 2, cell, top=marker) and not framed(image, 0, 2, cell, top=marker)
+    assert cell_rgb(image, 0, 0, cell, top=marker) == tuple(LUT[255])  # one scale for the whole search
+    assert cell_rgb(image, 0, 1, cell, top=marker) == tuple(LUT[0])

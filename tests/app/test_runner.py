@@ -1,0 +1,414 @@
+"""The console's runner: its rounds are `pushlab train`'s, commands change the lab at once and
+refusals change nothing, the thread runs, pauses and keeps its speed, snapshots show the tables."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from app import commands as cmd
+from app.runner import LabRunner
+from core.arbitration import GA, RL
+from core.knowledge import save_knowledge
+from robots.rounds import run_rounds, train_rounds
+from robots.scenario import load_scenario
+from tests.robots.simtools import ALL_SHAPES, with_physics, with_rounds
+
+CAP = 25  # steps per round: short rounds keep these tests quick
+SEED = 3
+SCENARIOS = ("open", "paper-8b")
+POST_NEAR_BOX = (240.0, 190.0, 10.0)  # a post 32 off the box's top-right corner, in sector 1 (37.9 deg)
+
+
+@pytest.fixture(scope="module")
+def config(tiny_config):
+    return with_rounds(tiny_config, step_cap=CAP)
+
+
+@pytest.fixture(scope="module")
+def open_floor():
+    return load_scenario("open")
+
+
+def make_runner(config, tmp_path, *, scenario="open", seed=SEED, **options) -> LabRunner:
+    return LabRunner(
+        config, load_scenario(scenario), scenario_name=scenario, scenarios=SCENARIOS, seed=seed,
+        knowledge_dir=tmp_path / "kb", **options,
+    )  # fmt: skip
+
+
+def step_rounds(runner: LabRunner, rounds: int) -> None:
+    """Step until ``rounds`` more rounds have finished."""
+    target = runner.round + rounds
+    for _ in range(rounds * (CAP + 1)):
+        runner.step()
+        if runner.round == target:
+            return
+    raise AssertionError(f"round {target} never came")
+
+
+def tables(learner) -> list[dict[int, np.ndarray]]:
+    return [{s: b.copy() for s, b in t.blocks.items()} for t in learner.tables]
+
+
+def same_tables(a, b) -> bool:
+    return len(a) == len(b) and all(x.keys() == y.keys() and all(np.array_equal(x[s], y[s]) for s in x) for x, y in zip(a, b))
+
+
+def last_reply(runner: LabRunner):
+    return runner.replies[-1]
+
+
+def obstacle_shapes(world) -> int:
+    return sum(1 for s in world.space.shapes if any(s.body is o.body for o in world._obstacles.values()))
+
+
+# -- rounds ------------------------------------------------------------------------------------
+
+
+def test_train_mode_rounds_are_train_rounds(config, open_floor, tmp_path):
+    runner = make_runner(config, tmp_path)
+    step_rounds(runner, 3)
+    results, learner = train_rounds(config, open_floor, rounds=3, seed=SEED)
+    assert runner.round_steps == [r.steps for r in results]
+    assert runner.round_rewards == [r.total_reward for r in results]
+    assert len(set(runner.round_rewards)) == 3  # three different rounds, not one repeated
+    assert same_tables(tables(runner.lab.maker.learner), tables(learner))  # round 3 starts where training ended
+    assert runner.lab.maker.learner.tau == learner.tau and runner.lab.maker.learner.steps == learner.steps == 3 * CAP
+
+
+def test_evaluate_mode_starts_every_round_from_the_knowledge_base(config, open_floor, tmp_path):
+    runner = make_runner(config, tmp_path)
+    step_rounds(runner, 1)
+    runner.apply(cmd.SaveKnowledge(None, "kb.npz"))
+    runner.apply(cmd.SetMode(None, cmd.EVALUATE))
+    assert last_reply(runner).ok and runner.mode == cmd.EVALUATE
+    saved = tables(runner.knowledge)
+    first = runner.round
+    starts = []
+    for _ in range(2):  # round 1 goes on from the tables the base was taken from; round 2 reloads it
+        starts.append((tables(runner.lab.maker.learner), runner.lab.maker.learner.tau))
+        step_rounds(runner, 1)
+    assert same_tables(starts[0][0], saved) and same_tables(starts[1][0], saved)
+    assert starts[0][1] == starts[1][1] == runner.knowledge.tau
+    assert same_tables(tables(runner.knowledge), saved)  # learning within a round leaves the base alone
+    # The same rounds as `pushlab run --kb` from the file saved.
+    expected = run_rounds(config, open_floor, rounds=2, seed=SEED, knowledge=tmp_path / "kb" / "kb.npz", first=first)
+    assert runner.round_rewards[first:] == [r.total_reward for r in expected]
+    assert runner.round_steps[first:] == [r.steps for r in expected]
+
+
+def test_learning_within_an_evaluate_round_changes_its_tables(config, tmp_path):
+    runner = make_runner(config, tmp_path)
+    step_rounds(runner, 1)
+    runner.apply(cmd.SetMode(None, cmd.EVALUATE))
+    runner.apply(cmd.ResetRound(None))
+    for _ in range(5):
+        runner.step()
+    assert not same_tables(tables(runner.lab.maker.learner), tables(runner.knowledge))
+
+
+# -- obstacles ---------------------------------------------------------------------------------
+
+
+def test_add_obstacle_is_in_the_physics_and_the_next_observation(config, tmp_path):
+    runner, twin = make_runner(config, tmp_path), make_runner(config, tmp_path)
+    world = runner.lab.sim.world
+    before = len(world.obstacles())
+    x, y, r = POST_NEAR_BOX
+    runner.apply(cmd.AddObstacle(7, "fixed", x, y, r))
+    reply = last_reply(runner)
+    assert reply.ok and reply.client == 7 and "fixed obstacle" in reply.text
+    added = [o for o in world.obstacles() if (o.x, o.y) == (x, y)]
+    assert len(world.obstacles()) == before + 1 and len(added) == 1 and added[0].size == r
+    hit = world.space.point_query_nearest((x, y), 0.0, ALL_SHAPES)
+    assert hit is not None and hit.shape.body is world._obstacles[added[0].id].body
+    runner.step()
+    twin.step()
+    seen, unseen = runner.lab.learning.decision.observation, twin.lab.learning.decision.observation
+    assert unseen.code == 0  # the open floor: nothing within range of the box at its start
+    assert (seen.code >> 1) & 1 == 1  # sector 1: 22.5 .. 45 deg in the box frame
+    snap = runner.build_snapshot()
+    assert added[0] in snap.obstacles and snap.sectors[1] == 1 and snap.state == seen.index != unseen.index
+
+
+@pytest.mark.parametrize(
+    "drop, reason",
+    [((150.0, 120.0, 10.0), "overlap the box"), ((-50.0, 300.0, 10.0), "outside the arena"),
+     ((945.0, 300.0, 20.0), "outside the arena"), ((940.0, 300.0, 20.0), "too close to a wall"),
+     ((500.0, 500.0, 1000.0), "size must be")],
+)  # fmt: skip
+def test_refused_drops_change_nothing(config, tmp_path, drop, reason):
+    runner = make_runner(config, tmp_path)
+    world = runner.lab.sim.world
+    obstacles, shapes = world.obstacles(), len(world.space.shapes)
+    runner.apply(cmd.AddObstacle(4, "removable", *drop))
+    reply = last_reply(runner)
+    assert not reply.ok and reply.client == 4 and reason in reply.text
+    assert world.obstacles() == obstacles and len(world.space.shapes) == shapes
+
+
+def test_drops_over_the_cap_refused(config, tmp_path):
+    runner = make_runner(with_physics(config, max_obstacles=2), tmp_path)
+    world = runner.lab.sim.world
+    for x in (500.0, 600.0):
+        runner.apply(cmd.AddObstacle(None, "fixed", x, 500.0, 10.0))
+        assert last_reply(runner).ok
+    obstacles, shapes = world.obstacles(), len(world.space.shapes)
+    runner.apply(cmd.AddObstacle(None, "fixed", 700.0, 500.0, 10.0))
+    assert not last_reply(runner).ok and "too many obstacles (the cap is 2)" in last_reply(runner).text
+    assert world.obstacles() == obstacles and len(world.space.shapes) == shapes
+
+
+def test_remove_and_move(config, tmp_path):
+    runner = make_runner(config, tmp_path)
+    world = runner.lab.sim.world
+    runner.apply(cmd.AddObstacle(None, "removable", 500.0, 400.0, 20.0))
+    (block,) = world.obstacles()
+    runner.apply(cmd.MoveObstacle(None, block.id, 520.0, 410.0))
+    assert last_reply(runner).ok
+    (moved,) = world.obstacles()
+    assert (moved.id, moved.x, moved.y) == (block.id, 520.0, 410.0)
+    assert world.space.point_query_nearest((520.0, 410.0), 0.0, ALL_SHAPES).shape.body is world._obstacles[block.id].body
+    runner.apply(cmd.RemoveObstacle(None, block.id))
+    assert last_reply(runner).ok and world.obstacles() == () and obstacle_shapes(world) == 0
+
+
+def test_unknown_ids_and_bad_moves_refused(config, tmp_path):
+    runner = make_runner(config, tmp_path, scenario="paper-8b")
+    world = runner.lab.sim.world
+    obstacles, shapes = world.obstacles(), len(world.space.shapes)
+    for command in (cmd.RemoveObstacle(2, 99), cmd.MoveObstacle(2, 99, 500.0, 500.0)):
+        runner.apply(command)
+        assert not last_reply(runner).ok and "no obstacle with id 99" in last_reply(runner).text
+    post = obstacles[0]
+    runner.apply(cmd.MoveObstacle(2, post.id, 150.0, 120.0))  # onto the box
+    assert not last_reply(runner).ok and "overlap the box" in last_reply(runner).text
+    assert world.obstacles() == obstacles and len(world.space.shapes) == shapes
+
+
+# -- parameters and restarts -------------------------------------------------------------------
+
+
+def test_set_parameters_reach_the_learner_and_the_arbitrator(config, tmp_path):
+    runner = make_runner(config, tmp_path)
+    runner.step()
+    runner.apply(cmd.SetParameters(None, rl_probability=1.0, epsilon=1.0, mu=0.0, tau=0.5))
+    maker = runner.lab.maker
+    assert (maker.learner.config.epsilon, maker.learner.config.mu, maker.learner.tau) == (1.0, 0.0, 0.5)
+    assert maker.arbitrator.rl_probability == 1.0
+    snap = runner.build_snapshot()
+    assert (snap.epsilon, snap.mu, snap.tau, snap.rl_probability) == (1.0, 0.0, 0.5, 1.0)
+    runner.step()
+    runner.step()
+    # Eq. 1 with eps = 1, mu = 0: Q(s, a1..ai) = r, exactly; only RL won (probability 1).
+    record = runner.lab.learning.records[-1]
+    assert record.mechanism == RL
+    for i, table in enumerate(maker.learner.tables):
+        assert table.value(record.state, record.actions[: i + 1]) == record.reward
+    assert maker.learner.tau == pytest.approx(0.5 * config.learning.tau_decay ** 2)
+    # The next round keeps them.
+    step_rounds(runner, 1)
+    for _ in range(5):
+        runner.step()
+    maker = runner.lab.maker
+    assert (maker.learner.config.epsilon, maker.learner.config.mu, maker.arbitrator.rl_probability) == (1.0, 0.0, 1.0)
+    assert maker.counts == {RL: 5, GA: 0}
+
+
+def test_parameters_left_out_stay(config, tmp_path):
+    runner = make_runner(config, tmp_path)
+    runner.apply(cmd.SetParameters(None, mu=0.5))
+    learner = runner.lab.maker.learner
+    assert (learner.config.epsilon, learner.config.mu, learner.tau) == (config.learning.epsilon, 0.5, config.learning.tau0)
+    assert runner.lab.maker.arbitrator.rl_probability == config.arbitration.rl_probability
+
+
+@pytest.mark.parametrize(
+    "command, check",
+    [
+        (cmd.SetAlgorithm(1, "single"), lambda r: r.algorithm == "single" and r.lab.maker.learner.algorithm == "single"),
+        (cmd.SetScenario(1, "paper-8b", SCENARIOS), lambda r: r.scenario_name == "paper-8b" and len(r.lab.sim.world.obstacles()) == 8),
+        (cmd.SetSeed(1, 11), lambda r: r.seed == 11),
+    ],
+)
+def test_restarts_at_round_zero_with_empty_tables(config, tmp_path, command, check):
+    runner = make_runner(config, tmp_path)
+    step_rounds(runner, 1)
+    runner.apply(cmd.SetMode(None, cmd.EVALUATE))
+    runner.step()
+    assert runner.round == 1 and any(len(t) for t in runner.lab.maker.learner.tables)
+    runner.apply(command)
+    assert last_reply(runner).ok and "empty tables, round 0" in last_reply(runner).text
+    assert check(runner)
+    assert runner.round == 0 and runner.round_steps == [] and runner.round_rewards == [] and runner.visited == set()
+    assert all(len(t) == 0 for t in runner.lab.maker.learner.tables) and runner.lab.learning.records == []
+    assert runner.mode == cmd.TRAIN and runner.knowledge is None
+    snap = runner.build_snapshot()
+    assert (snap.round, snap.step, snap.round_steps) == (0, 0, ())
+
+
+def test_new_seed_gives_that_seeds_rounds(config, open_floor, tmp_path):
+    runner = make_runner(config, tmp_path)
+    step_rounds(runner, 1)
+    runner.apply(cmd.SetSeed(None, 12))
+    step_rounds(runner, 2)
+    results, _ = train_rounds(config, open_floor, rounds=2, seed=12)
+    assert runner.round_rewards == [r.total_reward for r in results]
+
+
+# -- knowledge -----------------------------------------------------------------------------------
+
+
+def test_save_and_load_round_trip(config, tmp_path):
+    runner = make_runner(config, tmp_path)
+    step_rounds(runner, 1)
+    runner.apply(cmd.SaveKnowledge(5, "first.npz"))
+    reply = last_reply(runner)
+    path = tmp_path / "kb" / "first.npz"
+    assert reply.ok and reply.client == 5 and str(path) in reply.text and path.is_file()
+    saved, saved_tau = tables(runner.lab.maker.learner), runner.lab.maker.learner.tau
+    step_rounds(runner, 1)
+    assert not same_tables(tables(runner.lab.maker.learner), saved)
+    runner.apply(cmd.LoadKnowledge(5, "first.npz"))
+    assert last_reply(runner).ok and "evaluate" in last_reply(runner).text and runner.mode == cmd.EVALUATE
+    assert same_tables(tables(runner.knowledge), saved) and runner.knowledge.tau == saved_tau
+    assert same_tables(tables(runner.lab.maker.learner), saved) and runner.lab.learning.records == []
+
+
+def test_loading_a_missing_or_mismatched_base_changes_nothing(config, tmp_path):
+    team = make_runner(config, tmp_path, algorithm="team")
+    team.step()
+    team.step()
+    team.apply(cmd.SaveKnowledge(None, "team.npz"))
+    assert last_reply(team).ok
+    runner = make_runner(config, tmp_path)
+    step_rounds(runner, 1)
+    runner.step()
+    before, lab, steps = tables(runner.lab.maker.learner), runner.lab, len(runner.lab.learning.records)
+    for name, reason in (("team.npz", "another setup"), ("missing.npz", "no knowledge base")):
+        runner.apply(cmd.LoadKnowledge(3, name))
+        reply = last_reply(runner)
+        assert not reply.ok and reply.client == 3 and reason in reply.text and name in reply.text
+        assert runner.mode == cmd.TRAIN and runner.knowledge is None and runner.lab is lab
+        assert same_tables(tables(runner.lab.maker.learner), before) and len(runner.lab.learning.records) == steps
+
+
+def test_knowledge_base_given_at_start_means_evaluate(config, tmp_path):
+    source = make_runner(config, tmp_path)
+    step_rounds(source, 1)
+    path = tmp_path / "given.npz"
+    save_knowledge(path, source.lab.maker.learner, config.state)
+    runner = make_runner(config, tmp_path, knowledge=path)
+    assert runner.mode == cmd.EVALUATE
+    assert same_tables(tables(runner.lab.maker.learner), tables(source.lab.maker.learner))
+
+
+# -- the thread ----------------------------------------------------------------------------------
+
+
+def wait_for(runner: LabRunner, condition, timeout: float = 20.0):
+    """The first snapshot that satisfies ``condition``; fails after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        snap = runner.snapshot()
+        if condition(snap):
+            return snap
+        time.sleep(0.005)
+    raise AssertionError("the runner never got there")
+
+
+def done(snap) -> int:
+    return sum(snap.round_steps) + snap.step
+
+
+@pytest.fixture
+def running(config, tmp_path):
+    runner = make_runner(config, tmp_path)
+    runner.start()
+    yield runner
+    runner.stop()
+    assert not runner._thread.is_alive()
+
+
+def test_run_pause_single_step(running):
+    runner = running
+    assert done(runner.snapshot()) == 0 and not runner.snapshot().running
+    runner.submit(cmd.SetSpeed(None, None))
+    runner.submit(cmd.Run(None))
+    wait_for(runner, lambda s: s.running and done(s) >= 10)
+    runner.submit(cmd.Pause(None))
+    paused = wait_for(runner, lambda s: not s.running)
+    # Paused: a single step advances by exactly one, and the next command's effect is seen
+    # with no step in between (commands and steps go through the same loop, in order).
+    runner.submit(cmd.SingleStep(None))
+    runner.submit(cmd.SetParameters(None, mu=0.77))
+    stepped = wait_for(runner, lambda s: s.mu == 0.77)
+    assert done(stepped) == done(paused) + 1 and not stepped.running
+    runner.submit(cmd.SetParameters(None, mu=0.66))
+    later = wait_for(runner, lambda s: s.mu == 0.66)
+    assert done(later) == done(stepped)
+
+
+def test_speed_limit(running):
+    runner = running
+
+    def seconds_for(steps: int) -> float:
+        runner.submit(cmd.Pause(None))
+        start = done(wait_for(runner, lambda s: not s.running))
+        began = time.perf_counter()
+        runner.submit(cmd.Run(None))
+        wait_for(runner, lambda s: done(s) >= start + steps)
+        return time.perf_counter() - began
+
+    runner.submit(cmd.SetSpeed(None, None))
+    unlimited = seconds_for(20)
+    runner.submit(cmd.SetSpeed(None, 20.0))
+    limited = seconds_for(20)
+    assert limited >= 19 / 20 - 0.05  # 20 steps at 20 steps/s: 19 intervals of 50 ms at least
+    assert unlimited < limited / 2
+    assert runner.snapshot().steps_per_s == 20.0
+
+
+def test_submit_never_blocks_and_a_full_queue_is_refused(config, tmp_path):
+    runner = make_runner(config, tmp_path)  # not started: nothing takes commands off the queue
+    for _ in range(1000):
+        runner.submit(cmd.Pause(None))
+    runner.submit(cmd.Run(9))
+    assert last_reply(runner) == type(last_reply(runner))(9, False, "the lab is busy; try again")
+
+
+# -- snapshots -----------------------------------------------------------------------------------
+
+
+N_ACTIONS = 4 * 2 + 2  # tiny.yaml: 4 contact points x 2 forces, sweep, hold
+
+
+@pytest.mark.parametrize(
+    "algorithm, shapes",
+    [("sequential", [(N_ACTIONS,), (N_ACTIONS, N_ACTIONS)]), ("single", [(N_ACTIONS,), (N_ACTIONS,)]), ("team", [(N_ACTIONS, N_ACTIONS)])],
+)
+def test_q_views(config, tmp_path, algorithm, shapes):
+    runner = make_runner(config, tmp_path, algorithm=algorithm)
+    for _ in range(3):
+        runner.step()
+    snap = runner.build_snapshot()
+    assert len(snap.actions) == N_ACTIONS and snap.actions[-2:] == ("sweep", "hold")
+    assert [v.values.shape for v in snap.q] == shapes
+    joint = runner.lab.learning.decision.joint
+    for view in snap.q:
+        p = view.probabilities
+        assert p.shape == (N_ACTIONS,) and math.isclose(p.sum(), 1.0, abs_tol=1e-9) and (p >= 0).all()
+        assert len(view.chosen) == view.values.ndim
+        row = view.values if view.values.ndim == 1 else view.values[view.chosen[0]]
+        assert (p[np.isneginf(row)] == 0).all()
+        assert p[view.chosen[-1]] > 0  # the action taken could be drawn
+    assert snap.q[0].chosen[-1] == joint[0 if algorithm != "team" else -1]
+    if algorithm == "sequential":
+        assert snap.q[1].chosen == (joint[0], joint[1])
+        assert np.isneginf(snap.q[1].values[joint[0], joint[0]])  # robot 2 cannot take robot 1's contact point
+    labels = [v.robot for v in snap.q]
+    assert labels == (["team"] if algorithm == "team" else ["r1", "r2"])
