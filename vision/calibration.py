@@ -28,6 +28,8 @@ class Calibration:
             raise CalibrationError("the homography is singular: it does not map the frame onto a floor")
         self.homography = h / h[2, 2] if abs(h[2, 2]) > 1e-12 else h
         self.inverse = np.linalg.inv(self.homography)
+        h = self.homography
+        self._affine = h[:2, :2].copy() if h[2, 0] == 0 and h[2, 1] == 0 else None  # no perspective: one Jacobian everywhere
 
     @classmethod
     def whole_frame(cls, frame_width: int, frame_height: int, arena_width: float, arena_height: float) -> Calibration:
@@ -55,11 +57,19 @@ class Calibration:
     def to_pixels(self, world) -> np.ndarray:
         return _apply(self.inverse, world)
 
+    def jacobian(self, u: float, v: float) -> np.ndarray:
+        """d(world) / d(pixel) at (u, v), 2 x 2: how a small patch of the frame maps onto the floor."""
+        if self._affine is not None:
+            return self._affine
+        h = self.homography
+        w = h[2, 0] * u + h[2, 1] * v + h[2, 2]
+        x, y = (h[0, 0] * u + h[0, 1] * v + h[0, 2]) / w, (h[1, 0] * u + h[1, 1] * v + h[1, 2]) / w
+        # d(x)/d(u) = (h00 - x h20) / w, and likewise for the others.
+        return np.array([[h[0, 0] - x * h[2, 0], h[0, 1] - x * h[2, 1]], [h[1, 0] - y * h[2, 0], h[1, 1] - y * h[2, 1]]]) / w
+
     def scale_at(self, u: float, v: float) -> float:
         """World units per pixel near (u, v): the square root of the local area ratio."""
-        corners = self.to_world([[u - 0.5, v - 0.5], [u + 0.5, v - 0.5], [u - 0.5, v + 0.5]])
-        a, b = corners[1] - corners[0], corners[2] - corners[0]
-        return math.sqrt(abs(a[0] * b[1] - a[1] * b[0]))
+        return math.sqrt(abs(np.linalg.det(self.jacobian(u, v))))
 
     def to_plain(self) -> list[list[float]]:
         return [[float(f"{v:.10g}") for v in row] for row in self.homography]

@@ -39,6 +39,8 @@ from vision.calibration import Calibration
 from vision.profile import MARKER_CLASSES, MarkerClass, VisionProfile
 
 Rect = tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive), pixels
+# A blob's edge band and the floor ring around it: pixels within 2, and from 3 to 4, of its mask.
+KERNEL_3, KERNEL_5, KERNEL_9 = (np.ones((n, n), np.uint8) for n in (3, 5, 9))
 
 
 @dataclass(frozen=True)
@@ -145,7 +147,7 @@ class BlobDetector:
         self.arena = arena or (cal.arena_width, cal.arena_height)
         self._fixed_calibration = Calibration(cal.homography) if cal.homography is not None else None
         self._calibrations: dict[tuple[int, int], Calibration] = {}
-        self._last_blobs: list[Rect] = []
+        self._last_blobs: list[tuple[Rect, str]] = []
 
     def calibration(self, width: int, height: int) -> Calibration:
         """Pixels -> world for a frame of this size."""
@@ -167,44 +169,42 @@ class BlobDetector:
             return Detections(None, problem=problem)
         height, width = image.shape[:2]
         cal = self.calibration(width, height)
-        regions = self._regions(image) if self.roi_tracking else [(0, 0, width, height)]
+        regions = self._regions(image) if self.roi_tracking else [((0, 0, width, height), frozenset(MARKER_CLASSES))]
         blobs: dict[str, list[np.ndarray]] = {name: [] for name in MARKER_CLASSES}
-        for region in regions:
+        for region, names in regions:
             x0, y0, x1, y1 = region
             hsv = cv2.cvtColor(image[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)
             inner = (x0 > 0, y0 > 0, x1 < width, y1 < height)  # region sides that are not the frame's
-            for name, marker in self.classes.items():
+            for name in names:
+                marker = self.classes[name]
                 contours, _ = cv2.findContours(in_range(hsv, marker), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE, offset=(x0, y0))
                 for contour in contours:
                     if cv2.contourArea(contour) >= marker.min_area_px and not _cut(contour, region, inner):
                         blobs[name].append(contour)
-        self._last_blobs = [cv2.boundingRect(c) for found in blobs.values() for c in found]
+        self._last_blobs = [(_rect(c), name) for name, found in blobs.items() for c in found]
         # In reading order (top to bottom in the frame), whichever regions they were found in.
         robots = tuple(sorted((_robot(image, c, cal) for c in blobs["robot"]), key=_reading_order))
         obstacles = tuple(sorted((self._obstacle(image, c, cal, kind) for kind in (FIXED, REMOVABLE) for c in blobs[kind]), key=_reading_order))
         boxes = blobs["box"]
         problem = None if len(boxes) == 1 else "no box visible" if not boxes else f"{len(boxes)} boxes visible, expected one"
         box = _box(image, boxes[0], cal) if len(boxes) == 1 else None
-        return Detections(box, robots, obstacles, problem, tuple(regions))
+        return Detections(box, robots, obstacles, problem, tuple(rect for rect, _ in regions))
 
     # -- regions of interest -----------------------------------------------------------------
 
-    def _regions(self, image: np.ndarray) -> list[Rect]:
+    def _regions(self, image: np.ndarray) -> list[tuple[Rect, frozenset[str]]]:
+        """Where to look, and for which marker classes: around last frame's blobs and the coarse
+        scan's, each class only where it was seen."""
         height, width = image.shape[:2]
         k, margin = self.config.scan_scale, self.config.roi_margin_px
-        rects = [(x, y, x + w, y + h) for x, y, w, h in self._last_blobs]
+        proposals = list(self._last_blobs)
         samples = cv2.resize(image, (max(1, width // k), max(1, height // k)), interpolation=cv2.INTER_NEAREST)
         hsv = cv2.cvtColor(samples, cv2.COLOR_BGR2HSV)
-        mask = None
-        for marker in self.classes.values():
-            m = in_range(hsv, marker)
-            mask = m if mask is None else cv2.bitwise_or(mask, m)
-        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-        for contour in contours:
-            x, y, w, h = cv2.boundingRect(contour)
-            rects.append((x * k, y * k, (x + w) * k, (y + h) * k))
-        grown = [(max(0, a - margin), max(0, b - margin), min(width, c + margin), min(height, d + margin)) for a, b, c, d in rects]
-        return merge_rects(grown)
+        for name, marker in self.classes.items():
+            contours, _ = cv2.findContours(in_range(hsv, marker), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            proposals += [(tuple(k * v for v in _rect(c)), name) for c in contours]
+        grown = [((max(0, a - margin), max(0, b - margin), min(width, c + margin), min(height, d + margin)), frozenset((name,))) for (a, b, c, d), name in proposals]
+        return merge_regions(grown)
 
     # -- measuring blobs ------------------------------------------------------------------------
 
@@ -246,30 +246,35 @@ def in_range(hsv: np.ndarray, marker: MarkerClass) -> np.ndarray:
     return cv2.bitwise_or(cv2.inRange(hsv, (h0, s0, v0), (179, s1, v1)), cv2.inRange(hsv, (0, s0, v0), (h1, s1, v1)))
 
 
-def merge_rects(rects: list[Rect]) -> list[Rect]:
-    """Rectangles merged until none overlap: a blob inside one of the inputs lies wholly in one output."""
-    rects = list(rects)
+def merge_regions(regions: list[tuple[Rect, frozenset[str]]]) -> list[tuple[Rect, frozenset[str]]]:
+    """Rectangles merged (with their classes) until none overlap: a blob inside one of the inputs
+    lies wholly in one output."""
     merged = True
     while merged:
         merged = False
-        out: list[Rect] = []
-        for r in rects:
-            for i, o in enumerate(out):
+        out: list[tuple[Rect, frozenset[str]]] = []
+        for r, names in regions:
+            for i, (o, others) in enumerate(out):
                 if r[0] < o[2] and o[0] < r[2] and r[1] < o[3] and o[1] < r[3]:
-                    out[i] = (min(r[0], o[0]), min(r[1], o[1]), max(r[2], o[2]), max(r[3], o[3]))
+                    out[i] = ((min(r[0], o[0]), min(r[1], o[1]), max(r[2], o[2]), max(r[3], o[3])), names | others)
                     merged = True
                     break
             else:
-                out.append(r)
-        rects = out
-    return sorted(rects)
+                out.append((r, names))
+        regions = out
+    return sorted(regions, key=lambda region: region[0])
+
+
+def _rect(contour: np.ndarray) -> Rect:
+    x, y, w, h = cv2.boundingRect(contour)
+    return (x, y, x + w, y + h)
 
 
 def _cut(contour: np.ndarray, region: Rect, inner: tuple[bool, bool, bool, bool]) -> bool:
     """Does the blob touch a side of its region that is inside the frame (so part of it is outside)?"""
-    x, y, w, h = cv2.boundingRect(contour)
+    a, b, c, d = _rect(contour)
     x0, y0, x1, y1 = region
-    return (inner[0] and x <= x0) or (inner[1] and y <= y0) or (inner[2] and x + w >= x1) or (inner[3] and y + h >= y1)
+    return (inner[0] and a <= x0) or (inner[1] and b <= y0) or (inner[2] and c >= x1) or (inner[3] and d >= y1)
 
 
 @dataclass(frozen=True)
@@ -289,9 +294,8 @@ def _measure(image: np.ndarray, contour: np.ndarray, cal: Calibration) -> _Blob:
     marker covers. A pixel's colour is a mix c = a m + (1 - a) f of marker m and floor f, and
     so is its chroma (the colour minus its grey mean), in which the floor is near 0 and other
     markers point elsewhere: a = (c - f) . (m - f) / |m - f|^2 on chroma, clipped to [0, 1],
-    with m the mean chroma inside the blob and f the median just outside (where a robot may
-    touch it). The moments are then exact to a small part of a pixel, where a thresholded
-    mask's edge jumps by whole pixels."""
+    with m the mean chroma inside the blob and f the mean just outside. The moments are then
+    exact to a small part of a pixel, where a thresholded mask's edge jumps by whole pixels."""
     height, width = image.shape[:2]
     x, y, w, h = cv2.boundingRect(contour)
     pad = 4
@@ -299,28 +303,36 @@ def _measure(image: np.ndarray, contour: np.ndarray, cal: Calibration) -> _Blob:
     crop = image[y0:y1, x0:x1]
     mask = np.zeros(crop.shape[:2], np.uint8)
     cv2.drawContours(mask, [contour], -1, 255, -1, offset=(-x0, -y0))
-    kernel = np.ones((3, 3), np.uint8)
-    inner, near, outer = cv2.erode(mask, kernel), cv2.dilate(mask, kernel, iterations=2), cv2.dilate(mask, kernel, iterations=4)
-    band = (near > 0) & (inner == 0)
-    ring = (outer > 0) & (near == 0)
-
-    def chroma(pixels: np.ndarray) -> np.ndarray:
-        c = pixels.astype(np.float32)
-        return c - c.mean(axis=-1, keepdims=True)
-
-    marker = chroma(np.array(cv2.mean(crop, mask=inner if inner.any() else mask)[:3]))  # chroma is linear: of the mean
-    floor = np.median(chroma(crop[ring]), axis=0) if ring.any() else np.zeros(3, np.float32)
-    axis = marker - floor
-    coverage = (inner > 0).astype(np.float32)
-    coverage[band] = np.clip((chroma(crop[band]) - floor) @ axis / max(float(axis @ axis), 1e-6), 0.0, 1.0)
+    inner, near, outer = cv2.erode(mask, KERNEL_3), cv2.dilate(mask, KERNEL_5), cv2.dilate(mask, KERNEL_9)
+    # Chroma is linear, so the chroma of a mean colour is the mean chroma.
+    marker = _chroma(cv2.mean(crop, mask=inner if cv2.countNonZero(inner) else mask))
+    ring = cv2.subtract(outer, near)
+    floor = _chroma(cv2.mean(crop, mask=ring)) if cv2.countNonZero(ring) else (0.0, 0.0, 0.0)
+    axis = [a - b for a, b in zip(marker, floor)]
+    # chroma(c) . axis = c . (axis - mean(axis)), so a is one affine map of the BGR values.
+    scale = 1.0 / max(sum(a * a for a in axis), 1e-6)
+    mean_axis = sum(axis) / 3
+    offset = -scale * sum(f * a for f, a in zip(floor, axis))
+    coverage = cv2.transform(crop.astype(np.float32), np.array([[*((a - mean_axis) * scale for a in axis), offset]], np.float32))
+    cv2.threshold(coverage, 1.0, 1.0, cv2.THRESH_TRUNC, dst=coverage)
+    cv2.threshold(coverage, 0.0, 0.0, cv2.THRESH_TOZERO, dst=coverage)
+    coverage[near == 0] = 0.0
+    coverage[inner > 0] = 1.0
     m = cv2.moments(coverage)
     area_px = max(m["m00"], 1e-9)
     u, v = x0 + m["m10"] / area_px, y0 + m["m01"] / area_px
     cov_px = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / area_px
-    (wx, wy), right, down = cal.to_world([[u, v], [u + 0.5, v], [u, v + 0.5]])
-    jacobian = np.column_stack([(right - (wx, wy)) * 2, (down - (wx, wy)) * 2])  # d(world) / d(pixel)
-    outline = cal.to_world(contour.reshape(-1, 2).astype(np.float64))
-    return _Blob(float(wx), float(wy), area_px * abs(np.linalg.det(jacobian)), jacobian @ cov_px @ jacobian.T, (float(u), float(v)), outline)
+    ((wx, wy),) = cal.to_world([[u, v]])
+    jacobian = cal.jacobian(u, v)
+    # Areas scale by |det J| and covariances by J C J^T (the blob is small against the perspective).
+    (a, b), (c, d) = jacobian
+    outline = cal.to_world(contour.reshape(-1, 2))
+    return _Blob(float(wx), float(wy), area_px * abs(a * d - b * c), jacobian @ cov_px @ jacobian.T, (float(u), float(v)), outline)
+
+
+def _chroma(bgr) -> tuple[float, float, float]:
+    mean = (bgr[0] + bgr[1] + bgr[2]) / 3
+    return (bgr[0] - mean, bgr[1] - mean, bgr[2] - mean)
 
 
 def _box(image: np.ndarray, contour: np.ndarray, cal: Calibration) -> BoxDetection:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -48,3 +50,15 @@ def test_a_singular_homography_is_refused():
         Calibration([[1, 2, 3], [2, 4, 6], [0, 0, 1]])
     with pytest.raises(CalibrationError, match="3 x 3"):
         Calibration([[1, 0], [0, 1]])
+
+
+def test_jacobian_and_scale_match_finite_differences_under_perspective():
+    cal = Calibration([[1.1, 0.05, -20.0], [0.02, -0.95, 690.0], [1e-4, 3e-4, 1.0]])
+    for u, v in ((10.0, 20.0), (500.0, 350.0), (900.0, 650.0)):
+        e = 1e-4
+        numeric = np.column_stack([(cal.to_world([[u + e, v]]) - cal.to_world([[u - e, v]]))[0] / (2 * e),
+                                   (cal.to_world([[u, v + e]]) - cal.to_world([[u, v - e]]))[0] / (2 * e)])
+        np.testing.assert_allclose(cal.jacobian(u, v), numeric, rtol=1e-5)
+        assert cal.scale_at(u, v) == pytest.approx(math.sqrt(abs(np.linalg.det(numeric))), rel=1e-5)
+    flat = Calibration.whole_frame(475, 350, 950, 700)
+    np.testing.assert_allclose(flat.jacobian(3.0, 4.0), [[2.0, 0.0], [0.0, -2.0]])

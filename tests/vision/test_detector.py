@@ -12,7 +12,7 @@ from conftest import camera
 
 from core.world import Box, Obstacle, WorldView
 from vision.accuracy import ANGLE_TOLERANCE_DEG, POSITION_TOLERANCE, random_scene, score
-from vision.detector import BlobDetector, merge_rects
+from vision.detector import BlobDetector, merge_regions
 from vision.virtual_camera import Scene
 
 SCENES = 12
@@ -135,8 +135,10 @@ def test_json_reports_world_units_and_pixels(profile):
     assert j["obstacles"][0]["kind"] == "fixed" and j["obstacles"][0]["size"] == pytest.approx(25, abs=0.5)
 
 
-def test_merged_regions_do_not_overlap():
-    rects = merge_rects([(0, 0, 10, 10), (5, 5, 20, 20), (30, 30, 40, 40), (19, 0, 31, 2)])
-    assert rects == [(0, 0, 31, 20), (30, 30, 40, 40)]
-    assert merge_rects(rects + [(25, 15, 35, 35)]) == [(0, 0, 40, 40)]
-    assert merge_rects([(0, 0, 10, 10), (10, 0, 20, 10)]) == [(0, 0, 10, 10), (10, 0, 20, 10)]  # touching is not overlapping
+def test_merged_regions_do_not_overlap_and_keep_their_classes():
+    a, b, c = frozenset({"box"}), frozenset({"robot"}), frozenset({"fixed"})
+    regions = merge_regions([((0, 0, 10, 10), a), ((5, 5, 20, 20), b), ((30, 30, 40, 40), c), ((19, 0, 31, 2), a)])
+    assert regions == [((0, 0, 31, 20), a | b), ((30, 30, 40, 40), c)]
+    assert merge_regions(regions + [((25, 15, 35, 35), a)]) == [((0, 0, 40, 40), a | b | c)]
+    touching = [((0, 0, 10, 10), a), ((10, 0, 20, 10), b)]
+    assert merge_regions(touching) == touching  # touching is not overlapping
