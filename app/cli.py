@@ -28,6 +28,7 @@ from robots.experiment import Protocol
 from robots.rounds import Lab, RoundResult, round_seed, run_rounds, train_rounds, write_results
 from robots.scenario import load_scenario
 from robots.world import raise_when_safe
+from vision.cameras import CameraError
 
 KNOWLEDGE_FILE = "knowledge.npz"
 
@@ -295,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return args.run(args)
-    except (UsageError, ConfigError, KnowledgeError, BackendError, VisionUsageError) as err:
+    except (UsageError, ConfigError, KnowledgeError, BackendError, VisionUsageError, CameraError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

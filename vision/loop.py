@@ -7,7 +7,8 @@
   ``camera.stale_after_s``; pushing stops until frames return;
 - not detected: the newest fresh frame shows no box, or two, or is unusable (the detector's
   ``problem``);
-- after ``camera.give_up_after_s`` without a fresh frame it raises ``CameraError``.
+- after ``camera.give_up_after_s`` without a world state (stale or not detected all along)
+  it raises ``CameraError``: a camera that is gone, or a box that is gone, ends the run.
 
 The goal is not seen: it comes from the task. The box angle is kept continuous between frames
 (the detector gives it modulo 180 degrees; of the candidates the one nearest the last frame's
@@ -60,7 +61,7 @@ class VisionLoop:
         self.view: WorldView | None = None
         self.status = STALE
         self.reason = "no frame yet"
-        self._last_fresh = clock()
+        self._last_fresh = self._last_view = clock()
         self._angle: float | None = None
 
     def __call__(self) -> WorldView | None:
@@ -72,16 +73,16 @@ class VisionLoop:
             self.detections = self.detector.detect(frame.image)
             self.view = self._world_view(self.detections) if self.detections.ok else None
         age = now - self._last_fresh
-        if age > self.timing.give_up_after_s:
-            raise CameraError(f"{self.camera.name}: no fresh frame for {age:.0f} s (camera lost?)")
         if age > self.timing.stale_after_s:
             self.status, self.reason = STALE, f"no fresh frame for {age:.1f} s"
-            return None
-        if self.view is None:
+        elif self.view is None:
             self.status, self.reason = NOT_DETECTED, self.detections.problem if self.detections else "no frame yet"
-            return None
-        self.status, self.reason = OK, ""
-        return self.view
+        else:
+            self.status, self.reason, self._last_view = OK, "", now
+            return self.view
+        if now - self._last_view > self.timing.give_up_after_s:
+            raise CameraError(f"{self.camera.name}: no world state for {now - self._last_view:.0f} s ({self.reason})")
+        return None
 
     def _world_view(self, detections: Detections) -> WorldView:
         b = detections.box

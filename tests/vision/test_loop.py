@@ -79,8 +79,8 @@ def test_a_frozen_camera_goes_stale_then_resumes(setup):
     clock.now = 1.7
     view = loop()
     assert loop.status == OK and view.box.x == pytest.approx(310, abs=0.3)
-    clock.now = 4.8  # longer than give_up_after_s without a fresh frame
-    with pytest.raises(CameraError, match="scripted: no fresh frame for 3 s"):
+    clock.now = 4.8  # longer than give_up_after_s without a world state
+    with pytest.raises(CameraError, match=r"scripted: no world state for 3 s \(no fresh frame for 3.1 s\)"):
         loop()
 
 
@@ -95,6 +95,15 @@ def test_no_box_is_not_detected_never_an_old_pose(setup, profile):
     clock.now = 0.2
     assert loop() is None and "all black" in loop.reason
     assert loop.frame is cam.frame.image and not loop.detections.ok  # what the console shows
+    # Fresh frames without a box, for longer than give_up_after_s: the box is gone, the run ends.
+    for k in range(3, 31):
+        clock.now = 0.1 * k
+        cam.frame = Frame(cam.frame.image, clock.now)
+        loop()
+    clock.now = 3.2
+    cam.frame = Frame(cam.frame.image, clock.now)
+    with pytest.raises(CameraError, match=r"no world state for 3 s \(the frame is all black"):
+        loop()
 
 
 def test_no_frame_at_all_is_stale_after_the_timeout(setup):
