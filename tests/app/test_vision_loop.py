@@ -1,0 +1,70 @@
+"""Vision in the loop on the simulator (app/vision_loop.py): what the camera sees drives the round."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from app.config import AppConfig, load_app_config
+from app.vision_loop import camera_frame, world_source
+from core.config import ASSETS
+from robots.rounds import Lab, round_seed, train_rounds
+from robots.scenario import load_scenario
+from vision.loop import OK, VisionLoop
+from vision.profile import VisionConfig
+
+
+@pytest.fixture(scope="module")
+def config() -> AppConfig:
+    base = load_app_config(ASSETS / "configs" / "tiny.yaml")
+    return dataclasses.replace(base, vision=VisionConfig(in_loop=True), rounds=dataclasses.replace(base.rounds, step_cap=8))
+
+
+def test_shipped_configs_read_the_ground_truth():
+    for name in ("paper", "tiny"):
+        cfg = load_app_config(ASSETS / "configs" / f"{name}.yaml")
+        assert cfg.vision == VisionConfig() and world_source(cfg) is None
+        lab = Lab(cfg, load_scenario("open"), round_seed(0, 0), world_source=world_source(cfg))
+        assert camera_frame(lab) is None
+
+
+def test_the_camera_sees_the_simulated_world(config):
+    scenario = load_scenario("paper-8b")
+    lab = Lab(config, scenario, round_seed(2, 0), world_source=world_source(config))
+    source = lab.vision.source
+    assert isinstance(source, VisionLoop)
+    for _ in range(4):
+        truth = lab.sim.world.view()
+        lab.step()
+        seen = source.view
+        assert source.status == OK
+        assert math.hypot(seen.box.x - truth.box.x, seen.box.y - truth.box.y) < 0.5
+        assert abs(seen.box.angle - truth.box.angle) < math.radians(0.5)
+        # every obstacle seen, with the simulator's id (the sweeper finds blocks by id) and kind
+        pairs = {o.id: o for o in truth.obstacles}
+        assert sorted(o.id for o in seen.obstacles) == sorted(pairs)
+        for o in seen.obstacles:
+            t = pairs[o.id]
+            assert (o.kind, o.shape) == (t.kind, t.shape) and math.hypot(o.x - t.x, o.y - t.y) < 0.5
+    frame = camera_frame(lab)
+    assert frame.shape == (700, 950, 3) and frame.dtype == np.uint8
+    assert not np.array_equal(frame, source.frame)  # the detections are drawn on it
+
+
+def test_same_seed_same_frames_and_the_simulation_draws_as_without_a_camera(config):
+    scenario = load_scenario("open")
+    a = Lab(config, scenario, round_seed(5, 0), world_source=world_source(config))
+    b = Lab(config, scenario, round_seed(5, 0), world_source=world_source(config))
+    plain = Lab(config, scenario, round_seed(5, 0))
+    for lab in (a, b, plain):
+        lab.step()
+    assert np.array_equal(a.vision.source.frame, b.vision.source.frame)
+    assert a.sim.rng.random() == b.sim.rng.random() == plain.sim.rng.random()
+
+
+def test_training_with_vision_in_the_loop(config):
+    results, learner = train_rounds(config, load_scenario("open"), rounds=2, seed=1, world_source=world_source(config))
+    assert [r.steps for r in results] == [8, 8] and learner.steps == 16
