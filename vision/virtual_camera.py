@@ -61,9 +61,6 @@ class VirtualCamera:
     def read(self) -> Frame:
         return Frame(self.render(self.scene()), self.clock())
 
-    def close(self) -> None:
-        pass
-
     def tilt_homography(self) -> np.ndarray:
         """Image of the untilted camera -> image of the tilted one: K R K^-1 for a camera turned by
         ``tilt_deg`` about its horizontal axis (focal length = frame width, a 53 degree view)."""

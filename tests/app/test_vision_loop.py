@@ -68,3 +68,42 @@ def test_same_seed_same_frames_and_the_simulation_draws_as_without_a_camera(conf
 def test_training_with_vision_in_the_loop(config):
     results, learner = train_rounds(config, load_scenario("open"), rounds=2, seed=1, world_source=world_source(config))
     assert [r.steps for r in results] == [8, 8] and learner.steps == 16
+
+
+def test_a_frozen_camera_stops_the_pushing_until_frames_return(config):
+    """The virtual camera freezes (it keeps handing out its last frame, as an unplugged camera's
+    driver may): after stale_after_s of simulated time the robots hold; frames return, pushing resumes."""
+    frozen = {"on": False, "last": None}
+    make = world_source(config)
+
+    def on(world):
+        loop = make(world)
+        read = loop.camera.read
+
+        def read_or_repeat():
+            if not frozen["on"] or frozen["last"] is None:
+                frozen["last"] = read()
+            return frozen["last"]
+
+        loop.camera.read = read_or_repeat
+        return loop
+
+    cfg = dataclasses.replace(config, rounds=dataclasses.replace(config.rounds, step_cap=6))
+    lab = Lab(cfg, load_scenario("open"), round_seed(3, 0), world_source=on)
+    lab.step()
+    lab.step()
+    frozen["on"] = True
+    statuses = []
+    for _ in range(4):  # one push period is 0.25 s: the second frozen look is past stale_after_s = 0.5 s
+        lab.step()
+        statuses.append(lab.vision.source.status)
+    assert statuses[:1] == ["ok"] and statuses[2:] == ["stale", "stale"]
+    held = lab.held_periods
+    assert held >= 2 and len(lab.learning.records) <= 3
+    box = lab.sim.world.box_pose()
+    lab.step()
+    assert math.dist(lab.sim.world.box_pose()[:2], box[:2]) < 0.05  # held: the box stands still
+    frozen["on"] = False
+    result = lab.run()
+    assert result.steps == 6 and lab.held_periods == held + 1
+    assert lab.vision.source.status == OK
