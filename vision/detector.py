@@ -16,11 +16,13 @@ rounded to the pixel grid; the moments are mapped to world units through the cal
   unconfirmed, as a fixed obstacle: nothing that might be a post is ever offered for sweeping;
 - sizes: from the area, a disc's radius sqrt(A / pi), a square's side sqrt(A).
 
-With ``roi_tracking`` the full-resolution pipeline runs only in regions of interest: around
-last frame's blobs, and wherever a coarse scan sees a marker colour: every ``scan_scale``-th
-pixel of every ``scan_scale``-th row, which puts samples inside any blob wider than
-``scan_scale`` pixels (a robot of radius 5 at 1 pixel per unit holds at least four). Every blob lies wholly inside one region, so the result is the whole-frame
-result; new blobs are found on the frame they appear in.
+With ``roi_tracking`` the full-resolution pipeline runs only in regions of interest, and in each
+only for the marker classes seen there: around last frame's blobs, and wherever a coarse scan
+sees a marker colour. The scan looks at every ``scan_scale``-th pixel of every ``scan_scale``-th
+row, so it has a sample in any blob whose inscribed square is ``scan_scale`` pixels wide (a
+robot of radius 5 at 1 pixel per unit: 7 pixels). Regions reach ``roi_margin_px`` beyond what
+was seen and are merged until none overlap, so every blob lies wholly inside one region: the
+result is the whole-frame result, and a new blob is found on the frame it appears in.
 
 A frame that cannot give a world state (empty, not 8-bit colour, all black, no box, two boxes)
 gives ``Detections`` with ``problem`` set and no box: never an exception, never a made-up pose.

@@ -70,7 +70,7 @@ class DetectionConfig:
     square_fill_min: float = bounded(gt=0.785, lt=1, doc="blob area / its bounding rectangle's: a disc fills pi/4, a square 1")
     black_level: int = bounded(ge=0, le=255, doc="a frame whose brightest pixel is below this is all black")
     roi_tracking: bool = bounded(doc="look only where blobs were or a coarse scan sees colour, not at the whole frame")
-    scan_scale: int = bounded(ge=1, le=16, doc="the coarse scan looks at the frame shrunk this many times")
+    scan_scale: int = bounded(ge=1, le=16, doc="the coarse scan looks at every scan_scale-th pixel of every scan_scale-th row")
     roi_margin_px: int = bounded(ge=1, le=500, doc="regions of interest reach this far around a blob")
 
 

@@ -29,7 +29,7 @@ detection:
   square_fill_min: 0.81     # blob area / its bounding rectangle (grown to the edge): disc 0.785, square 1 (0.83-0.93 blurred, noisy)
   black_level: 16           # brightest pixel below this: the frame is all black
   roi_tracking: true        # look only around last frame's blobs and where a coarse scan sees colour
-  scan_scale: 4             # the coarse scan shrinks the frame 4 times (1/16 of the pixels)
+  scan_scale: 4             # the coarse scan samples every 4th pixel of every 4th row (1/16 of the pixels)
   roi_margin_px: 16
 
 calibration:
