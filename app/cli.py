@@ -283,7 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=_seed, default=0, metavar="S")
     bench.set_defaults(run=_bench)
 
-    add_vision_commands(commands, [common])
+    add_vision_commands(commands)
     return parser
 
 

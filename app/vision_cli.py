@@ -36,9 +36,10 @@ class VisionUsageError(ValueError):
     """Bad input to a vision command: one line, exit status 2."""
 
 
-def add_vision_commands(commands, parents: list[argparse.ArgumentParser]) -> None:
-    """Add the ``vision`` command group to the subparsers ``commands`` (``parents``: shared options)."""
-    vision = commands.add_parser("vision", parents=parents, help="colour-blob detection: detect, watch a camera, calibrate")
+def add_vision_commands(commands) -> None:
+    """Add the ``vision`` command group to the subparsers ``commands``. Its commands' ``--config``
+    is the vision profile; the lab config (``pushlab --config FILE vision ...``) names the default."""
+    vision = commands.add_parser("vision", help="colour-blob detection: detect, watch a camera, calibrate")
     group = vision.add_subparsers(dest="vision_command", required=True, metavar="COMMAND")
     profile = argparse.ArgumentParser(add_help=False)
     profile.add_argument("--config", dest="profile", metavar="FILE", help="vision profile (default: the lab config's, or assets/vision/default.yaml)")

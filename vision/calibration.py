@@ -72,7 +72,9 @@ class Calibration:
         return math.sqrt(abs(np.linalg.det(self.jacobian(u, v))))
 
     def to_plain(self) -> list[list[float]]:
-        return [[float(f"{v:.10g}") for v in row] for row in self.homography]
+        """The homography as nested lists, to 10 digits; rounding noise (and -0) written as 0."""
+        tiny = 1e-12 * float(np.abs(self.homography).max())
+        return [[float(f"{v:.10g}") if abs(v) > tiny else 0.0 for v in row] for row in self.homography]
 
 
 def _apply(h: np.ndarray, points) -> np.ndarray:

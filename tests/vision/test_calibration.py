@@ -16,6 +16,7 @@ def test_whole_frame_maps_the_frame_edges_onto_the_walls_with_y_flipped():
     np.testing.assert_allclose(corners, [[0, 700], [950, 700], [950, 0], [0, 0]], atol=1e-9)
     np.testing.assert_allclose(cal.to_world([[0, 0]]), [[0.5, 699.5]])  # the top-left pixel's centre
     assert cal.scale_at(400, 300) == pytest.approx(1.0)
+    assert cal.to_plain() == [[1.0, 0.0, 0.5], [0.0, -1.0, 699.5], [0.0, 0.0, 1.0]]
 
 
 def test_whole_frame_of_a_smaller_camera_scales():
