@@ -10,23 +10,28 @@ import argparse
 import json
 import signal
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 
+from app.access import needs_token, new_token
 from app.bench import run_bench
+from app.commands import MAX_SEED
 from app.config import load_app_config
+from app.console import Console
 from app.experiment import MARKER, run_experiment
 from app.jobs import BACKENDS, BackendError
 from app.progress import Progress
+from app.runner import LabRunner
 from app.vision_cli import VisionUsageError, add_vision_commands
 from app.vision_loop import world_source
 from core.knowledge import KnowledgeError, save_knowledge
 from core.qlearning import ALGORITHMS
 from core.schema import ConfigError
-from robots.config import DEFAULT_CONFIG, load_lab_config
+from robots.config import DEFAULT_CONFIG
 from robots.experiment import Protocol
 from robots.rounds import Lab, RoundResult, round_seed, run_rounds, train_rounds, write_results
-from robots.scenario import load_scenario
+from robots.scenario import known_scenarios, load_scenario
 from robots.world import raise_when_safe
 from vision.cameras import CameraError
 
@@ -46,8 +51,33 @@ def _check_config(args: argparse.Namespace) -> int:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    load_lab_config(args.config)
-    print("pushlab serve: the browser console is not built yet; rounds run headless with `pushlab run` (see README).")
+    config = load_app_config(args.config)
+    scenario = load_scenario(args.scenario)
+    if args.kb is not None and not Path(args.kb).is_file():
+        raise UsageError(f"--kb {args.kb}: no such file")
+    token = None
+    if needs_token(args.host):
+        token = args.token or new_token()
+    elif args.token is not None:
+        raise UsageError("--token: only needed with a --host other than loopback (on 127.0.0.1 everyone here operates)")
+    runner = LabRunner(
+        config, scenario, scenario_name=args.scenario, scenarios=tuple(dict.fromkeys([*known_scenarios(), args.scenario])),
+        seed=args.seed, algorithm=args.algorithm, knowledge=args.kb, knowledge_dir=Path(args.knowledge_dir),
+    )  # fmt: skip
+    try:
+        console = Console(runner, host=args.host, port=args.port, token=token)
+    except OSError as error:  # the port is taken, or the host cannot be bound
+        raise UsageError(f"--host {args.host} --port {args.port}: {error}") from None
+    console.start()
+    print(f"PushLab console: {console.url}  ({args.scenario}, {runner.algorithm}, seed {args.seed}; Ctrl-C stops)", flush=True)
+    if token is not None:
+        print(f"operator token: {token}  (browsers without it can only watch)", flush=True)
+    try:
+        threading.Event().wait()
+    except KeyboardInterrupt:
+        print("console stopped", file=sys.stderr)
+    finally:
+        console.stop()
     return 0
 
 
@@ -214,6 +244,8 @@ _positive_int = _number(int, 1, 10**9, "at least 1")
 _seed = _number(int, 0, 2**63 - 1, "in [0, 2^63)")
 _seconds = _number(float, 0.1, 3600, "in [0.1, 3600]")
 _scale = _number(float, 1e-4, 10.0, "in [0.0001, 10]")
+_port = _number(int, 0, 65535, "in [0, 65535] (0: any free port)")
+_console_seed = _number(int, 0, MAX_SEED, "in [0, 2^53)")  # browsers hold numbers as doubles
 
 
 class _Parser(argparse.ArgumentParser):
@@ -243,6 +275,14 @@ def build_parser() -> argparse.ArgumentParser:
     check.set_defaults(run=_check_config)
 
     serve = commands.add_parser("serve", parents=[common], help="start the browser lab console")
+    serve.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE", help="scenario to start with (default: paper-8b)")
+    serve.add_argument("--kb", metavar="FILE", help="knowledge base to start from (the console starts in evaluate mode)")
+    serve.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1; another opens the lab network and needs a token)")
+    serve.add_argument("--port", type=_port, default=8080, help="default: 8080")
+    serve.add_argument("--token", help="operator token for --host other than loopback (default: a new one, printed)")
+    serve.add_argument("--seed", type=_console_seed, default=0, metavar="S")
+    serve.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
+    serve.add_argument("--knowledge-dir", default="knowledge", metavar="DIR", help="where the console saves and loads knowledge bases (default: ./knowledge)")
     serve.set_defaults(run=_serve)
 
     # What `run` and `train` share: which rounds, of which algorithm.

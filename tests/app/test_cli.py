@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -105,24 +106,40 @@ def test_serve_with_a_missing_config_option(tmp_path, where):
     assert assert_usage_error(run(*args)) == f"error: {path}: no such file"
 
 
+def serve_until_ready(*args: str) -> tuple[int, str, str]:
+    """Start `pushlab serve` on a free port, wait for its address line, stop it with Ctrl-C."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "app", *args, "--port", "0"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        for line in process.stdout:
+            if line.startswith("PushLab console: http://127.0.0.1:"):
+                break
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=60)
+    finally:
+        process.kill()
+    return process.returncode, line + out, err
+
+
 def test_config_option_after_the_command_wins_over_one_before(bad_config):
     # The default must not overwrite a value given before the command, nor the other way round.
     assert_usage_error(run("--config", str(PAPER), "serve", "--config", str(bad_config)), "learning.epsilon")
-    result = run("--config", str(bad_config), "serve", "--config", str(PAPER))
-    assert result.returncode == 0, result.stderr
+    code, out, err = serve_until_ready("--config", str(bad_config), "serve", "--config", str(TINY))
+    assert code == 0, err
 
 
 def test_serve_with_the_default_config():
-    result = run("serve")
-    assert result.returncode == 0, result.stderr
-    assert result.stderr == ""
-    assert "Traceback" not in result.stdout
+    code, out, err = serve_until_ready("serve")
+    assert code == 0, err
+    assert "paper-8b, sequential, seed 0" in out
+    assert "Traceback" not in out + err
 
 
 def test_serve_with_a_good_config_option():
-    result = run("serve", "--config", str(TINY))
-    assert result.returncode == 0, result.stderr
-    assert result.stderr == ""
+    code, out, err = serve_until_ready("serve", "--config", str(TINY), "--scenario", "open")
+    assert code == 0, err
+    assert "(open, sequential, seed 0" in out
 
 
 def test_unknown_command():

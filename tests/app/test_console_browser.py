@@ -1,0 +1,197 @@
+"""The console end to end in a real headless Chromium (Debian's, driven by Playwright).
+
+The console runs in this process, so a test can look at the physics directly; the browser
+is checked by what it draws (pixels of the marker colours) and what it says. Software WebGL
+draws a few frames a second here: every wait is on state, with a deadline.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from app import commands as cmd
+from app.console import CAMERA_FOV, Console
+from app.runner import LabRunner
+from app.scene import BOX, REMOVABLE_BLOCK, SCALE
+from robots.config import load_lab_config
+from robots.scenario import known_scenarios, load_scenario
+
+playwright_api = pytest.importorskip("playwright.sync_api")
+CHROMIUM = "/usr/bin/chromium"
+FLAGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]  # fmt: skip
+VIEW = {"width": 1400, "height": 850}
+TINY = Path(__file__).resolve().parents[2] / "assets" / "configs" / "tiny.yaml"
+DEADLINE = 90.0  # s; software rendering is slow, but state arrives well within this
+
+pytestmark = pytest.mark.skipif(shutil.which("chromium") is None and not Path(CHROMIUM).exists(), reason="needs Debian's chromium")
+
+
+def wait_for(predicate, what: str, timeout: float = DEADLINE):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def make_console(tmp_path: Path, token: str | None = None, host: str = "127.0.0.1") -> Console:
+    runner = LabRunner(
+        load_lab_config(TINY), load_scenario("open"), scenario_name="open", scenarios=tuple(known_scenarios()),
+        seed=0, knowledge_dir=tmp_path / "knowledge",
+    )  # fmt: skip
+    console = Console(runner, host=host, port=0, token=token)
+    console.start()
+    return console
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with playwright_api.sync_playwright() as p:
+        instance = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS, headless=True)
+        yield instance
+        instance.close()
+
+
+@pytest.fixture
+def console(tmp_path):
+    console = make_console(tmp_path)
+    yield console
+    console.stop()
+
+
+def open_page(browser, console: Console, url: str | None = None):
+    """A new browser (fresh profile) on the console, once it has drawn the box where it is."""
+    context = browser.new_context(viewport=VIEW)
+    page = context.new_page()
+    page.goto(url or console.url)
+    # The scene's canvas (charts have canvases too, some hidden).
+    page.wait_for_function("Array.from(document.querySelectorAll('canvas')).some(c => c.width > 400)", timeout=DEADLINE * 1000)
+    bx, by, _ = console.runner.snapshot().box
+    wait_for(lambda: colour_near(page, *to_screen(console, bx, by), BOX), "the green box drawn where the box is")
+    return page
+
+
+def to_screen(console: Console, x: float, y: float) -> tuple[float, float]:
+    """Where world point (x, y) appears on a fresh page (the console's initial top-down camera)."""
+    camera = console.server.initial_camera
+    cx, cy = camera.look_at[0] / SCALE, camera.look_at[1] / SCALE
+    visible = 2 * camera.position[2] * math.tan(CAMERA_FOV / 2) / SCALE  # world units across the view's height
+    k = VIEW["height"] / visible
+    return VIEW["width"] / 2 + (x - cx) * k, VIEW["height"] / 2 - (y - cy) * k
+
+
+def colour_near(page, x: float, y: float, rgb, radius: int = 4, tolerance: int = 60) -> bool:
+    """True when the pixels around (x, y) are close to ``rgb`` (lighting shades it a little)."""
+    png = page.screenshot(clip={"x": x - radius, "y": y - radius, "width": 2 * radius, "height": 2 * radius})
+    image = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)[..., ::-1].astype(int)
+    return bool(np.abs(image.reshape(-1, 3).mean(axis=0) - np.array(rgb)).max() < tolerance)
+
+
+def free_spot(console: Console) -> tuple[float, float]:
+    """A floor point in view, away from the box, the robots and the goal."""
+    return (560.0, 420.0)
+
+
+def test_page_shows_the_scene_and_run_pause_work(browser, console):
+    page = open_page(browser, console)
+    wait_for(lambda: page.get_by_text("round 0, step 0,").count() > 0, "the round / step / reward status")
+    for name in ("/world/box", "/world/goal", "/world/robots/r1", "/world/robots/r2"):
+        assert name in console.server.scene._handle_from_node_name
+    page.get_by_role("button", name="Run").click()
+    wait_for(lambda: console.runner.snapshot().step >= 3, "steps after Run")
+    page.get_by_role("button", name="Pause").click()
+    wait_for(lambda: not console.runner.snapshot().running, "the runner paused")
+    paused_at = console.runner.snapshot().step
+    console.runner.submit(cmd.SetSpeed(None, 50.0))  # a command round trip: the runner's loop went round
+    wait_for(lambda: console.runner.snapshot().steps_per_s == 50.0, "the runner's loop")
+    assert console.runner.snapshot().step == paused_at
+    wait_for(lambda: page.get_by_text(f"round 0, step {paused_at},").count() > 0, "the status at the paused step")
+
+
+def test_click_drops_an_obstacle_that_physics_and_every_browser_see(browser, console):
+    first = open_page(browser, console)
+    second = open_page(browser, console)
+    x, y = free_spot(console)
+    sx, sy = to_screen(console, x, y)
+    world = console.runner.lab.sim.world
+    wait_for(lambda: len(console.panels) == 2, "both browsers connected")
+    first.mouse.click(sx, sy)
+    dropped = wait_for(lambda: world.obstacles(), "the obstacle in the world")
+    (obstacle,) = dropped
+    assert obstacle.kind == "removable" and obstacle.shape == "square"
+    assert math.dist((obstacle.x, obstacle.y), (x, y)) < 8.0  # where the operator clicked
+    body = world._obstacles[obstacle.id].body
+    assert body in world.space.bodies  # in the pymunk space: it is physics now
+    wait_for(lambda: f"/world/obstacles/{obstacle.id}" in console.server.scene._handle_from_node_name, "the obstacle's scene node")
+    for page in (first, second):
+        wait_for(lambda page=page: colour_near(page, sx, sy, REMOVABLE_BLOCK), "the orange block drawn in both browsers")
+    # A click on it removes it, for everyone.
+    second.mouse.click(sx, sy)
+    wait_for(lambda: not world.obstacles(), "the obstacle removed")
+    wait_for(lambda: f"/world/obstacles/{obstacle.id}" not in console.server.scene._handle_from_node_name, "its node removed")
+    wait_for(lambda: not colour_near(first, sx, sy, REMOVABLE_BLOCK), "the block gone from the other browser")
+
+
+def test_refused_drops_show_the_reason_and_change_nothing(browser, console):
+    page = open_page(browser, console)
+    wait_for(lambda: len(console.panels) == 1, "the browser connected")
+    world = console.runner.lab.sim.world
+    bx, by, _ = console.runner.snapshot().box
+    page.mouse.click(*to_screen(console, bx, by))
+    wait_for(lambda: page.get_by_text("it would overlap the box").count() > 0, "the reason shown")
+    left_of_arena = to_screen(console, -8, 350)
+    page.mouse.click(*left_of_arena)
+    wait_for(lambda: page.get_by_text("outside the arena").count() > 0, "the reason shown")
+    assert world.obstacles() == ()
+
+
+def test_viewer_without_the_token_cannot_change_anything(browser, tmp_path):
+    console = make_console(tmp_path, token="letmein", host="0.0.0.0")
+    try:
+        url = f"http://127.0.0.1:{console.port}"
+        page = open_page(browser, console, url)
+        wait_for(lambda: len(console.panels) == 1, "the browser connected")
+        run = page.get_by_role("button", name="Run", exact=True)
+        unlock = page.get_by_role("button", name="Unlock controls")
+        unlock.wait_for(timeout=DEADLINE * 1000)
+        assert not run.is_visible()  # a watcher has no run buttons
+        seed_button = page.get_by_role("button", name="Restart with this seed")
+        assert seed_button.is_disabled()
+        page.mouse.click(*to_screen(console, *free_spot(console)))
+        wait_for(lambda: page.get_by_text("Watching only").count() > 0, "the watcher told why")
+        assert console.runner.lab.sim.world.obstacles() == ()
+        assert not console.runner.snapshot().running
+        # A watcher that forges a click on a control gets nothing either: the server checks.
+        panel = next(iter(console.panels.values()))
+        panel._on_run_button("Run")
+        assert not console.runner.snapshot().running
+        # A wrong token is refused; the right one lets the same browser operate.
+        page.get_by_role("textbox").first.fill("guess")
+        unlock.click()
+        wait_for(lambda: page.get_by_text("Wrong token").count() > 0, "the wrong token refused")
+        assert seed_button.is_disabled()
+        page.get_by_role("textbox").first.fill("letmein")
+        unlock.click()
+        wait_for(lambda: run.is_visible(), "the controls unlocked")
+        run.click()
+        wait_for(lambda: console.runner.snapshot().running, "the run started by the operator")
+    finally:
+        console.stop()
+
+
+def test_share_url_cannot_be_requested(console):
+    from viser import _messages
+
+    assert _messages.ShareUrlRequest not in console.server._websock_server._incoming_handlers
