@@ -52,7 +52,7 @@ def add_vision_commands(commands) -> None:
 
     watch = group.add_parser("watch", parents=[profile], help="detect in every fresh frame of a camera, video, stream or image folder")
     watch.add_argument("source", metavar="SOURCE", help="device index (0), video file, stream URL or a folder of images")
-    watch.add_argument("--frames", type=_count, metavar="N", help="stop after N fresh frames (default: run until Ctrl-C)")
+    watch.add_argument("--frames", type=_count, metavar="N", help="stop after N fresh frames (default: at the end of a file or folder, or Ctrl-C)")
     watch.set_defaults(run=_watch)
 
     calibrate = group.add_parser("calibrate", parents=[profile], help="the homography from four pixel = world point pairs")
@@ -137,7 +137,9 @@ def _describe(d: Detections) -> str:
 
 
 def _watch(args: argparse.Namespace) -> int:
-    """One JSON line per fresh frame (and one when the frames go stale); exit 0 after --frames."""
+    """One JSON line per fresh frame (and one when the status changes without one); ends after
+    --frames, at the end of a video file or image folder, or with Ctrl-C. Exit 0 when the last
+    frame had a world state in it."""
     profile, _ = _profile(args)
     try:
         camera = open_camera(args.source, open_timeout_s=profile.camera.open_timeout_s)
@@ -157,6 +159,8 @@ def _watch(args: argparse.Namespace) -> int:
             if loop.detections is not detections:  # a fresh frame was read
                 seen += 1
                 print(json.dumps({"frame": seen, "status": loop.status, **loop.detections.to_json()}), flush=True)
+            elif getattr(camera, "finished", False):
+                break
             elif loop.status != last:
                 print(json.dumps({"frame": seen, "status": loop.status, "problem": loop.reason}), flush=True)
             last = loop.status

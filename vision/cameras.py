@@ -84,6 +84,7 @@ class VideoCaptureCamera:
         self._latest: Frame | None = None
         self._running = True
         self._thread = None
+        self.finished = False  # a video file whose frames have all been read
         self._pending = None  # a file's first frame, read to check the file
         if not self.live:
             self._pending = self._grab()
@@ -120,6 +121,7 @@ class VideoCaptureCamera:
         """The newest frame (a file: the next one), or None before the first."""
         if not self.live:
             frame, self._pending = self._pending or self._grab(), None
+            self.finished = frame is None
             self._latest = frame or self._latest
             return self._latest
         with self._lock:
@@ -149,6 +151,11 @@ class FolderCamera:
             raise CameraError(f"image folder {self.name!r}: holds no images ({', '.join(IMAGE_SUFFIXES)})")
         self._next = 0
         self._last: Frame | None = None
+
+    @property
+    def finished(self) -> bool:
+        """Every image has been read."""
+        return self._next >= len(self.paths)
 
     def read(self) -> Frame | None:
         if self._next < len(self.paths):

@@ -130,11 +130,13 @@ def test_watch_an_image_folder_and_a_camera_that_is_not_there(tmp_path, frame):
     for name in ("1.png", "2.png"):
         (folder / name).write_bytes(frame.read_bytes())
     cv2.imwrite(str(folder / "3.png"), np.full((700, 950, 3), 200, np.uint8))
-    result = run("vision", "watch", str(folder), "--frames", "3")
+    result = run("vision", "watch", str(folder))  # to the end of the folder
     lines = [json.loads(line) for line in result.stdout.splitlines()]
     assert [(d["frame"], d["status"]) for d in lines] == [(1, "ok"), (2, "ok"), (3, "not detected")]
     assert lines[0]["box"]["angle_deg"] == pytest.approx(33.0, abs=0.5) and lines[2]["problem"] == "no box visible"
     assert result.returncode == 1  # the last frame had no box
+    first = run("vision", "watch", str(folder), "--frames", "1")
+    assert first.returncode == 0 and len(first.stdout.splitlines()) == 1
     assert_usage_error(run("vision", "watch", "7", "--frames", "1"), "camera '7': cannot be opened")
     assert_usage_error(run("vision", "watch", str(tmp_path / "none.mp4")), "no such device index, video file or stream URL")
 

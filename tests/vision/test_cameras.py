@@ -47,7 +47,12 @@ def video(tmp_path):
 def test_video_file_frames_in_order_then_the_last_repeats_with_its_stamp(video):
     camera = VideoCaptureCamera(str(video), open_timeout_s=2)
     try:
-        frames = [camera.read() for _ in range(5)]
+        frames = []
+        for _ in range(5):
+            frames.append(camera.read())
+            if len(frames) == 3:
+                assert not camera.finished
+        assert camera.finished
     finally:
         camera.close()
     means = [round(float(f.image.mean()) / 10) * 10 for f in frames]
@@ -67,6 +72,7 @@ def test_image_folder_in_name_order_then_frames_stop(tmp_path):
     camera = open_camera(str(tmp_path), open_timeout_s=1)
     assert isinstance(camera, FolderCamera) and [p.name for p in camera.paths] == ["a.png", "b.png", "c.jpg", "d.png"]
     frames = [camera.read() for _ in range(6)]
+    assert camera.finished
     assert [round(float(f.image.mean())) for f in frames[:3]] == [60, 20, 100]
     assert frames[3].image.size == 0  # an unreadable file: an empty frame, which the detector reports
     assert frames[4] is frames[3] and frames[5] is frames[3]
