@@ -2,7 +2,8 @@
 
 The vision profile is ``--config FILE`` given after the vision command, else the one the lab
 config names (``vision.profile``), else ``assets/vision/default.yaml``. Bad input ends with
-one line on stderr and exit status 2; a readable frame without a world state in it (no box,
+one line on stderr and exit status 2 (so does a camera that cannot be opened or is lost);
+a readable frame without a world state in it (no box,
 two boxes, all black) prints what was found, says why on stderr and exits with 1.
 """
 
@@ -22,7 +23,7 @@ import yaml
 from app.config import load_app_config
 from core.schema import to_plain
 from vision.calibration import Calibration, CalibrationError
-from vision.cameras import CameraError, open_camera
+from vision.cameras import open_camera
 from vision.detector import BlobDetector, Detections
 from vision.draw import draw_detections
 from vision.loop import OK, VisionLoop
@@ -141,12 +142,10 @@ def _watch(args: argparse.Namespace) -> int:
     --frames, at the end of a video file or image folder, or with Ctrl-C. Exit 0 when the last
     frame had a world state in it."""
     profile, _ = _profile(args)
-    try:
-        camera = open_camera(args.source, open_timeout_s=profile.camera.open_timeout_s)
-    except CameraError as err:
-        raise VisionUsageError(str(err)) from None
+    camera = open_camera(args.source, open_timeout_s=profile.camera.open_timeout_s)
     cal = profile.calibration
     arena = (cal.arena_width, cal.arena_height)
+    # The goal is not seen and not needed: watch prints what each frame shows.
     loop = VisionLoop(
         camera, BlobDetector(profile), ObstacleTracker(profile.tracking), arena=arena, goal=(0.5 * arena[0], 0.5 * arena[1]),
         timing=profile.camera,
@@ -159,14 +158,12 @@ def _watch(args: argparse.Namespace) -> int:
             if loop.detections is not detections:  # a fresh frame was read
                 seen += 1
                 print(json.dumps({"frame": seen, "status": loop.status, **loop.detections.to_json()}), flush=True)
-            elif getattr(camera, "finished", False):
+            elif camera.finished:
                 break
             elif loop.status != last:
                 print(json.dumps({"frame": seen, "status": loop.status, "problem": loop.reason}), flush=True)
             last = loop.status
             time.sleep(0.005)
-    except CameraError as err:
-        raise VisionUsageError(str(err)) from None
     finally:
         camera.close()
     return 0 if loop.status == OK else NOT_DETECTED
