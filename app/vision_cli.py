@@ -2,9 +2,9 @@
 
 The vision profile is ``--config FILE`` given after the vision command, else the one the lab
 config names (``vision.profile``), else ``assets/vision/default.yaml``. Bad input ends with
-one line on stderr and exit status 2 (so does a camera that cannot be opened or is lost);
-a readable frame without a world state in it (no box,
-two boxes, all black) prints what was found, says why on stderr and exits with 1.
+one line on stderr and exit status 2 (so does a camera that cannot be opened or is lost); a
+readable frame without a world state in it (no box, two boxes, all black) prints what was
+found, says why on stderr and exits with 1.
 """
 
 from __future__ import annotations
