@@ -69,9 +69,9 @@ def _serve(args: argparse.Namespace) -> int:
     except OSError as error:  # the port is taken, or the host cannot be bound
         raise UsageError(f"--host {args.host} --port {args.port}: {error}") from None
     console.start()
-    print(f"PushLab console: {console.url}  ({args.scenario}, {runner.algorithm}, seed {args.seed}; Ctrl-C stops)", flush=True)
     if token is not None:
         print(f"operator token: {token}  (browsers without it can only watch)", flush=True)
+    print(f"PushLab console: {console.url}  ({args.scenario}, {runner.algorithm}, {runner.mode}, seed {args.seed}; Ctrl-C stops)", flush=True)
     try:
         threading.Event().wait()
     except KeyboardInterrupt:

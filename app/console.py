@@ -2,14 +2,18 @@
 
 Threads: the runner owns the lab and steps it; viser's own threads run the browsers'
 callbacks, which only queue commands; the publisher here draws the latest snapshot into the
-scene (batched in ``server.atomic()``, at most ``SCENE_HZ`` times a second) and the views (at
-most ``VIEWS_HZ``), and hands replies to the browsers. A slow or stalled browser therefore
+scene (batched in ``server.atomic()``, at most ``SCENE_HZ`` times a second, less with many browsers)
+and the views (at most ``VIEWS_HZ``), and hands replies to the browsers. A slow or stalled browser therefore
 costs the simulation nothing but the drawing, which does not depend on the simulation's speed.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import io
 import math
+import socket
 import threading
 import time
 
@@ -23,6 +27,10 @@ from app.scene import SCALE, LabScene, floor_point
 from app.views import LearningViews
 
 SCENE_HZ = 30.0
+# viser encodes every message once per browser: the scene's rate falls as browsers join, so that
+# scene updates times browsers stay within this budget per second (ten browsers: 8 Hz).
+SCENE_BUDGET = 80.0
+MIN_SCENE_HZ = 5.0
 VIEWS_HZ = 4.0
 CAMERA_FOV = 0.9  # rad, vertical
 
@@ -31,14 +39,29 @@ class PortTaken(OSError):
     pass
 
 
+def _check_free(host: str, port: int) -> None:
+    """``PortTaken`` unless (host, port) can be bound now (viser would silently take the next port)."""
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server will: TIME_WAIT is no obstacle
+        try:
+            probe.bind((host, port))
+        except OSError as error:
+            if error.errno == errno.EADDRINUSE:
+                raise PortTaken(f"port {port} on {host} is taken (is another console running? choose one with --port)") from None
+            raise OSError(f"cannot listen on {host}:{port}: {error.strerror}") from None
+
+
 class Console:
     def __init__(self, runner: LabRunner, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None):
         self.runner = runner
         self.host = host
         self.access = Access(token)
-        self.server = viser.ViserServer(host=host, port=port, label="PushLab", verbose=False)
-        if port != 0 and self.server.get_port() != port:
-            self.server.stop()
+        if port != 0:
+            _check_free(host, port)
+        with contextlib.redirect_stdout(io.StringIO()):  # viser prints its own banner; we print ours
+            self.server = viser.ViserServer(host=host, port=port, label="PushLab", verbose=False)
+        if port != 0 and self.server.get_port() != port:  # taken in between: viser moved to the next port
+            self.stop_server()
             raise PortTaken(f"port {port} on {host} is taken (is another console running? choose one with --port)")
         self.port = self.server.get_port()
         self._block_share_url()
@@ -113,7 +136,11 @@ class Console:
         if self._thread is not None:
             self._thread.join(timeout=5)
         self.runner.stop()
-        self.server.stop()
+        self.stop_server()
+
+    def stop_server(self) -> None:
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.server.stop()
 
     def _publish_loop(self) -> None:
         scene_version = views_version = -1
@@ -126,6 +153,8 @@ class Console:
                     self.scene.update(snap)
                 scene_version = snap.version
             if snap.version != views_version and started - views_at >= 1.0 / VIEWS_HZ:
+                with self.server.atomic():
+                    self.scene.update_slow(snap)
                 self.views.update(snap)
                 with self._panels_lock:
                     panels = list(self.panels.values())
@@ -133,7 +162,12 @@ class Console:
                     panel.sync(snap)
                 views_version, views_at = snap.version, started
             self._send_replies()
-            self._stop.wait(max(0.0, 1.0 / SCENE_HZ - (time.perf_counter() - started)))
+            self._stop.wait(max(0.0, 1.0 / self.scene_hz() - (time.perf_counter() - started)))
+
+    def scene_hz(self) -> float:
+        with self._panels_lock:
+            browsers = len(self.panels)
+        return max(MIN_SCENE_HZ, min(SCENE_HZ, SCENE_BUDGET / max(1, browsers)))
 
     def _send_replies(self) -> None:
         while self.runner.replies:

@@ -95,7 +95,8 @@ class LabScene:
         self._forces: dict[str, object] = {}
         self._sectors: list = []
         self._lit: tuple[int, ...] = ()
-        self._trail_len = -1
+        self._trail_shown = None
+        self._sent: dict[tuple[str, str], object] = {}
         self.box = self.label = self.trail = None
 
     def update(self, snap: Snapshot) -> None:
@@ -104,35 +105,51 @@ class LabScene:
             self._build(snap)
             self._layout = layout
         x, y, angle = snap.box
-        self.box.position = to_scene(x, y, HEIGHT["box"] / 2)
-        self.box.wxyz = _yaw(angle)
+        self._set("box", self.box, position=to_scene(x, y, HEIGHT["box"] / 2), wxyz=_yaw(angle))
         if snap.sectors != self._lit:
             for handle, lit in zip(self._sectors, snap.sectors):
                 handle.visible = bool(lit)
             self._lit = snap.sectors
         for robot in snap.robots:
-            handle = self._robots[robot.name]
-            handle.position = to_scene(robot.x, robot.y, HEIGHT["robot"] / 2)
-            handle.wxyz = _yaw(robot.heading)
+            self._set(robot.name, self._robots[robot.name], position=to_scene(robot.x, robot.y, HEIGHT["robot"] / 2), wxyz=_yaw(robot.heading))
             if robot.base is not None:
-                self._arms[robot.name].points = np.array([[to_scene(*robot.base, 0.05), to_scene(robot.x, robot.y, 0.05)]], dtype=np.float32)
+                link = (to_scene(*robot.base, 0.05), to_scene(robot.x, robot.y, 0.05))
+                self._set(f"arm {robot.name}", self._arms[robot.name], points=link)
             fx, fy = robot.force
-            force = math.hypot(fx, fy)
-            arrow = self._forces[robot.name]
-            arrow.visible = force > 1.0
-            if force > 1.0:
-                start = (robot.x, robot.y)
-                end = (robot.x + fx * FORCE_SCALE, robot.y + fy * FORCE_SCALE)
-                arrow.points = np.array([[to_scene(*start, ARROW_Z), to_scene(*end, ARROW_Z)]], dtype=np.float32)
+            shown = math.hypot(fx, fy) > 1.0
+            tip = (robot.x + fx * FORCE_SCALE, robot.y + fy * FORCE_SCALE)
+            ends = (to_scene(robot.x, robot.y, ARROW_Z), to_scene(*tip, ARROW_Z)) if shown else None
+            self._set(f"force {robot.name}", self._forces[robot.name], points=ends)
         self._sync_obstacles(snap.obstacles)
-        if len(snap.trail) != self._trail_len:
+
+    def _set(self, key: str, handle, **props) -> None:
+        """Assign only the properties that changed since the last update: each assignment is a
+        message to every browser. ``points`` is a segment's two ends in scene units, or None to
+        hide the node."""
+        for name, value in props.items():
+            if self._sent.get((key, name), ()) == value:
+                continue
+            self._sent[(key, name)] = value
+            if name == "points":
+                handle.visible = value is not None
+                if value is not None:
+                    handle.points = np.array([value], dtype=np.float32)
+            else:
+                setattr(handle, name, value)
+
+    def update_slow(self, snap: Snapshot) -> None:
+        """The parts that may lag a little, sent with the views: the trail (the largest message)
+        and the label."""
+        newest = (len(snap.trail), tuple(snap.trail[-1]) if len(snap.trail) else None)
+        if newest != self._trail_shown:
             self.trail.points = _trail_segments(snap.trail)
-            self._trail_len = len(snap.trail)
+            self._trail_shown = newest
         self.label.text = f"round {snap.round} · step {snap.step} · reward {snap.last_reward:+.1f} (round {snap.round_reward:+.1f})"
 
     def _build(self, snap: Snapshot) -> None:
         """The parts that change only with the scenario: floor, walls, goal, detection circle, robots."""
         scene = self.scene
+        self._sent.clear()
         for node in list(self._obstacles.values()):
             node[1].remove()
         self._obstacles.clear()
@@ -178,7 +195,7 @@ class LabScene:
                 shaft_radius=0.012, head_radius=0.03, head_length=0.06, visible=False,
             )
         self.trail = scene.add_line_segments("/world/trail", points=_trail_segments(snap.trail), colors=TRAIL, thickness=2.0, thickness_units="screen")
-        self._trail_len = -1
+        self._trail_shown = None
         self.label = scene.add_label("/world/label", "", position=to_scene(w * 0.3, -10, 0.1), anchor="top-left", font_screen_scale=1.2)
 
     def _sync_obstacles(self, obstacles: tuple[Obstacle, ...]) -> None:

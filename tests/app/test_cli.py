@@ -112,14 +112,16 @@ def serve_until_ready(*args: str) -> tuple[int, str, str]:
         [sys.executable, "-m", "app", *args, "--port", "0"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     try:
+        seen = []
         for line in process.stdout:
-            if line.startswith("PushLab console: http://127.0.0.1:"):
+            seen.append(line)
+            if line.startswith("PushLab console: http://"):
                 break
         process.send_signal(signal.SIGINT)
         out, err = process.communicate(timeout=60)
     finally:
         process.kill()
-    return process.returncode, line + out, err
+    return process.returncode, "".join(seen) + out, err
 
 
 def test_config_option_after_the_command_wins_over_one_before(bad_config):
@@ -132,14 +134,14 @@ def test_config_option_after_the_command_wins_over_one_before(bad_config):
 def test_serve_with_the_default_config():
     code, out, err = serve_until_ready("serve")
     assert code == 0, err
-    assert "paper-8b, sequential, seed 0" in out
+    assert "paper-8b, sequential, train, seed 0" in out
     assert "Traceback" not in out + err
 
 
 def test_serve_with_a_good_config_option():
     code, out, err = serve_until_ready("serve", "--config", str(TINY), "--scenario", "open")
     assert code == 0, err
-    assert "(open, sequential, seed 0" in out
+    assert "(open, sequential, train, seed 0" in out
 
 
 def test_unknown_command():

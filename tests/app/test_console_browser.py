@@ -29,7 +29,7 @@ FLAGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]  # fmt: skip
-VIEW = {"width": 1400, "height": 850}
+VIEW = {"width": 1100, "height": 680}  # small: software WebGL pays for every pixel
 TINY = Path(__file__).resolve().parents[2] / "assets" / "configs" / "tiny.yaml"
 DEADLINE = 90.0  # s; software rendering is slow, but state arrives well within this
 
@@ -71,9 +71,20 @@ def console(tmp_path):
     console.stop()
 
 
-def open_page(browser, console: Console, url: str | None = None):
+@pytest.fixture
+def contexts():
+    """Browser contexts opened by a test, closed after it: an open page keeps rendering."""
+    opened = []
+    yield opened
+    for context in opened:
+        context.close()
+
+
+def open_page(browser, contexts, console: Console, url: str | None = None):
     """A new browser (fresh profile) on the console, once it has drawn the box where it is."""
     context = browser.new_context(viewport=VIEW)
+    contexts.append(context)
+    context.set_default_timeout(DEADLINE * 1000)
     page = context.new_page()
     page.goto(url or console.url)
     # The scene's canvas (charts have canvases too, some hidden).
@@ -104,8 +115,8 @@ def free_spot(console: Console) -> tuple[float, float]:
     return (560.0, 420.0)
 
 
-def test_page_shows_the_scene_and_run_pause_work(browser, console):
-    page = open_page(browser, console)
+def test_page_shows_the_scene_and_run_pause_work(browser, contexts, console):
+    page = open_page(browser, contexts, console)
     wait_for(lambda: page.get_by_text("round 0, step 0,").count() > 0, "the round / step / reward status")
     for name in ("/world/box", "/world/goal", "/world/robots/r1", "/world/robots/r2"):
         assert name in console.server.scene._handle_from_node_name
@@ -120,9 +131,9 @@ def test_page_shows_the_scene_and_run_pause_work(browser, console):
     wait_for(lambda: page.get_by_text(f"round 0, step {paused_at},").count() > 0, "the status at the paused step")
 
 
-def test_click_drops_an_obstacle_that_physics_and_every_browser_see(browser, console):
-    first = open_page(browser, console)
-    second = open_page(browser, console)
+def test_click_drops_an_obstacle_that_physics_and_every_browser_see(browser, contexts, console):
+    first = open_page(browser, contexts, console)
+    second = open_page(browser, contexts, console)
     x, y = free_spot(console)
     sx, sy = to_screen(console, x, y)
     world = console.runner.lab.sim.world
@@ -144,8 +155,8 @@ def test_click_drops_an_obstacle_that_physics_and_every_browser_see(browser, con
     wait_for(lambda: not colour_near(first, sx, sy, REMOVABLE_BLOCK), "the block gone from the other browser")
 
 
-def test_refused_drops_show_the_reason_and_change_nothing(browser, console):
-    page = open_page(browser, console)
+def test_refused_drops_show_the_reason_and_change_nothing(browser, contexts, console):
+    page = open_page(browser, contexts, console)
     wait_for(lambda: len(console.panels) == 1, "the browser connected")
     world = console.runner.lab.sim.world
     bx, by, _ = console.runner.snapshot().box
@@ -157,11 +168,11 @@ def test_refused_drops_show_the_reason_and_change_nothing(browser, console):
     assert world.obstacles() == ()
 
 
-def test_viewer_without_the_token_cannot_change_anything(browser, tmp_path):
+def test_viewer_without_the_token_cannot_change_anything(browser, contexts, tmp_path):
     console = make_console(tmp_path, token="letmein", host="0.0.0.0")
     try:
         url = f"http://127.0.0.1:{console.port}"
-        page = open_page(browser, console, url)
+        page = open_page(browser, contexts, console, url)
         wait_for(lambda: len(console.panels) == 1, "the browser connected")
         run = page.get_by_role("button", name="Run", exact=True)
         unlock = page.get_by_role("button", name="Unlock controls")

@@ -1,0 +1,57 @@
+"""`pushlab serve`'s bad input: one line, exit 2, before any server is left running."""
+
+from __future__ import annotations
+
+import socket
+
+import pytest
+
+from tests.app.test_cli import TINY, assert_usage_error, run, serve_until_ready
+
+
+@pytest.fixture
+def taken_port():
+    with socket.socket() as holder:
+        holder.bind(("127.0.0.1", 0))
+        holder.listen()
+        yield holder.getsockname()[1]
+
+
+def test_a_taken_port_is_a_clear_error(taken_port):
+    line = assert_usage_error(run("serve", "--config", str(TINY), "--port", str(taken_port)), f"port {taken_port}", "taken")
+    assert "--port" in line
+
+
+def test_bad_files_and_values(tmp_path):
+    assert_usage_error(run("serve", "--scenario", "atlantis"), "unknown scenario 'atlantis'")
+    assert_usage_error(run("serve", "--kb", str(tmp_path / "none.npz")), "no such file")
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"not a knowledge base")
+    assert_usage_error(run("serve", "--config", str(TINY), "--kb", str(junk)), str(junk))
+    assert_usage_error(run("serve", "--port", "70000"), "--port", "70000")
+    assert_usage_error(run("serve", "--port", "http"), "--port")
+    assert_usage_error(run("serve", "--token", "abc"), "--token", "loopback")
+    assert_usage_error(run("serve", "--seed", "-1"), "--seed")
+
+
+def test_a_knowledge_base_of_another_setup_is_refused(tmp_path):
+    out = tmp_path / "trained"
+    result = run("train", "--config", str(TINY), "--scenario", "open", "--rounds", "1", "--algorithm", "team", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    line = assert_usage_error(run("serve", "--config", str(TINY), "--scenario", "open", "--kb", str(out / "knowledge.npz")))
+    assert "algorithm" in line
+
+
+def test_a_good_knowledge_base_starts_in_evaluate_mode(tmp_path):
+    out = tmp_path / "trained"
+    result = run("train", "--config", str(TINY), "--scenario", "open", "--rounds", "1", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    code, output, err = serve_until_ready("serve", "--config", str(TINY), "--scenario", "open", "--kb", str(out / "knowledge.npz"))
+    assert code == 0, err
+    assert "evaluate" in output
+
+
+def test_a_lab_network_console_prints_its_token():
+    code, output, err = serve_until_ready("serve", "--config", str(TINY), "--host", "0.0.0.0", "--token", "s3cret")
+    assert code == 0, err
+    assert "operator token: s3cret" in output
