@@ -101,8 +101,10 @@ def main() -> None:
         "roi_tracking": time_detector(BlobDetector(profile, roi_tracking=True), frames),
     }
     if args.sweep:
-        figures["sweep"] = sweep(profile, gains=(1.0, 0.7, 0.5, 0.35, 0.25, 0.2), noises=(4, 8, 12, 16, 24), scenes=10, seed=args.seed)
-    print(json.dumps(figures, indent=2, default=lambda v: None if v == math.inf else v))
+        rows = sweep(profile, gains=(1.0, 0.7, 0.5, 0.35, 0.25, 0.2), noises=(4, 8, 12, 16, 24), scenes=10, seed=args.seed)
+        # JSON has no infinity: a worst error of null means the box was missed in some scene.
+        figures["sweep"] = [{k: None if v == math.inf else v for k, v in row.items()} for row in rows]
+    print(json.dumps(figures, indent=2, allow_nan=False))
 
 
 if __name__ == "__main__":
