@@ -63,6 +63,7 @@ def _serve(args: argparse.Namespace) -> int:
     runner = LabRunner(
         config, scenario, scenario_name=args.scenario, scenarios=tuple(dict.fromkeys([*known_scenarios(), args.scenario])),
         seed=args.seed, algorithm=args.algorithm, knowledge=args.kb, knowledge_dir=Path(args.knowledge_dir),
+        world_source=world_source(config),
     )  # fmt: skip
     try:
         console = Console(runner, host=args.host, port=args.port, token=token)

@@ -17,6 +17,7 @@ import socket
 import threading
 import time
 
+import numpy as np
 import viser
 from viser import _messages
 
@@ -33,6 +34,22 @@ SCENE_BUDGET = 80.0
 MIN_SCENE_HZ = 5.0
 VIEWS_HZ = 4.0
 CAMERA_FOV = 0.9  # rad, vertical
+TYPICAL_WINDOW = (1400, 850)  # px
+PANEL_WIDTH = 420  # px: the control panel floats over the right of the view
+MARGIN = 1.06  # the arena and a margin fill the free part of the view
+
+
+def top_down_view(arena: tuple[float, float], width_px: int, height_px: int) -> tuple[tuple, tuple]:
+    """(look_at, position) of a camera looking straight down at the floor, with the arena and
+    the label under it filling the part of a width x height window left of the panel."""
+    w, h = arena
+    free = width_px - PANEL_WIDTH if width_px > 2 * PANEL_WIDTH else width_px
+    px_per_unit = min(free / (MARGIN * w), height_px / (MARGIN * h + 40))
+    view_w, view_h = width_px / px_per_unit, height_px / px_per_unit  # world units the window shows
+    centre_x = w / 2 - free / (2 * px_per_unit) + view_w / 2
+    centre_y = h / 2 - 15  # room for the label under the arena
+    distance = view_h * SCALE / 2 / math.tan(CAMERA_FOV / 2)
+    return (centre_x * SCALE, centre_y * SCALE, 0.0), (centre_x * SCALE, centre_y * SCALE, distance)
 
 
 class PortTaken(OSError):
@@ -90,15 +107,34 @@ class Console:
         handlers.pop(_messages.ShareUrlDisconnect, None)
 
     def _place_camera(self, snap) -> None:
-        """Top-down, the arena filling the view (the panel floats over the right-hand side)."""
-        w, h = snap.arena
+        """The initial camera, for a typical window; each browser's is fitted to its own window
+        when it first reports its size (``_fit_camera``)."""
         camera = self.server.initial_camera
         camera.fov = CAMERA_FOV
-        distance = 1.2 * h * SCALE / 2 / math.tan(CAMERA_FOV / 2)
-        centre = (w * SCALE * 0.70, h * SCALE * 0.52)
-        camera.look_at = (*centre, 0.0)
-        camera.position = (*centre, distance)
+        camera.look_at, camera.position = top_down_view(snap.arena, *TYPICAL_WINDOW)
         camera.up = (0.0, 1.0, 0.0)
+
+    def _fit_camera(self, client: viser.ClientHandle) -> None:
+        """Fit the browser's camera to its window, once: it is set again at each camera report
+        until the browser reports the fitted pose (its own start-up may overwrite the first
+        setting), and then left to the user."""
+        fitted = threading.Event()
+
+        def fit(camera) -> None:
+            if fitted.is_set() or camera.image_width <= 0 or camera.image_height <= 0:
+                return
+            look_at, position = top_down_view(self.runner.snapshot().arena, camera.image_width, camera.image_height)
+            if np.allclose(camera.position, position, atol=1e-3) and np.allclose(camera.look_at, look_at, atol=1e-3):
+                fitted.set()
+                return
+            with client.atomic():
+                camera.fov = CAMERA_FOV
+                camera.up_direction = (0.0, 1.0, 0.0)
+                camera.position = position  # first: moving the camera moves its look-at point too
+                camera.look_at = look_at
+
+        client.camera.on_update(fit)
+        fit(client.camera)  # the browser may have reported its size before it counted as connected
 
     # -- browsers ------------------------------------------------------------------------------
 
@@ -110,6 +146,7 @@ class Console:
         )  # fmt: skip
         with self._panels_lock:
             self.panels[client.client_id] = panel
+        self._fit_camera(client)
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
         with self._panels_lock:

@@ -23,15 +23,17 @@ from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from app import commands as cmd
 from app.snapshot import GAView, MessageLine, QView, RobotState, Snapshot
+from app.vision_loop import camera_frame
 from core.knowledge import KnowledgeError, load_knowledge, save_knowledge
 from core.qlearning import QLearner
 from core.sampling import boltzmann_probabilities
 from core.schema import ConfigError
-from robots.rounds import Lab, round_seed
+from robots.rounds import Lab, WorldSource, round_seed
 from robots.scenario import Scenario, load_scenario
 from robots.world import Refused
 
@@ -62,9 +64,13 @@ class LabRunner:
         algorithm: str | None = None,
         knowledge: str | Path | None = None,
         knowledge_dir: Path = Path("knowledge"),
+        world_source: WorldSource | None = None,
     ):
         """``knowledge``: a knowledge base to start from (the console then starts in evaluate
-        mode); ``knowledge_dir``: where operators save and load knowledge bases by name."""
+        mode); ``knowledge_dir``: where operators save and load knowledge bases by name;
+        ``world_source``: where the vision agent reads the world state (default: the simulator's
+        ground truth; ``app.vision_loop.world_source`` puts the camera in the loop)."""
+        self.world_source = world_source
         self.config = config
         self.scenario = scenario
         self.scenario_name = scenario_name
@@ -180,7 +186,9 @@ class LabRunner:
 
     def _start_round(self, learned: QLearner | None, scenario: Scenario | None = None) -> None:
         scenario = scenario or self._live_scenario(self.scenario)
-        self.lab = Lab(self.config, scenario, round_seed(self.seed, self.round), algorithm=self.algorithm, learned=learned)
+        self.lab = Lab(
+            self.config, scenario, round_seed(self.seed, self.round), algorithm=self.algorithm, learned=learned, world_source=self.world_source
+        )
         self._round_start_learner = copy.deepcopy(self.lab.maker.learner)
         self._trail.clear()
         self._trail.append(self.lab.sim.world.box_pose()[:2])
@@ -374,7 +382,27 @@ class LabRunner:
             messages=tuple(
                 MessageLine(m.seq, m.step, m.sender, m.recipient, m.kind, m.summary) for m in list(lab.bus.log)[-MESSAGES_SHOWN:]
             ),
+            camera=_camera_image(lab),
+            vision=_vision_status(lab),
         )
+
+
+def _camera_image(lab: Lab) -> np.ndarray | None:
+    """The camera's last frame with its detections drawn, half size, RGB; None without vision."""
+    frame = camera_frame(lab)
+    if frame is None:
+        return None
+    half = cv2.resize(frame, (frame.shape[1] // 2, frame.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    return np.ascontiguousarray(half[..., ::-1])
+
+
+def _vision_status(lab: Lab) -> str | None:
+    source = lab.vision.source
+    status = getattr(source, "status", None)
+    if status is None:
+        return None
+    reason = getattr(source, "reason", "")
+    return f"{status}: {reason}" if reason else status
 
 
 def _detection_radius(box_size: tuple[float, float], state_cfg) -> float:

@@ -102,3 +102,6 @@ class Snapshot:
     round_rewards: tuple[float, ...]
     agents: tuple[str, ...]
     messages: tuple[MessageLine, ...]
+    # vision in the loop: the camera frame with its detections drawn (RGB), and its status
+    camera: np.ndarray | None = None
+    vision: str | None = None

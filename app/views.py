@@ -37,6 +37,9 @@ class LearningViews:
             self.reward_chart = gui.add_uplot(empty, ({"label": "round"}, {"label": "reward", "stroke": "green"}), title="reward per round", aspect=2.0)
         with tabs.add_tab("Agents"):
             self.agents = gui.add_markdown("")
+        with tabs.add_tab("Camera"):
+            self.camera_caption = gui.add_markdown("Vision is not in the loop: the agents read the simulator's ground truth.")
+            self.camera = gui.add_image(BLANK, label="camera, with the detections", format="jpeg", jpeg_quality=80, visible=False)
         self._rounds_shown = -1
         self._ga_step = None
 
@@ -47,6 +50,7 @@ class LearningViews:
             f"**{snap.scenario}** · {snap.algorithm} · {snap.mode} · seed {snap.seed} · {state} "
             f"({speed}; {snap.measured_steps_per_s:.0f} steps/s when stepping)  \n"
             f"round {snap.round}, step {snap.step}, reward {snap.last_reward:+.2f}, tau {snap.tau:.3f}"
+            + (f"  \ncamera: {snap.vision}" if snap.vision is not None else "")
         )
         self.q_caption.content = f"Q in state {snap.state} (red frame: the actions chosen; {_legend(snap)})"
         for handle, view in zip(self.q_images, snap.q):
@@ -78,6 +82,10 @@ class LearningViews:
             self.reward_chart.data = (x, np.array(snap.round_rewards, dtype=float))
             self._rounds_shown = len(snap.round_steps)
         self.agents.content = _agents_markdown(snap)
+        if snap.camera is not None:
+            self.camera.image = snap.camera
+            self.camera.visible = True
+            self.camera_caption.content = f"Vision in the loop: {snap.vision}"
 
 
 def _legend(snap: Snapshot) -> str:

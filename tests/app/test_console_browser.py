@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from app import commands as cmd
-from app.console import CAMERA_FOV, Console
+from app.console import CAMERA_FOV, Console, top_down_view
 from app.runner import LabRunner
 from app.scene import BOX, REMOVABLE_BLOCK, SCALE
 from robots.config import load_lab_config
@@ -89,16 +89,30 @@ def open_page(browser, contexts, console: Console, url: str | None = None):
     page.goto(url or console.url)
     # The scene's canvas (charts have canvases too, some hidden).
     page.wait_for_function("Array.from(document.querySelectorAll('canvas')).some(c => c.width > 400)", timeout=DEADLINE * 1000)
+    wait_for(lambda: camera_fitted(console, len(contexts)), "the browser's camera fitted to its window")
     bx, by, _ = console.runner.snapshot().box
     wait_for(lambda: colour_near(page, *to_screen(console, bx, by), BOX), "the green box drawn where the box is")
     return page
 
 
+def camera_fitted(console: Console, browsers: int) -> bool:
+    """Every connected browser (``browsers`` of them) reports the top-down camera fitted to VIEW."""
+    look_at, position = top_down_view(console.runner.snapshot().arena, VIEW["width"], VIEW["height"])
+    clients = list(console.server.get_clients().values())
+    if len(clients) < browsers:
+        return False
+    try:
+        return all(np.allclose(c.camera.position, position, atol=1e-3) and np.allclose(c.camera.look_at, look_at, atol=1e-3) for c in clients)
+    except AssertionError:  # a browser that has not reported its camera yet
+        return False
+
+
 def to_screen(console: Console, x: float, y: float) -> tuple[float, float]:
-    """Where world point (x, y) appears on a fresh page (the console's initial top-down camera)."""
-    camera = console.server.initial_camera
-    cx, cy = camera.look_at[0] / SCALE, camera.look_at[1] / SCALE
-    visible = 2 * camera.position[2] * math.tan(CAMERA_FOV / 2) / SCALE  # world units across the view's height
+    """Where world point (x, y) appears in a page of size VIEW (the console fits each browser's
+    top-down camera to its window)."""
+    look_at, position = top_down_view(console.runner.snapshot().arena, VIEW["width"], VIEW["height"])
+    cx, cy = look_at[0] / SCALE, look_at[1] / SCALE
+    visible = 2 * position[2] * math.tan(CAMERA_FOV / 2) / SCALE  # world units across the view's height
     k = VIEW["height"] / visible
     return VIEW["width"] / 2 + (x - cx) * k, VIEW["height"] / 2 - (y - cy) * k
 
