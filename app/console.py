@@ -52,6 +52,10 @@ def top_down_view(arena: tuple[float, float], width_px: int, height_px: int) -> 
     return (centre_x * SCALE, centre_y * SCALE, 0.0), (centre_x * SCALE, centre_y * SCALE, distance)
 
 
+def _same_pose(a, b) -> bool:
+    return all(np.allclose(x, y, atol=1e-3) for x, y in zip(a, b))
+
+
 class PortTaken(OSError):
     pass
 
@@ -84,7 +88,9 @@ class Console:
         self._block_share_url()
         self.server.gui.configure_theme(show_share_button=False, control_width="large", brand_color=(40, 90, 220))
         self.server.scene.set_up_direction("+y")
-        self._place_camera(runner.snapshot())
+        self._fitted: dict[int, tuple] = {}
+        self._fits: dict[int, object] = {}
+        self._place_camera(runner.snapshot().arena)
         self.scene = LabScene(self.server)
         self.views = LearningViews(self.server)
         self.panels: dict[int, ControlPanel] = {}
@@ -106,35 +112,50 @@ class Console:
         handlers.pop(_messages.ShareUrlRequest, None)
         handlers.pop(_messages.ShareUrlDisconnect, None)
 
-    def _place_camera(self, snap) -> None:
+    def _place_camera(self, arena: tuple[float, float]) -> None:
         """The initial camera, for a typical window; each browser's is fitted to its own window
-        when it first reports its size (``_fit_camera``)."""
+        (``_fit_camera``)."""
         camera = self.server.initial_camera
         camera.fov = CAMERA_FOV
-        camera.look_at, camera.position = top_down_view(snap.arena, *TYPICAL_WINDOW)
+        look_at, position = top_down_view(arena, *TYPICAL_WINDOW)
+        camera.position, camera.look_at = position, look_at
         camera.up = (0.0, 1.0, 0.0)
+        self._initial_pose = (position, look_at)
+        self._arena = arena
 
     def _fit_camera(self, client: viser.ClientHandle) -> None:
-        """Fit the browser's camera to its window, once: it is set again at each camera report
-        until the browser reports the fitted pose (its own start-up may overwrite the first
-        setting), and then left to the user."""
-        fitted = threading.Event()
+        """Keep the browser's camera fitted to its window while the user has not moved it: at
+        its first report, whenever it is back at the initial pose (the browser's start-up and
+        its "reset view" put it there) and when the arena changes. A camera the user moved
+        is left alone."""
 
         def fit(camera) -> None:
-            if fitted.is_set() or camera.image_width <= 0 or camera.image_height <= 0:
+            if camera.image_width <= 0 or camera.image_height <= 0:
                 return
-            look_at, position = top_down_view(self.runner.snapshot().arena, camera.image_width, camera.image_height)
-            if np.allclose(camera.position, position, atol=1e-3) and np.allclose(camera.look_at, look_at, atol=1e-3):
-                fitted.set()
+            look_at, position = top_down_view(self._arena, camera.image_width, camera.image_height)
+            now = (camera.position, camera.look_at)
+            if _same_pose(now, (position, look_at)):
                 return
+            ours = self._fitted.get(client.client_id)
+            if ours is not None and not _same_pose(now, ours) and not _same_pose(now, self._initial_pose):
+                return
+            self._fitted[client.client_id] = (position, look_at)
             with client.atomic():
                 camera.fov = CAMERA_FOV
                 camera.up_direction = (0.0, 1.0, 0.0)
                 camera.position = position  # first: moving the camera moves its look-at point too
                 camera.look_at = look_at
 
+        self._fits[client.client_id] = fit
         client.camera.on_update(fit)
         fit(client.camera)  # the browser may have reported its size before it counted as connected
+
+    def _arena_changed(self, arena: tuple[float, float]) -> None:
+        self._place_camera(arena)
+        for client_id, fit in list(self._fits.items()):
+            client = self.server.get_clients().get(client_id)
+            if client is not None:
+                fit(client.camera)
 
     # -- browsers ------------------------------------------------------------------------------
 
@@ -151,6 +172,8 @@ class Console:
     def _disconnect(self, client: viser.ClientHandle) -> None:
         with self._panels_lock:
             self.panels.pop(client.client_id, None)
+        self._fits.pop(client.client_id, None)
+        self._fitted.pop(client.client_id, None)
         self.access.forget(client.client_id)
 
     def _click(self, event, *, shift: bool) -> None:
@@ -185,6 +208,8 @@ class Console:
         while not self._stop.is_set():
             started = time.perf_counter()
             snap = self.runner.snapshot()
+            if snap.arena != self._arena:
+                self._arena_changed(snap.arena)
             if snap.version != scene_version:
                 with self.server.atomic():
                     self.scene.update(snap)

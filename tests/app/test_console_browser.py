@@ -36,14 +36,14 @@ DEADLINE = 90.0  # s; software rendering is slow, but state arrives well within 
 pytestmark = pytest.mark.skipif(shutil.which("chromium") is None and not Path(CHROMIUM).exists(), reason="needs Debian's chromium")
 
 
-def wait_for(predicate, what: str, timeout: float = DEADLINE):
+def wait_for(predicate, what: str, timeout: float = DEADLINE, explain=None):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         value = predicate()
         if value:
             return value
         time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
+    raise AssertionError(f"timed out waiting for {what}" + (f": {explain()}" if explain else ""))
 
 
 def make_console(tmp_path: Path, token: str | None = None, host: str = "127.0.0.1") -> Console:
@@ -89,10 +89,20 @@ def open_page(browser, contexts, console: Console, url: str | None = None):
     page.goto(url or console.url)
     # The scene's canvas (charts have canvases too, some hidden).
     page.wait_for_function("Array.from(document.querySelectorAll('canvas')).some(c => c.width > 400)", timeout=DEADLINE * 1000)
-    wait_for(lambda: camera_fitted(console, len(contexts)), "the browser's camera fitted to its window")
+    wait_for(lambda: camera_fitted(console, len(contexts)), "the browser's camera fitted to its window", explain=lambda: cameras(console))
     bx, by, _ = console.runner.snapshot().box
     wait_for(lambda: colour_near(page, *to_screen(console, bx, by), BOX), "the green box drawn where the box is")
     return page
+
+
+def cameras(console: Console) -> str:
+    out = []
+    for c in console.server.get_clients().values():
+        try:
+            out.append(f"{c.camera.image_width}x{c.camera.image_height} at {c.camera.position} looking at {c.camera.look_at}")
+        except AssertionError:
+            out.append("no camera report yet")
+    return "; ".join(out)
 
 
 def camera_fitted(console: Console, browsers: int) -> bool:
