@@ -69,15 +69,17 @@ def _serve(args: argparse.Namespace) -> int:
         console = Console(runner, host=args.host, port=args.port, token=token)
     except OSError as error:  # the port is taken, or the host cannot be bound
         raise UsageError(f"--host {args.host} --port {args.port}: {error}") from None
-    console.start()
-    if token is not None:
-        print(f"operator token: {token}  (browsers without it can only watch)", flush=True)
-    print(f"PushLab console: {console.url}  ({args.scenario}, {runner.algorithm}, {runner.mode}, seed {args.seed}; Ctrl-C stops)", flush=True)
     try:
+        console.start()
+        if token is not None:
+            print(f"operator token: {token}  (browsers without it can only watch)", flush=True)
+        print(f"PushLab console: {console.url}  ({args.scenario}, {runner.algorithm}, {runner.mode}, seed {args.seed}; Ctrl-C stops)", flush=True)
         threading.Event().wait()
     except KeyboardInterrupt:
         print("console stopped", file=sys.stderr)
     finally:
+        # A second Ctrl-C must not cut the shutdown short: the runner may be inside a physics frame.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         console.stop()
     return 0
 

@@ -28,7 +28,6 @@ from robots.scenario import Scenario
 from robots.simulation import Simulation
 from robots.world import SimWorld
 
-
 # Builds, from a round's simulated world, the vision agent's source of world states (None: no current one).
 WorldSource = Callable[[SimWorld], Callable[[], WorldView | None]]
 

@@ -13,6 +13,7 @@ one API that refuses invalid requests with a reason and leaves the world unchang
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 
@@ -316,7 +317,8 @@ class SimWorld:
             return False
         if robot.base is not None and math.dist(robot.base, position) > robot.reach - 1.0:
             return False
-        hits = self.space.point_query(position, r, ROBOT_FILTER)
+        with signals_held():  # pymunk hands each hit to a Python callback
+            hits = self.space.point_query(position, r, ROBOT_FILTER)
         return all(hit.shape.body is self.box or hit.shape.body is robot.body for hit in hits)
 
     def put_robot(self, robot: RobotBody, position: tuple[float, float], heading: float) -> None:
@@ -370,15 +372,10 @@ class SimWorld:
         """One physics frame; afterwards each robot's ``contact_force`` is its push on the box."""
         for robot in self.robots:
             robot.contact_force = (0.0, 0.0)
-        _solving[0] = True
-        try:
+        with signals_held():
             self.space.step(self.physics.dt)
-        finally:
-            _solving[0] = False
-        self.time += self.physics.dt
-        self.box_state = self.box_pose()
-        if _held:
-            raise _held.pop()
+            self.time += self.physics.dt
+            self.box_state = self.box_pose()
 
     def _measure_contact(self, arbiter: pymunk.Arbiter, space, robot: RobotBody) -> None:
         # The impulse acts on the first shape, the robot; the box gets the opposite.
@@ -388,16 +385,28 @@ class SimWorld:
         robot.contact_force = (fx - ix / dt, fy - iy / dt)
 
 
-# An exception raised inside a pymunk callback (the contact measurement) is printed and
-# dropped by cffi, and the program goes on. Signal handlers therefore hand their exception
-# (KeyboardInterrupt, SystemExit) to ``raise_when_safe``: during a frame it is held, and
-# raised as soon as the frame is done.
+# An exception raised inside a pymunk callback (the contact measurement, a query's hits) is
+# printed and dropped by cffi, and the program goes on. Signal handlers therefore hand their
+# exception (KeyboardInterrupt, SystemExit) to ``raise_when_safe``: while pymunk may call back
+# it is held, and raised as soon as pymunk is done.
 _solving = [False]
 _held: list[BaseException] = []
 
 
+@contextlib.contextmanager
+def signals_held():
+    """Hold a signal's exception while pymunk runs (it may call back into Python); raise it after."""
+    _solving[0] = True
+    try:
+        yield
+    finally:
+        _solving[0] = False
+    if _held:
+        raise _held.pop()
+
+
 def raise_when_safe(error: BaseException) -> None:
-    """Raise ``error`` now, or right after the physics frame being solved."""
+    """Raise ``error`` now, or right after pymunk's current call."""
     if _solving[0]:
         _held[:] = [error]
         return
