@@ -81,7 +81,7 @@ def visited_image(grid: np.ndarray, current: tuple[int, int] | None, *, cell: in
     return image
 
 
-def ga_image(history: np.ndarray, winner: int, *, cell: int = 12) -> np.ndarray:
+def ga_image(history: np.ndarray, winner: int, *, cell: int = 24) -> np.ndarray:
     """Fitness of each individual (columns; 0 is the sweep individual) per generation (rows,
     first at the top), on one scale for the whole search; the winner is framed in the last
     generation and the sweep column is marked with a bar above."""
