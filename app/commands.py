@@ -7,7 +7,6 @@ obstacle ids are checked by the world when the runner applies the command.
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
 
@@ -30,7 +29,7 @@ def number(name: str, value, low: float, high: float) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise BadCommand(f"{name} must be a number, got {str(value)[:40]!r}")
     value = float(value)
-    if not math.isfinite(value) or not low <= value <= high:
+    if not low <= value <= high:  # false for NaN too
         raise BadCommand(f"{name} must be in [{low:g}, {high:g}], got {value:g}")
     return value
 

@@ -41,7 +41,6 @@ class ControlPanel:
         self.tool = ObstacleTool()
         self._shown: dict[str, object] = {}
         gui = client.gui
-        self.inputs: list = []
         if access.token is not None:
             with gui.add_folder("Operator", order=0):
                 self.token = gui.add_text("token", "", hint="the operator token printed when the console started")

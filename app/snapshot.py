@@ -42,7 +42,7 @@ class QView:
 
 @dataclass(frozen=True)
 class GAView:
-    step: int
+    step: int  # steps of this round learned from so far (the one running is recorded when it ends)
     history: np.ndarray  # generations x population fitness; column 0 is the sweep individual
     winner: int
     sweep: bool
@@ -51,7 +51,7 @@ class GAView:
 @dataclass(frozen=True)
 class MessageLine:
     seq: int
-    step: int
+    step: int  # steps of this round learned from so far (the one running is recorded when it ends)
     sender: str
     recipient: str
     kind: str
@@ -75,7 +75,7 @@ class Snapshot:
     mu: float
     tau: float
     round: int
-    step: int
+    step: int  # steps of this round learned from so far (the one running is recorded when it ends)
     last_reward: float
     round_reward: float
     # the world

@@ -52,7 +52,9 @@ class LearningViews:
             f"round {snap.round}, step {snap.step}, reward {snap.last_reward:+.2f}, tau {snap.tau:.3f}"
             + (f"  \ncamera: {snap.vision}" if snap.vision is not None else "")
         )
-        self.q_caption.content = f"Q in state {snap.state} (red frame: the actions chosen; {_legend(snap)})"
+        self.q_caption.content = (
+            f"Q in state {snap.state} (red frame: the actions chosen; {len(snap.actions)} actions: pushes at angle/force, then sweep, hold)"
+        )
         for handle, view in zip(self.q_images, snap.q):
             handle.image = q_image(view.values, view.chosen, view.probabilities)
             handle.label = f"{view.robot}: Q over " + ("its actions" if view.values.ndim == 1 else "(a1, a2)")
@@ -86,10 +88,6 @@ class LearningViews:
             self.camera.image = snap.camera
             self.camera.visible = True
             self.camera_caption.content = f"Vision in the loop: {snap.vision}"
-
-
-def _legend(snap: Snapshot) -> str:
-    return f"{len(snap.actions)} actions: pushes at angle/force, then sweep, hold"
 
 
 def _agents_markdown(snap: Snapshot) -> str:

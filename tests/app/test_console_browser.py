@@ -134,9 +134,7 @@ def colour_near(page, x: float, y: float, rgb, radius: int = 4, tolerance: int =
     return bool(np.abs(image.reshape(-1, 3).mean(axis=0) - np.array(rgb)).max() < tolerance)
 
 
-def free_spot(console: Console) -> tuple[float, float]:
-    """A floor point in view, away from the box, the robots and the goal."""
-    return (560.0, 420.0)
+FREE_SPOT = (560.0, 420.0)  # a floor point in view, away from the box, the robots and the goal
 
 
 def test_page_shows_the_scene_and_run_pause_work(browser, contexts, console):
@@ -158,7 +156,7 @@ def test_page_shows_the_scene_and_run_pause_work(browser, contexts, console):
 def test_click_drops_an_obstacle_that_physics_and_every_browser_see(browser, contexts, console):
     first = open_page(browser, contexts, console)
     second = open_page(browser, contexts, console)
-    x, y = free_spot(console)
+    x, y = FREE_SPOT
     sx, sy = to_screen(console, x, y)
     world = console.runner.lab.sim.world
     wait_for(lambda: len(console.panels) == 2, "both browsers connected")
@@ -204,7 +202,7 @@ def test_viewer_without_the_token_cannot_change_anything(browser, contexts, tmp_
         assert not run.is_visible()  # a watcher has no run buttons
         seed_button = page.get_by_role("button", name="Restart with this seed")
         assert seed_button.is_disabled()
-        page.mouse.click(*to_screen(console, *free_spot(console)))
+        page.mouse.click(*to_screen(console, *FREE_SPOT))
         wait_for(lambda: page.get_by_text("Watching only").count() > 0, "the watcher told why")
         assert console.runner.lab.sim.world.obstacles() == ()
         assert not console.runner.snapshot().running
