@@ -42,7 +42,7 @@ class QView:
 
 @dataclass(frozen=True)
 class GAView:
-    step: int  # steps of this round learned from so far (the one running is recorded when it ends)
+    step: int  # the step the search ran for
     history: np.ndarray  # generations x population fitness; column 0 is the sweep individual
     winner: int
     sweep: bool
@@ -51,7 +51,7 @@ class GAView:
 @dataclass(frozen=True)
 class MessageLine:
     seq: int
-    step: int  # steps of this round learned from so far (the one running is recorded when it ends)
+    step: int
     sender: str
     recipient: str
     kind: str
