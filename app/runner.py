@@ -97,9 +97,9 @@ class LabRunner:
         self.round_steps: list[int] = []
         self.round_rewards: list[float] = []
         self.visited: set[int] = set()
+        self._visited_grid = np.zeros((config.state.n_theta, config.state.n_sectors + 1), dtype=int)
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_POINTS)
         self._last_ga: GAView | None = None
-        self._round_start_learner: QLearner | None = None
         self.random_blocks = scenario.dynamic.removable_rate_per_1000_steps > 0
         if knowledge is not None:
             self.knowledge = self._load_learner(knowledge)
@@ -164,7 +164,7 @@ class LabRunner:
         lab = self.lab
         lab.step()
         if lab.learning.decision is not None:
-            self.visited.add(lab.learning.decision.observation.index)
+            self._visit(lab.learning.decision.observation)
             ga = lab.learning.decision.ga
             if ga is not None:
                 winner = int(np.argmax(ga.history[-1]))
@@ -184,12 +184,19 @@ class LabRunner:
             return copy.deepcopy(self.knowledge)
         return finished
 
-    def _start_round(self, learned: QLearner | None, scenario: Scenario | None = None) -> None:
-        scenario = scenario or self._live_scenario(self.scenario)
+    def _visit(self, observation) -> None:
+        """Count a state the first time it is seen, in the map of visited states (goal bin by
+        number of occupied sectors)."""
+        if observation.index not in self.visited:
+            self.visited.add(observation.index)
+            self._visited_grid[observation.theta_bin, bin(observation.code).count("1")] += 1
+
+    def _start_round(self, learned: QLearner | None) -> None:
         self.lab = Lab(
-            self.config, scenario, round_seed(self.seed, self.round), algorithm=self.algorithm, learned=learned, world_source=self.world_source
-        )
-        self._round_start_learner = copy.deepcopy(self.lab.maker.learner)
+            self.config, self._live_scenario(self.scenario), round_seed(self.seed, self.round), algorithm=self.algorithm,
+            learned=learned, world_source=self.world_source,
+        )  # fmt: skip
+        self._action_names = _action_names(self.lab.maker.actions)
         self._trail.clear()
         self._trail.append(self.lab.sim.world.box_pose()[:2])
         self._dirty = True
@@ -202,17 +209,17 @@ class LabRunner:
             rate = 0.0
         return dataclasses.replace(scenario, dynamic=dataclasses.replace(scenario.dynamic, removable_rate_per_1000_steps=rate))
 
-    def _restart(self, fresh_tables: bool) -> None:
-        """A new run from round 0 (new seed, algorithm or scenario): history cleared."""
+    def _restart(self) -> None:
+        """A new run from round 0 with empty tables (new seed, algorithm or scenario): history cleared."""
         self.round = 0
         self.round_steps.clear()
         self.round_rewards.clear()
         self.visited.clear()
+        self._visited_grid[:] = 0
         self._last_ga = None
-        if fresh_tables:
-            self.knowledge = None
-            self.mode = cmd.TRAIN
-        self._start_round(self._next_learner(None if fresh_tables else self.lab.maker.learner))
+        self.knowledge = None
+        self.mode = cmd.TRAIN
+        self._start_round(None)
 
     # -- commands ----------------------------------------------------------------------------
 
@@ -237,8 +244,7 @@ class LabRunner:
             self.running = False
             self._pending_steps += 1
         elif isinstance(c, cmd.ResetRound):
-            learned = self._round_start_learner if self.mode == cmd.TRAIN else None
-            self._start_round(self._next_learner(copy.deepcopy(learned)))
+            self._start_round(self._next_learner(self.lab.maker.learner))
             return f"round {self.round} restarted"
         elif isinstance(c, cmd.SetSpeed):
             self.steps_per_s = c.steps_per_s
@@ -249,17 +255,17 @@ class LabRunner:
             return "evaluate: every round starts from the knowledge base" if c.mode == cmd.EVALUATE else "train: learning goes on across rounds"
         elif isinstance(c, cmd.SetAlgorithm):
             self.algorithm = c.algorithm
-            self._restart(fresh_tables=True)
+            self._restart()
             return f"{c.algorithm}: empty tables, round 0"
         elif isinstance(c, cmd.SetScenario):
             self.scenario = load_scenario(c.scenario)
             self.scenario_name = c.scenario
             self.random_blocks = self.scenario.dynamic.removable_rate_per_1000_steps > 0
-            self._restart(fresh_tables=True)
+            self._restart()
             return f"scenario {c.scenario}: empty tables, round 0"
         elif isinstance(c, cmd.SetSeed):
             self.seed = c.seed
-            self._restart(fresh_tables=True)
+            self._restart()
             return f"seed {c.seed}: empty tables, round 0"
         elif isinstance(c, cmd.SetParameters):
             self._set_parameters(c)
@@ -370,9 +376,9 @@ class LabRunner:
             sectors=obs.sectors(state_cfg.n_sectors),
             state=obs.index,
             mechanism=decision.mechanism if decision is not None else None,
-            actions=_action_names(maker.actions),
+            actions=self._action_names,
             q=_q_views(learner, obs.index, decision.joint if decision is not None else None, learner.sweep_ok(obs.removable_in_path)),
-            visited=_visited_map(self.visited, state_cfg.n_theta, state_cfg.n_sectors),
+            visited=self._visited_grid.copy(),
             current_cell=(obs.theta_bin, bin(obs.code).count("1")),
             ga=self._last_ga,
             counts=dict(maker.counts),
@@ -452,12 +458,3 @@ def _joint_array(learner, values: np.ndarray) -> np.ndarray:
     for k, joint in enumerate(learner.joints):
         full[joint] = values[k]
     return full
-
-
-def _visited_map(visited: set[int], n_theta: int, n_sectors: int) -> np.ndarray:
-    """How many distinct states were visited, by goal bin (rows) and number of occupied sectors."""
-    grid = np.zeros((n_theta, n_sectors + 1), dtype=int)
-    for state in visited:
-        theta, code = divmod(state, 2**n_sectors)
-        grid[theta, bin(code).count("1")] += 1
-    return grid

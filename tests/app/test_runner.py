@@ -111,6 +111,31 @@ def test_learning_within_an_evaluate_round_changes_its_tables(config, tmp_path):
     assert not same_tables(tables(runner.lab.maker.learner), tables(runner.knowledge))
 
 
+def test_reset_round_starts_the_round_again_keeping_what_was_learned(config, tmp_path):
+    runner = make_runner(config, tmp_path)
+    start = runner.lab.sim.world.box_pose()
+    for _ in range(6):
+        runner.step()
+    learned = tables(runner.lab.maker.learner)
+    tau = runner.lab.maker.learner.tau
+    assert runner.lab.sim.world.box_pose() != start
+    runner.apply(cmd.ResetRound(None))
+    assert runner.round == 0 and runner.lab.sim.world.box_pose() == start
+    assert same_tables(tables(runner.lab.maker.learner), learned) and runner.lab.maker.learner.tau == tau
+
+
+def test_the_visited_map_counts_each_state_once(config, tmp_path):
+    runner = make_runner(config, tmp_path)
+    for _ in range(30):
+        runner.step()
+    snap = runner.build_snapshot()
+    assert snap.visited.sum() == len(runner.visited) > 0
+    n_sectors = config.state.n_sectors
+    for state in runner.visited:
+        theta, code = divmod(state, 2**n_sectors)
+        assert snap.visited[theta, bin(code).count("1")] >= 1
+
+
 # -- obstacles ---------------------------------------------------------------------------------
 
 
