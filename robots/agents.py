@@ -14,13 +14,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from functools import partial
+from typing import NamedTuple
 
 from core.actions import contact_point
+from core.arbitration import GA, RL
 from core.decision import HOLD, PUSH, SWEEP, Decision, DecisionMaker, Move, reward
 from core.world import WorldView
 from robots.bus import BROADCAST, Message, MessageBus
-from robots.control import Selection
+from robots.control import HOLD_ALL, Selection
 from robots.drivers import Command, HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
 
 VISION, LEARNING = "vision", "learning"
@@ -35,8 +37,11 @@ def physical_name(robot: str) -> str:
     return f"robot-{robot}"
 
 
-@dataclass(frozen=True)
-class Strategy:
+# NamedTuples, not frozen dataclasses: every decision step makes a strategy and a step record,
+# and a frozen dataclass costs a few times as much to build.
+
+
+class Strategy(NamedTuple):
     """What the learning agent broadcasts: one move per robot, in the robots' order."""
 
     step: int
@@ -45,8 +50,7 @@ class Strategy:
     goal: tuple[float, float]
 
 
-@dataclass(frozen=True)
-class StepRecord:
+class StepRecord(NamedTuple):
     """One decision step, as a round's log keeps it."""
 
     step: int
@@ -77,9 +81,7 @@ class VisionAgent:
         if view is None:
             self.bus.send(self.name, BROADCAST, "stale", "no current world state: robots hold")
             return None
-        b = view.box
-        summary = f"box at ({b.x:.0f}, {b.y:.0f}) {math.degrees(b.angle):.0f} deg, {len(view.obstacles)} obstacles"
-        self.bus.send(self.name, BROADCAST, "world_state", summary, view)
+        self.bus.send(self.name, BROADCAST, "world_state", describe_view, view)
         return view
 
     def receive(self, message: Message) -> None:
@@ -101,7 +103,10 @@ class LearningAgent:
         self.success = False
         self.decision: Decision | None = None
         self._last_view: WorldView | None = None
-        self._forces: dict[str, tuple[float, float]] = {}
+        names = tuple(robot.name for robot in maker.robots)
+        self._index = {name: i for i, name in enumerate(names)}
+        self._forces = [(0.0, 0.0)] * len(names)  # each robot's last reported mean push on the box
+        self._describe = {mechanism: partial(describe_strategy, names, mechanism) for mechanism in (RL, GA)}
         bus.register(self)
 
     @property
@@ -110,13 +115,15 @@ class LearningAgent:
         return self.maker.step + (self.decision is not None)
 
     def receive(self, message: Message) -> None:
-        if message.kind == "world_state":
+        kind = message.kind
+        if kind == "feedback":
+            feedback = message.payload
+            self._forces[self._index[feedback.name]] = feedback.mean_force_on_box
+        elif kind == "world_state":
             self._on_world(message.payload)
-        elif message.kind == "stale":
+        elif kind == "stale":
             # The step's outcome was not seen when it ended: it is neither learned from nor counted.
             self.decision = None
-        elif message.kind == "feedback":
-            self._forces[message.payload.name] = message.payload.mean_force_on_box
 
     def _on_world(self, view: WorldView) -> None:
         if self.decision is not None:
@@ -131,16 +138,15 @@ class LearningAgent:
             self.bus.send(self.name, BROADCAST, "progress", f"step cap of {self.step_cap} reached")
             return
         decision = self.decision = self.maker.decide(view)
-        roles = ", ".join(f"{r.name}: {ROLES[m.kind]}" for r, m in zip(self.maker.robots, decision.moves))
         strategy = Strategy(decision.step, decision.moves, decision.observation.removable_ids, (view.goal_x, view.goal_y))
-        self.bus.send(self.name, BROADCAST, "strategy", f"{decision.mechanism.upper()} wins; {roles}", strategy)
+        self.bus.send(self.name, BROADCAST, "strategy", self._describe[decision.mechanism], strategy)
 
     def _learn(self, view: WorldView) -> None:
         decision, before = self.decision, self._last_view
         r = reward(before, view)
         self.maker.learn(decision, r, view)
         b = view.box
-        forces = tuple(math.hypot(*self._forces.get(robot.name, (0.0, 0.0))) for robot in self.maker.robots)
+        forces = tuple([math.hypot(fx, fy) for fx, fy in self._forces])
         self.records.append(
             StepRecord(decision.step, decision.observation.index, decision.joint, decision.mechanism, r, (b.x, b.y, b.angle), forces)
         )
@@ -157,20 +163,21 @@ class AssistantAgent:
         self.box_size = box_size
         self.bus = bus
         self.feedback: RobotFeedback | None = None
-        self.selection = Selection(None)
+        self.selection = HOLD_ALL
+        self._physical = physical_name(robot)
         bus.register(self)
 
     def receive(self, message: Message) -> None:
-        if message.kind == "strategy":
-            command = self.command_for(message.payload)
-            self.bus.send(self.name, physical_name(self.robot), "command", describe(command, self.selection), command)
-        elif message.kind == "stale":
-            self.selection = Selection(None)
-            command = HoldCommand(self.feedback.position if self.feedback is not None else None)
-            self.bus.send(self.name, physical_name(self.robot), "command", describe(command, self.selection), command)
-        elif message.kind == "feedback" and message.sender == physical_name(self.robot):
+        kind = message.kind
+        if kind == "strategy":
+            self.bus.send(self.name, self._physical, "command", describe_command, self.command_for(message.payload))
+        elif kind == "feedback" and message.sender == self._physical:
             self.feedback = message.payload
-            self.bus.send(self.name, LEARNING, "feedback", message.summary, message.payload)
+            self.bus.send(self.name, LEARNING, "feedback", describe_feedback, message.payload)
+        elif kind == "stale":
+            self.selection = HOLD_ALL
+            command = HoldCommand(self.feedback.position if self.feedback is not None else None)
+            self.bus.send(self.name, self._physical, "command", describe_command, command)
 
     def command_for(self, strategy: Strategy) -> Command:
         move = strategy.moves[self.index]
@@ -182,7 +189,7 @@ class AssistantAgent:
             # Lambda: position control across the push; Lambda' = I - Lambda: force along it.
             self.selection = Selection(direction)
             return PushCommand((px, py), (nx, ny), direction, move.force)
-        self.selection = Selection(None)
+        self.selection = HOLD_ALL
         if move.kind == SWEEP:
             return SweepCommand(strategy.removable_ids, strategy.goal, here)
         return HoldCommand(here)
@@ -195,6 +202,7 @@ class PhysicalAgent:
         self.name = physical_name(driver.name)
         self.driver = driver
         self.bus = bus
+        self._assistant = assistant_name(driver.name)
         bus.register(self)
 
     def receive(self, message: Message) -> None:
@@ -202,14 +210,30 @@ class PhysicalAgent:
             self.driver.send(message.payload)
 
     def report(self) -> None:
-        fb = self.driver.feedback()
-        summary = f"{fb.phase} at ({fb.position[0]:.0f}, {fb.position[1]:.0f}), pushing {math.hypot(*fb.mean_force_on_box):.0f}"
-        self.bus.send(self.name, assistant_name(self.driver.name), "feedback", summary, fb)
+        self.bus.send(self.name, self._assistant, "feedback", describe_feedback, self.driver.feedback())
 
 
-def describe(command: Command, selection: Selection) -> str:
+# The messages' summaries, written from their payloads only when someone reads them (robots/bus.py).
+
+
+def describe_view(view: WorldView) -> str:
+    b = view.box
+    return f"box at ({b.x:.0f}, {b.y:.0f}) {math.degrees(b.angle):.0f} deg, {len(view.obstacles)} obstacles"
+
+
+def describe_strategy(robots: tuple[str, ...], mechanism: str, strategy: Strategy) -> str:
+    roles = ", ".join(f"{robot}: {ROLES[move.kind]}" for robot, move in zip(robots, strategy.moves))
+    return f"{mechanism.upper()} wins; {roles}"
+
+
+def describe_feedback(fb: RobotFeedback) -> str:
+    return f"{fb.phase} at ({fb.position[0]:.0f}, {fb.position[1]:.0f}), pushing {math.hypot(*fb.mean_force_on_box):.0f}"
+
+
+def describe_command(command: Command) -> str:
     if isinstance(command, PushCommand):
-        (a, b), (c, d) = selection.position_matrix
+        # The assistant's Lambda for this command: position control across the push direction.
+        (a, b), (c, d) = Selection(command.direction).position_matrix
         return (
             f"push at ({command.contact[0]:.0f}, {command.contact[1]:.0f}) with {command.force:g}, "
             f"Lambda = [[{a:.2f}, {b:.2f}], [{c:.2f}, {d:.2f}]]"

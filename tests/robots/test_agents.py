@@ -152,6 +152,57 @@ def test_bus_refuses_unknown_recipients_and_duplicate_names():
     assert len(a.got) == 0 and len(b.got) == 1  # the sender does not hear itself
 
 
+def test_a_summary_is_written_from_its_payload_when_first_read():
+    bus = MessageBus(50)
+
+    class Named:
+        name = "a"
+
+        def receive(self, message):
+            pass
+
+    bus.register(Named())
+    written = []
+
+    def line(payload):
+        written.append(payload)
+        return f"value {payload}"
+
+    bus.send("x", "a", "k", line, 7)
+    bus.send("x", "a", "k", "as given", 8)
+    lazy, given = bus.log
+    assert written == []  # nobody has read it yet
+    assert lazy.summary == "value 7" and lazy.summary == "value 7" and written == [7]  # written once
+    assert given.summary == "as given" and "value 7" in repr(lazy)
+
+
+def test_messages_sent_by_a_handler_wait_until_it_returns():
+    bus = MessageBus(50)
+    events = []
+
+    class Relay:
+        def __init__(self, name, to):
+            self.name, self.to = name, to
+
+        def receive(self, message):
+            events.append(f"{self.name} gets {message.kind}")
+            if self.to is not None:
+                bus.send(self.name, self.to, f"after {message.kind}", "relayed")
+                bus.send(self.name, BROADCAST, f"all after {message.kind}", "relayed")
+            events.append(f"{self.name} done")
+
+    bus.register(Relay("a", "b"))
+    bus.register(Relay("b", None))
+    bus.send("outside", "a", "start", "first")
+    assert events == [
+        "a gets start", "a done",
+        "b gets after start", "b done",
+        "b gets all after start", "b done",  # a sent it: a does not hear it
+    ]  # fmt: skip
+    assert [m.kind for m in bus.log] == ["start", "after start", "all after start"]
+    assert [m.seq for m in bus.log] == [1, 2, 3]
+
+
 # -- drivers seen only through their interface --------------------------------------------------------
 
 
