@@ -15,10 +15,10 @@ import time
 from pathlib import Path
 
 from app.figures import write_figures
-from app.jobs import make_backend, run_plan
+from app.jobs import RoundDone, make_backend, run_plan
 from app.progress import Progress
 from app.report import write_report
-from robots.experiment import CHUNK, PHASES, JobResult, Plan, Protocol, summarize_runs
+from robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, summarize_runs
 from robots.scenario import Scenario
 
 MARKER = "results.json"  # what makes a folder an experiment's
@@ -46,15 +46,18 @@ def run_experiment(
         for seed in seeds:
             (out / algorithm / f"seed{seed}").mkdir(parents=True, exist_ok=True)
     progress = Progress("experiment", plan.total_rounds)
-    counts = {"rounds": 0, "steps": 0}
+    done = RoundsDone()
 
-    def finished(result: JobResult) -> None:
-        counts["rounds"] += len(result.steps)
-        counts["steps"] += sum(result.steps)
-        progress.update(counts["rounds"], counts["steps"])
+    def job_finished(result: JobResult) -> None:
+        if done.job_finished(result):
+            progress.update(done.rounds, done.steps)
+
+    def round_finished(report: RoundDone) -> None:
+        if done.round_finished(report):
+            progress.update(done.rounds, done.steps)
 
     try:
-        run_plan(plan, runner, finished)
+        run_plan(plan, runner, job_finished, round_finished)
         runner.close()
     except BaseException:
         runner.stop()
@@ -63,6 +66,36 @@ def run_experiment(
         progress.close()
         write_outputs(out, plan, scenario, scale, time.perf_counter() - started)
     return json.loads((out / MARKER).read_text())
+
+
+class RoundsDone:
+    """Rounds and steps done so far: all of each finished job's, and those the running jobs
+    have reported. The results are what counts: a lost report is made up for by its job's
+    result, a late one (after the result) is not counted again."""
+
+    def __init__(self):
+        self.rounds = 0
+        self.steps = 0
+        self._reported: dict[Job, tuple[int, int]] = {}  # per running job: rounds, steps reported
+        self._finished: set[Job] = set()
+
+    def round_finished(self, report: RoundDone) -> bool:
+        """Count a reported round; False when its job's result has already counted it."""
+        if report.job in self._finished:
+            return False
+        rounds, steps = self._reported.get(report.job, (0, 0))
+        self._reported[report.job] = (rounds + 1, steps + report.steps)
+        self.rounds += 1
+        self.steps += report.steps
+        return True
+
+    def job_finished(self, result: JobResult) -> bool:
+        """Count the rounds of a finished job not reported yet; False when there were none."""
+        rounds, steps = self._reported.pop(result.job, (0, 0))
+        self._finished.add(result.job)
+        self.rounds += len(result.steps) - rounds
+        self.steps += sum(result.steps) - steps
+        return len(result.steps) > rounds
 
 
 def write_outputs(out: Path, plan: Plan, scenario: Scenario, scale: float, elapsed: float) -> None:

@@ -11,6 +11,7 @@ whatever runs the jobs, in whatever order, with however many workers.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,16 +82,21 @@ class JobResult:
         return cls(job, tuple(r.steps for r in results), tuple(r.total_reward for r in results), tuple(r.success for r in results))
 
 
-def run_job(config, scenario: Scenario, job: Job) -> JobResult:
-    """Run one job (in a worker process, a Ray task, or here)."""
+def run_job(config, scenario: Scenario, job: Job, on_round: Callable[[int], None] | None = None) -> JobResult:
+    """Run one job (in a worker process, a Ray task, or here); ``on_round`` is told the steps of
+    each round as it finishes."""
     if job.phase == TRAINING:
         results, learner = train_rounds(
-            config, scenario, rounds=job.count, seed=job.seed, algorithm=job.algorithm, knowledge=job.knowledge, first=job.first
-        )
+            config, scenario, rounds=job.count, seed=job.seed, algorithm=job.algorithm, knowledge=job.knowledge, first=job.first,
+            on_round=None if on_round is None else lambda result, _: on_round(result.steps),
+        )  # fmt: skip
         save_knowledge(job.save, learner, config.state)
     else:
         knowledge = job.knowledge if job.phase == TRAINED else None
-        results = run_rounds(config, scenario, rounds=job.count, seed=job.seed, algorithm=job.algorithm, knowledge=knowledge, first=job.first)
+        results = run_rounds(
+            config, scenario, rounds=job.count, seed=job.seed, algorithm=job.algorithm, knowledge=knowledge, first=job.first,
+            on_round=None if on_round is None else lambda result: on_round(result.steps),
+        )  # fmt: skip
     return JobResult.of(job, results)
 
 

@@ -154,12 +154,14 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(quick_config, tmp_path):
     out = tmp_path / "stopped"
     process = subprocess.Popen(
         [sys.executable, "-m", "app", "--config", str(quick_config), "experiment", "paper", "--scenario", "open",
-         "--scale", "0.1", "--seeds", "2", "--workers", "2", "--out", str(out)],
+         "--scale", "1", "--seeds", "2", "--workers", "2", "--out", str(out)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )
-    # Wait on state: the first finished job shows as a progress line after the opening one.
+    )  # fmt: skip
+    # Wait on state: the progress counts each finished round, so once it is past what two
+    # workers' unfinished jobs of 25 rounds can hold, some job has finished.
     assert " 0/" in process.stderr.readline()
-    assert "rounds" in process.stderr.readline()
+    while int(re.search(r" (\d+)/\d+ rounds", process.stderr.readline()).group(1)) <= 2 * 25:
+        pass
     process.send_signal(signal.SIGINT)
     stdout, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
@@ -167,7 +169,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(quick_config, tmp_path):
     results = json.loads((out / "results.json").read_text())
     assert results["complete"] is False
     finished = sum(s["rounds"] for a in results["algorithms"].values() for s in a.values())
-    assert 0 < finished < 2 * 2 * (50 + 100 + 50)
+    assert 0 < finished < 2 * 2 * (500 + 1000 + 500)
     assert (out / "report.md").is_file()
 
 
