@@ -107,12 +107,18 @@ def _wall_outline(width: float, height: float, spacing: float) -> np.ndarray:
     return pts
 
 
+# Outline points, their owners, and the rows of each removable block (by its index in the view).
+_Cloud = tuple[np.ndarray, np.ndarray, tuple[tuple[int, slice], ...]]
+
+
 class StateEncoder:
     """Encodes a ``WorldView`` as the discrete state of SPEC 2."""
 
     def __init__(self, config: StateConfig):
         self.config = config
         self.sector_width = TWO_PI / config.n_sectors
+        self._cloud_key: tuple | None = None
+        self._cloud: _Cloud | None = None
 
     def encode(self, view: WorldView) -> Observation:
         cfg = self.config
@@ -160,17 +166,49 @@ class StateEncoder:
         )
 
     def _points(self, view: WorldView) -> tuple[np.ndarray, np.ndarray]:
-        """Outline points of every obstacle (and the walls) with the removable owner's id, or -1."""
+        """Outline points of every obstacle in the view's order, then the walls, with the removable owner's id, or -1.
+
+        The order decides which point is the nearest when several are equally near. Walls and
+        fixed obstacles do not move within a round, so the cloud is kept from call to call while
+        its layout holds (the same arena, the same fixed obstacles at the same places, the same
+        removable blocks in the same order and sizes) and only the blocks' rows are rewritten in
+        place; an operator adding, removing or moving a fixed obstacle, or adding or removing a
+        block, has it built anew. The arrays are the encoder's own: read them before the next call.
+        """
+        key = (view.arena_width, view.arena_height, tuple(_layout_key(o) for o in view.obstacles))
+        if key != self._cloud_key:
+            self._cloud_key, self._cloud = key, self._build_cloud(view)
+        points, owners, removable_rows = self._cloud
         spacing = self.config.outline_spacing
-        clouds, owners = [], []
-        for obstacle in view.obstacles:
+        for index, rows in removable_rows:
+            points[rows] = obstacle_outline(view.obstacles[index], spacing)
+        return points, owners
+
+    def _build_cloud(self, view: WorldView) -> _Cloud:
+        """The points and owners of ``_points``, with the rows of each removable block."""
+        spacing = self.config.outline_spacing
+        clouds, owners, removable_rows = [], [], []
+        start = 0
+        for index, obstacle in enumerate(view.obstacles):
             pts = obstacle_outline(obstacle, spacing)
+            removable = obstacle.kind == REMOVABLE
             clouds.append(pts)
-            owners.append(np.full(len(pts), obstacle.id if obstacle.kind == REMOVABLE else -1, dtype=np.int64))
+            owners.append(np.full(len(pts), obstacle.id if removable else -1, dtype=np.int64))
+            if removable:
+                removable_rows.append((index, slice(start, start + len(pts))))
+            start += len(pts)
         if self.config.walls_are_obstacles:
             walls = _wall_outline(view.arena_width, view.arena_height, spacing)
             clouds.append(walls)
             owners.append(np.full(len(walls), -1, dtype=np.int64))
         if not clouds:
-            return np.empty((0, 2)), np.empty(0, dtype=np.int64)
-        return np.concatenate(clouds), np.concatenate(owners)
+            return np.empty((0, 2)), np.empty(0, dtype=np.int64), ()
+        return np.concatenate(clouds), np.concatenate(owners), tuple(removable_rows)
+
+
+def _layout_key(obstacle: Obstacle) -> tuple:
+    """What fixes an obstacle's rows in the cloud: a removable block's id, shape and size (its
+    row count and owner, not its pose, which is written every call); all of a fixed one."""
+    if obstacle.kind == REMOVABLE:
+        return (obstacle.kind, obstacle.id, obstacle.shape, obstacle.size)
+    return (obstacle.kind, obstacle.id, obstacle.shape, obstacle.x, obstacle.y, obstacle.size, obstacle.angle)

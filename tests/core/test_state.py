@@ -5,9 +5,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
-from core.state import StateEncoder, theta_bin
+from core.state import StateEncoder, _wall_outline, obstacle_outline, theta_bin
 from core.world import Box, Obstacle, WorldView
 
 ARENA = (950.0, 700.0)
@@ -116,3 +117,72 @@ def test_nearest_obstacle_is_the_closest_detected_point(encoder):
 def test_open_floor_gives_code_zero(encoder):
     obs = encoder.encode(view())
     assert obs.code == 0 and obs.index == obs.theta_bin * 2**16
+
+
+def evolving_worlds(seed, steps=150):
+    """Views of one round in which removable blocks move every step and, now and then, an operator
+    adds, moves or removes an obstacle. Half the worlds sit on a 10-unit grid with the box square to
+    the walls, where several points are equally near the box and the nearest one is chosen by order."""
+    rng = np.random.default_rng(seed)
+    grid = seed % 2 == 0
+
+    def place():
+        if grid:
+            return float(rng.integers(0, 96) * 10), float(rng.integers(0, 71) * 10), float(rng.integers(1, 5) * 10), 0.0
+        return rng.uniform(0, 950), rng.uniform(0, 700), rng.uniform(5, 60), rng.uniform(-3, 3)
+
+    def obstacle(i):
+        return Obstacle(i, str(rng.choice(["fixed", "removable"])), str(rng.choice(["circle", "square"])), *place())
+
+    obstacles = [obstacle(i) for i in range(int(rng.integers(0, 9)))]
+    for step in range(steps):
+        obstacles = [
+            dataclasses.replace(o, x=o.x + float(rng.integers(-10, 11)), y=o.y + float(rng.integers(-10, 11)))
+            if o.kind == "removable"
+            else o
+            for o in obstacles
+        ]
+        event = rng.random()
+        if event < 0.08:
+            obstacles.insert(int(rng.integers(len(obstacles) + 1)), obstacle(100 + step))
+        elif event < 0.16 and obstacles:
+            k = int(rng.integers(len(obstacles)))
+            obstacles[k] = dataclasses.replace(obstacles[k], x=obstacles[k].x + 10.0)
+        elif event < 0.2 and obstacles:
+            obstacles.pop(int(rng.integers(len(obstacles))))
+        if grid:
+            box = Box(float(rng.integers(10, 86) * 10), float(rng.integers(10, 61) * 10), float(rng.choice([0.0, math.pi / 2])), 120.0, 80.0)
+        else:
+            box = Box(rng.uniform(60, 890), rng.uniform(60, 640), rng.uniform(-3, 3), 120.0, 80.0)
+        yield WorldView(*ARENA, box, float(rng.uniform(0, 950)), float(rng.uniform(0, 700)), tuple(obstacles))
+
+
+@pytest.mark.parametrize("walls", [True, False])
+@pytest.mark.parametrize("seed", range(6))
+def test_cached_outlines_encode_exactly_as_a_fresh_encoder(paper_config, seed, walls):
+    config = dataclasses.replace(paper_config.state, walls_are_obstacles=walls)
+    kept = StateEncoder(config)  # keeps the outline cloud from step to step
+    spacing = config.outline_spacing
+    for world in evolving_worlds(seed):
+        assert kept.encode(world) == StateEncoder(config).encode(world)
+        # The cloud is every obstacle's outline in the view's order, then the walls: among points
+        # equally near the box, the nearest obstacle is the first of them.
+        clouds = [obstacle_outline(o, spacing) for o in world.obstacles]
+        owners = [np.full(len(c), o.id if o.kind == "removable" else -1) for c, o in zip(clouds, world.obstacles)]
+        if walls:
+            clouds.append(_wall_outline(*ARENA, spacing))
+            owners.append(np.full(len(clouds[-1]), -1))
+        points, point_owners = kept._points(world)
+        assert np.array_equal(points, np.concatenate(clouds) if clouds else np.empty((0, 2)))
+        assert np.array_equal(point_owners, np.concatenate(owners) if owners else np.empty(0))
+
+
+def test_a_fixed_post_added_moved_or_removed_is_seen_at_once(paper_config, encoder):
+    # The same encoder throughout; a block behind the box in every view.
+    behind = block(280.0, 350.0, id=0)
+    alone = encoder.encode(view(behind)).code
+    post_ahead = StateEncoder(paper_config.state).encode(view(post(520.0, 350.0, id=1))).code
+    assert alone != 0 and post_ahead & ~alone != 0
+    assert encoder.encode(view(behind, post(800.0, 100.0, id=1))).code == alone  # added, out of range
+    assert encoder.encode(view(behind, post(520.0, 350.0, id=1))).code == alone | post_ahead  # moved in
+    assert encoder.encode(view(behind)).code == alone  # removed
