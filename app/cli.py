@@ -32,7 +32,7 @@ from robots.config import DEFAULT_CONFIG
 from robots.experiment import Protocol
 from robots.rounds import Lab, RoundResult, round_seed, run_rounds, train_rounds, write_results
 from robots.scenario import known_scenarios, load_scenario
-from robots.world import raise_when_safe
+from robots.world import raise_held, raise_when_safe
 from vision.cameras import CameraError
 
 KNOWLEDGE_FILE = "knowledge.npz"
@@ -222,8 +222,13 @@ def _bench(args: argparse.Namespace) -> int:
     figures = run_bench(config, load_scenario(args.scenario), seconds=args.seconds, seed=args.seed)
     if args.json:
         print(json.dumps(figures, indent=2))
-    else:
-        for key, value in figures.items():
+        return 0
+    for key, value in figures.items():
+        if isinstance(value, dict):
+            print(key)
+            for part, figure in value.items():
+                print(f"  {part:26s} {figure:,.3f}")
+        else:
             print(f"{key:28s} {value:,.1f}" if isinstance(value, float) else f"{key:28s} {value}")
     return 0
 
@@ -338,7 +343,9 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, lambda signum, frame: raise_when_safe(KeyboardInterrupt()))
     try:
         args = build_parser().parse_args(argv)
-        return args.run(args)
+        code = args.run(args)
+        raise_held()  # a signal that came while pymunk was cleaning up after the last round
+        return code
     except (UsageError, ConfigError, KnowledgeError, BackendError, VisionUsageError, CameraError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_USAGE

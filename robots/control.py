@@ -1,21 +1,31 @@
-"""Hybrid force/position control of one robot (SPEC 8, paper section 5, Fig. 6).
+"""Hybrid force/position control of one robot (SPEC 8, paper section 5, Fig. 6), executed by
+the physics engine.
 
-Each frame the controller turns the robot's current command and what it senses into the
-planar force its drive should exert:
+The selection matrices are the axes of pymunk constraints between the robot and the floor:
 
-- Position loop (PD) on the position-controlled directions, selected by Lambda.
-- Force loop (PI on the force error, the force measured from contact impulses) along the
-  force-controlled direction, selected by Lambda' = I - Lambda.
-- The PD gains come from the robot's mass and drag, identified on line by recursive least
-  squares on commanded force, contact force and observed acceleration.
-- Two-step strategy: first position control to the contact point, going around the box,
-  then hybrid control: constant force along the push direction, position held across it.
+- Force control along the push (Lambda' = I - Lambda): a pivot joint to a point far ahead on
+  the push line whose ``max_force`` is the commanded force and whose ``max_bias`` (the speed it
+  aims for) is above any speed the box reaches. It is always saturated while the robot leans on
+  the box, so the robot pushes with exactly the commanded force: a saturated servo.
+- Position control across the push (Lambda): a groove joint along the push line through the
+  contact point, holding the line with at most ``lateral_ratio`` times the push force.
+- Position control while holding or approaching: the pivot joint at the target point, its error
+  corrected at the position bandwidth, its speed capped at the robot's top speed.
+
+Once per push period the force loop measures the force the robot exerted on the box from a
+momentum balance of the robot (no per-frame callback) and corrects the commanded force by
+integral action. Recursive least squares identifies the robot's mass and drag on line whenever
+it moves freely; the balance and the force loop's feed-forward use the identified model.
+The two-step strategy stays: first position control to the contact point, going around the
+box, then hybrid control for the push period.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import pymunk
 
 from core.schema import ConfigError, bounded
 
@@ -24,11 +34,9 @@ from core.schema import ConfigError, bounded
 class ControlConfig:
     """Gains and geometry of the low-level controllers."""
 
-    position_bandwidth: float = bounded(gt=0, le=100, doc="natural frequency of the position loop, rad/s")
-    damping_ratio: float = bounded(gt=0, le=5, doc="of the position loop")
-    force_kp: float = bounded(ge=0, le=10, doc="proportional gain of the force loop (per unit force error)")
-    force_ki: float = bounded(ge=0, le=100, doc="integral gain of the force loop, 1/s")
-    lateral_ratio: float = bounded(ge=0, le=10, doc="pushing, the position loop across the push asks for at most this share of the push force")
+    position_bandwidth: float = bounded(gt=0, le=100, doc="rate at which the position loop corrects its error, rad/s")
+    force_gain: float = bounded(gt=0, le=1, doc="integral gain of the force loop, per push period (1: the whole last error at once)")
+    lateral_ratio: float = bounded(ge=0, le=10, doc="pushing, the position loop across the push exerts at most this share of the push force")
     rls_forgetting: float = bounded(gt=0.5, le=1, doc="forgetting factor of the model identification")
     clearance: float = bounded(gt=0, le=100, doc="how far around the box robots travel to a new contact point")
     contact_tolerance: float = bounded(gt=0, le=20, doc="distance from the contact point at which pushing starts")
@@ -48,8 +56,8 @@ class ModelIdentifier:
     every frame for every robot.
     """
 
-    def __init__(self, mass_guess: float, forgetting: float):
-        self.m, self.b = mass_guess, 0.0
+    def __init__(self, mass_guess: float, forgetting: float, drag_guess: float = 0.0):
+        self.m, self.b = mass_guess, drag_guess
         self.p11, self.p12, self.p22 = 10.0 * mass_guess**2, 0.0, 10.0
         self.forgetting = forgetting
         self._low, self._high = 0.2 * mass_guess, 5.0 * mass_guess
@@ -111,86 +119,109 @@ class Selection:
 HOLD_ALL = Selection(None)
 
 
-class HybridController:
-    """The per-robot controller: PD position loop, PI force loop, identified gains."""
+FAR = 1e5  # half the length of the groove that holds the push line: endless
 
-    def __init__(self, config: ControlConfig, mass_guess: float, max_force: float, max_speed: float, dt: float):
+
+class HybridServo:
+    """One robot's hybrid force/position controller as pymunk constraints to the floor.
+
+    The joints are made once and stay in the space; a new command only re-aims them, so the
+    solver's warm start carries over from one period to the next.
+    """
+
+    def __init__(
+        self, space: pymunk.Space, body: pymunk.Body, config: ControlConfig, *,
+        max_force: float, max_speed: float, dt: float, mass_guess: float, drag_guess: float,
+    ):
+        """``mass_guess``, ``drag_guess``: the model's starting point (the robot's specification);
+        identification refines it whenever the robot moves freely."""
         self.config = config
+        self.body = body
         self.max_force = max_force
         self.max_speed = max_speed
         self.dt = dt
-        self.model = ModelIdentifier(mass_guess, config.rls_forgetting)
-        self.force_integral = 0.0
-        self._last_velocity: tuple[float, float] | None = None
-        self._last_applied = (0.0, 0.0)
-        self._gains = self._tuned_gains()
+        self.model = ModelIdentifier(mass_guess, config.rls_forgetting, drag_guess)
+        static = space.static_body
+        self.pivot = pymunk.PivotJoint(static, body, tuple(body.position), (0, 0))
+        self.groove = pymunk.GrooveJoint(static, body, (0, 0), (1, 0), (0, 0))
+        self.groove.max_force = 0.0
+        # The pivot corrects its position error at the position bandwidth: after one second
+        # exp(-bandwidth) of it is left.
+        self._error_bias = math.exp(-config.position_bandwidth)
+        self._push_error_bias = 0.1 ** (1.0 / dt)  # a tenth of the error left after a frame
+        space.add(self.pivot, self.groove)
+        self.force_command = 0.0
+        self.direction: tuple[float, float] = (1.0, 0.0)
+        self._frame_start: tuple | None = None
+        self.hold(tuple(body.position))
 
-    def reset_force_loop(self) -> None:
-        self.force_integral = 0.0
+    def hold(self, point: tuple[float, float]) -> None:
+        """Position control in every direction (Lambda = I) towards ``point``."""
+        pivot = self.pivot
+        pivot.anchor_a = point
+        pivot.max_force, pivot.max_bias, pivot.error_bias = self.max_force, self.max_speed, self._error_bias
+        self.groove.max_force = 0.0
 
-    def restart(self) -> None:
-        """The robot was put somewhere at rest: no frame to learn from, no force integrated."""
-        self.force_integral = 0.0
-        self._last_velocity = None
-        self._last_applied = (0.0, 0.0)
+    def push(self, direction: tuple[float, float], line_point: tuple[float, float], force: float, aim: tuple[float, float]) -> None:
+        """Force ``force`` along ``direction`` (Lambda'), position held on the push line through
+        ``line_point`` (Lambda).
 
-    def _tuned_gains(self) -> tuple[float, float]:
-        """PD gains from the identified model: both poles at the bandwidth for damping ratio 1."""
-        w, z = self.config.position_bandwidth, self.config.damping_ratio
-        m = self.model.mass
-        return m * w * w, max(2.0 * z * w * m - self.model.drag, 0.0)
+        The servo aims at ``aim``, a point ahead on the push line, at the robot's top speed, and
+        corrects nine tenths of its error in a frame: leaning on the box (which moves far less
+        in a period than the distance to ``aim``) it is saturated and pushes with exactly
+        ``force``; a robot that loses the box stops at ``aim`` instead of running away.
+        """
+        dx, dy = direction
+        self.direction = direction
+        self.force_command = min(max(force, 0.0), self.max_force)
+        pivot = self.pivot
+        pivot.anchor_a = aim
+        pivot.max_force, pivot.max_bias, pivot.error_bias = self.force_command, self.max_speed, self._push_error_bias
+        groove = self.groove
+        px, py = line_point
+        groove.groove_a, groove.groove_b = (px - dx * FAR, py - dy * FAR), (px + dx * FAR, py + dy * FAR)
+        groove.max_force = self.config.lateral_ratio * force
 
-    def observe(self, velocity: tuple[float, float], contact_on_robot: tuple[float, float]) -> None:
-        """Feed the identifier the last frame, along the force the drive applied: the net force
-        that acted and the acceleration it gave. (Across it, a wheeled robot's constraint acts.)"""
-        last = self._last_velocity
-        self._last_velocity = velocity
-        ux, uy = self._last_applied
-        norm = math.hypot(ux, uy)
-        if last is None or norm < 1e-9:
+    @property
+    def saturated(self) -> bool:
+        """Did the force servo exert its whole force in the last frame (the robot leaning on something)?"""
+        return abs(self.pivot.impulse) >= 0.999 * self.force_command * self.dt
+
+    def pushed_force(self, frames: int, velocity_change: float, displacement: float) -> float:
+        """The force the robot exerted along the push over the last ``frames`` frames, from the
+        momentum balance of the robot along the push: m dv = J_servo - J_contact - b dx
+        (the groove acts across the push only)."""
+        duration = frames * self.dt
+        servo_impulse = self.force_command * duration
+        return (servo_impulse - self.model.mass * velocity_change - self.model.drag * displacement) / duration
+
+    def correct(self, desired: float, measured: float) -> float:
+        """The force loop, once per period: integral action on the force error; returns the new command."""
+        self.force_command = min(max(self.force_command + self.config.force_gain * (desired - measured), 0.0), self.max_force)
+        return self.force_command
+
+    def before_free_frame(self) -> None:
+        """A frame of position control begins (the pivot re-aimed): note what the identifier needs."""
+        body = self.body
+        self._frame_start = (tuple(body.velocity), _unit(self.pivot.anchor_a, tuple(body.position)))
+
+    def after_free_frame(self) -> None:
+        """Feed the identifier the frame just run. The pivot's impulse, towards its anchor, was the
+        only force besides the floor's drag, so m a + b v = u along it (in pymunk's order: v the
+        velocity before the frame, a its change over the frame)."""
+        start, self._frame_start = self._frame_start, None
+        if start is None or start[1] is None or self.pivot.max_force != self.max_force:
             return
-        ux, uy = ux / norm, uy / norm
-        acceleration = ((velocity[0] - last[0]) * ux + (velocity[1] - last[1]) * uy) / self.dt
-        speed = velocity[0] * ux + velocity[1] * uy
-        self.model.update(acceleration, speed, norm + contact_on_robot[0] * ux + contact_on_robot[1] * uy)
-        self._gains = self._tuned_gains()
+        (vx, vy), (ux, uy) = start
+        velocity = self.body.velocity
+        acceleration = ((velocity.x - vx) * ux + (velocity.y - vy) * uy) / self.dt
+        self.model.update(acceleration, vx * ux + vy * uy, self.pivot.impulse / self.dt)
 
-    def applied(self, force: tuple[float, float]) -> None:
-        """What the drive really exerted this frame (after its limits)."""
-        self._last_applied = force
 
-    def position_force(self, position, velocity, target, selection: Selection = HOLD_ALL) -> tuple[float, float]:
-        """PD on the position-controlled directions: F = Lambda (Kp e - Kd v), with the error
-        capped so that the approach speed stays within the robot's top speed (Kp e_max = Kd v_max)."""
-        kp, kd = self._gains
-        ex, ey = selection.position_part(target[0] - position[0], target[1] - position[1])
-        vx, vy = selection.position_part(velocity[0], velocity[1])
-        e_max = self.max_speed * kd / kp
-        norm = math.hypot(ex, ey)
-        if norm > e_max:
-            ex, ey = ex * e_max / norm, ey * e_max / norm
-        return kp * ex - kd * vx, kp * ey - kd * vy
-
-    def hybrid_force(self, position, velocity, target, selection: Selection, desired: float, measured: float) -> tuple[float, float]:
-        """Constant force along the force-controlled direction (PI on the force error, the desired
-        force fed forward), position held across it (PD)."""
-        error = desired - measured
-        ki = self.config.force_ki
-        # Integrate only while in steady contact: the impact of arriving at the box (a spike far
-        # above the desired force) or a lost contact must not wind the integral up.
-        if abs(error) < 0.5 * desired:
-            # Anti-windup: the integral alone may not ask for more than the drive can give.
-            limit = self.max_force / ki if ki > 0 else 0.0
-            self.force_integral = min(max(self.force_integral + error * self.dt, -limit), limit)
-        along = desired + self.config.force_kp * error + ki * self.force_integral
-        px, py = self.position_force(position, velocity, target, selection)
-        # Across the push, more than friction at the contact can hold would only slide the robot
-        # along the box and turn it.
-        lateral, most = math.hypot(px, py), self.config.lateral_ratio * desired
-        if lateral > most:
-            px, py = px * most / lateral, py * most / lateral
-        dx, dy = selection.force_direction
-        return px + along * dx, py + along * dy
+def _unit(to: tuple[float, float], start: tuple[float, float]) -> tuple[float, float] | None:
+    dx, dy = to[0] - start[0], to[1] - start[1]
+    norm = math.hypot(dx, dy)
+    return None if norm < 1e-9 else (dx / norm, dy / norm)
 
 
 def path_waypoint(start, goal, box_pose, box_size, *, clearance: float, radius: float, bounds) -> tuple[float, float] | None:

@@ -13,12 +13,14 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
-from robots.control import ControlConfig, HybridController, Selection, path_waypoint
-from robots.kinds import CAN_SWEEP, make_drive
+from robots.control import ControlConfig, HybridServo, path_waypoint
+from robots.kinds import CAN_SWEEP, make_steering
 from robots.scenario import ROBOT_RADIUS
 from robots.world import SimWorld
 
 APPROACH, PUSH, HOLD, SWEEP, BLOCKED = "approach", "push", "hold", "sweep", "blocked"
+PLACED_DEPTH = 0.3  # how far into the box a placed robot stands, so that it touches it from the first frame
+STEER_EVERY = 3  # frames between two aims of a robot on its way somewhere (its servo acts every frame)
 
 
 @dataclass(frozen=True)
@@ -54,8 +56,8 @@ Command = PushCommand | HoldCommand | SweepCommand
 class RobotFeedback:
     name: str
     position: tuple[float, float]
-    force_on_box: tuple[float, float]  # now
-    mean_force_on_box: tuple[float, float]  # over the frames since the last command period began
+    force_on_box: tuple[float, float]  # the latest measurement
+    mean_force_on_box: tuple[float, float]  # over the last push period
     phase: str
     sweep_done: bool
 
@@ -80,7 +82,13 @@ class RobotDriver(ABC):
 
 
 class SimDriver(RobotDriver):
-    """A simulated robot: its drive and hybrid controller, run once per physics frame."""
+    """A simulated robot: its hybrid controller as pymunk constraints (robots/control.py).
+
+    While every robot pushes or holds, no Python runs between the frames of a period: the
+    controller is set up at the start of the period (``begin_period``) and read at its end
+    (``end_period``). Approaching around the box and sweeping steer the position servo frame
+    by frame (``steer``).
+    """
 
     def __init__(self, world: SimWorld, index: int, control: ControlConfig):
         self.world = world
@@ -88,18 +96,23 @@ class SimDriver(RobotDriver):
         self.name, self.kind = self.robot.name, self.robot.kind
         physics = world.physics
         self.control = control
-        self.drive = make_drive(self.robot, physics, control.turn_gain)
-        self.controller = HybridController(control, physics.robot_mass, physics.robot_max_force, physics.robot_max_speed, physics.dt)
+        self.steering = make_steering(self.robot, physics, control.turn_gain, STEER_EVERY)
+        self.servo = HybridServo(
+            world.space, self.robot.body, control,
+            max_force=physics.robot_max_force, max_speed=physics.robot_max_speed, dt=physics.dt,
+            mass_guess=physics.robot_mass, drag_guess=physics.robot_drag,
+        )
         self.command: Command = HoldCommand(self.robot.position)
         self.phase = HOLD
+        self._at_hold_point = True
         self._sweep_stage = 0
         self._sweep_done = False
         self._blocked_at = self.robot.position
         self._waypoint: tuple[float, float] | None = None
         self._goal: tuple[float, float] | None = None
         self._frames_to_replan = 0
-        self._force_sum = (0.0, 0.0)
-        self._frames = 0
+        self._force = (0.0, 0.0)  # on the box, over the last push period
+        self._push_start: tuple[int, float, float] | None = None  # frame, velocity and position along the push
         # Pushing starts together: a robot at its contact point waits until released.
         self.released = True
 
@@ -107,28 +120,18 @@ class SimDriver(RobotDriver):
         if command == self.command:
             return  # the same command goes on as it was
         self.command = command
-        self.controller.reset_force_loop()
         self._waypoint, self._frames_to_replan = None, 0
+        self._push_start = None
         if isinstance(command, PushCommand):
             self.phase = APPROACH
         elif isinstance(command, SweepCommand):
             self.phase, self._sweep_stage, self._sweep_done = SWEEP, 0, False
         else:
             self.phase = HOLD
+        self._hold_still()
 
     def feedback(self) -> RobotFeedback:
-        n = max(self._frames, 1)
-        mean = (self._force_sum[0] / n, self._force_sum[1] / n)
-        return RobotFeedback(self.name, self.robot.position, self.robot.contact_force, mean, self.phase, self._sweep_done)
-
-    def begin_period(self) -> None:
-        """Start averaging the force on the box afresh."""
-        self._force_sum, self._frames = (0.0, 0.0), 0
-
-    def after_frame(self) -> None:
-        fx, fy = self.robot.contact_force
-        self._force_sum = (self._force_sum[0] + fx, self._force_sum[1] + fy)
-        self._frames += 1
+        return RobotFeedback(self.name, self.robot.position, self._force, self._force, self.phase, self._sweep_done)
 
     @property
     def sweeping(self) -> bool:
@@ -138,24 +141,98 @@ class SimDriver(RobotDriver):
     def approaching(self) -> bool:
         return self.phase == APPROACH
 
-    # -- one frame ----------------------------------------------------------------------
+    @property
+    def steers(self) -> bool:
+        """Does this robot need its servo re-aimed every frame (on its way somewhere)?"""
+        if self.phase == HOLD:
+            return not self._at_hold_point
+        return self.phase in (APPROACH, SWEEP)
 
-    def control_frame(self) -> None:
-        """Compute and exert this frame's force (called by the simulation before each frame)."""
-        body = self.robot.body
-        position, velocity = body.position, body.velocity  # Vec2d: tuples
-        contact = self.robot.contact_force
-        self.controller.observe(velocity, (-contact[0], -contact[1]))
-        command = self.command
-        if self.phase == BLOCKED:
-            force = self.controller.position_force(position, velocity, self._blocked_at)
-        elif isinstance(command, PushCommand):
-            force = self._push(command, position, velocity)
-        elif isinstance(command, SweepCommand):
-            force = self._sweep(command, position, velocity)
+    # -- a period ----------------------------------------------------------------------------
+
+    def begin_period(self) -> None:
+        """Released: a robot at its contact point starts pushing; the others hold or go on."""
+        self.released = True
+        self._force = (0.0, 0.0)
+        if self.phase == PUSH:
+            self._start_push()
         else:
-            force = self.controller.position_force(position, velocity, command.position)
-        self.controller.applied(self.drive.exert(force, position, velocity))
+            self._push_start = None
+
+    def steer(self) -> None:
+        """Re-aim the position servo for the coming ``STEER_EVERY`` frames (approaching, sweeping,
+        driving to a hold point)."""
+        body = self.robot.body
+        position = tuple(body.position)
+        if self.phase == APPROACH:
+            self._approach(self.command, position, tuple(body.velocity))
+        elif self.phase == SWEEP:
+            self.servo.pivot.anchor_a = self._sweep(self.command, position)
+        elif self.phase == HOLD and not self._at_hold_point:
+            point = self._hold_point()
+            if math.dist(position, point) <= self.control.contact_tolerance:
+                self._at_hold_point = True  # from here the servo holds the point itself
+                self.servo.pivot.anchor_a = point
+            else:
+                self.servo.pivot.anchor_a = self.steering.aim(point)
+        else:
+            return
+        if self.phase != PUSH:  # (an approach that just arrived leans on the box: not free)
+            self.servo.before_free_frame()
+
+    def after_frame(self) -> None:
+        """After the first frame since ``steer``: this robot's free motion teaches the model identifier."""
+        self.servo.after_free_frame()
+
+    def end_period(self) -> None:
+        """Measure the push (the momentum balance of the robot), correct the commanded force,
+        and notice a contact lost."""
+        if self.phase != PUSH or self._push_start is None:
+            return
+        command = self.command
+        frame0, v0, x0 = self._push_start
+        frames = self.world.frames - frame0
+        if frames <= 0:
+            return
+        d = self.servo.direction
+        body = self.robot.body
+        v, x = body.velocity, body.position
+        if self.servo.saturated:
+            measured = self.servo.pushed_force(frames, v.x * d[0] + v.y * d[1] - v0, x.x * d[0] + x.y * d[1] - x0)
+            self.servo.correct(command.force, measured)
+        else:
+            measured = 0.0  # nothing held the robot back: it is not on the box any more
+        self._force = (measured * d[0], measured * d[1])
+        _, _, target, _ = self._push_geometry(command)
+        if math.dist(tuple(x), target) > self.control.lost_contact:
+            self.phase = APPROACH
+            self._hold_still()
+
+    def _start_push(self) -> None:
+        command = self.command
+        (cx, cy), (nx, ny), target, d = self._push_geometry(command)
+        if self._push_start is None:  # a new push: the feed-forward is the desired force
+            self.servo.force_command = command.force
+        self.steering.face(d)
+        x, y = self.robot.position
+        ahead = self.steering.within_reach((x + d[0] * self.control.lost_contact, y + d[1] * self.control.lost_contact))
+        self.servo.push(d, target, self.servo.force_command, ahead)
+        v, x = self.robot.body.velocity, self.robot.body.position
+        self._push_start = (self.world.frames, v.x * d[0] + v.y * d[1], x.x * d[0] + x.y * d[1])
+
+    def _hold_still(self) -> None:
+        """Hold where the command says: there already, the servo holds the point; else the robot
+        first drives there (``steer``)."""
+        point = self._blocked_at if self.phase == BLOCKED else self._hold_point()
+        self._at_hold_point = math.dist(self.robot.position, point) <= self.control.contact_tolerance
+        self.servo.hold(point if self._at_hold_point else self.robot.position)
+
+    def _hold_point(self) -> tuple[float, float]:
+        if isinstance(self.command, HoldCommand) and self.command.position is not None:
+            return self.command.position
+        return self.robot.position
+
+    # -- spots -------------------------------------------------------------------------------
 
     def push_spot(self) -> tuple[float, float] | None:
         """Where this robot stands to push (touching the box), while it has a push to do."""
@@ -169,6 +246,8 @@ class SimDriver(RobotDriver):
         (two robots cannot stand on one spot; the sequential learners avoid that, SPEC 4)."""
         self.phase = BLOCKED
         self._blocked_at = self.robot.position
+        self._push_start = None
+        self._hold_still()
 
     def unblock(self) -> None:
         if self.phase == BLOCKED:
@@ -179,13 +258,24 @@ class SimDriver(RobotDriver):
         had driven there; False (and nothing changed) when the spot is taken or out of reach."""
         if self.phase != APPROACH:
             return False
-        contact, normal, _, (dx, dy) = self._push_geometry(self.command)
-        spot = _touching(contact, normal)  # as a robot that drove there ends up, leaning on the box
-        if not self.world.robot_fits(self.robot, spot):
+        contact, normal, _, d = self._push_geometry(self.command)
+        if not self.world.robot_fits(self.robot, _touching(contact, normal)):
             return False
-        self.world.put_robot(self.robot, spot, math.atan2(dy, dx))
-        self.controller.restart()
+        # A hair into the box, as a robot that drove there ends up leaning on it: in contact from
+        # the first frame.
+        self.world.put_robot(self.robot, _touching(contact, normal, PLACED_DEPTH), math.atan2(d[1], d[0]))
+        self._arrive()
         return True
+
+    def _arrive(self) -> None:
+        """At the contact point: push now if released, else wait there for the others."""
+        self.phase = PUSH
+        self._push_start = None
+        if self.released:
+            self._start_push()
+        else:
+            contact, normal, _, _ = self._push_geometry(self.command)
+            self.servo.hold(_touching(contact, normal, PLACED_DEPTH))  # leaning on the box, as placed
 
     def _push_geometry(self, command: PushCommand):
         """In the world frame as the box lies now: the contact point, the inward normal there,
@@ -198,45 +288,44 @@ class SimDriver(RobotDriver):
         standoff = ROBOT_RADIUS + 0.5
         return (cx, cy), (nx, ny), (cx - nx * standoff, cy - ny * standoff), (c * dx - s * dy, s * dx + c * dy)
 
-    def _push(self, command: PushCommand, position, velocity) -> tuple[float, float]:
-        (cx, cy), (nx, ny), target, d = self._push_geometry(command)
-        distance = math.dist(position, target)
-        if self.phase == PUSH and distance > self.control.lost_contact:
-            self.phase = APPROACH
-            self.controller.reset_force_loop()
-        if self.phase == APPROACH:
-            # At the contact point and nearly at rest: arriving fast would hit the box.
-            settled = math.hypot(*velocity) <= 0.5 * self.control.contact_tolerance * self.control.position_bandwidth
-            if distance <= self.control.contact_tolerance and settled:
-                self.phase = PUSH
-            else:
-                # Step one: around the box to the entry of a lane along the normal, then in.
-                lane = self.control.clearance + ROBOT_RADIUS + 2.0
-                rx, ry = position[0] - cx, position[1] - cy
-                outside, lateral = -(rx * nx + ry * ny), -rx * ny + ry * nx
-                if 0.0 < outside <= lane + 2.0 and abs(lateral) <= self.control.contact_tolerance:
-                    return self.controller.position_force(position, velocity, target)
-                entry = (cx - nx * lane, cy - ny * lane)
-                return self._go(position, velocity, entry)
-        if not self.released:
-            return self.controller.position_force(position, velocity, target)
-        measured = self.robot.contact_force[0] * d[0] + self.robot.contact_force[1] * d[1]
-        return self.controller.hybrid_force(position, velocity, target, Selection(d), command.force, measured)
+    # -- steering ----------------------------------------------------------------------------
 
-    def _go(self, position, velocity, goal) -> tuple[float, float]:
-        """Position control towards ``goal`` around the box; where there is no way, stay put.
+    def _approach(self, command: PushCommand, position, velocity) -> None:
+        """Step one: around the box to the entry of a lane along the normal, then in; at the
+        contact point and nearly at rest (arriving fast would hit the box), push."""
+        (cx, cy), (nx, ny), target, _ = self._push_geometry(command)
+        settled = math.hypot(*velocity) <= 0.5 * self.control.contact_tolerance * self.control.position_bandwidth
+        if math.dist(position, target) <= self.control.contact_tolerance and settled:
+            # Close the last gap as placing does: driven at the box by the force servo, the robot
+            # would cover it within a frame and land in the box (pymunk moves bodies before it
+            # resolves their contacts).
+            spot = _touching((cx, cy), (nx, ny), PLACED_DEPTH)
+            if self.world.robot_fits(self.robot, _touching((cx, cy), (nx, ny))):
+                self.world.put_robot(self.robot, spot, self.robot.body.angle)
+            self._arrive()
+            return
+        lane = self.control.clearance + ROBOT_RADIUS + 2.0
+        rx, ry = position[0] - cx, position[1] - cy
+        outside, lateral = -(rx * nx + ry * ny), -rx * ny + ry * nx
+        if 0.0 < outside <= lane + 2.0 and abs(lateral) <= self.control.contact_tolerance:
+            self.servo.pivot.anchor_a = self.steering.aim(target)
+        else:
+            self.servo.pivot.anchor_a = self._go(position, (cx - nx * lane, cy - ny * lane))
 
-        Corners on the way are passed at full speed: the position loop aims beyond them.
+    def _go(self, position, goal) -> tuple[float, float]:
+        """The aim point towards ``goal`` around the box; where there is no way, stay put.
+
+        Corners on the way are passed at full speed: the servo aims beyond them.
         """
         waypoint = self._toward(position, goal)
         if waypoint is None:
-            return self.controller.position_force(position, velocity, position)
+            return self.steering.aim(position)
         if waypoint is not goal:
             dx, dy = waypoint[0] - position[0], waypoint[1] - position[1]
-            far = self.world.physics.robot_max_speed / max(self.control.position_bandwidth, 1e-9) * 4.0
+            far = self.world.physics.robot_max_speed / self.control.position_bandwidth * 4.0
             norm = math.hypot(dx, dy) or 1.0
             waypoint = (position[0] + dx / norm * far, position[1] + dy / norm * far)
-        return self.controller.position_force(position, velocity, waypoint)
+        return self.steering.aim(waypoint)
 
     def _toward(self, position, goal) -> tuple[float, float] | None:
         """The next waypoint towards ``goal`` around the box, re-planned every few frames and
@@ -255,16 +344,14 @@ class SimDriver(RobotDriver):
         self._frames_to_replan -= 1
         return goal if self._waypoint == self._goal else self._waypoint
 
-    def _sweep(self, command: SweepCommand, position, velocity) -> tuple[float, float]:
-        """Go behind each block, push it out of the corridor, then come back."""
-        blocks = {o.id: o for o in self.world.obstacles()}
+    def _sweep(self, command: SweepCommand, position) -> tuple[float, float]:
+        """The aim point: behind each block in turn, pushing it out of the corridor, then back."""
         while self._sweep_stage < 2 * len(command.block_ids):
             index, pushing = divmod(self._sweep_stage, 2)
-            block_id = command.block_ids[index]
-            if block_id not in blocks:
+            block = self.world.obstacle(command.block_ids[index])
+            if block is None:
                 self._sweep_stage = 2 * (index + 1)
                 continue
-            block = blocks[block_id]
             push_dir, remaining, half = self._sweep_plan(command.goal, block)
             behind = (block.x - push_dir[0] * (half + ROBOT_RADIUS + 2), block.y - push_dir[1] * (half + ROBOT_RADIUS + 2))
             if remaining <= 0:
@@ -274,7 +361,7 @@ class SimDriver(RobotDriver):
                 if math.dist(position, behind) <= self.control.contact_tolerance:
                     self._sweep_stage += 1
                     continue
-                return self._go(position, velocity, behind)
+                return self._go(position, behind)
             # Push through the block's centre towards where it is out of the way; once the block
             # has slipped off to a side, go behind it again.
             rx, ry = position[0] - block.x, position[1] - block.y
@@ -284,10 +371,10 @@ class SimDriver(RobotDriver):
                 self._sweep_stage -= 1
                 continue
             ahead = (block.x + push_dir[0] * (remaining + half), block.y + push_dir[1] * (remaining + half))
-            return self.controller.position_force(position, velocity, ahead)
+            return self.steering.aim(ahead)
         if math.dist(position, command.return_to) <= self.control.contact_tolerance:
             self._sweep_done = True
-        return self._go(position, velocity, command.return_to)
+        return self._go(position, command.return_to)
 
     def _sweep_plan(self, goal, block) -> tuple[tuple[float, float], float, float]:
         """Direction to push a block out of the corridor from the box to the goal, how far, and
@@ -304,6 +391,8 @@ class SimDriver(RobotDriver):
         return push_dir, needed - abs(offset), half
 
 
-def _touching(contact: tuple[float, float], normal: tuple[float, float]) -> tuple[float, float]:
-    """A robot's centre when it touches the box at ``contact`` (``normal`` pointing inwards)."""
-    return (contact[0] - normal[0] * ROBOT_RADIUS, contact[1] - normal[1] * ROBOT_RADIUS)
+def _touching(contact: tuple[float, float], normal: tuple[float, float], depth: float = 0.0) -> tuple[float, float]:
+    """A robot's centre when it touches the box at ``contact`` (``normal`` pointing inwards),
+    ``depth`` into it."""
+    r = ROBOT_RADIUS - depth
+    return (contact[0] - normal[0] * r, contact[1] - normal[1] * r)

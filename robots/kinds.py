@@ -1,9 +1,13 @@
-"""Robot kinds (SPEC 8, paper section 7): how a desired planar force becomes motion.
+"""Robot kinds (SPEC 8, paper section 7): where each kind can go next on its way to a target.
 
-- ``mobile``: a two-wheel differential drive. It can only push along its heading (its wheels
-  do not slip sideways), turns at a limited rate, and can sweep.
+The robot's position servo (robots/control.py) pulls it towards an aim point; the kind decides
+that point:
+
+- ``mobile``: a two-wheel differential drive. It moves only along its heading (its wheels do
+  not slip sideways), turns towards where it goes at a limited rate, and can sweep.
 - ``arm``: a fixed-base planar arm with two arm joints and two wrist joints. Its end effector
-  moves in any direction but only within the arm's reach; it cannot sweep.
+  moves in any direction but only within the arm's reach (a slide joint in the world); it
+  cannot sweep.
 """
 
 from __future__ import annotations
@@ -14,81 +18,74 @@ from robots.scenario import ARM, MOBILE
 from robots.world import PhysicsConfig, RobotBody
 
 CAN_SWEEP = {MOBILE: True, ARM: False}
+TURN_IN_PLACE = math.radians(30)  # a mobile robot further off its heading turns before it drives
 
 
-class Drive:
-    """Exerts a desired force on a robot body within the drive's limits."""
+class Steering:
+    """Turns a target point into this frame's aim point for the position servo."""
 
     def __init__(self, robot: RobotBody, physics: PhysicsConfig):
         self.robot = robot
         self.physics = physics
 
-    def exert(self, force: tuple[float, float], position: tuple[float, float], velocity: tuple[float, float]) -> tuple[float, float]:
-        """Apply the force for the coming frame (the body at ``position``, moving at ``velocity``);
-        returns what was really applied."""
+    def aim(self, target: tuple[float, float]) -> tuple[float, float]:
         raise NotImplementedError
 
-    def _limit_speed(self, vx: float, vy: float) -> None:
-        speed, top = math.hypot(vx, vy), self.physics.robot_max_speed
-        if speed > top:
-            vx, vy = vx * top / speed, vy * top / speed
-        self.robot.body.velocity = (vx, vy)
+    def within_reach(self, point: tuple[float, float]) -> tuple[float, float]:
+        """``point``, or the nearest point this robot can reach."""
+        return point
+
+    def face(self, direction: tuple[float, float]) -> None:
+        """Point the robot along ``direction`` (a push: a mobile robot pushes with its front)."""
 
 
-class DifferentialDrive(Drive):
-    """Two wheels: force only along the heading; the heading turns towards the desired force."""
+class DifferentialSteering(Steering):
+    """Two wheels: the aim point lies ahead on the heading; the heading turns towards the target,
+    at most ``robot_turn_rate`` times the time until the next aim."""
 
-    def __init__(self, robot: RobotBody, physics: PhysicsConfig, turn_gain: float):
+    def __init__(self, robot: RobotBody, physics: PhysicsConfig, turn_gain: float, steer_every: int):
         super().__init__(robot, physics)
         self.turn_gain = turn_gain
+        self.interval = steer_every * physics.dt
 
-    def exert(self, force, position, velocity):
+    def aim(self, target):
         body, p = self.robot.body, self.physics
+        # From where the coming frame leaves the robot: pymunk first moves it by the velocity it has.
+        (x, y), (vx, vy) = body.position, body.velocity
+        x, y = x + vx * p.dt, y + vy * p.dt
+        dx, dy = target[0] - x, target[1] - y
+        if dx * dx + dy * dy <= 1e-12:
+            return (x, y)
         heading = body.angle
-        if force[0] * force[0] + force[1] * force[1] > 1e-18:
-            # Turn towards the desired force; drive forwards only (a push needs the front).
-            error = _wrap(math.atan2(force[1], force[0]) - heading)
-            body.angular_velocity = max(-p.robot_turn_rate, min(p.robot_turn_rate, self.turn_gain * error))
-        else:
-            body.angular_velocity = 0.0
+        error = _wrap(math.atan2(dy, dx) - heading)
+        most = p.robot_turn_rate * self.interval
+        heading += max(-most, min(most, self.turn_gain * self.interval * error))
+        body.angle = heading
+        if abs(error) > TURN_IN_PLACE:
+            return (x, y)  # turn on the spot first, so that the path stays the planned straight line
         hx, hy = math.cos(heading), math.sin(heading)
-        # No sideways slip: only the velocity along the heading survives.
-        speed = velocity[0] * hx + velocity[1] * hy
-        self._limit_speed(speed * hx, speed * hy)
-        along = max(0.0, min(p.robot_max_force, force[0] * hx + force[1] * hy))
-        applied = (along * hx, along * hy)
-        body.force = applied
-        return applied
+        # Forwards only, and no sideways slip: the servo pulls along the heading alone.
+        ahead = max(0.0, dx * hx + dy * hy)
+        return (x + ahead * hx, y + ahead * hy)
+
+    def face(self, direction):
+        self.robot.body.angle = math.atan2(direction[1], direction[0])
 
 
-class ArmDrive(Drive):
-    """The end effector of a planar arm: force in any direction, position within reach
-    (the world's slide joint enforces the reach)."""
+class ArmSteering(Steering):
+    """The end effector of a planar arm: straight to the target (the world's slide joint keeps it within reach)."""
 
-    def exert(self, force, position, velocity):
-        p = self.physics
-        norm = math.hypot(force[0], force[1])
-        scale = 1.0 if norm <= p.robot_max_force else p.robot_max_force / norm
-        fx, fy = force[0] * scale, force[1] * scale
-        vx, vy = velocity
-        (bx, by), reach = self.robot.base, self.robot.reach
-        dx, dy = position[0] - bx, position[1] - by
+    def aim(self, target):
+        return self.within_reach(target)
+
+    def within_reach(self, point):
+        """The arm's joints cannot stretch it further than its reach."""
+        (bx, by), limit = self.robot.base, self.robot.reach - 1.0
+        dx, dy = point[0] - bx, point[1] - by
         d = math.hypot(dx, dy)
-        ux, uy = (dx / d, dy / d) if d > 1e-9 else (0.0, 0.0)
-        # The joints cannot stretch the arm beyond its reach: near it, no outward push, and
-        # no faster outward motion than stops at the reach by the end of the frame (with
-        # what this frame's force adds).
-        out_force = fx * ux + fy * uy
-        if out_force > 0 and d >= reach - 1.0:
-            fx, fy = fx - out_force * ux, fy - out_force * uy
-            out_force = 0.0
-        room = max(reach - 1.0 - d, 0.0) / p.dt - max(out_force, 0.0) / p.robot_mass * p.dt
-        out_speed = vx * ux + vy * uy
-        if out_speed > room:
-            vx, vy = vx - (out_speed - max(room, 0.0)) * ux, vy - (out_speed - max(room, 0.0)) * uy
-        self._limit_speed(vx, vy)
-        self.robot.body.force = (fx, fy)
-        return (fx, fy)
+        if d <= limit:
+            return point
+        return (bx + dx * limit / d, by + dy * limit / d)
 
     def joint_angles(self, wrist_direction: float) -> tuple[float, float, float, float]:
         """Shoulder, elbow, wrist and wrist roll angles (radians) that put the end effector where
@@ -102,10 +99,11 @@ class ArmDrive(Drive):
         return shoulder, elbow, wrist, 0.0
 
 
-def make_drive(robot: RobotBody, physics: PhysicsConfig, turn_gain: float) -> Drive:
+def make_steering(robot: RobotBody, physics: PhysicsConfig, turn_gain: float, steer_every: int) -> Steering:
+    """``steer_every``: frames between two aims (the heading turns between them)."""
     if robot.kind == MOBILE:
-        return DifferentialDrive(robot, physics, turn_gain)
-    return ArmDrive(robot, physics)
+        return DifferentialSteering(robot, physics, turn_gain, steer_every)
+    return ArmSteering(robot, physics)
 
 
 def _wrap(angle: float) -> float:

@@ -7,11 +7,9 @@ import math
 import numpy as np
 
 from robots.control import ControlConfig
-from robots.drivers import PUSH, SimDriver
+from robots.drivers import PUSH, STEER_EVERY, SimDriver
 from robots.scenario import ROBOT_RADIUS, Scenario
 from robots.world import PhysicsConfig, SimWorld
-
-SETTLED_SPEED = 0.05  # units/s: the box counts as at rest
 
 
 class Simulation:
@@ -36,27 +34,37 @@ class Simulation:
         ``placed``: step one is not simulated. The robots stop, the box comes to rest (as it does
         while they drive), and each pusher is put at its contact point; one whose spot is taken
         (a block, a wall, out of an arm's reach) drives there as usual.
+
+        While every robot pushes or holds, the period's frames run without any Python between
+        them: the controllers are pymunk constraints.
         """
         world, drivers = self.world, self.drivers
         for driver in drivers:
             driver.released = False
         self._claim_spots()
-        frames = 0
+        start = world.frames
         if placed and any(d.approaching for d in drivers):
-            frames = self._settle(approach_max_frames)
+            world.bring_to_rest()
             for driver in drivers:
                 driver.place()
-        while frames < approach_max_frames and any(d.approaching for d in drivers):
-            self._frame()
-            frames += 1
+        while world.frames - start < approach_max_frames and any(d.approaching for d in drivers):
+            self._steered_frames(min(STEER_EVERY, approach_max_frames - (world.frames - start)))
         for driver in drivers:
-            driver.released = True
             driver.begin_period()
+        period = world.physics.frames_per_step
         pushed = 0
-        while pushed < world.physics.frames_per_step or (pushed < sweep_max_frames and any(d.sweeping for d in drivers)):
-            self._frame()
-            pushed += 1
-        frames += pushed
+        while pushed < period or (pushed < sweep_max_frames and any(d.sweeping for d in drivers)):
+            limit = period if pushed < period else sweep_max_frames
+            if any(d.steers for d in drivers):
+                frames = min(STEER_EVERY, limit - pushed)
+                self._steered_frames(frames)
+            else:
+                frames = period - pushed  # (past the period only a sweep goes on, steered)
+                world.step(frames)
+            pushed += frames
+        for driver in drivers:
+            driver.end_period()
+        frames = world.frames - start
         self.frames += frames
         return frames
 
@@ -78,21 +86,17 @@ class Simulation:
             else:
                 taken.append(spot)
 
-    def _settle(self, max_frames: int) -> int:
-        """Bare physics frames, robots braked, until the box is at rest; returns how many."""
-        frames = 0
-        while frames < max_frames and self.world.box_speed > SETTLED_SPEED:
-            self.world.brake_robots()
-            self.world.step()
-            frames += 1
-        return frames
-
-    def _frame(self) -> None:
-        for driver in self.drivers:
-            driver.control_frame()
+    def _steered_frames(self, frames: int) -> None:
+        """``frames`` frames after the drivers on their way re-aimed their servos; the first of
+        them teaches the model identifiers."""
+        drivers = self.drivers
+        for driver in drivers:
+            driver.steer()
         self.world.step()
-        for driver in self.drivers:
+        for driver in drivers:
             driver.after_frame()
+        if frames > 1:
+            self.world.step(frames - 1)
 
     def maybe_drop_block(self) -> int | None:
         """Random appearance of a removable block, at the scenario's rate per 1000 steps."""

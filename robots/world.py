@@ -2,10 +2,16 @@
 
 Top-down, no gravity. The box and the removable blocks slide on the floor with Coulomb
 friction, modelled by a pivot joint and a gear joint to the static body with
-``max_bias = 0`` and ``max_force`` = the friction force (torque), plus viscous drag
-(pymunk's space damping, which the robots feel too). Fixed posts are static. A rail keeps
-the box and the blocks ``rail_gap`` off the walls. Robots are discs that collide with the
-box, the blocks and the walls, but pass each other, the posts and the rail.
+``max_bias = 0`` and ``max_force`` = the friction force (torque). Fixed posts are static. A
+rail keeps the box and the blocks ``rail_gap`` off the walls. Robots are discs that collide
+with the box, the blocks and the walls, but pass each other, the posts and the rail.
+
+The floor is quasi-static (SPEC 8): every body keeps only ``floor_retention`` of its velocity
+from one frame to the next (pymunk's space damping), and its mass is set from its viscous
+drag b so that the steady speed under a net force F is F / b whatever ``dt`` is:
+m = b dt / (1 - retention), since v' = retention v + F dt / m. A heavy box on a high-friction
+floor is heavy in friction and drag, not in inertia: it reaches its speed within a frame and
+stops when the push ends, so a push from rest moves it about as far as one that goes on.
 
 The world changes only through this class: obstacles are added, removed and moved through
 one API that refuses invalid requests with a reason and leaves the world unchanged.
@@ -15,6 +21,8 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,20 +53,41 @@ class PhysicsConfig:
     dt: float = bounded(gt=0, le=0.1, doc="seconds per physics frame")
     frames_per_step: int = bounded(ge=1, le=1000, doc="the push period of one decision step, in frames")
     iterations: int = bounded(ge=1, le=100, doc="pymunk solver iterations")
-    box_mass: float = bounded(gt=0)
+    floor_retention: float = bounded(ge=0, lt=1, doc="share of its velocity a body keeps from one frame to the next (0: quasi-static)")
+    box_drag: float = bounded(gt=0, doc="viscous floor drag of the box, force per unit/s (its mass follows, see mass_for)")
     box_friction_force: float = bounded(ge=0, doc="Coulomb floor friction of the box")
     box_friction_torque: float = bounded(ge=0, doc="Coulomb floor friction against turning the box")
-    block_mass: float = bounded(gt=0, doc="removable blocks")
+    block_drag: float = bounded(gt=0, doc="viscous floor drag of a removable block")
     block_friction_force: float = bounded(ge=0)
     block_friction_torque: float = bounded(ge=0)
-    floor_damping: float = bounded(gt=0, le=1, doc="share of its velocity a moving body keeps after one second")
     rail_gap: float = bounded(ge=0, le=100, doc="the rail keeps the box and blocks this far off the walls")
-    robot_mass: float = bounded(gt=0)
+    robot_drag: float = bounded(gt=0, doc="viscous drag of a robot's wheels or arm")
     robot_max_force: float = bounded(gt=0, doc="largest force a robot's drive can exert")
     robot_max_speed: float = bounded(gt=0, doc="units per second")
     robot_turn_rate: float = bounded(gt=0, doc="largest turning rate of a mobile robot, rad/s")
     max_obstacles: int = bounded(ge=0, le=500, doc="cap on obstacles in the world")
     max_obstacle_size: float = bounded(gt=MIN_OBSTACLE_SIZE, doc="largest radius or side an operator may drop")
+
+    def mass_for(self, drag: float) -> float:
+        """The mass that gives a body of viscous ``drag`` the steady speed F / drag: b dt / (1 - retention)."""
+        return drag * self.dt / (1.0 - self.floor_retention)
+
+    @property
+    def space_damping(self) -> float:
+        """pymunk's damping: the share of velocity kept after one second."""
+        return self.floor_retention ** (1.0 / self.dt)
+
+    @property
+    def box_mass(self) -> float:
+        return self.mass_for(self.box_drag)
+
+    @property
+    def block_mass(self) -> float:
+        return self.mass_for(self.block_drag)
+
+    @property
+    def robot_mass(self) -> float:
+        return self.mass_for(self.robot_drag)
 
 
 class Refused(ValueError):
@@ -75,7 +104,6 @@ class RobotBody:
     shape: pymunk.Circle
     base: tuple[float, float] | None = None  # arm only
     reach: float = 0.0  # arm only
-    contact_force: tuple[float, float] = (0.0, 0.0)  # on the box, measured over the last frame
 
     @property
     def position(self) -> tuple[float, float]:
@@ -104,10 +132,11 @@ class SimWorld:
         self.goal = (scenario.goal.x, scenario.goal.y)
         self.space = pymunk.Space()
         self.space.iterations = physics.iterations
-        self.space.damping = physics.floor_damping
+        self.space.damping = physics.space_damping
         self._obstacles: dict[int, _ObstacleBody] = {}
         self._next_id = 0
         self.time = 0.0  # simulated seconds: the clock a camera on this world stamps its frames with
+        self.frames = 0  # physics frames run so far
         self._add_walls()
         spec = scenario.box
         self.box_size = (spec.width, spec.height)
@@ -161,8 +190,6 @@ class SimWorld:
         shape.collision_type = FIRST_ROBOT_TYPE + index
         shape.filter = ROBOT_FILTER
         robot = RobotBody(entry.name, entry.kind, body, shape)
-        # Its own collision type lets the contact callback know the robot without a lookup.
-        self.space.on_collision(shape.collision_type, BOX_TYPE, post_solve=self._measure_contact, data=robot)
         if entry.kind == ARM:
             # The end effector starts on the way from the base to the box, as far out as it can
             # without touching the box; a slide joint keeps it within reach.
@@ -330,18 +357,13 @@ class SimWorld:
         if robot.base is None:
             body.angle = heading
         self.space.reindex_shapes_for_body(body)
-        robot.contact_force = (0.0, 0.0)
 
-    def brake_robots(self) -> None:
-        """Every robot stops where it is."""
-        for robot in self.robots:
-            robot.body.velocity = (0.0, 0.0)
-            robot.body.force = (0.0, 0.0)
-            robot.body.angular_velocity = 0.0
-
-    @property
-    def box_speed(self) -> float:
-        return self.box.velocity.length + abs(self.box.angular_velocity) * self.box_radius
+    def bring_to_rest(self) -> None:
+        """Every body stops where it is. On the quasi-static floor that is what the next frame
+        without pushes would do; doing it at once saves simulating it."""
+        for body in self.space.bodies:
+            body.velocity = (0.0, 0.0)
+            body.angular_velocity = 0.0
 
     # -- reading the world -----------------------------------------------------------------
 
@@ -355,11 +377,12 @@ class SimWorld:
         return rectangle(x, y, *self.box_size, a)
 
     def obstacles(self) -> tuple[Obstacle, ...]:
-        out = []
-        for o in self._obstacles.values():
-            p = o.body.position
-            out.append(Obstacle(o.obstacle_id, o.kind, o.shape_name, p.x, p.y, o.size, o.body.angle))
-        return tuple(out)
+        return tuple(_reading(o) for o in self._obstacles.values())
+
+    def obstacle(self, obstacle_id: int) -> Obstacle | None:
+        """One obstacle as it is now, or None when there is none with that id."""
+        entry = self._obstacles.get(obstacle_id)
+        return None if entry is None else _reading(entry)
 
     def view(self) -> WorldView:
         """Ground truth, as the learning core sees a world."""
@@ -368,29 +391,26 @@ class SimWorld:
 
     # -- time --------------------------------------------------------------------------------
 
-    def step(self) -> None:
-        """One physics frame; afterwards each robot's ``contact_force`` is its push on the box."""
-        for robot in self.robots:
-            robot.contact_force = (0.0, 0.0)
-        with signals_held():
-            self.space.step(self.physics.dt)
-            self.time += self.physics.dt
-            self.box_state = self.box_pose()
-
-    def _measure_contact(self, arbiter: pymunk.Arbiter, space, robot: RobotBody) -> None:
-        # The impulse acts on the first shape, the robot; the box gets the opposite.
-        ix, iy = arbiter.total_impulse
-        fx, fy = robot.contact_force
-        dt = self.physics.dt
-        robot.contact_force = (fx - ix / dt, fy - iy / dt)
+    def step(self, frames: int = 1) -> None:
+        """``frames`` physics frames. No Python runs inside them: the robots' controllers are
+        pymunk constraints (robots/control.py)."""
+        raise_held()
+        space_step, dt = self.space.step, self.physics.dt
+        for _ in range(frames):
+            space_step(dt)
+        self.frames += frames
+        self.time += frames * dt
+        self.box_state = self.box_pose()
 
 
-# An exception raised inside a pymunk callback (the contact measurement, a query's hits) is
-# printed and dropped by cffi, and the program goes on. Signal handlers therefore hand their
-# exception (KeyboardInterrupt, SystemExit) to ``raise_when_safe``: while pymunk may call back
-# it is held, and raised as soon as pymunk is done.
+# An exception raised inside a pymunk callback (a query's hits, or the clean-up of a space that
+# the garbage collector frees, which may happen at any moment) is printed and dropped by cffi,
+# and the program goes on. Signal handlers therefore hand their exception (KeyboardInterrupt,
+# SystemExit) to ``raise_when_safe``: while pymunk may call back it is held, and raised as soon
+# as pymunk is done, or at the latest when the world steps next.
 _solving = [False]
 _held: list[BaseException] = []
+_PYMUNK = os.path.dirname(pymunk.__file__)
 
 
 @contextlib.contextmanager
@@ -401,16 +421,34 @@ def signals_held():
         yield
     finally:
         _solving[0] = False
+    raise_held()
+
+
+def raise_held() -> None:
+    """Raise a signal's exception that came while pymunk was calling back."""
     if _held:
         raise _held.pop()
 
 
 def raise_when_safe(error: BaseException) -> None:
     """Raise ``error`` now, or right after pymunk's current call."""
-    if _solving[0]:
+    if _solving[0] or _in_pymunk_callback(sys._getframe(1)):
         _held[:] = [error]
         return
     raise error
+
+
+def _in_pymunk_callback(frame) -> bool:
+    while frame is not None:
+        if frame.f_code.co_filename.startswith(_PYMUNK):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _reading(o: _ObstacleBody) -> Obstacle:
+    p = o.body.position
+    return Obstacle(o.obstacle_id, o.kind, o.shape_name, p.x, p.y, o.size, o.body.angle)
 
 
 def _finite(value: int | float) -> bool:

@@ -39,35 +39,43 @@ ga:                         # SPEC 5, paper section 4.2
 arbitration:                # SPEC 6, paper section 4.3
   rl_probability: 0.7
 
-# The push period is 1 s: long enough that a push's start from rest is a small part of it.
-# With 0.25 s, a push after a change of contact points moved the box a quarter as far as one
-# that went on from the last step, so a step's reward hung on the previous action, which the
-# state does not hold, and learning stalled (trained rounds 0.6 x untrained instead of 1/3).
+# The floor is quasi-static (SPEC 8): a body keeps floor_retention of its velocity from one frame
+# to the next, and its mass is drag * dt / (1 - floor_retention), so under a net force F it moves
+# at F / drag from the first frame on, whatever dt is. The push period and frame rate are the
+# fewest frames that pass the three checks of `pushlab bench` (physics_checks), measured on
+# straight and angled pushes at F_low + F_high and F_high + F_high:
+#   (a) a push from rest moves the box >= 0.9 x as far as one that continues the last step
+#       (pymunk integrates positions before it solves, so a push from rest loses one frame);
+#   (b) the box moves within 5 % of as far as with dt = 1/240 (the same drags);
+#   (c) the robots push with the desired force within 5 %.
+# `python bench/calibrate_floor.py` measures every candidate: 17 frames of 1/60 s are the fewest
+# that pass, with (b) at 4.99 %; 18 frames keep a margin ((a) 0.914, (b) 4.7 %, (c) 1.1 %).
+# At 1/30 s it takes 20 frames. See README, The simulation.
+# box_drag = T / 0.105 for the push period T moves the box as far per step as the 1 s push of
+# the earlier, inertial floor did (two robots at F_high: 0.105 (120 - 80) = 4.2 units a step).
 physics:                    # the simulated floor (SPEC 1); units, seconds
   dt: 0.0166667             # 60 frames per second
-  frames_per_step: 60       # push period of one decision step: 1 s (see above)
-  iterations: 10
-  box_mass: 2.0
+  frames_per_step: 18       # push period of one decision step: 0.3 s (see above)
+  iterations: 12            # the force servo of a robot placed at rest saturates within the first frame
+  floor_retention: 0.0      # quasi-static: no velocity carried from one frame to the next
+  box_drag: 2.857           # T / 0.105: two robots at F_high move the box 14 units/s
   box_friction_force: 80    # one robot's F_high (60) cannot slide the box; two can
   box_friction_torque: 2800
-  block_mass: 0.5
+  block_drag: 0.25          # about the box's per unit of floor area
   block_friction_force: 15
   block_friction_torque: 300
-  floor_damping: 0.08       # share of velocity kept after 1 s: two robots at F_high move the box ~8 units/s
   rail_gap: 12              # a rail keeps the box a robot's width off the walls
-  robot_mass: 1.0
+  robot_drag: 0.05          # the robots' own drag costs about 1 % of a push from rest (the force loop takes it up)
   robot_max_force: 400
-  robot_max_speed: 500
+  robot_max_speed: 120       # 2 units a frame: a robot that loses the box for a frame lands at most that far in it
   robot_turn_rate: 15.0     # rad/s
   max_obstacles: 40
   max_obstacle_size: 150
 
-control:                    # hybrid force/position control (SPEC 8)
+control:                    # hybrid force/position control (SPEC 8), executed by pymunk constraints
   position_bandwidth: 15.0  # rad/s
-  damping_ratio: 1.0
-  force_kp: 0.5
-  force_ki: 5.0
-  lateral_ratio: 0.5         # about the robot-box friction: more would slide the contact
+  force_gain: 0.8           # the force loop takes 0.8 of the last period's error into the command
+  lateral_ratio: 0.5        # about the robot-box friction: more would slide the contact
   rls_forgetting: 0.995
   clearance: 15             # robots travel this far around the box to a new contact point
   contact_tolerance: 3

@@ -25,12 +25,15 @@ from simtools import (
 )
 
 from robots.control import HOLD_ALL, ModelIdentifier, Selection, path_waypoint
-from robots.drivers import HoldCommand
+from robots.drivers import STEER_EVERY, HoldCommand
 from robots.rounds import Lab, round_seed
 from robots.scenario import ROBOT_RADIUS, load_scenario
 
 PERIOD_FRAMES = 15
-INSIDE_TOLERANCE = 1.5  # how far a robot's disc may sink into the box (contact slop, solver)
+# How far a robot's disc may sink into the box: pymunk moves bodies before it resolves their
+# contacts, so a robot that loses the box for a frame (at most the top speed, 2 units a frame)
+# lands that far in it before the contact pushes it out; plus the contact slop.
+INSIDE_TOLERANCE = 2.2
 
 
 def run_periods(sim, config, n):
@@ -141,7 +144,7 @@ def _arm_reach_run(config, scenario, frames_per_command=150):
     for command in commands:
         driver.send(command)
         for _ in range(frames_per_command):
-            sim._frame()
+            sim._steered_frames(1)
             worst = max(worst, math.dist(robot.position, (bx, by)) - reach)
     return worst
 
@@ -166,17 +169,19 @@ def test_arm_stays_within_a_short_reach(paper_config, tmp_path):
 
 
 def _watch_frames(sim):
-    """Instrument a simulation (the world untouched): record the smallest robot-to-box distance after every frame."""
+    """Instrument a simulation (the world untouched): record the smallest robot-to-box distance
+    after every frame (the world's steps of several frames are run one frame at a time)."""
     worst = {"depth": math.inf, "where": None}
-    frame = sim._frame
+    step = sim.world.step
 
-    def watched():
-        frame()
-        for robot, d in zip(sim.world.robots, robot_depths(sim.world)):
-            if d < worst["depth"]:
-                worst["depth"], worst["where"] = d, (robot.name, robot.position, sim.world.box_pose(), sim.frames)
+    def watched(frames=1):
+        for _ in range(frames):
+            step()
+            for robot, d in zip(sim.world.robots, robot_depths(sim.world)):
+                if d < worst["depth"]:
+                    worst["depth"], worst["where"] = d, (robot.name, robot.position, sim.world.box_pose(), sim.world.frames)
 
-    sim._frame = watched
+    sim.world.step = watched
     return worst
 
 
@@ -254,15 +259,17 @@ def test_rls_ignores_standing_still():
 
 
 def test_simulated_robot_is_identified_on_line(paper_config):
-    """In the world: the robot's mass 1 and the drag of the floor damping, -m ln(0.08) = 2.53."""
+    """Started from a wrong model (three times the mass, no drag), the identifier finds the
+    robot's mass and drag while it drives around the box to contact points."""
     sim = make_sim(paper_config, load_scenario("open"))
     driver = sim.drivers[0]
-    for target in ((250, 55), (400, 300), (150, 40), (600, 600)):
-        driver.send(HoldCommand(target))
-        run_periods(sim, paper_config, 8)
     p = paper_config.physics
-    assert driver.controller.model.mass == pytest.approx(p.robot_mass, rel=0.1)
-    assert driver.controller.model.drag == pytest.approx(-p.robot_mass * math.log(p.floor_damping), rel=0.1)
+    driver.servo.model = ModelIdentifier(3.0 * p.robot_mass, paper_config.control.rls_forgetting)
+    for alpha in (0.0, 2.0, -2.0, 1.0, -0.5):
+        driver.send(push_at(alpha, 30.0))
+        sim.run_period(paper_config.rounds.approach_max_frames, paper_config.rounds.sweep_max_frames, placed=False)
+    assert driver.servo.model.mass == pytest.approx(p.robot_mass, rel=0.1)
+    assert driver.servo.model.drag == pytest.approx(p.robot_drag, rel=0.1)
 
 
 # -- selection matrices -------------------------------------------------------------------------------------
@@ -394,7 +401,7 @@ def test_arm_joint_angles_reach_the_end_effector(paper_config):
         driver.send(HoldCommand(target))
         run_periods(sim, paper_config, 8)
         for wrist_direction in (0.0, 1.0, -2.5):
-            shoulder, elbow, wrist, roll = driver.drive.joint_angles(wrist_direction)
+            shoulder, elbow, wrist, roll = driver.steering.joint_angles(wrist_direction)
             x = bx + link * math.cos(shoulder) + link * math.cos(shoulder + elbow)
             y = by + link * math.sin(shoulder) + link * math.sin(shoulder + elbow)
             assert (x, y) == pytest.approx(robot.position, abs=1e-6)
@@ -403,22 +410,42 @@ def test_arm_joint_angles_reach_the_end_effector(paper_config):
 
 
 def test_mobile_robot_drives_only_along_its_heading(paper_config):
-    """A differential drive cannot push sideways: the force it applies lies along its heading."""
+    """A differential drive cannot move sideways or backwards: its servo aims along its heading,
+    and it turns towards a target beside or behind it instead."""
     sim = make_sim(paper_config, load_scenario("open"))
     driver, robot = sim.drivers[0], sim.world.robots[0]
     heading = robot.body.angle
-    side = (-math.sin(heading), math.cos(heading))
-    applied = driver.drive.exert((100.0 * side[0], 100.0 * side[1]), driver.robot.position, (0.0, 0.0))
-    assert applied == pytest.approx((0.0, 0.0), abs=1e-9)
-    assert robot.body.angular_velocity != 0.0  # it turns towards the force instead
-    applied = driver.drive.exert((1000.0 * math.cos(heading), 1000.0 * math.sin(heading)), driver.robot.position, (0.0, 0.0))
-    assert math.hypot(*applied) == pytest.approx(paper_config.physics.robot_max_force)
-    applied = driver.drive.exert((-50.0 * math.cos(heading), -50.0 * math.sin(heading)), driver.robot.position, (0.0, 0.0))
-    assert applied == pytest.approx((0.0, 0.0), abs=1e-9)  # no reverse push
-    # and while moving, the speed never exceeds the top speed
-    driver.send(HoldCommand((900.0, 650.0)))
-    top = 0.0
+    here = robot.position
+    ahead = (math.cos(heading), math.sin(heading))
+    side = (-ahead[1], ahead[0])
+    aim = driver.steering.aim((here[0] + 100.0 * side[0], here[1] + 100.0 * side[1]))
+    assert aim == pytest.approx(here, abs=1e-9)
+    # It turns towards the target instead, as far as its turning rate allows until the next aim.
+    turned = robot.body.angle - heading
+    p = paper_config.physics
+    assert turned == pytest.approx(p.robot_turn_rate * STEER_EVERY * p.dt)
+    robot.body.angle = heading
+    target = (here[0] + 50.0 * ahead[0] + 20.0 * side[0], here[1] + 50.0 * ahead[1] + 20.0 * side[1])
+    aim = driver.steering.aim(target)
+    # Nearly ahead: it drives on along its (a little turned) heading, to where the target is abreast.
+    now = robot.body.angle
+    assert 0.0 < now - heading < math.atan2(20.0, 50.0)
+    along = (target[0] - here[0]) * math.cos(now) + (target[1] - here[1]) * math.sin(now)
+    assert aim == pytest.approx((here[0] + along * math.cos(now), here[1] + along * math.sin(now)), abs=1e-9)
+    robot.body.angle = heading
+    assert driver.steering.aim((here[0] - 50.0 * ahead[0], here[1] - 50.0 * ahead[1])) == pytest.approx(here, abs=1e-9)
+    # Driving somewhere: never sideways, never above top speed. (pymunk moves a body by the
+    # velocity of the frame before, so each frame's motion lies along the heading the robot had
+    # when the frame began.)
+    driver.send(push_at(math.pi / 2, 60.0))  # the top side, round the box
+    top, sideways = 0.0, 0.0
+    dt = paper_config.physics.dt
     for _ in range(120):
-        sim._frame()
-        top = max(top, robot.body.velocity.length)
-    assert top <= paper_config.physics.robot_max_speed * (1 + 1e-9) + 400 * paper_config.physics.dt
+        heading, start = robot.body.angle, robot.position
+        sim._steered_frames(1)
+        dx, dy = robot.position[0] - start[0], robot.position[1] - start[1]
+        top = max(top, math.hypot(dx, dy) / dt)
+        sideways = max(sideways, abs(-math.sin(heading) * dx + math.cos(heading) * dy) / dt)
+    assert top <= paper_config.physics.robot_max_speed * (1 + 1e-9)
+    assert top > 50.0
+    assert sideways < 0.02 * top  # (what the box lets through when the robot grazes it)

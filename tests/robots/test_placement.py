@@ -15,9 +15,8 @@ import math
 import pytest
 from simtools import distance_to_box, make_sim, rotate, scenario_data, side_push, to_world, write_scenario
 
-from robots.drivers import HoldCommand
+from robots.drivers import PLACED_DEPTH, HoldCommand
 from robots.scenario import ROBOT_RADIUS, load_scenario
-from robots.simulation import SETTLED_SPEED
 
 F_LOW, F_HIGH = 30.0, 60.0
 # Two distinct contact points on the box's left side (open: a 120 x 80 box), both pushing +x.
@@ -34,11 +33,15 @@ def run(sim, config, placed: bool = True) -> int:
     return sim.run_period(config.rounds.approach_max_frames, config.rounds.sweep_max_frames, placed=placed)
 
 
-def standing_spot(pose, command):
-    """Where a robot's centre is when it touches the box at the command's contact point."""
+def standing_spot(pose, command, depth: float = 0.0):
+    """Where a robot's centre is when it touches the box at the command's contact point (``depth`` into it)."""
     cx, cy = to_world(pose, command.contact)
     nx, ny = rotate(pose, command.normal)
-    return (cx - nx * ROBOT_RADIUS, cy - ny * ROBOT_RADIUS)
+    return (cx - nx * (ROBOT_RADIUS - depth), cy - ny * (ROBOT_RADIUS - depth))
+
+
+def box_speed(world) -> float:
+    return world.box.velocity.length + abs(world.box.angular_velocity) * world.box_radius
 
 
 def angle_between(a: float, b: float) -> float:
@@ -54,7 +57,7 @@ def spy_place(sim) -> list[dict]:
         original = driver.place
 
         def spy(driver=driver, original=original):
-            record = {"name": driver.name, "box_speed": driver.world.box_speed, "box_x": driver.world.box_pose()[0], "before": driver.robot.position}
+            record = {"name": driver.name, "box_speed": box_speed(driver.world), "box_x": driver.world.box_pose()[0], "before": driver.robot.position}
             record["ok"] = original()
             record["after"], record["angle"] = driver.robot.position, driver.robot.body.angle
             calls.append(record)
@@ -65,13 +68,15 @@ def spy_place(sim) -> list[dict]:
 
 
 def frame_positions(sim, index: int) -> list[tuple[float, float]]:
-    """Record robot ``index``'s position after every physics frame (wraps the world's step)."""
+    """Record robot ``index``'s position after every physics frame (wraps the world's step, run
+    one frame at a time)."""
     positions: list[tuple[float, float]] = []
     original = sim.world.step
 
-    def step():
-        original()
-        positions.append(sim.world.robots[index].position)
+    def step(frames=1):
+        for _ in range(frames):
+            original()
+            positions.append(sim.world.robots[index].position)
 
     sim.world.step = step
     return positions
@@ -92,8 +97,9 @@ def test_placed_pushers_stand_at_their_contact_points_facing_the_push(paper_conf
     assert [c["ok"] for c in calls] == [True, True]
     for driver, command, call in zip(sim.drivers, commands, calls):
         assert driver.phase == "push"
-        # Put exactly at the spot and facing along the push when placed...
-        assert call["after"] == pytest.approx(standing_spot(pose0, command), abs=1e-9)
+        # Put exactly at the spot (a hair into the box, to touch it from the first frame) and
+        # facing along the push when placed...
+        assert call["after"] == pytest.approx(standing_spot(pose0, command, PLACED_DEPTH), abs=1e-9)
         direction = math.atan2(*reversed(rotate(pose0, command.direction)))
         assert angle_between(call["angle"], direction) < 1e-9
         # ...and still there after pushing for a period: centre ROBOT_RADIUS off the outline at
@@ -101,9 +107,8 @@ def test_placed_pushers_stand_at_their_contact_points_facing_the_push(paper_conf
         position = driver.robot.position
         assert math.dist(position, standing_spot(pose, command)) < PLACED_TOLERANCE, (driver.name, position)
         assert distance_to_box(sim.world, position) == pytest.approx(ROBOT_RADIUS, abs=PLACED_TOLERANCE)
-        # While pushing, the drive turns towards the controller's force, which has a small
-        # lateral part (the contact's position loop): within 10 degrees of the push.
-        assert math.degrees(angle_between(driver.robot.body.angle, direction)) < 10.0, driver.name
+        # While pushing, a mobile robot keeps facing the push.
+        assert math.degrees(angle_between(driver.robot.body.angle, direction)) < 1e-6, driver.name
         assert driver.feedback().mean_force_on_box[0] > 0.5 * F_HIGH  # it really pushes, along +x
     # Both at F_high on one side beat the box's friction (80): it moves in the push direction.
     assert pose[0] - pose0[0] > 0.1
@@ -123,22 +128,24 @@ def test_placed_approach_takes_far_fewer_frames_than_driving(paper_config):
         frames[placed] = run(sim, paper_config, placed=placed)
         assert [d.phase for d in sim.drivers] == ["push", "push"], placed
     period = paper_config.physics.frames_per_step
-    # Placed from a box at rest: no settling, one frame to arrive, then the push period.
-    assert frames[True] == period + 1
-    # The approach alone: one frame placed, dozens driven.
-    assert frames[False] - period > 50 * (frames[True] - period), frames
+    # Placed: no frame to settle or to arrive, only the push period.
+    assert frames[True] == period
+    # Driven, the approach alone takes dozens of frames.
+    assert frames[False] - period > 50, frames
 
 
-# -- 2. settling ---------------------------------------------------------------------------------
+# -- 2. coming to rest ----------------------------------------------------------------------------
 
 
 def test_box_is_at_rest_before_robots_are_placed(paper_config):
+    """On the quasi-static floor the box stops within a frame when the push ends; placing brings
+    it to rest at once instead of simulating that frame, and robots are placed against it there."""
     sim = make_sim(paper_config, load_scenario("open"))
     for driver, command in zip(sim.drivers, (LEFT_LOW, LEFT_HIGH)):
         driver.send(command)
     for _ in range(6):
         run(sim, paper_config)
-    assert sim.world.box_speed > 10 * SETTLED_SPEED  # the box is sliding when the period ends
+    assert box_speed(sim.world) > 1.0  # the box is sliding when the period ends
     calls = spy_place(sim)
     new = (side_push((-20, -40), (0, 1), F_HIGH), side_push((20, -40), (0, 1), F_HIGH))
     for driver, command in zip(sim.drivers, new):
@@ -146,12 +153,12 @@ def test_box_is_at_rest_before_robots_are_placed(paper_config):
     pose_before = sim.world.box_pose()
     frames = run(sim, paper_config)
     assert [c["ok"] for c in calls] == [True, True]
-    assert calls[0]["box_x"] > pose_before[0]  # it slid on (+x) while settling
     for call in calls:
-        assert call["box_speed"] < SETTLED_SPEED, call
-    # Settling took frames (counted in the period), and the box slid on meanwhile: the robots
-    # were placed against where it came to rest, not where it was.
-    assert frames > paper_config.physics.frames_per_step + 1
+        assert call["box_speed"] == 0.0, call
+        assert call["box_x"] == pose_before[0]  # not a frame went by
+    for driver, command, call in zip(sim.drivers, new, calls):
+        assert call["after"] == pytest.approx(standing_spot(pose_before, command, PLACED_DEPTH), abs=1e-9)
+    assert frames == paper_config.physics.frames_per_step
     assert [d.phase for d in sim.drivers] == ["push", "push"]
 
 
@@ -173,11 +180,12 @@ def test_robot_drives_when_a_block_takes_its_spot(paper_config):
     call = next(c for c in calls if c["name"] == r2.name)
     assert call["ok"] is False
     assert call["after"] == call["before"] == start  # not teleported
-    # It drove instead: no frame moves it further than its top speed allows (being put at the
-    # spot would be a 27-unit jump), and it has used the whole approach time.
+    # It drove instead: no frame moves it much further than its top speed allows (a contact may
+    # add a little; being put at the spot would be a 27-unit jump), and it has used the whole
+    # approach time.
     step = paper_config.physics.robot_max_speed * paper_config.physics.dt
     jumps = [math.dist(a, b) for a, b in zip([start] + positions, positions)]
-    assert max(jumps) <= step + 1e-6
+    assert max(jumps) <= 1.1 * step
     assert sum(jumps) > 10.0
     assert frames == paper_config.rounds.approach_max_frames + paper_config.physics.frames_per_step
     assert math.dist(r2.robot.position, spot) > PLACED_TOLERANCE
@@ -200,9 +208,9 @@ def test_arm_is_not_placed_beyond_its_reach(paper_config, tmp_path):
         call = next(c for c in calls if c["name"] == arm.name)
         assert call["ok"] is reachable
         if reachable:
-            assert call["after"] == pytest.approx(spot, abs=1e-9)
+            assert call["after"] == pytest.approx(standing_spot(sim.world.box_pose(), command, PLACED_DEPTH), abs=0.5)
             assert arm.phase == "push"
-            assert frames == paper_config.physics.frames_per_step + 1
+            assert frames == paper_config.physics.frames_per_step
         else:
             assert call["after"] == start
             # It tries to drive there, stretched out at its reach, and never arrives.

@@ -428,11 +428,11 @@ def test_two_robots_at_f_high_slide_the_box_at_the_friction_limited_speed(paper_
     for _ in range(8):
         sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames)
     speed = (sim.world.box_pose()[0] - x0) / (8 * paper_config.physics.frames_per_step * paper_config.physics.dt)
-    # (2 * 60 - 80) / (m * drag), drag = -ln(floor_damping): about 7.9 units/s. Without Coulomb
-    # friction it would be about 24.
+    # The quasi-static floor: (2 * 60 - 80) / box_drag (the force loop makes up for the robots'
+    # own drag). Without Coulomb friction it would be three times as fast.
     p = paper_config.physics
-    expected = (2 * 60 - p.box_friction_force) / (p.box_mass * -math.log(p.floor_damping))
-    assert speed == pytest.approx(expected, rel=0.2)
+    expected = (2 * 60 - p.box_friction_force) / p.box_drag
+    assert speed == pytest.approx(expected, rel=0.02)
 
 
 @pytest.mark.parametrize("what", ["box", "block"])
