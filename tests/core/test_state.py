@@ -151,7 +151,8 @@ def evolving_worlds(seed, steps=150):
         elif event < 0.2 and obstacles:
             obstacles.pop(int(rng.integers(len(obstacles))))
         if grid:
-            box = Box(float(rng.integers(10, 86) * 10), float(rng.integers(10, 61) * 10), float(rng.choice([0.0, math.pi / 2])), 120.0, 80.0)
+            x, y = float(rng.integers(10, 86) * 10), float(rng.integers(10, 61) * 10)
+            box = Box(x, y, float(rng.choice([0.0, math.pi / 2])), 120.0, 80.0)
         else:
             box = Box(rng.uniform(60, 890), rng.uniform(60, 640), rng.uniform(-3, 3), 120.0, 80.0)
         yield WorldView(*ARENA, box, float(rng.uniform(0, 950)), float(rng.uniform(0, 700)), tuple(obstacles))
