@@ -2,6 +2,9 @@
 
     python bench/bench_core.py [--config FILE] [--seconds S]
 
+Times are CPU time of this process (time.process_time), so other work on the machine
+disturbs them less than it would wall-clock time.
+
 A sequential decision is one select (both robots, Boltzmann with exclusion) plus one
 eq. 1 update and the tau step. The states follow a random walk over a few hundred
 states that moves on every tenth step on average, as the box's state does in a round.
@@ -35,8 +38,8 @@ def bench_decisions(config, seconds: float) -> dict:
     states = states.tolist()
     removable = (rng.random(1 << 16) < 0.05).tolist()
     rewards = rng.normal(0.0, 1.0, 1 << 16).tolist()
-    done, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
+    done, start = 0, time.process_time()
+    while time.process_time() - start < seconds:
         for k in range(1000):
             i = (done + k) & 0xFFFF
             s, s2 = states[i], states[(i + 1) & 0xFFFF]
@@ -44,20 +47,20 @@ def bench_decisions(config, seconds: float) -> dict:
             learner.update(s, joint, rewards[i], s2, removable[(i + 1) & 0xFFFF])
             learner.end_step()
         done += 1000
-    elapsed = time.perf_counter() - start
+    elapsed = time.process_time() - start
     return {"decisions_per_s": done / elapsed, "us_per_decision": 1e6 * elapsed / done, "states_visited": len(learner.tables[0])}
 
 
 def bench_ga(config, seconds: float) -> dict:
     ga = GeneticSearch(config.ga, len(ROBOTS), 120, 80)
     rng = np.random.default_rng(2)
-    done, generations, start = 0, 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
+    done, generations, start = 0, 0, time.process_time()
+    while time.process_time() - start < seconds:
         goal = float(rng.uniform(-math.pi, math.pi))
         result = ga.search(rng, goal_angle=goal, obstacle_angle=goal + 2.0, sweep_ok=False)
         done += 1
         generations += result.generations
-    elapsed = time.perf_counter() - start
+    elapsed = time.process_time() - start
     return {
         "ga_searches_per_s": done / elapsed,
         "us_per_ga_search": 1e6 * elapsed / done,
@@ -68,7 +71,7 @@ def bench_ga(config, seconds: float) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", default=str(DEFAULT_CONFIG))
-    parser.add_argument("--seconds", type=float, default=3.0, help="time spent on each measurement")
+    parser.add_argument("--seconds", type=float, default=3.0, help="CPU time spent on each measurement")
     args = parser.parse_args()
     config = load_lab_config(args.config)
     print(json.dumps({**bench_decisions(config, args.seconds), **bench_ga(config, args.seconds)}, indent=2))

@@ -3,11 +3,13 @@
 A strategy is (alpha_1, beta_1, F_1, ..., alpha_n, beta_n, F_n) with continuous genes,
 plus the special sweep individual, which holds slot 0 of every generation.
 
-The population is tiny (p = 10) and a search runs up to 30 generations, so the cost is
-per-operation overhead, not arithmetic: the search works on plain Python floats, draws
-all its random numbers in one block, carries each member's fitness along instead of
-recomputing it, and keeps each robot's contact point and force vector with its genes so
-that only what crossover or mutation changed is computed again.
+A push strategy is held as one ``RobotPush`` per robot: the robot's three genes with the
+contact point and force vector they give, so fitness needs no trigonometry and crossover
+and mutation rebuild only the robot whose genes they change. The population is tiny
+(p = 10), so the search works on plain Python floats (numpy's cost per call would outweigh
+its arithmetic) and each generation draws its random numbers in one block. A RobotPush is
+a plain tuple read by unpacking into its field names: as a NamedTuple (a tuple subclass,
+built through a Python-level constructor) it made the whole search about 15% slower.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from __future__ import annotations
 import bisect
 import itertools
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,8 +26,13 @@ from core.actions import contact_point
 from core.schema import ConfigError, bounded
 
 SWEEP_SLOT = 0
-# A robot's part of a strategy: its genes, then its contact point and force in the box frame.
-RobotPush = tuple[float, float, float, float, float, float, float]  # alpha, beta, F, px, py, fx, fy
+# One robot's part of a push strategy, box frame: its genes alpha (where the ray from the box
+# centre meets the outline), beta (turn of the force off the inward normal) and F, then its
+# contact point (px, py) and force vector (fx, fy).
+RobotPush = tuple[float, float, float, float, float, float, float]  # alpha, beta, force, px, py, fx, fy
+Strategy = tuple[RobotPush, ...]  # one RobotPush per robot
+SWEEP: Strategy = ()  # the sweep individual has no genes
+N_GENES = 3  # per robot: alpha, beta, force, the first three entries of its RobotPush
 
 
 @dataclass(frozen=True)
@@ -106,58 +113,75 @@ class FitnessModel:
         self.force_scale = n_robots * config.force_max
         self.torque_max = n_robots * config.force_max * 0.5 * math.hypot(box_width, box_height)
         self.area_max = box_width * box_height / (4.0 if n_robots == 2 else 1.0)
+        self.area = {1: _no_area, 2: _triangle_with_centre}.get(n_robots, _polygon_around_box)
 
     def robot(self, alpha: float, beta: float, force: float) -> RobotPush:
         """A robot's genes with its contact point and force vector (inward normal turned by beta)."""
         px, py, nx, ny = contact_point(alpha, self.box_width, self.box_height)
-        cb, sb = math.cos(beta), math.sin(beta)
-        return (alpha, beta, force, px, py, force * (nx * cb - ny * sb), force * (nx * sb + ny * cb))
+        fc, fs = force * math.cos(beta), force * math.sin(beta)
+        return (alpha, beta, force, px, py, nx * fc - ny * fs, nx * fs + ny * fc)
 
-    def push_fitness(self, robots: Sequence[RobotPush], goal_angle: float, obstacle_angle: float | None) -> float:
+    def push_fitness(self, robots: Strategy, goal_angle: float, obstacle_angle: float | None) -> float:
         """M of eq. 5 for one push strategy; angles in the box frame."""
-        return self._push_fitness(robots, math.cos(goal_angle), math.sin(goal_angle), _direction(obstacle_angle))
+        return self.scorer(goal_angle, obstacle_angle)(robots)
 
-    def _push_fitness(self, robots: Sequence[RobotPush], goal_c: float, goal_s: float, obstacle) -> float:
-        fx = fy = torque = 0.0
-        for r in robots:
-            fx += r[5]
-            fy += r[6]
-            torque += r[3] * r[6] - r[4] * r[5]
-        net = math.hypot(fx, fy)
-        t_goal, t_obstacle = 0.0, 1.0
-        if net > 1e-9:
-            t_goal = (1.0 + (fx * goal_c + fy * goal_s) / net) ** 2 / 4.0
-            if obstacle is not None:
-                d = (1.0 + (fx * obstacle[0] + fy * obstacle[1]) / net) ** 2
-                t_obstacle = 1.0 if d <= 1.0 else 1.0 / d
-        g = abs(torque) / self.torque_max
-        floor = self.config.torque_floor
-        t_torque = 1.0 if g <= floor else floor / g
+    def scorer(self, goal_angle: float, obstacle_angle: float | None) -> Callable[[Strategy], float]:
+        """M of eq. 5 as a function of the push strategy, for one goal and closest obstacle.
+
+        Angles in the box frame; ``obstacle_angle`` is None when no obstacle is detected. A
+        search scores a few hundred strategies for the same state, hence the closure.
+        """
+        gx, gy = math.cos(goal_angle), math.sin(goal_angle)
+        sees_obstacle = obstacle_angle is not None
+        ox, oy = (math.cos(obstacle_angle), math.sin(obstacle_angle)) if sees_obstacle else (0.0, 0.0)
         k1, k2, k3, k4, k5 = self.k
-        return (
-            k1 * net / self.force_scale
-            + k2 * t_goal
-            + k3 * t_torque
-            + k4 * self._area(robots) / self.area_max
-            + k5 * t_obstacle
-        )
+        force_scale, torque_max, area_max = self.force_scale, self.torque_max, self.area_max
+        floor, area = self.config.torque_floor, self.area
 
-    def _area(self, robots: Sequence[RobotPush]) -> float:
-        if self.n == 2:
-            (_, _, _, x0, y0, _, _), (_, _, _, x1, y1, _, _) = robots
-            return 0.5 * abs(x0 * y1 - y0 * x1)
-        if self.n == 1:
-            return 0.0
-        ring = sorted(robots, key=lambda r: r[0] % (2 * math.pi))
-        return 0.5 * abs(sum(a[3] * b[4] - b[3] * a[4] for a, b in zip(ring, ring[1:] + ring[:1])))
+        def push_fitness(robots: Strategy) -> float:
+            fx = fy = torque = 0.0
+            for _, _, _, px, py, robot_fx, robot_fy in robots:
+                fx += robot_fx
+                fy += robot_fy
+                torque += px * robot_fy - py * robot_fx
+            net = math.hypot(fx, fy)
+            t_goal, t_obstacle = 0.0, 1.0
+            if net > 1e-9:
+                t_goal = (1.0 + (fx * gx + fy * gy) / net) ** 2 / 4.0  # (1 + cos th)^2 / 4
+                if sees_obstacle:
+                    d = (1.0 + (fx * ox + fy * oy) / net) ** 2  # (1 + cos t)^2
+                    t_obstacle = 1.0 if d <= 1.0 else 1.0 / d
+            g = abs(torque) / torque_max
+            t_torque = 1.0 if g <= floor else floor / g
+            return (
+                k1 * net / force_scale
+                + k2 * t_goal
+                + k3 * t_torque
+                + k4 * area(robots) / area_max
+                + k5 * t_obstacle
+            )
+
+        return push_fitness
 
     def sweep_fitness(self, sweep_ok: bool) -> float:
         """Eq. 4 for the sweep individual: C when a removable obstacle is in the path, else 0."""
         return self.config.sweep_fitness if sweep_ok else 0.0
 
 
-def _direction(angle: float | None) -> tuple[float, float] | None:
-    return None if angle is None else (math.cos(angle), math.sin(angle))
+def _triangle_with_centre(robots: Strategy) -> float:
+    """S for two robots: the triangle of their contact points and the box centre."""
+    (_, _, _, x0, y0, _, _), (_, _, _, x1, y1, _, _) = robots
+    return 0.5 * abs(x0 * y1 - y0 * x1)
+
+
+def _polygon_around_box(robots: Strategy) -> float:
+    """S for three or more robots: the polygon of their contact points taken around the box."""
+    ring = sorted((alpha % (2 * math.pi), px, py) for alpha, _, _, px, py, _, _ in robots)
+    return 0.5 * abs(sum(x0 * y1 - x1 * y0 for (_, x0, y0), (_, x1, y1) in zip(ring, ring[1:] + ring[:1])))
+
+
+def _no_area(robots: Strategy) -> float:
+    return 0.0
 
 
 class GeneticSearch:
@@ -166,14 +190,16 @@ class GeneticSearch:
     def __init__(self, config: GAConfig, n_robots: int, box_width: float, box_height: float):
         self.config = config
         self.n = n_robots
+        self.n_genes = N_GENES * n_robots
         self.fitness = FitnessModel(config, n_robots, box_width, box_height)
         beta_max = math.radians(config.beta_max_deg)
+        # Gene c of a robot (alpha, beta, F) lies in [low[c], low[c] + span[c]).
         self.low = (-math.pi, -beta_max, config.force_min)
         self.span = (2 * math.pi, 2 * beta_max, config.force_max - config.force_min)
         p = config.population
+        self.n_kept = config.n_kept - 1  # push members kept by eq. 3, besides the sweep individual
+        self.n_pairs = config.n_pairs
         self.n_mutated = min(int(round(config.mutation_rate * p)), p - 1)
-        per_generation = (config.n_kept - 1) + 3 * config.n_pairs + 3 * self.n_mutated
-        self._draws = (p - 1) * n_robots * 3 + (config.max_generations - 1) * per_generation
 
     def search(
         self,
@@ -189,59 +215,85 @@ class GeneticSearch:
         ``seed_genes``, RL's proposal as (alpha, beta, F) per robot, replaces the worst random
         member of generation 1 (SPEC 6: RL feeds GA).
         """
-        cfg, n, model = self.config, self.n, self.fitness
-        p, kept, pairs, n_genes, n_mutated = cfg.population, cfg.n_kept, cfg.n_pairs, 3 * n, self.n_mutated
-        low, span, make = self.low, self.span, model.robot
-        gc, gs, obstacle = math.cos(goal_angle), math.sin(goal_angle), _direction(obstacle_angle)
-        push_fitness = model._push_fitness
-        u = iter(rng.random(self._draws).tolist())
-        pop = [()] + [
-            tuple(make(*(low[c] + span[c] * next(u) for c in range(3))) for _ in range(n)) for _ in range(p - 1)
-        ]
-        fit = [model.sweep_fitness(sweep_ok)] + [push_fitness(ind, gc, gs, obstacle) for ind in pop[1:]]
+        cfg, model, p = self.config, self.fitness, self.config.population
+        n_genes, n_kept, n_pairs, n_mutated = self.n_genes, self.n_kept, self.n_pairs, self.n_mutated
+        low, span, robot = self.low, self.span, model.robot
+        push_fitness = model.scorer(goal_angle, obstacle_angle)
+
+        # Generation 1: the sweep individual, then p - 1 strategies with every gene uniform in its range.
+        initial = rng.random((p - 1, self.n, N_GENES)) * span + low
+        population = [SWEEP] + [tuple(itertools.starmap(robot, member)) for member in initial.tolist()]
+        fitness = [model.sweep_fitness(sweep_ok)] + [push_fitness(s) for s in population[1:]]
         if seed_genes is not None:
-            worst = min(range(1, p), key=fit.__getitem__)
-            pop[worst] = tuple(make(*genes) for genes in seed_genes)
-            fit[worst] = push_fitness(pop[worst], gc, gs, obstacle)
-        history = [fit]
-        while max(fit) < cfg.fitness_threshold and len(history) < cfg.max_generations:
-            # The sweep individual keeps slot 0; when the loop runs its fitness is 0 (C reaches
-            # the threshold), so drawing over the push members alone is eq. 3 over all of them.
-            picks = [1 + i for i in proportional_picks(fit[1:], (next(u) for _ in range(kept - 1 + 2 * pairs)))]
-            new_pop = [pop[0]] + [pop[i] for i in picks[: kept - 1]]
-            new_fit = [fit[0]] + [fit[i] for i in picks[: kept - 1]]
-            for j in range(kept - 1, kept - 1 + 2 * pairs, 2):
-                mother, father = pop[picks[j]], pop[picks[j + 1]]
-                cut = 1 + int(next(u) * (n_genes - 1))
-                new_pop += (_crossover(mother, father, cut, make), _crossover(father, mother, cut, make))
-                new_fit += (-1.0, -1.0)  # evaluated below, after mutation
-            # Mutation: a fraction m of the push members (distinct, by a partial shuffle) each get
-            # one gene drawn anew.
-            slots = list(range(1, p))
-            for j in range(n_mutated):
-                k = j + int(next(u) * (p - 1 - j))
-                slots[j], slots[k] = slots[k], slots[j]
-                slot = slots[j]
-                robot, c = divmod(int(next(u) * n_genes), 3)
-                member = new_pop[slot]
-                genes = list(member[robot][:3])
-                genes[c] = low[c] + span[c] * next(u)
-                new_pop[slot] = member[:robot] + (make(*genes),) + member[robot + 1 :]
-                new_fit[slot] = -1.0
-            for slot in range(1, p):
-                if new_fit[slot] < 0.0:
-                    new_fit[slot] = push_fitness(new_pop[slot], gc, gs, obstacle)
-            pop, fit = new_pop, new_fit
-            history.append(fit)
-        best = max(range(p), key=fit.__getitem__)
-        genes = np.array([r[:3] for r in pop[best]]) if best != SWEEP_SLOT else np.zeros((n, 3))
+            worst = min(range(1, p), key=fitness.__getitem__)
+            population[worst] = tuple(itertools.starmap(robot, seed_genes))
+            fitness[worst] = push_fitness(population[worst])
+        history = [fitness]
+
+        n_picks = n_kept + 2 * n_pairs
+        while max(fitness) < cfg.fitness_threshold and len(history) < cfg.max_generations:
+            # This generation's uniform numbers: the eq. 3 picks, one crossover cut per pair,
+            # then (member, gene, new value) for each mutation.
+            u = rng.random(n_picks + n_pairs + 3 * n_mutated).tolist()
+            u_picks, u_cuts, u_mutations = u[:n_picks], u[n_picks : n_picks + n_pairs], u[n_picks + n_pairs :]
+
+            # Eq. 3 over the push members: first the kept ones, then the parents. When the loop
+            # runs, the sweep individual's fitness is 0 (C reaches the threshold), so this is
+            # eq. 3 over the whole population.
+            picks = [1 + i for i in proportional_picks(fitness[1:], u_picks)]
+            kept, parents = picks[:n_kept], picks[n_kept:]
+            children = [population[SWEEP_SLOT]] + [population[i] for i in kept]
+            known = [fitness[SWEEP_SLOT]] + [fitness[i] for i in kept]  # None: not evaluated yet
+
+            # Crossover: each pair of parents gives two children, cut at the same gene 1 .. 3n - 1.
+            for k, u_cut in enumerate(u_cuts):
+                mother, father = population[parents[2 * k]], population[parents[2 * k + 1]]
+                cut = 1 + int(u_cut * (n_genes - 1))
+                children += (self._crossover(mother, father, cut), self._crossover(father, mother, cut))
+                known += (None, None)
+
+            # Mutation: a fraction m of the push members, drawn without repeats, each get one gene
+            # drawn anew in its range; only the robot owning that gene is rebuilt.
+            unmutated = list(range(1, p))
+            for k in range(0, 3 * n_mutated, 3):
+                u_member, u_gene, u_value = u_mutations[k : k + 3]
+                slot = unmutated.pop(int(u_member * len(unmutated)))
+                i, c = divmod(int(u_gene * n_genes), N_GENES)  # robot i, its gene c
+                robots = list(children[slot])
+                genes = list(robots[i][:N_GENES])
+                genes[c] = low[c] + span[c] * u_value
+                robots[i] = robot(*genes)
+                children[slot] = tuple(robots)
+                known[slot] = None
+
+            # Eqs. 4-5 for the new members only; the others carry their fitness over.
+            population = children
+            fitness = [push_fitness(s) if f is None else f for s, f in zip(children, known)]
+            history.append(fitness)
+
+        best = max(range(p), key=fitness.__getitem__)
+        if best == SWEEP_SLOT:
+            genes = np.zeros((self.n, N_GENES))
+        else:
+            genes = np.array([r[:N_GENES] for r in population[best]])
         return SearchResult(
             sweep=best == SWEEP_SLOT,
             genes=genes,
-            fitness=fit[best],
+            fitness=fitness[best],
             generations=len(history),
             history=np.array(history),
         )
+
+    def _crossover(self, first: Strategy, second: Strategy, cut: int) -> Strategy:
+        """One-point crossover: the genes of ``first`` before gene ``cut``, those of ``second`` from it on.
+
+        Robots on either side of the cut are reused whole; only a robot split by it is rebuilt.
+        """
+        i, c = divmod(cut, N_GENES)
+        if c == 0:
+            return first[:i] + second[i:]
+        split = self.fitness.robot(*first[i][:c], *second[i][c:N_GENES])
+        return first[:i] + (split,) + second[i + 1 :]
 
 
 def proportional_picks(fitness: Sequence[float], uniforms: Iterable[float]) -> list[int]:
@@ -253,15 +305,5 @@ def proportional_picks(fitness: Sequence[float], uniforms: Iterable[float]) -> l
     total = cumulative[-1]
     if total <= 0.0:
         cumulative, total = list(range(1, len(fitness) + 1)), float(len(fitness))
-    last = len(fitness) - 1
-    return [min(bisect.bisect_right(cumulative, u * total), last) for u in uniforms]
-
-
-def _crossover(first: tuple, second: tuple, cut: int, make) -> tuple:
-    """One-point crossover of two gene vectors at gene ``cut``; a robot split by the cut is rebuilt."""
-    robot, c = divmod(cut, 3)
-    head, tail = first[:robot], second[robot + (c > 0) :]
-    if c == 0:
-        return head + tail
-    mixed = first[robot][:c] + second[robot][c:3]
-    return head + (make(*mixed),) + tail
+    last = len(fitness) - 1  # u * total may round up to total
+    return [bisect.bisect_right(cumulative, u * total, 0, last) for u in uniforms]

@@ -88,7 +88,7 @@ def test_polygon_area_for_three_robots(paper_config):
     model = FitnessModel(paper_config.ga, 3, 120.0, 80.0)
     corners = [math.atan2(40, 60), math.atan2(40, -60), math.atan2(-40, -60)]
     strategy = robots(model, *[(a, 0.0, 30.0) for a in corners])
-    assert model._area(strategy) == pytest.approx(0.5 * 120 * 80)
+    assert model.area(strategy) == pytest.approx(0.5 * 120 * 80)
 
 
 @pytest.fixture
@@ -139,3 +139,24 @@ def test_same_rng_same_search(ga):
     a = ga.search(np.random.default_rng(8), goal_angle=1.0, obstacle_angle=-1.0, sweep_ok=False)
     b = ga.search(np.random.default_rng(8), goal_angle=1.0, obstacle_angle=-1.0, sweep_ok=False)
     assert np.array_equal(a.history, b.history) and np.array_equal(a.genes, b.genes)
+
+
+@pytest.mark.parametrize("cut", range(1, 6))
+def test_one_point_crossover_over_the_six_genes(ga, cut):
+    mother = tuple(robots(ga.fitness, (0.1, 0.2, 31.0), (1.1, -0.3, 41.0)))
+    father = tuple(robots(ga.fitness, (-2.0, 0.4, 52.0), (2.5, -0.1, 58.0)))
+    child = ga._crossover(mother, father, cut)
+    flat = [g for r in child for g in r[:3]]
+    assert flat == [g for r in mother for g in r[:3]][:cut] + [g for r in father for g in r[:3]][cut:]
+    assert list(child) == robots(ga.fitness, *(r[:3] for r in child))  # contact points and forces follow the genes
+
+
+def test_without_mutation_the_kept_members_carry_their_fitness(paper_config):
+    config = dataclasses.replace(paper_config.ga, mutation_rate=0.0, fitness_threshold=2.0, max_generations=12)
+    history = GeneticSearch(config, 2, 120.0, 80.0).search(
+        np.random.default_rng(6), goal_angle=0.5, obstacle_angle=None, sweep_ok=False
+    ).history
+    kept = config.n_kept  # slots 0 .. kept - 1: the sweep individual, then eq. 3 picks
+    for before, after in zip(history, history[1:]):
+        assert set(after[1:kept]) <= set(before[1:])
+    assert len({tuple(h) for h in history}) > 1  # crossover keeps making new members
