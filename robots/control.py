@@ -153,14 +153,18 @@ class HybridServo:
         self.force_command = 0.0
         self.direction: tuple[float, float] = (1.0, 0.0)
         self._frame_start: tuple | None = None
+        self.pivot.max_bias = max_speed  # holding and pushing alike
+        self._pushing: bool | None = None  # the servo's mode, None before the first
         self.hold(tuple(body.position))
 
     def hold(self, point: tuple[float, float]) -> None:
         """Position control in every direction (Lambda = I) towards ``point``."""
         pivot = self.pivot
         pivot.anchor_a = point
-        pivot.max_force, pivot.max_bias, pivot.error_bias = self.max_force, self.max_speed, self._error_bias
-        self.groove.max_force = 0.0
+        if self._pushing is not False:  # (pymunk's setters are slow: only what changes is set)
+            self._pushing = False
+            pivot.max_force, pivot.error_bias = self.max_force, self._error_bias
+            self.groove.max_force = 0.0
 
     def push(self, direction: tuple[float, float], line_point: tuple[float, float], force: float, aim: tuple[float, float]) -> None:
         """Force ``force`` along ``direction`` (Lambda'), position held on the push line through
@@ -176,7 +180,10 @@ class HybridServo:
         self.force_command = min(max(force, 0.0), self.max_force)
         pivot = self.pivot
         pivot.anchor_a = aim
-        pivot.max_force, pivot.max_bias, pivot.error_bias = self.force_command, self.max_speed, self._push_error_bias
+        pivot.max_force = self.force_command
+        if not self._pushing:
+            self._pushing = True
+            pivot.error_bias = self._push_error_bias
         groove = self.groove
         px, py = line_point
         groove.groove_a, groove.groove_b = (px - dx * FAR, py - dy * FAR), (px + dx * FAR, py + dy * FAR)

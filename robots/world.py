@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pymunk
+from pymunk._chipmunk import lib as cp
 
 from core.schema import ConfigError, bounded
 from core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Box, Obstacle, WorldView
@@ -361,7 +362,7 @@ class SimWorld:
     def bring_to_rest(self) -> None:
         """Every body stops where it is. On the quasi-static floor that is what the next frame
         without pushes would do; doing it at once saves simulating it."""
-        for body in self.space.bodies:
+        for body in [self.box] + [r.body for r in self.robots] + [o.body for o in self._obstacles.values() if o.kind == REMOVABLE]:
             body.velocity = (0.0, 0.0)
             body.angular_velocity = 0.0
 
@@ -395,9 +396,14 @@ class SimWorld:
         """``frames`` physics frames. No Python runs inside them: the robots' controllers are
         pymunk constraints (robots/control.py)."""
         raise_held()
-        space_step, dt = self.space.step, self.physics.dt
-        for _ in range(frames):
-            space_step(dt)
+        space, dt = self.space, self.physics.dt
+        space.step(dt)
+        # The other frames straight into Chipmunk: nothing is added or removed in between and no
+        # callback runs, so pymunk's bookkeeping around each step (a couple of microseconds, as
+        # much as the frame itself) has nothing to do.
+        cp_step, handle = cp.cpSpaceStep, space._space
+        for _ in range(frames - 1):
+            cp_step(handle, dt)
         self.frames += frames
         self.time += frames * dt
         self.box_state = self.box_pose()
