@@ -107,18 +107,14 @@ def _wall_outline(width: float, height: float, spacing: float) -> np.ndarray:
     return pts
 
 
-# Outline points, their owners, and the rows of each removable block (by its index in the view).
-_Cloud = tuple[np.ndarray, np.ndarray, tuple[tuple[int, slice], ...]]
-
-
 class StateEncoder:
     """Encodes a ``WorldView`` as the discrete state of SPEC 2."""
 
     def __init__(self, config: StateConfig):
         self.config = config
         self.sector_width = TWO_PI / config.n_sectors
-        self._cloud_key: tuple | None = None
-        self._cloud: _Cloud | None = None
+        self._static_key: tuple | None = None
+        self._static: tuple[np.ndarray, np.ndarray] = (np.empty(0), np.empty((0, 2)))
 
     def encode(self, view: WorldView) -> Observation:
         cfg = self.config
@@ -129,32 +125,29 @@ class StateEncoder:
         goal_angle = math.atan2(-sin_a * gx + cos_a * gy, cos_a * gx + sin_a * gy)
         t_bin = theta_bin(goal_angle, cfg.n_theta)
 
-        points, owners = self._points(view)
+        # Cheap cut before the exact test: nothing beyond half-diagonal + range counts.
+        reach = box.half_diagonal + cfg.detection_range
+        rel, owners = self._points_near(view, reach)
         code, removable_ids, nearest = 0, (), None
-        if len(points):
-            rel = points - (box.x, box.y)
-            # Cheap cut before the exact test: nothing beyond half-diagonal + range counts.
-            reach = box.half_diagonal + cfg.detection_range
-            near = (np.abs(rel[:, 0]) <= reach) & (np.abs(rel[:, 1]) <= reach)
-            rel, owners = rel[near], owners[near]
-            local_x = cos_a * rel[:, 0] + sin_a * rel[:, 1]
-            local_y = -sin_a * rel[:, 0] + cos_a * rel[:, 1]
+        if len(rel):
+            # Into the box frame: rows (x, y) times the rotation by minus the box angle.
+            local = rel @ np.array([[cos_a, -sin_a], [sin_a, cos_a]])
             if cfg.measured_from == "outline":
-                dx = np.maximum(np.abs(local_x) - 0.5 * box.width, 0.0)
-                dy = np.maximum(np.abs(local_y) - 0.5 * box.height, 0.0)
-                dist = np.hypot(dx, dy)
+                outside = np.maximum(np.abs(local) - (0.5 * box.width, 0.5 * box.height), 0.0)
+                dist = np.hypot(outside[:, 0], outside[:, 1])
             else:
-                dist = np.hypot(local_x, local_y)
-            seen = dist <= cfg.detection_range
-            if seen.any():
-                lx, ly, dist, owners_seen, rel_seen = local_x[seen], local_y[seen], dist[seen], owners[seen], rel[seen]
-                angles = np.arctan2(ly, lx) % TWO_PI
+                dist = np.hypot(local[:, 0], local[:, 1])
+            seen = np.flatnonzero(dist <= cfg.detection_range)
+            if len(seen):
+                local, dist, owners, rel = local[seen], dist[seen], owners[seen], rel[seen]
+                angles = np.arctan2(local[:, 1], local[:, 0]) % TWO_PI
                 sectors = np.minimum((angles / self.sector_width).astype(np.int64), cfg.n_sectors - 1)
-                code = int(np.bitwise_or.reduce(np.left_shift(1, np.unique(sectors))))
+                code = int(np.bitwise_or.reduce(np.left_shift(1, sectors)))
                 closest = int(np.argmin(dist))
-                nearest = (float(rel_seen[closest, 0]), float(rel_seen[closest, 1]))
-                towards_goal = rel_seen @ np.array([gx, gy]) > 0.0
-                removable_ids = tuple(int(i) for i in np.unique(owners_seen[towards_goal]) if i >= 0)
+                nearest = (float(rel[closest, 0]), float(rel[closest, 1]))
+                if owners.max() >= 0:  # a removable block is seen: is it towards the goal?
+                    towards_goal = rel @ np.array([gx, gy]) > 0.0
+                    removable_ids = tuple(int(i) for i in np.unique(owners[towards_goal]) if i >= 0)
         return Observation(
             index=t_bin * 2**cfg.n_sectors + code,
             theta_bin=t_bin,
@@ -165,50 +158,43 @@ class StateEncoder:
             nearest_obstacle=nearest,
         )
 
-    def _points(self, view: WorldView) -> tuple[np.ndarray, np.ndarray]:
-        """Outline points of every obstacle in the view's order, then the walls, with the removable owner's id, or -1.
+    def _points_near(self, view: WorldView, reach: float) -> tuple[np.ndarray, np.ndarray]:
+        """Outline points within ``reach`` of the box centre along both axes, relative to the
+        centre, with the removable owner's id (-1: fixed obstacles and walls).
 
-        The order decides which point is the nearest when several are equally near. Walls and
-        fixed obstacles do not move within a round, so the cloud is kept from call to call while
-        its layout holds (the same arena, the same fixed obstacles at the same places, the same
-        removable blocks in the same order and sizes) and only the blocks' rows are rewritten in
-        place; an operator adding, removing or moving a fixed obstacle, or adding or removing a
-        block, has it built anew. The arrays are the encoder's own: read them before the next call.
+        The removable blocks come first, in the view's order, then the walls and fixed
+        obstacles sorted by x. Those do not move within a round, so they are kept from call to
+        call, sorted, and only the slice of them within reach in x is looked at; an operator
+        adding, removing or moving a fixed obstacle has them built anew. Among points equally
+        near the box, the nearest obstacle is the first of them in this order.
         """
-        key = (view.arena_width, view.arena_height, tuple(_layout_key(o) for o in view.obstacles))
-        if key != self._cloud_key:
-            self._cloud_key, self._cloud = key, self._build_cloud(view)
-        points, owners, removable_rows = self._cloud
-        spacing = self.config.outline_spacing
-        for index, rows in removable_rows:
-            points[rows] = obstacle_outline(view.obstacles[index], spacing)
-        return points, owners
+        box, spacing = view.box, self.config.outline_spacing
+        key = (view.arena_width, view.arena_height, tuple(o for o in view.obstacles if o.kind != REMOVABLE))
+        if key != self._static_key:
+            self._static_key, self._static = key, self._static_points(view)
+        xs, points = self._static
+        lo, hi = np.searchsorted(xs, (box.x - reach, box.x + reach))
+        clouds, owners = [], []
+        for obstacle in view.obstacles:
+            # An outline lies within its centre's distance plus the obstacle's size (a square's
+            # half-diagonal is less than its side).
+            if obstacle.kind == REMOVABLE and abs(obstacle.x - box.x) <= reach + obstacle.size and abs(obstacle.y - box.y) <= reach + obstacle.size:
+                pts = obstacle_outline(obstacle, spacing)
+                clouds.append(pts)
+                owners.append(np.full(len(pts), obstacle.id, dtype=np.int64))
+        clouds.append(points[lo:hi])
+        owners.append(np.full(hi - lo, -1, dtype=np.int64))
+        rel = np.concatenate(clouds) - (box.x, box.y) if len(clouds) > 1 else clouds[0] - (box.x, box.y)
+        owner = np.concatenate(owners) if len(owners) > 1 else owners[0]
+        near = (np.abs(rel[:, 0]) <= reach) & (np.abs(rel[:, 1]) <= reach)
+        return rel[near], owner[near]
 
-    def _build_cloud(self, view: WorldView) -> _Cloud:
-        """The points and owners of ``_points``, with the rows of each removable block."""
+    def _static_points(self, view: WorldView) -> tuple[np.ndarray, np.ndarray]:
+        """The outline points of the fixed obstacles and the walls, sorted by x (and their x)."""
         spacing = self.config.outline_spacing
-        clouds, owners, removable_rows = [], [], []
-        start = 0
-        for index, obstacle in enumerate(view.obstacles):
-            pts = obstacle_outline(obstacle, spacing)
-            removable = obstacle.kind == REMOVABLE
-            clouds.append(pts)
-            owners.append(np.full(len(pts), obstacle.id if removable else -1, dtype=np.int64))
-            if removable:
-                removable_rows.append((index, slice(start, start + len(pts))))
-            start += len(pts)
+        clouds = [obstacle_outline(o, spacing) for o in view.obstacles if o.kind != REMOVABLE]
         if self.config.walls_are_obstacles:
-            walls = _wall_outline(view.arena_width, view.arena_height, spacing)
-            clouds.append(walls)
-            owners.append(np.full(len(walls), -1, dtype=np.int64))
-        if not clouds:
-            return np.empty((0, 2)), np.empty(0, dtype=np.int64), ()
-        return np.concatenate(clouds), np.concatenate(owners), tuple(removable_rows)
-
-
-def _layout_key(obstacle: Obstacle) -> tuple:
-    """What fixes an obstacle's rows in the cloud: a removable block's id, shape and size (its
-    row count and owner, not its pose, which is written every call); all of a fixed one."""
-    if obstacle.kind == REMOVABLE:
-        return (obstacle.kind, obstacle.id, obstacle.shape, obstacle.size)
-    return (obstacle.kind, obstacle.id, obstacle.shape, obstacle.x, obstacle.y, obstacle.size, obstacle.angle)
+            clouds.append(_wall_outline(view.arena_width, view.arena_height, spacing))
+        points = np.concatenate(clouds) if clouds else np.empty((0, 2))
+        points = points[np.argsort(points[:, 0], kind="stable")]
+        return np.ascontiguousarray(points[:, 0]), points

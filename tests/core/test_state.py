@@ -158,24 +158,54 @@ def evolving_worlds(seed, steps=150):
         yield WorldView(*ARENA, box, float(rng.uniform(0, 950)), float(rng.uniform(0, 700)), tuple(obstacles))
 
 
+def brute_force(config, world):
+    """SPEC 2 over every outline point of the world, with no cut and no cache: the sector code,
+    the removable ids towards the goal, and the distance of the nearest point from the outline."""
+    spacing = config.outline_spacing
+    clouds = [obstacle_outline(o, spacing) for o in world.obstacles]
+    owners = [np.full(len(c), o.id if o.kind == "removable" else -1) for c, o in zip(clouds, world.obstacles)]
+    if config.walls_are_obstacles:
+        clouds.append(_wall_outline(*ARENA, spacing))
+        owners.append(np.full(len(clouds[-1]), -1))
+    if not clouds:
+        return 0, (), None
+    box = world.box
+    rel = np.concatenate(clouds) - (box.x, box.y)
+    owner = np.concatenate(owners)
+    c, s = math.cos(box.angle), math.sin(box.angle)
+    lx, ly = c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]
+    dist = np.hypot(np.maximum(np.abs(lx) - 60.0, 0.0), np.maximum(np.abs(ly) - 40.0, 0.0))
+    seen = dist <= config.detection_range
+    if not seen.any():
+        return 0, (), None
+    sectors = np.minimum((np.arctan2(ly[seen], lx[seen]) % (2 * math.pi) / (2 * math.pi / 16)).astype(int), 15)
+    code = sum(1 << int(k) for k in np.unique(sectors))
+    towards = rel[seen] @ np.array([world.goal_x - box.x, world.goal_y - box.y]) > 0
+    ids = tuple(int(i) for i in np.unique(owner[seen][towards]) if i >= 0)
+    return code, ids, float(dist[seen].min())
+
+
 @pytest.mark.parametrize("walls", [True, False])
 @pytest.mark.parametrize("seed", range(6))
-def test_cached_outlines_encode_exactly_as_a_fresh_encoder(paper_config, seed, walls):
+def test_kept_and_cut_outlines_encode_as_every_point_would(paper_config, seed, walls):
+    """The encoder keeps the walls' and fixed obstacles' points from step to step and looks only
+    at those within reach; the state is what every point of the world gives."""
     config = dataclasses.replace(paper_config.state, walls_are_obstacles=walls)
     kept = StateEncoder(config)  # keeps the outline cloud from step to step
-    spacing = config.outline_spacing
     for world in evolving_worlds(seed):
-        assert kept.encode(world) == StateEncoder(config).encode(world)
-        # The cloud is every obstacle's outline in the view's order, then the walls: among points
-        # equally near the box, the nearest obstacle is the first of them.
-        clouds = [obstacle_outline(o, spacing) for o in world.obstacles]
-        owners = [np.full(len(c), o.id if o.kind == "removable" else -1) for c, o in zip(clouds, world.obstacles)]
-        if walls:
-            clouds.append(_wall_outline(*ARENA, spacing))
-            owners.append(np.full(len(clouds[-1]), -1))
-        points, point_owners = kept._points(world)
-        assert np.array_equal(points, np.concatenate(clouds) if clouds else np.empty((0, 2)))
-        assert np.array_equal(point_owners, np.concatenate(owners) if owners else np.empty(0))
+        obs = kept.encode(world)
+        assert obs == StateEncoder(config).encode(world)
+        code, ids, nearest = brute_force(config, world)
+        assert (obs.code, obs.removable_ids) == (code, ids)
+        if nearest is None:
+            assert obs.nearest_obstacle is None
+        else:
+            # The nearest point reported is one of the nearest (several may be equally near).
+            b = world.box
+            x, y = obs.nearest_obstacle
+            c, s = math.cos(b.angle), math.sin(b.angle)
+            lx, ly = c * x + s * y, -s * x + c * y
+            assert math.hypot(max(abs(lx) - 60.0, 0.0), max(abs(ly) - 40.0, 0.0)) == pytest.approx(nearest, abs=1e-9)
 
 
 def test_a_fixed_post_added_moved_or_removed_is_seen_at_once(paper_config, encoder):
