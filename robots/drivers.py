@@ -112,6 +112,7 @@ class SimDriver(RobotDriver):
         self._goal: tuple[float, float] | None = None
         self._frames_to_replan = 0
         self._force = (0.0, 0.0)  # on the box, over the last push period
+        self._geometry: tuple = (None, None, None)  # command, box state, _push_geometry of them
         self._push_start: tuple[int, float, float] | None = None  # frame, velocity and position along the push
         # Pushing starts together: a robot at its contact point waits until released.
         self.released = True
@@ -280,13 +281,13 @@ class SimDriver(RobotDriver):
     def _push_geometry(self, command: PushCommand):
         """In the world frame as the box lies now: the contact point, the inward normal there,
         where the robot's centre goes to push (just off the contact point) and the force's direction."""
-        bx, by, angle = self.world.box_state
-        c, s = math.cos(angle), math.sin(angle)
-        (px, py), (nx, ny), (dx, dy) = command.contact, command.normal, command.direction
-        cx, cy = bx + c * px - s * py, by + s * px + c * py
-        nx, ny = c * nx - s * ny, s * nx + c * ny
-        standoff = ROBOT_RADIUS + 0.5
-        return (cx, cy), (nx, ny), (cx - nx * standoff, cy - ny * standoff), (c * dx - s * dy, s * dx + c * dy)
+        box_state = self.world.box_state
+        if self._geometry[0] is command and self._geometry[1] is box_state:
+            return self._geometry[2]  # asked several times a period, and each frame while steering
+        geometry = _geometry(command, box_state)
+        self._geometry = (command, box_state, geometry)
+        return geometry
+
 
     # -- steering ----------------------------------------------------------------------------
 
@@ -389,6 +390,17 @@ class SimDriver(RobotDriver):
         half = 0.5 * block.size * math.sqrt(2) if block.shape == "square" else block.size
         needed = self.world.box_radius + half + self.control.sweep_margin
         return push_dir, needed - abs(offset), half
+
+
+def _geometry(command: PushCommand, box_state: tuple[float, float, float]):
+    """``SimDriver._push_geometry`` for the box at ``box_state``."""
+    bx, by, angle = box_state
+    c, s = math.cos(angle), math.sin(angle)
+    (px, py), (nx, ny), (dx, dy) = command.contact, command.normal, command.direction
+    cx, cy = bx + c * px - s * py, by + s * px + c * py
+    nx, ny = c * nx - s * ny, s * nx + c * ny
+    standoff = ROBOT_RADIUS + 0.5
+    return (cx, cy), (nx, ny), (cx - nx * standoff, cy - ny * standoff), (c * dx - s * dy, s * dx + c * dy)
 
 
 def _touching(contact: tuple[float, float], normal: tuple[float, float], depth: float = 0.0) -> tuple[float, float]:

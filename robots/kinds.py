@@ -69,7 +69,9 @@ class DifferentialSteering(Steering):
         return (x + ahead * hx, y + ahead * hy)
 
     def face(self, direction):
-        self.robot.body.angle = math.atan2(direction[1], direction[0])
+        body, heading = self.robot.body, math.atan2(direction[1], direction[0])
+        if body.angle != heading:  # (placed robots already do)
+            body.angle = heading
 
 
 class ArmSteering(Steering):

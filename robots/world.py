@@ -354,15 +354,15 @@ class SimWorld:
         body = robot.body
         body.position = position
         body.velocity = (0.0, 0.0)
-        body.force = (0.0, 0.0)
         if robot.base is None:
             body.angle = heading
         self.space.reindex_shapes_for_body(body)
 
     def bring_to_rest(self) -> None:
-        """Every body stops where it is. On the quasi-static floor that is what the next frame
-        without pushes would do; doing it at once saves simulating it."""
-        for body in [self.box] + [r.body for r in self.robots] + [o.body for o in self._obstacles.values() if o.kind == REMOVABLE]:
+        """The box and the blocks stop where they are (robots stop when they are put somewhere).
+        On the quasi-static floor that is what the next frame without pushes would do; doing it
+        at once saves simulating it."""
+        for body in [self.box] + [o.body for o in self._obstacles.values() if o.kind == REMOVABLE]:
             body.velocity = (0.0, 0.0)
             body.angular_velocity = 0.0
 
