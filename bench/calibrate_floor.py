@@ -3,8 +3,9 @@
     python bench/calibrate_floor.py [--config FILE] [--frames 14 15 16 17 18 20] [--dts 60 30]
 
 For every frame rate (frames per second) and number of frames per push period, the box's drag
-is set to T / 0.105 for the period T (so the box moves as far per step as before, see
-paper.yaml) and the three checks of robots/physics_checks.py run on the standard pushes.
+is scaled with the period T as the config has it (box_drag / T, so the box moves as far per step
+whatever the period, see paper.yaml) and the three checks of robots/physics_checks.py run on the
+standard pushes.
 Prints one JSON line per candidate, and which is the fewest frames that passes all three.
 """
 
@@ -18,7 +19,6 @@ from robots.config import DEFAULT_CONFIG, load_lab_config
 from robots.physics_checks import physics_checks
 from robots.scenario import load_scenario
 
-DRAG_PER_SECOND = 1 / 0.105  # box drag per second of push period
 LIMITS = {"rest_over_continuing": (0.9, None), "dt_error": (None, 0.05), "force_error": (None, 0.05)}
 
 
@@ -33,12 +33,14 @@ def main() -> None:
     parser.add_argument("--dts", type=int, nargs="+", default=[60, 30], help="frame rates to try, frames per second")
     args = parser.parse_args()
     config = load_lab_config(args.config)
+    p = config.physics
+    drag_per_second = p.box_drag / (p.frames_per_step * p.dt)
     scenario = load_scenario("open")
     best = None
     for rate in args.dts:
         for frames in args.frames:
             period = frames / rate
-            physics = dataclasses.replace(config.physics, dt=1 / rate, frames_per_step=frames, box_drag=period * DRAG_PER_SECOND)
+            physics = dataclasses.replace(config.physics, dt=1 / rate, frames_per_step=frames, box_drag=period * drag_per_second)
             checks = physics_checks(dataclasses.replace(config, physics=physics), scenario)
             ok = passes(checks)
             row = {"fps": rate, "frames": frames, "period_s": round(period, 4), "box_drag": round(physics.box_drag, 3), "passes": ok}

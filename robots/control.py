@@ -151,6 +151,7 @@ class HybridServo:
         self._push_error_bias = 0.1 ** (1.0 / dt)  # a tenth of the error left after a frame
         space.add(self.pivot, self.groove)
         self.force_command = 0.0
+        self.correction = 0.0  # the force loop's integral
         self.direction: tuple[float, float] = (1.0, 0.0)
         self._frame_start: tuple | None = None
         self.pivot.max_bias = max_speed  # holding and pushing alike
@@ -168,7 +169,8 @@ class HybridServo:
 
     def push(self, direction: tuple[float, float], line_point: tuple[float, float], force: float, aim: tuple[float, float]) -> None:
         """Force ``force`` along ``direction`` (Lambda'), position held on the push line through
-        ``line_point`` (Lambda).
+        ``line_point`` (Lambda). The servo is commanded the desired force plus the force loop's
+        correction, which carries over from push to push (what the robot's own drag takes).
 
         The servo aims at ``aim``, a point ahead on the push line, at the robot's top speed, and
         corrects nine tenths of its error in a frame: leaning on the box (which moves far less
@@ -177,7 +179,7 @@ class HybridServo:
         """
         dx, dy = direction
         self.direction = direction
-        self.force_command = min(max(force, 0.0), self.max_force)
+        self.force_command = min(max(force + self.correction, 0.0), self.max_force)
         pivot = self.pivot
         pivot.anchor_a = aim
         pivot.max_force = self.force_command
@@ -202,10 +204,10 @@ class HybridServo:
         servo_impulse = self.force_command * duration
         return (servo_impulse - self.model.mass * velocity_change - self.model.drag * displacement) / duration
 
-    def correct(self, desired: float, measured: float) -> float:
-        """The force loop, once per period: integral action on the force error; returns the new command."""
-        self.force_command = min(max(self.force_command + self.config.force_gain * (desired - measured), 0.0), self.max_force)
-        return self.force_command
+    def correct(self, desired: float, measured: float) -> None:
+        """The force loop, once per period: integral action on the force error."""
+        correction = self.correction + self.config.force_gain * (desired - measured)
+        self.correction = min(max(correction, -self.max_force), self.max_force)
 
     def before_free_frame(self) -> None:
         """A frame of position control begins (the pivot re-aimed): note what the identifier needs."""

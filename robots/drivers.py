@@ -212,12 +212,10 @@ class SimDriver(RobotDriver):
     def _start_push(self) -> None:
         command = self.command
         (cx, cy), (nx, ny), target, d = self._push_geometry(command)
-        if self._push_start is None:  # a new push: the feed-forward is the desired force
-            self.servo.force_command = command.force
         self.steering.face(d)
         x, y = self.robot.position
         ahead = self.steering.within_reach((x + d[0] * self.control.lost_contact, y + d[1] * self.control.lost_contact))
-        self.servo.push(d, target, self.servo.force_command, ahead)
+        self.servo.push(d, target, command.force, ahead)
         v, x = self.robot.body.velocity, self.robot.body.position
         self._push_start = (self.world.frames, v.x * d[0] + v.y * d[1], x.x * d[0] + x.y * d[1])
 

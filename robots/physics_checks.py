@@ -5,7 +5,9 @@ F_high + F_high, with the robots placed at their contact points as rounds place 
 
 - ``rest_over_continuing``: how far a push from rest moves the box, over how far the same push
   moves it when it continues the step before (at least 0.9: a step's reward must not hang on
-  the previous action);
+  the previous action). From rest is as in a round after a change of contact points: the
+  robots pushed elsewhere (the box's bottom side) the periods before, the box was brought to
+  rest and they were placed at their new points;
 - ``dt_error``: how far the box moves, against the same pushes simulated at dt = 1/240 with the
   same drags (at most 5 %);
 - ``force_error``: the force each robot exerts on the box, read from the contact impulses by a
@@ -89,14 +91,21 @@ class ContactProbe:
 
 
 def measure_push(config, scenario: Scenario, push: StandardPush, *, continuing: bool) -> PushMeasurement:
-    """Run ``push`` from rest (one period) or continuing (the period after CONTINUED_PERIODS)."""
+    """Run ``push`` for one period after CONTINUED_PERIODS of the same push (continuing) or of
+    the same forces from the box's bottom side (from rest)."""
     sim = Simulation(scenario, config.physics, config.control, np.random.default_rng(0))
     probe = ContactProbe(sim.world)
     rounds = config.rounds
+    box_size = (scenario.box.width, scenario.box.height)
+    w, h = box_size
+    bottom = (math.atan2(-h / 2, -w / 3), math.atan2(-h / 2, w / 3))  # at -+2/3 of the bottom side's half-length
+    before = push.commands if continuing else tuple(push_command(a, 0.0, c.force, box_size) for a, c in zip(bottom, push.commands))
+    for driver, command in zip(sim.drivers, before):
+        driver.send(command)
+    for _ in range(CONTINUED_PERIODS):
+        sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=True)
     for driver, command in zip(sim.drivers, push.commands):
         driver.send(command)
-    for _ in range(CONTINUED_PERIODS if continuing else 0):
-        sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=True)
     probe.reset()
     before = sim.world.box_pose()
     frames = sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=True)

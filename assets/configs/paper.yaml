@@ -49,16 +49,17 @@ arbitration:                # SPEC 6, paper section 4.3
 #   (b) the box moves within 5 % of as far as with dt = 1/240 (the same drags);
 #   (c) the robots push with the desired force within 5 %.
 # `python bench/calibrate_floor.py` measures every candidate: 17 frames of 1/60 s are the fewest
-# that pass, with (b) at 4.99 %; 18 frames keep a margin ((a) 0.914, (b) 4.7 %, (c) 1.1 %).
+# that pass, with (b) at 4.90 %; 18 frames keep a margin ((a) 0.945, (b) 4.6 %, (c) 0.03 %).
 # At 1/30 s it takes 20 frames. See README, The simulation.
-# box_drag = T / 0.105 for the push period T moves the box as far per step as the 1 s push of
-# the earlier, inertial floor did (two robots at F_high: 0.105 (120 - 80) = 4.2 units a step).
+# box_drag = T / 0.15 for the push period T: two robots at F_high move the box 6 units a step, and
+# untrained rounds on paper-8b take about as many steps as the paper's (about 1,500; measured
+# 1,470 mean over 16 rounds). The box moves as far per step whatever T is.
 physics:                    # the simulated floor (SPEC 1); units, seconds
   dt: 0.0166667             # 60 frames per second
   frames_per_step: 18       # push period of one decision step: 0.3 s (see above)
   iterations: 12            # the force servo of a robot placed at rest saturates within the first frame
   floor_retention: 0.0      # quasi-static: no velocity carried from one frame to the next
-  box_drag: 2.857           # T / 0.105: two robots at F_high move the box 14 units/s
+  box_drag: 2.0             # T / 0.15: two robots at F_high move the box 20 units/s
   box_friction_force: 80    # one robot's F_high (60) cannot slide the box; two can
   box_friction_torque: 2800
   block_drag: 0.25          # about the box's per unit of floor area
@@ -81,7 +82,7 @@ control:                    # hybrid force/position control (SPEC 8), executed b
   contact_tolerance: 3
   lost_contact: 20
   turn_gain: 10.0
-  sweep_margin: 10
+  sweep_margin: 80          # beyond the detection range (72): a swept block leaves the state
 
 rounds:
   step_cap: 5000
