@@ -4,8 +4,9 @@ A strategy is (alpha_1, beta_1, F_1, ..., alpha_n, beta_n, F_n) with continuous 
 plus the special sweep individual, which holds slot 0 of every generation.
 
 A push strategy is held as one ``RobotPush`` per robot: the robot's three genes with the
-contact point and force vector they give, so fitness needs no trigonometry and crossover
-and mutation rebuild only the robot whose genes they change. The population is tiny
+contact point, inward normal and force vector they give, so fitness needs no trigonometry,
+crossover and mutation rebuild only the robot whose genes they change, and its contact point
+only when its alpha changed. The population is tiny
 (p = 10), so the search works on plain Python floats (numpy's cost per call would outweigh
 its arithmetic) and each generation draws its random numbers in one block. A RobotPush is
 a plain tuple read by unpacking into its field names: as a NamedTuple (a tuple subclass,
@@ -28,8 +29,8 @@ from core.schema import ConfigError, bounded
 SWEEP_SLOT = 0
 # One robot's part of a push strategy, box frame: its genes alpha (where the ray from the box
 # centre meets the outline), beta (turn of the force off the inward normal) and F, then its
-# contact point (px, py) and force vector (fx, fy).
-RobotPush = tuple[float, float, float, float, float, float, float]  # alpha, beta, force, px, py, fx, fy
+# contact point (px, py), the inward normal there (nx, ny) and its force vector (fx, fy).
+RobotPush = tuple[float, float, float, float, float, float, float, float, float]  # alpha, beta, force, px, py, nx, ny, fx, fy
 Strategy = tuple[RobotPush, ...]  # one RobotPush per robot
 SWEEP: Strategy = ()  # the sweep individual has no genes
 N_GENES = 3  # per robot: alpha, beta, force, the first three entries of its RobotPush
@@ -115,11 +116,14 @@ class FitnessModel:
         self.area_max = box_width * box_height / (4.0 if n_robots == 2 else 1.0)
         self.area = {1: _no_area, 2: _triangle_with_centre}.get(n_robots, _polygon_around_box)
 
-    def robot(self, alpha: float, beta: float, force: float) -> RobotPush:
-        """A robot's genes with its contact point and force vector (inward normal turned by beta)."""
-        px, py, nx, ny = contact_point(alpha, self.box_width, self.box_height)
+    def robot(self, alpha: float, beta: float, force: float, contact: Sequence[float] | None = None) -> RobotPush:
+        """A robot's genes with its contact point and force vector (inward normal turned by beta).
+
+        ``contact``: (px, py, nx, ny) of this alpha, when a robot with the same alpha has it.
+        """
+        px, py, nx, ny = contact_point(alpha, self.box_width, self.box_height) if contact is None else contact
         fc, fs = force * math.cos(beta), force * math.sin(beta)
-        return (alpha, beta, force, px, py, nx * fc - ny * fs, nx * fs + ny * fc)
+        return (alpha, beta, force, px, py, nx, ny, nx * fc - ny * fs, nx * fs + ny * fc)
 
     def push_fitness(self, robots: Strategy, goal_angle: float, obstacle_angle: float | None) -> float:
         """M of eq. 5 for one push strategy; angles in the box frame."""
@@ -140,7 +144,7 @@ class FitnessModel:
 
         def push_fitness(robots: Strategy) -> float:
             fx = fy = torque = 0.0
-            for _, _, _, px, py, robot_fx, robot_fy in robots:
+            for _, _, _, px, py, _, _, robot_fx, robot_fy in robots:
                 fx += robot_fx
                 fy += robot_fy
                 torque += px * robot_fy - py * robot_fx
@@ -170,13 +174,13 @@ class FitnessModel:
 
 def _triangle_with_centre(robots: Strategy) -> float:
     """S for two robots: the triangle of their contact points and the box centre."""
-    (_, _, _, x0, y0, _, _), (_, _, _, x1, y1, _, _) = robots
+    (_, _, _, x0, y0, _, _, _, _), (_, _, _, x1, y1, _, _, _, _) = robots
     return 0.5 * abs(x0 * y1 - y0 * x1)
 
 
 def _polygon_around_box(robots: Strategy) -> float:
     """S for three or more robots: the polygon of their contact points taken around the box."""
-    ring = sorted((alpha % (2 * math.pi), px, py) for alpha, _, _, px, py, _, _ in robots)
+    ring = sorted((alpha % (2 * math.pi), px, py) for alpha, _, _, px, py, _, _, _, _ in robots)
     return 0.5 * abs(sum(x0 * y1 - x1 * y0 for (_, x0, y0), (_, x1, y1) in zip(ring, ring[1:] + ring[:1])))
 
 
@@ -262,7 +266,7 @@ class GeneticSearch:
                 robots = list(children[slot])
                 genes = list(robots[i][:N_GENES])
                 genes[c] = low[c] + span[c] * u_value
-                robots[i] = robot(*genes)
+                robots[i] = robot(*genes) if c == 0 else robot(*genes, robots[i][3:7])  # alpha kept: same contact
                 children[slot] = tuple(robots)
                 known[slot] = None
 
@@ -287,12 +291,13 @@ class GeneticSearch:
     def _crossover(self, first: Strategy, second: Strategy, cut: int) -> Strategy:
         """One-point crossover: the genes of ``first`` before gene ``cut``, those of ``second`` from it on.
 
-        Robots on either side of the cut are reused whole; only a robot split by it is rebuilt.
+        Robots on either side of the cut are reused whole; only a robot split by it is rebuilt,
+        with the contact point of ``first``'s robot (its alpha comes first).
         """
         i, c = divmod(cut, N_GENES)
         if c == 0:
             return first[:i] + second[i:]
-        split = self.fitness.robot(*first[i][:c], *second[i][c:N_GENES])
+        split = self.fitness.robot(*first[i][:c], *second[i][c:N_GENES], first[i][3:7])
         return first[:i] + (split,) + second[i + 1 :]
 
 

@@ -120,6 +120,7 @@ class _ObstacleBody:
     size: float
     body: pymunk.Body
     parts: list = field(default_factory=list)  # shapes and constraints to add / remove together
+    still: Obstacle | None = None  # a fixed post's reading, made once: posts do not move by themselves
 
 
 class SimWorld:
@@ -262,7 +263,9 @@ class SimWorld:
                 x, y, 0.0, outline(shape_name, 0.0, 0.0, size), p.block_mass, p.block_friction_force,
                 p.block_friction_torque, OBSTACLE_TYPE,
             )
-        self._obstacles[oid] = _ObstacleBody(oid, kind, shape_name, size, body, parts)
+        entry = self._obstacles[oid] = _ObstacleBody(oid, kind, shape_name, size, body, parts)
+        if kind == FIXED:
+            entry.still = _reading(entry)
         return oid
 
     # -- live changes ---------------------------------------------------------------------
@@ -288,6 +291,8 @@ class SimWorld:
         entry.body.position = (float(x), float(y))
         entry.body.velocity = (0.0, 0.0)
         self.space.reindex_shapes_for_body(entry.body)
+        if entry.kind == FIXED:
+            entry.still = _reading(entry)
 
     def _known(self, obstacle_id) -> int:
         if isinstance(obstacle_id, bool) or not isinstance(obstacle_id, (int, np.integer)):
@@ -378,7 +383,7 @@ class SimWorld:
         return rectangle(x, y, *self.box_size, a)
 
     def obstacles(self) -> tuple[Obstacle, ...]:
-        return tuple(_reading(o) for o in self._obstacles.values())
+        return tuple(o.still or _reading(o) for o in self._obstacles.values())
 
     def obstacle(self, obstacle_id: int) -> Obstacle | None:
         """One obstacle as it is now, or None when there is none with that id."""
