@@ -86,8 +86,8 @@ class SimDriver(RobotDriver):
 
     While every robot pushes or holds, no Python runs between the frames of a period: the
     controller is set up at the start of the period (``begin_period``) and read at its end
-    (``end_period``). Approaching around the box and sweeping steer the position servo frame
-    by frame (``steer``).
+    (``end_period``). Approaching around the box, sweeping and driving to a hold point re-aim
+    the position servo every ``STEER_EVERY`` frames (``steer``).
     """
 
     def __init__(self, world: SimWorld, index: int, control: ControlConfig):
@@ -144,7 +144,7 @@ class SimDriver(RobotDriver):
 
     @property
     def steers(self) -> bool:
-        """Does this robot need its servo re-aimed every frame (on its way somewhere)?"""
+        """Does this robot need its servo re-aimed as it goes (on its way somewhere)?"""
         if self.phase == HOLD:
             return not self._at_hold_point
         return self.phase in (APPROACH, SWEEP)
@@ -211,7 +211,7 @@ class SimDriver(RobotDriver):
 
     def _start_push(self) -> None:
         command = self.command
-        (cx, cy), (nx, ny), target, d = self._push_geometry(command)
+        _, _, target, d = self._push_geometry(command)
         self.steering.face(d)
         x, y = self.robot.position
         ahead = self.steering.within_reach((x + d[0] * self.control.lost_contact, y + d[1] * self.control.lost_contact))

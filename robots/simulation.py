@@ -31,9 +31,10 @@ class Simulation:
         ``sweep_max_frames``), while the others hold. Two robots cannot push from one spot: the
         second waits the period out (see ``_claim_spots``).
 
-        ``placed``: step one is not simulated. The robots stop, the box comes to rest (as it does
-        while they drive), and each pusher is put at its contact point; one whose spot is taken
-        (a block, a wall, out of an arm's reach) drives there as usual.
+        ``placed``: step one is not simulated. The box and blocks are brought to rest at once (on
+        the quasi-static floor the next frame would stop them), and each pusher is put at rest
+        at its contact point; one whose spot is taken (a block, a wall, out of an arm's reach)
+        drives there as usual.
 
         While every robot pushes or holds, the period's frames run without any Python between
         them: the controllers are pymunk constraints.

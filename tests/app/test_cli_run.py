@@ -88,4 +88,15 @@ def test_bench_prints_the_figures_as_json():
     figures = json.loads(result.stdout)
     assert figures["scenario"] == "paper-8b"
     assert figures["decision_steps_per_s"] > 0 and figures["physics_frames_per_s"] > 0
-    assert figures["physics_frames_per_step"] >= 15  # at least one push period (paper.yaml: 15 frames) per step
+    assert figures["physics_frames_per_step"] >= 18  # at least one push period (paper.yaml: 18 frames) per step
+    # What a step costs against its bare physics, and where the time goes.
+    assert figures["us_per_step"] == pytest.approx(1e6 / figures["decision_steps_per_s"])
+    bare = figures["bare_physics_us_per_step"]
+    assert bare == pytest.approx(1e6 / figures["physics_frames_per_s"] * figures["physics_frames_per_step"])
+    assert figures["step_cost_over_bare_physics"] == pytest.approx(figures["us_per_step"] / bare)
+    parts = figures["breakdown_us_per_step"]
+    assert list(parts) == ["physics", "control", "encode", "decide", "ga", "bus", "other"]
+    assert all(v >= 0 for v in parts.values()) and parts["physics"] > 0.5 * bare
+    # The quasi-static floor's checks, as paper.yaml documents them.
+    checks = figures["physics_checks"]
+    assert checks["rest_over_continuing"] >= 0.9 and checks["dt_error"] <= 0.05 and checks["force_error"] <= 0.05
