@@ -227,7 +227,7 @@ def _bench(args: argparse.Namespace) -> int:
         if isinstance(value, dict):
             print(key)
             for part, figure in value.items():
-                print(f"  {part:26s} {figure:,.3f}")
+                print(f"  {part:26s} {figure:,.4g}")
         else:
             print(f"{key:28s} {value:,.1f}" if isinstance(value, float) else f"{key:28s} {value}")
     return 0
