@@ -1,7 +1,7 @@
 """Placed approach (robots/simulation.py ``run_period(placed=True)``, robots/drivers.py ``place``,
-``_claim_spots``; robots/world.py ``robot_fits``, ``put_robot``, ``brake_robots``).
+``_claim_spots``; robots/world.py ``robot_fits``, ``put_robot``, ``bring_to_rest``).
 
-With ``placed=True`` step one of a period is not simulated: the box comes to rest, and each
+With ``placed=True`` step one of a period is not simulated: the box is brought to rest, and each
 approaching pusher is put at its contact point unless its spot is taken or out of reach, in
 which case it drives there. Two robots never push from one spot. Everything runs in the real
 pymunk world; the only instrumentation is a spy around ``SimDriver.place`` that records what
