@@ -28,7 +28,7 @@ PARTS = ("physics", "control", "encode", "decide", "ga", "bus", "other")
 
 
 def run_bench(config, scenario: Scenario, *, seconds: float, seed: int) -> dict:
-    steps, frames, rounds, step_time = _decision_steps(config, scenario, seconds, seed)
+    steps, frames, rounds, step_time = _rounds(config, scenario, seconds, seed)
     frames_per_step = frames / max(steps, 1)
     breakdown = _breakdown(config, scenario, seconds, seed)
 
@@ -58,12 +58,16 @@ def run_bench(config, scenario: Scenario, *, seconds: float, seed: int) -> dict:
     }
 
 
-def _decision_steps(config, scenario: Scenario, seconds: float, seed: int):
+def _rounds(config, scenario: Scenario, seconds: float, seed: int, spent: dict | None = None):
+    """Untrained rounds from round 0 on, restarting at the goal, for ``seconds`` of CPU time:
+    steps, frames, rounds started and the time taken. ``spent``: time each part into it."""
     steps = frames = rounds = 0
     start = time.process_time()
     while time.process_time() - start < seconds:
         lab = Lab(config, scenario, round_seed(seed, rounds))
         rounds += 1
+        if spent is not None:
+            _time_parts(lab, spent)
         while not lab.done and time.process_time() - start < seconds:
             lab.step()
         steps += len(lab.learning.records)
@@ -74,18 +78,7 @@ def _decision_steps(config, scenario: Scenario, seconds: float, seed: int):
 def _breakdown(config, scenario: Scenario, seconds: float, seed: int) -> dict:
     """Microseconds per step in each part: the lab's calls wrapped in timers."""
     spent: dict[str, float] = defaultdict(float)
-    steps = rounds = 0
-    start = time.process_time()
-    while time.process_time() - start < seconds:
-        lab = Lab(config, scenario, round_seed(seed, rounds))
-        rounds += 1
-        _time_parts(lab, spent)
-        while not lab.done and time.process_time() - start < seconds:
-            t = time.process_time()
-            lab.step()
-            spent["step"] += time.process_time() - t
-        steps += len(lab.learning.records)
-    n = max(steps, 1)
+    n = max(_rounds(config, scenario, seconds, seed, spent)[0], 1)
     physics = spent["world.step"]
     control = spent["run_period"] - physics
     decide = spent["decide"] + spent["learn"] - spent["encode"] - spent["ga"]
@@ -99,6 +92,7 @@ def _breakdown(config, scenario: Scenario, seconds: float, seed: int) -> dict:
 
 def _time_parts(lab: Lab, spent: dict) -> None:
     maker, sim = lab.maker, lab.sim
+    _timed(lab, "step", spent, "step")
     _timed(sim.world, "step", spent, "world.step")
     _timed(sim, "run_period", spent, "run_period")
     _timed(sim, "maybe_drop_block", spent, "drop")

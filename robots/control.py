@@ -3,10 +3,10 @@ the physics engine.
 
 The selection matrices are the axes of pymunk constraints between the robot and the floor:
 
-- Force control along the push (Lambda' = I - Lambda): a pivot joint to a point far ahead on
-  the push line whose ``max_force`` is the commanded force and whose ``max_bias`` (the speed it
-  aims for) is above any speed the box reaches. It is always saturated while the robot leans on
-  the box, so the robot pushes with exactly the commanded force: a saturated servo.
+- Force control along the push (Lambda' = I - Lambda): a pivot joint to a point
+  ``lost_contact`` ahead on the push line whose ``max_force`` is the commanded force and whose
+  ``max_bias`` (the speed it aims for) is above any speed the box reaches. It is saturated while
+  the robot leans on the box, so the robot pushes with exactly the commanded force.
 - Position control across the push (Lambda): a groove joint along the push line through the
   contact point, holding the line with at most ``lateral_ratio`` times the push force.
 - Position control while holding or approaching: the pivot joint at the target point, its error
@@ -15,7 +15,7 @@ The selection matrices are the axes of pymunk constraints between the robot and 
 Once per push period the force loop measures the force the robot exerted on the box from a
 momentum balance of the robot (no per-frame callback) and corrects the commanded force by
 integral action. Recursive least squares identifies the robot's mass and drag on line whenever
-it moves freely; the balance and the force loop's feed-forward use the identified model.
+it moves freely; the momentum balance uses the identified model.
 The two-step strategy stays: first position control to the contact point, going around the
 box, then hybrid control for the push period.
 """
@@ -52,8 +52,8 @@ class ControlConfig:
 class ModelIdentifier:
     """Recursive least squares for m a + b v = u: the mass m and drag b of the robot.
 
-    ``u`` is the net force the robot's drive and contacts put on it. Plain floats: this runs
-    every frame for every robot.
+    ``u`` is the net force the robot's drive and contacts put on it. Plain floats: it runs on
+    every re-aim of a robot that moves freely.
     """
 
     def __init__(self, mass_guess: float, forgetting: float, drag_guess: float = 0.0):
@@ -106,14 +106,6 @@ class Selection:
     def force_matrix(self) -> tuple[tuple[float, float], tuple[float, float]]:
         (a, b), (c, d) = self.position_matrix
         return ((1.0 - a, -b), (-c, 1.0 - d))
-
-    def position_part(self, x: float, y: float) -> tuple[float, float]:
-        """Lambda (x, y): the vector without its component along the force direction."""
-        if self.force_direction is None:
-            return x, y
-        dx, dy = self.force_direction
-        along = x * dx + y * dy
-        return x - along * dx, y - along * dy
 
 
 HOLD_ALL = Selection(None)

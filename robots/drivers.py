@@ -257,13 +257,19 @@ class SimDriver(RobotDriver):
         had driven there; False (and nothing changed) when the spot is taken or out of reach."""
         if self.phase != APPROACH:
             return False
-        contact, normal, _, d = self._push_geometry(self.command)
+        _, _, _, d = self._push_geometry(self.command)
+        if not self._lean_on_box(math.atan2(d[1], d[0])):
+            return False
+        self._arrive()
+        return True
+
+    def _lean_on_box(self, heading: float) -> bool:
+        """Put the robot at rest a hair into the box at its contact point (in contact from the
+        first frame), facing ``heading``; False (nothing changed) when the spot is taken."""
+        contact, normal, _, _ = self._push_geometry(self.command)
         if not self.world.robot_fits(self.robot, _touching(contact, normal)):
             return False
-        # A hair into the box, as a robot that drove there ends up leaning on it: in contact from
-        # the first frame.
-        self.world.put_robot(self.robot, _touching(contact, normal, PLACED_DEPTH), math.atan2(d[1], d[0]))
-        self._arrive()
+        self.world.put_robot(self.robot, _touching(contact, normal, PLACED_DEPTH), heading)
         return True
 
     def _arrive(self) -> None:
@@ -286,7 +292,6 @@ class SimDriver(RobotDriver):
         self._geometry = (command, box_state, geometry)
         return geometry
 
-
     # -- steering ----------------------------------------------------------------------------
 
     def _approach(self, command: PushCommand, position, velocity) -> None:
@@ -298,9 +303,7 @@ class SimDriver(RobotDriver):
             # Close the last gap as placing does: driven at the box by the force servo, the robot
             # would cover it within a frame and land in the box (pymunk moves bodies before it
             # resolves their contacts).
-            spot = _touching((cx, cy), (nx, ny), PLACED_DEPTH)
-            if self.world.robot_fits(self.robot, _touching((cx, cy), (nx, ny))):
-                self.world.put_robot(self.robot, spot, self.robot.body.angle)
+            self._lean_on_box(self.robot.body.angle)
             self._arrive()
             return
         lane = self.control.clearance + ROBOT_RADIUS + 2.0

@@ -120,7 +120,12 @@ class _ObstacleBody:
     size: float
     body: pymunk.Body
     parts: list = field(default_factory=list)  # shapes and constraints to add / remove together
-    still: Obstacle | None = None  # a fixed post's reading, made once: posts do not move by themselves
+    still: Obstacle | None = None  # a fixed post's reading: posts move only when an operator moves them
+
+    def keep_reading(self) -> None:
+        """A fixed post's reading, made when it is placed (blocks are read as they move)."""
+        if self.kind == FIXED:
+            self.still = _reading(self)
 
 
 class SimWorld:
@@ -264,8 +269,7 @@ class SimWorld:
                 p.block_friction_torque, OBSTACLE_TYPE,
             )
         entry = self._obstacles[oid] = _ObstacleBody(oid, kind, shape_name, size, body, parts)
-        if kind == FIXED:
-            entry.still = _reading(entry)
+        entry.keep_reading()
         return oid
 
     # -- live changes ---------------------------------------------------------------------
@@ -291,8 +295,7 @@ class SimWorld:
         entry.body.position = (float(x), float(y))
         entry.body.velocity = (0.0, 0.0)
         self.space.reindex_shapes_for_body(entry.body)
-        if entry.kind == FIXED:
-            entry.still = _reading(entry)
+        entry.keep_reading()
 
     def _known(self, obstacle_id) -> int:
         if isinstance(obstacle_id, bool) or not isinstance(obstacle_id, (int, np.integer)):

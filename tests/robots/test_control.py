@@ -293,13 +293,12 @@ def test_selection_matrices_split_the_plane(angle_deg):
     rng = np.random.default_rng(int(angle_deg * 10))
     for v in rng.normal(0, 10, size=(5, 2)):
         assert lam_f @ v == pytest.approx((v @ d) * d, abs=1e-9)
-        assert sel.position_part(*v) == pytest.approx(lam @ v, abs=1e-9)
+        assert lam @ v == pytest.approx(v - (v @ d) * d, abs=1e-9)
 
 
 def test_hold_selects_position_control_everywhere():
     assert _mat(HOLD_ALL.position_matrix) == pytest.approx(np.eye(2))
     assert _mat(HOLD_ALL.force_matrix) == pytest.approx(np.zeros((2, 2)))
-    assert HOLD_ALL.position_part(3.0, -4.0) == (3.0, -4.0)
 
 
 # -- paths around the box ---------------------------------------------------------------------------------
