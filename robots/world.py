@@ -23,6 +23,7 @@ import contextlib
 import math
 import os
 import sys
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -421,15 +422,24 @@ class SimWorld:
 # the garbage collector frees, which may happen at any moment) is printed and dropped by cffi,
 # and the program goes on. Signal handlers therefore hand their exception (KeyboardInterrupt,
 # SystemExit) to ``raise_when_safe``: while pymunk may call back it is held, and raised as soon
-# as pymunk is done, or at the latest when the world steps next.
+# as pymunk is done, or at the latest when the world steps next. Python runs signal handlers in
+# the main thread only, so only the main thread holds and raises: pymunk busy in the console's
+# runner thread must neither delay Ctrl-C nor receive it.
 _solving = [False]
 _held: list[BaseException] = []
 _PYMUNK = os.path.dirname(pymunk.__file__)
 
 
+def _in_main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
 @contextlib.contextmanager
 def signals_held():
     """Hold a signal's exception while pymunk runs (it may call back into Python); raise it after."""
+    if not _in_main_thread():
+        yield
+        return
     _solving[0] = True
     try:
         yield
@@ -439,8 +449,8 @@ def signals_held():
 
 
 def raise_held() -> None:
-    """Raise a signal's exception that came while pymunk was calling back."""
-    if _held:
+    """Raise a signal's exception that came while pymunk was calling back (main thread only)."""
+    if _held and _in_main_thread():
         raise _held.pop()
 
 
