@@ -7,6 +7,7 @@ that sees both. Absent, the vision agent reads the simulator's ground truth.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,10 +26,11 @@ class AppConfig(LabConfig):
         return Path(self.vision.profile) if self.vision.profile is not None else DEFAULT_PROFILE
 
 
-def load_app_config(path: str | Path = DEFAULT_CONFIG) -> AppConfig:
-    """Read and validate a config file; a ``vision.profile`` is read relative to the file, and
-    checked now, so that a bad profile fails before anything runs."""
-    config = load_config(path, AppConfig)
+def load_app_config(path: str | Path = DEFAULT_CONFIG, overrides: Sequence[str] = ()) -> AppConfig:
+    """Read and validate a config file with the ``KEY=VALUE`` ``overrides`` (``--set``); a
+    ``vision.profile`` is read relative to the file, also when set by an override, and checked
+    now, so that a bad profile fails before anything runs."""
+    config = load_config(path, AppConfig, overrides)
     if config.vision.profile is not None:
         profile = Path(path).parent / config.vision.profile
         config = dataclasses.replace(config, vision=dataclasses.replace(config.vision, profile=str(profile)))

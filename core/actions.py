@@ -122,6 +122,11 @@ class ActionSet:
             self._masks[key] = mask
         return mask
 
+    def same_spot(self, joint: tuple[int, ...]) -> bool:
+        """Do two robots of ``joint`` push at the same contact point?"""
+        spots = [self.pushes[a].location for a in joint if a < self.n_push]
+        return len(set(spots)) < len(spots)
+
     def unconstrained(self, sweep_ok: bool) -> np.ndarray:
         """Actions one robot may take with no knowledge of the others (the `single` baseline)."""
         return self.available((), sweep_ok)

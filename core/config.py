@@ -6,6 +6,7 @@ sections (``robots.config.LabConfig``), and the lab's files hold both.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,12 +34,13 @@ class Config:
         return to_plain(self)
 
 
-def parse_config(text: str, source: str = "", schema: type[Config] = Config) -> Config:
-    """A config (``schema``: ``Config`` or an extension of it) from YAML text; every problem is
-    a one-line ``ConfigError``."""
-    return build_from_yaml(schema, text, source, "config file")
+def parse_config(text: str, source: str = "", schema: type[Config] = Config, overrides: Sequence[str] = ()) -> Config:
+    """A config (``schema``: ``Config`` or an extension of it) from YAML text, with the
+    ``KEY=VALUE`` ``overrides`` (e.g. ``learning.tau0=0.5``) validated as if the text held them;
+    every problem is a one-line ``ConfigError``."""
+    return build_from_yaml(schema, text, source, "config file", overrides)
 
 
-def load_config(path: str | Path, schema: type[Config] = Config) -> Config:
-    """Read and validate a config file."""
-    return parse_config(read_text(path, "config file"), str(path), schema)
+def load_config(path: str | Path, schema: type[Config] = Config, overrides: Sequence[str] = ()) -> Config:
+    """Read and validate a config file, with ``overrides`` as in ``parse_config``."""
+    return parse_config(read_text(path, "config file"), str(path), schema, overrides)

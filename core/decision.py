@@ -20,7 +20,7 @@ from core.ga import GeneticSearch, SearchResult
 from core.qlearning import QLearner, make_learner
 from core.sampling import StepStreams
 from core.state import Observation, StateEncoder
-from core.team import RobotSpec, sweeper
+from core.team import RobotSpec, sweep_roles
 from core.world import WorldView
 
 PUSH, SWEEP, HOLD = "push", "sweep", "hold"
@@ -43,7 +43,7 @@ class Decision:
     step: int
     observation: Observation
     mechanism: str
-    joint: tuple[int, ...]  # the discrete actions the Q update is credited to
+    joint: tuple[int, ...]  # the discrete actions chosen: RL's proposal, or the GA's nearest to them
     rl_joint: tuple[int, ...]  # RL's proposal, whoever won
     moves: tuple[Move, ...]  # what each robot executes
     ga: SearchResult | None
@@ -103,7 +103,7 @@ class DecisionMaker:
             result = self.search(view, obs, rl_joint)
             joint = self.learner.sweep_joint() if result.sweep else self.learner.snap(result.moves())
         self.counts[mechanism] += 1
-        moves = self._moves(result) if result is not None else self.moves_of(joint)
+        moves = self.moves_of(joint) if result is None or result.sweep else self._pushes(result)
         return Decision(self.step, obs, mechanism, joint, rl_joint, moves, result)
 
     def search(self, view: WorldView, obs: Observation, rl_joint: tuple[int, ...]) -> SearchResult:
@@ -119,22 +119,22 @@ class DecisionMaker:
             seed_genes=self._genes_of(rl_joint),
         )
 
-    def learn(self, decision: Decision, reward_value: float, after: WorldView) -> Observation:
-        """Eq. 1 for the executed step, then the tau schedule; returns the new observation."""
+    def learn(self, decision: Decision, reward_value: float, after: WorldView, blocked: tuple[bool, ...] | None = None) -> tuple[int, ...]:
+        """Eq. 1 for the executed step, then the tau schedule; returns the joint action credited.
+
+        ``blocked``: which robots another robot kept off their spot (default: none)."""
         next_obs = self.observe(after)
         obs = decision.observation
-        self.learner.update(obs.index, decision.joint, reward_value, next_obs.index, next_obs.removable_in_path)
+        credited = self.learner.credit(decision.joint, blocked or (False,) * len(decision.joint))
+        self.learner.update(obs.index, credited, reward_value, next_obs.index, next_obs.removable_in_path)
         self.learner.end_step()
-        return next_obs
+        return credited
 
     def moves_of(self, joint: tuple[int, ...]) -> tuple[Move, ...]:
-        """The robots' moves for a discrete joint action. A team sweep goes to the first robot that
-        can sweep, the others hold; under `single` each robot does what it chose itself."""
+        """The robots' moves for a discrete joint action (who sweeps and who holds: ``sweep_roles``)."""
         acts = self.actions
-        if acts.sweep in joint and self.learner.algorithm != "single":
-            return self._sweep_moves()
         moves = []
-        for a in joint:
+        for a in sweep_roles(joint, acts.sweep, acts.hold, self.robots):
             if a == acts.sweep:
                 moves.append(Move(SWEEP))
             elif a == acts.hold:
@@ -144,14 +144,10 @@ class DecisionMaker:
                 moves.append(Move(PUSH, p.alpha, p.beta, p.force))
         return tuple(moves)
 
-    def _moves(self, result: SearchResult) -> tuple[Move, ...]:
-        if result.sweep:
-            return self._sweep_moves()
+    @staticmethod
+    def _pushes(result: SearchResult) -> tuple[Move, ...]:
+        """The GA's push strategy, executed as found (continuous, not snapped)."""
         return tuple(Move(PUSH, a, b, f) for a, b, f in result.moves())
-
-    def _sweep_moves(self) -> tuple[Move, ...]:
-        who = sweeper(self.robots)
-        return tuple(Move(SWEEP) if i == who else Move(HOLD) for i in range(len(self.robots)))
 
     def _genes_of(self, joint: tuple[int, ...]) -> tuple[tuple[float, float, float], ...] | None:
         if any(a >= self.actions.n_push for a in joint):

@@ -94,7 +94,8 @@ def save_knowledge(path: str | Path, learner: QLearner, state: StateConfig) -> N
 
 
 def load_knowledge(path: str | Path, learner: QLearner, state: StateConfig) -> None:
-    """Replace the learner's tables, tau and step count by those saved in ``path``."""
+    """Replace the learner's tables and step count by those saved in ``path``; tau restarts at
+    tau0 or is restored from the file, as ``learning.tau_on_load`` says (SPEC 4)."""
     path = Path(path)
     header, tables = _read(path)
     if header.get("format") != FORMAT:
@@ -122,7 +123,8 @@ def load_knowledge(path: str | Path, learner: QLearner, state: StateConfig) -> N
         raise KnowledgeError(f"{path}: invalid tau or step count in the header")
     for table, (states, values) in zip(learner.tables, tables):
         table.load_arrays(states, values)
-    learner.tau, learner.steps = tau, steps
+    learner.tau = tau if learner.config.tau_on_load == "restore" else learner.config.tau0
+    learner.steps = steps
 
 
 def describe_differences(saved: dict, current: dict, prefix: str = "") -> str:

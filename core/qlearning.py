@@ -16,9 +16,10 @@ import numpy as np
 from core.actions import ActionSet
 from core.sampling import UniformStream, boltzmann_draw
 from core.schema import ConfigError, bounded
-from core.team import RobotSpec, sweeper, team_can_sweep
+from core.team import RobotSpec, sweep_roles, team_can_sweep
 
 ALGORITHMS = ("sequential", "single", "team")
+TAU_ON_LOAD = ("restart", "restore")
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,10 @@ class LearningConfig:
     tau0: float = bounded(gt=0, doc="initial Boltzmann temperature (paper: 0.99)")
     tau_decay: float = bounded(gt=0, le=1, doc="tau <- tau * tau_decay after every step (paper: 0.999)")
     tau_min: float = bounded(gt=0, doc="floor of tau, keeps exp finite (our reading)")
+    tau_on_load: str = bounded(
+        choices=TAU_ON_LOAD, default="restart",
+        doc="a round that starts from a knowledge base starts at tau0 (restart, the paper's listing) or at the saved tau (restore)",
+    )  # fmt: skip
 
     def validate(self) -> None:
         if self.tau_min > self.tau0:
@@ -52,6 +57,9 @@ class QTable:
         self.shape = template.shape
         self.n_without_sweep = n_without_sweep
         self.blocks: dict[int, np.ndarray] = {}
+        # state -> which entries learning has set since the table was empty or loaded (coverage).
+        self.updated: dict[int, np.ndarray] = {}
+        self._feasible_per_block = int(np.isfinite(template).sum())
         # state -> [max without sweep, max with sweep], None once stale: the max over a block
         # is needed every step and changes only when an update lowers the current maximum.
         self._best: dict[int, list[float | None]] = {}
@@ -62,6 +70,17 @@ class QTable:
 
     def value(self, state: int, entry: tuple[int, ...]) -> float:
         return float(self.blocks.get(state, self.template)[entry])
+
+    def feasible(self, entry: tuple[int, ...]) -> bool:
+        """Could ``entry`` ever be chosen (it is not -inf in the template)?"""
+        return self.template[entry] == 0.0
+
+    def coverage(self) -> float:
+        """Of the feasible entries of the states learning has updated (since the table was empty
+        or loaded), the share it has updated; 0 before the first update."""
+        if not self.updated:
+            return 0.0
+        return sum(int(m.sum()) for m in self.updated.values()) / (self._feasible_per_block * len(self.updated))
 
     def best(self, state: int, sweep_ok: bool) -> float:
         """Max of Q over the feasible entries of ``state``."""
@@ -83,6 +102,10 @@ class QTable:
             self._best[state] = [None, None]
         old = float(block[entry])
         block[entry] = value
+        marks = self.updated.get(state)
+        if marks is None:
+            marks = self.updated[state] = np.zeros(self.shape, dtype=bool)
+        marks[entry] = True
         cached = self._best[state]
         # Index 0 (without sweep) covers only entries whose first action is a push.
         for k in (0, 1) if entry[0] < self.n_without_sweep else (1,):
@@ -122,6 +145,7 @@ class QTable:
         self.check_arrays(states, values)
         self.blocks = {int(s): np.array(v, dtype=np.float64) for s, v in zip(states.tolist(), values)}
         self._best = {s: [None, None] for s in self.blocks}
+        self.updated = {}
 
 
 class QLearner:
@@ -153,8 +177,20 @@ class QLearner:
         self.tau = max(self.tau * self.config.tau_decay, self.config.tau_min)
         self.steps += 1
 
+    def credit(self, joint: tuple[int, ...], blocked: tuple[bool, ...]) -> tuple[int, ...]:
+        """What the step's update is credited to: the joint action chosen, except that a robot
+        that was blocked (another robot had its spot) pushed nothing: it is credited with holding.
+        Under a sequence, a sweep is the first robot's choice for the team, as its table holds it."""
+        hold = self.actions.hold
+        return tuple(hold if stopped else a for a, stopped in zip(joint, blocked))
+
     def q_update(self, table: QTable, state: int, entry: tuple[int, ...], reward: float, best_next: float) -> None:
-        """Eq. 1: Q(s, a) <- (1 - eps) Q(s, a) + eps (r + mu max_a' Q(s', a'))."""
+        """Eq. 1: Q(s, a) <- (1 - eps) Q(s, a) + eps (r + mu max_a' Q(s', a')).
+
+        An entry the table cannot hold (a robot credited with holding where holding is not an
+        action it can choose) is not learned: the robot did nothing it could have chosen."""
+        if not table.feasible(entry):
+            return
         eps, mu = self.config.epsilon, self.config.mu
         table.set(state, entry, (1.0 - eps) * table.value(state, entry) + eps * (reward + mu * best_next))
 
@@ -170,14 +206,16 @@ class QLearner:
 
     def snap(self, moves: tuple[tuple[float, float, float], ...]) -> tuple[int, ...]:
         """The joint discrete action nearest to a continuous push strategy, one robot after another
-        and excluding what conflicts with the predecessors (GA feeds RL, SPEC 6)."""
+        and excluding what conflicts with the predecessors (GA feeds RL, SPEC 6): two robots are
+        never credited with one spot, under any algorithm."""
         joint: tuple[int, ...] = ()
         for alpha, beta, force in moves:
             joint += (self.actions.nearest(alpha, beta, force, self.actions.available(joint, False)),)
         return joint
 
     def sweep_joint(self) -> tuple[int, ...]:
-        """The joint action of the sweep individual: the first robot sweeps, the others hold."""
+        """The joint action of the sweep individual: the first robot sweeps (for the team, see
+        ``sweep_roles``), the others hold."""
         return (self.actions.sweep,) + (self.actions.hold,) * (len(self.robots) - 1)
 
     def select(self, state: int, removable_in_path: bool) -> tuple[int, ...]:
@@ -238,19 +276,15 @@ class SingleAgentQLearner(QLearner):
 
     def update(self, state, joint, reward, next_state, next_removable):
         for robot, table, a in zip(self.robots, self.tables, joint):
-            if a == self.actions.hold:
-                continue  # holding was not this robot's choice (the GA's sweep was): nothing to learn
+            # (Holding is never a robot's own choice here: a robot credited with it learns nothing.)
             best = table.best(next_state, next_removable and robot.can_sweep)
             self.q_update(table, state, (a,), reward, best)
 
-    def sweep_joint(self):
-        """The sweep individual: the first robot that can sweep sweeps, the others hold."""
-        who = sweeper(self.robots)
-        return tuple(self.actions.sweep if i == who else self.actions.hold for i in range(len(self.robots)))
-
-    def snap(self, moves):
-        free = self.actions.unconstrained(False)
-        return tuple(self.actions.nearest(alpha, beta, force, free) for alpha, beta, force in moves)
+    def credit(self, joint, blocked):
+        """Each table holds its robot's own action: credit each robot with what it executed (the
+        sweeper with the sweep, the others with holding; a blocked robot with holding)."""
+        acts = self.actions
+        return super().credit(sweep_roles(joint, acts.sweep, acts.hold, self.robots), blocked)
 
 
 class TeamQLearner(QLearner):
@@ -270,9 +304,11 @@ class TeamQLearner(QLearner):
         return self.joints[k]
 
     def update(self, state, joint, reward, next_state, next_removable):
+        k = self.joint_index.get(joint)
+        if k is None:
+            return  # a robot was blocked: the team did not execute any joint action it can choose
         table = self.tables[0]
-        best = table.best(next_state, self.sweep_ok(next_removable))
-        self.q_update(table, state, (self.joint_index[joint],), reward, best)
+        self.q_update(table, state, (k,), reward, table.best(next_state, self.sweep_ok(next_removable)))
 
 
 def _sequences(actions: ActionSet, length: int):

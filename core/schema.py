@@ -5,6 +5,9 @@ Each field may carry bounds or choices through ``bounded(...)``; ``build`` turns
 mapping into the dataclass and reports the first problem as a ``ConfigError`` whose
 message names the dotted path and quotes the bad value, e.g.
 ``learning.epsilon: must be in (0, 1), got 1.7``.
+
+Overrides (``--set KEY=VALUE`` on the command line) are written into the YAML data before
+``build``, so that they are validated exactly as if the file held them.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import dataclasses
 import math
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -222,10 +225,10 @@ def read_text(path: str | Path, what: str) -> str:
         raise ConfigError("", "not UTF-8 text", source) from None
 
 
-def build_from_yaml(cls: type[T], text: str, source: str, what: str) -> T:
-    """``build(cls, ...)`` from YAML text read with ``yaml.safe_load``; errors name ``source``."""
+def _load_yaml(text: str, source: str, what: str) -> Any:
+    """``yaml.safe_load(text)``; a syntax error is a one-line ``ConfigError`` naming ``source``."""
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -233,11 +236,75 @@ def build_from_yaml(cls: type[T], text: str, source: str, what: str) -> T:
         raise ConfigError("", f"not valid YAML{where}: {problem}", source) from None
     except RecursionError:
         raise ConfigError("", f"not a {what}: nested too deeply", source) from None
+
+
+def _check_key(cls: type, names: list[str], source: str) -> None:
+    """Raise unless ``names`` lead through the sections of ``cls`` to one of its fields.
+
+    Checked against the dataclasses, not the file's data: a field the file leaves to its
+    default can be set, a misspelt one is refused rather than left for ``build`` to call
+    an unknown key of the file.
+    """
+    for depth, name in enumerate(names):
+        fields = [f.name for f in dataclasses.fields(cls)]
+        if name not in fields:
+            where = f"keys in {'.'.join(names[:depth])}" if depth else "sections"
+            raise ConfigError("", f"no such key (known {where}: {', '.join(fields)})", source)
+        cls = typing.get_type_hints(cls)[name]
+        if depth < len(names) - 1 and not dataclasses.is_dataclass(cls):
+            raise ConfigError("", f"no such key ({'.'.join(names[: depth + 1])} is a value, not a section)", source)
+
+
+def _parse_override(cls: type, text: str) -> tuple[list[str], Any]:
+    """One ``KEY=VALUE`` override of a ``cls`` config: the field names of the dotted KEY,
+    and VALUE read with ``yaml.safe_load`` (``0.5`` a number, ``[1, 2]`` a list)."""
+    source = f"--set {text}"
+    key, equals, value = text.partition("=")
+    if not equals:
+        raise ConfigError("", "expected KEY=VALUE", source)
+    names = key.split(".")
+    _check_key(cls, names, source)
+    return names, _load_yaml(value, source, "value")
+
+
+def _with_value(data: dict, names: list[str], value: Any, source: str) -> dict:
+    """``data`` with ``value`` at ``names``; the mappings on the way are copied, because YAML
+    aliases can share one mapping between two sections."""
+    head, *rest = names
+    if not rest:
+        return {**data, head: value}
+    section = data.get(head, {})
+    if not isinstance(section, dict):
+        raise ConfigError(head, f"must be a mapping, got {_describe(section)}", source)
+    try:
+        return {**data, head: _with_value(section, rest, value, source)}
+    except ConfigError as err:
+        raise err.under(head) from None
+
+
+def _blamed(path: str, source: str, overrides: Sequence[str]) -> str:
+    """Whom an error at ``path`` of the overridden data is reported against: the last override
+    that set ``path`` or a section holding it, else the file with all the overrides."""
+    for text in reversed(overrides):
+        key = text.partition("=")[0]
+        if path == key or path.startswith((f"{key}.", f"{key}[")):
+            return f"--set {text}"
+    if not overrides:
+        return source
+    return f"{source} with {' '.join(f'--set {text}' for text in overrides)}".lstrip()
+
+
+def build_from_yaml(cls: type[T], text: str, source: str, what: str, overrides: Sequence[str] = ()) -> T:
+    """``build(cls, ...)`` from YAML text read with ``yaml.safe_load``, with the ``KEY=VALUE``
+    ``overrides`` applied in order; errors name ``source`` or the override at fault."""
+    data = _load_yaml(text, source, what)
     if data is None:
         raise ConfigError("", "the file is empty", source)
     if not isinstance(data, dict):
         raise ConfigError("", f"the top level must be a mapping, got {type(data).__name__}", source)
+    for override in overrides:
+        data = _with_value(data, *_parse_override(cls, override), source)
     try:
         return build(cls, data)
     except ConfigError as err:
-        raise err.in_file(source) from None
+        raise err.in_file(_blamed(err.path, source, overrides)) from None

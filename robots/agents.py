@@ -23,10 +23,11 @@ from core.decision import HOLD, PUSH, SWEEP, Decision, DecisionMaker, Move, rewa
 from core.world import WorldView
 from robots.bus import BROADCAST, Message, MessageBus
 from robots.control import HOLD_ALL, Selection
-from robots.drivers import Command, HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
+from robots.drivers import BLOCKED, Command, HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
 
 VISION, LEARNING = "vision", "learning"
 ROLES = {PUSH: "pusher", SWEEP: "sweeper", HOLD: "holder"}
+STILL = 0.01  # the box moved less than this (and turned less than this in radians): it stood still
 
 
 def assistant_name(robot: str) -> str:
@@ -55,11 +56,15 @@ class StepRecord(NamedTuple):
 
     step: int
     state: int
-    actions: tuple[int, ...]
+    actions: tuple[int, ...]  # credited: what was executed (a blocked robot held)
     mechanism: str
     reward: float
     box: tuple[float, float, float]  # x, y, angle after the step
     forces: tuple[float, ...]  # each robot's mean push on the box over the step
+    tau: float  # the temperature the step's actions were drawn at
+    same_spot: bool  # two robots chose the same contact point
+    blocked: int  # robots another robot kept off their spot
+    still: bool  # the box did not move (the net push stayed below friction)
 
 
 class VisionAgent:
@@ -106,6 +111,7 @@ class LearningAgent:
         names = tuple(robot.name for robot in maker.robots)
         self._index = {name: i for i, name in enumerate(names)}
         self._forces = [(0.0, 0.0)] * len(names)  # each robot's last reported mean push on the box
+        self._blocked = [False] * len(names)  # as last reported: another robot had its spot
         self._describe = {mechanism: partial(describe_strategy, names, mechanism) for mechanism in (RL, GA)}
         bus.register(self)
 
@@ -118,7 +124,9 @@ class LearningAgent:
         kind = message.kind
         if kind == "feedback":
             feedback = message.payload
-            self._forces[self._index[feedback.name]] = feedback.mean_force_on_box
+            i = self._index[feedback.name]
+            self._forces[i] = feedback.mean_force_on_box
+            self._blocked[i] = feedback.phase == BLOCKED
         elif kind == "world_state":
             self._on_world(message.payload)
         elif kind == "stale":
@@ -144,12 +152,18 @@ class LearningAgent:
     def _learn(self, view: WorldView) -> None:
         decision, before = self.decision, self._last_view
         r = reward(before, view)
-        self.maker.learn(decision, r, view)
-        b = view.box
+        tau = self.maker.learner.tau
+        blocked = tuple(self._blocked)
+        credited = self.maker.learn(decision, r, view, blocked)
+        b, a = view.box, before.box
         forces = tuple([math.hypot(fx, fy) for fx, fy in self._forces])
+        still = math.hypot(b.x - a.x, b.y - a.y) < STILL and abs(b.angle - a.angle) < STILL
         self.records.append(
-            StepRecord(decision.step, decision.observation.index, decision.joint, decision.mechanism, r, (b.x, b.y, b.angle), forces)
-        )
+            StepRecord(
+                decision.step, decision.observation.index, credited, decision.mechanism, r, (b.x, b.y, b.angle), forces,
+                tau, self.maker.actions.same_spot(decision.joint), sum(blocked), still,
+            )
+        )  # fmt: skip
         self.decision = None
 
 

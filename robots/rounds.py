@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.arbitration import GA
 from core.decision import DecisionMaker
 from core.knowledge import load_knowledge
 from core.qlearning import QLearner
@@ -44,6 +45,31 @@ class RoundConfig:
 
 
 @dataclass(frozen=True)
+class RoundDiagnostics:
+    """What explains a round's step count (SPEC 10's diagnostics), summed over its steps."""
+
+    steps: int  # decision steps of the round
+    same_spot_picks: int  # steps in which two robots picked the same contact spot
+    blocked_robot_periods: int  # robot-periods in which a robot pushed nothing because another held its spot
+    ga_steps: int  # steps won by the GA
+    still_steps: int  # steps in which the box did not move (net force below friction)
+    tau_sum: float  # sum over the steps of the Boltzmann temperature in force
+    coverage: tuple[float, ...]  # per robot table, at the round's end (``QTable.coverage``)
+
+    @classmethod
+    def of(cls, records: tuple[StepRecord, ...], learner: QLearner) -> RoundDiagnostics:
+        return cls(
+            steps=len(records),
+            same_spot_picks=sum(r.same_spot for r in records),
+            blocked_robot_periods=sum(r.blocked for r in records),
+            ga_steps=sum(r.mechanism == GA for r in records),
+            still_steps=sum(r.still for r in records),
+            tau_sum=float(sum(r.tau for r in records)),
+            coverage=tuple(table.coverage() for table in learner.tables),
+        )
+
+
+@dataclass(frozen=True)
 class RoundResult:
     round: int
     steps: int
@@ -51,6 +77,7 @@ class RoundResult:
     success: bool
     frames: int
     records: tuple[StepRecord, ...]
+    diagnostics: RoundDiagnostics
 
 
 class Lab:
@@ -73,8 +100,8 @@ class Lab:
         world (e.g. a camera on it); default: the simulator's ground truth."""
         self.config = config
         self.scenario = scenario
-        world_seed, decision_seed = seed.spawn(2)
-        self.sim = Simulation(scenario, config.physics, config.control, np.random.default_rng(world_seed))
+        world_seed, decision_seed, claims_seed = seed.spawn(3)
+        self.sim = Simulation(scenario, config.physics, config.control, np.random.default_rng(world_seed), claims_seed)
         world = self.sim.world
         robots = tuple(RobotSpec(d.name, d.kind, d.can_sweep) for d in self.sim.drivers)
         self.maker = DecisionMaker(config, robots, *world.box_size, seed=decision_seed, algorithm=algorithm)
@@ -122,6 +149,7 @@ class Lab:
             success=self.learning.success,
             frames=self.sim.frames,
             records=records,
+            diagnostics=RoundDiagnostics.of(records, self.maker.learner),
         )
 
 

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 
+from core.sampling import StepStreams
 from robots.control import ControlConfig
 from robots.drivers import PUSH, STEER_EVERY, SimDriver
 from robots.scenario import ROBOT_RADIUS, Scenario
@@ -13,13 +15,22 @@ from robots.world import PhysicsConfig, SimWorld
 
 
 class Simulation:
-    """A scenario's world with a simulated driver per robot."""
+    """A scenario's world with a simulated driver per robot.
 
-    def __init__(self, scenario: Scenario, physics: PhysicsConfig, control: ControlConfig, rng: np.random.Generator):
+    ``rng`` draws the world's randomness (blocks that appear); ``claims`` seeds the draws that
+    settle two robots' claims on one spot, one stream per period (default: seed 0).
+    """
+
+    def __init__(
+        self, scenario: Scenario, physics: PhysicsConfig, control: ControlConfig, rng: np.random.Generator,
+        claims: np.random.SeedSequence | None = None,
+    ):  # fmt: skip
         self.world = SimWorld(scenario, physics, rng)
         self.control = control
         self.drivers = [SimDriver(self.world, i, control) for i in range(len(self.world.robots))]
         self.rng = rng
+        self._claims = StepStreams(claims if claims is not None else np.random.SeedSequence(0))
+        self.periods = 0
         self.frames = 0
 
     def run_period(self, approach_max_frames: int, sweep_max_frames: int, *, placed: bool = False) -> int:
@@ -67,21 +78,25 @@ class Simulation:
             driver.end_period()
         frames = world.frames - start
         self.frames += frames
+        self.periods += 1
         return frames
 
     def _claim_spots(self) -> None:
-        """Two robots cannot push from one spot: a robot already pushing or standing there keeps
-        it, else the first in the sequence; the other waits this period out."""
+        """Two robots cannot push from one spot. A robot already pushing or standing there keeps
+        it; otherwise a draw from this period's own random stream decides, never the sequence's
+        order. The other waits the period out: it pushes nothing."""
         for driver in self.drivers:
             driver.unblock()
         spots = [(driver, driver.push_spot()) for driver in self.drivers]
         claims = [(d, spot) for d, spot in spots if spot is not None]
         tolerance = self.control.contact_tolerance
-        # Stable sort: first those pushing on from there or standing on their spot, then in the
-        # sequence's order.
-        claims.sort(key=lambda claim: not (claim[0].phase == PUSH or math.dist(claim[0].robot.position, claim[1]) <= tolerance))
+        standing = [c for c in claims if c[0].phase == PUSH or math.dist(c[0].robot.position, c[1]) <= tolerance]
+        coming = [c for c in claims if c not in standing]
+        if any(math.dist(a[1], b[1]) < 2 * ROBOT_RADIUS for a, b in itertools.combinations(coming, 2)):
+            order = self._claims.at(self.periods).permutation(len(coming)).tolist()
+            coming = [coming[i] for i in order]
         taken: list[tuple[float, float]] = []
-        for driver, spot in claims:
+        for driver, spot in standing + coming:
             if any(math.dist(spot, other) < 2 * ROBOT_RADIUS for other in taken):
                 driver.block()
             else:

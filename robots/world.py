@@ -36,12 +36,13 @@ from robots.scenario import ARM, ROBOT_RADIUS, Scenario, inside, outline, polygo
 
 BOX_TYPE, OBSTACLE_TYPE, WALL_TYPE = 1, 3, 4
 FIRST_ROBOT_TYPE = 100  # robot i has collision type FIRST_ROBOT_TYPE + i
-# Collision categories. Robots pass under the rail that keeps sliding bodies (box, blocks)
-# a robot's width off the walls, so a box is never pinned to a wall with no room left to
-# push it away. Robots also pass each other and the fixed posts: they are small and their
-# paths around the box do not plan around posts, so a post must not trap them.
+# Collision categories. Robots are bodies to each other, to the box, the blocks and the
+# walls: two robots that choose nearby spots get in each other's way. They pass under the
+# rail that keeps sliding bodies (box, blocks) a robot's width off the walls, so a box is
+# never pinned to a wall with no room left to push it away, and they pass the fixed posts:
+# their paths around the box do not plan around posts, so a post must not trap them.
 ROBOT_CAT, SLIDING_CAT, WALL_CAT, RAIL_CAT, POST_CAT = 1, 2, 4, 8, 16
-ROBOT_FILTER = pymunk.ShapeFilter(categories=ROBOT_CAT, mask=SLIDING_CAT | WALL_CAT)
+ROBOT_FILTER = pymunk.ShapeFilter(categories=ROBOT_CAT, mask=ROBOT_CAT | SLIDING_CAT | WALL_CAT)
 SLIDING_FILTER = pymunk.ShapeFilter(categories=SLIDING_CAT, mask=ROBOT_CAT | SLIDING_CAT | WALL_CAT | RAIL_CAT | POST_CAT)
 RAIL_FILTER = pymunk.ShapeFilter(categories=RAIL_CAT, mask=SLIDING_CAT)
 POST_FILTER = pymunk.ShapeFilter(categories=POST_CAT, mask=SLIDING_CAT)

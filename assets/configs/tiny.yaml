@@ -22,6 +22,7 @@ learning:                   # SPEC 4, paper section 6.1
   tau0: 0.99                # initial Boltzmann temperature
   tau_decay: 0.999          # per step
   tau_min: 0.02             # floor (our reading)
+  tau_on_load: restart      # a round that starts from a knowledge base starts at tau0 (the paper); restore: at the saved tau
 
 ga:                         # SPEC 5, paper section 4.2
   population: 10            # p, the sweep individual included

@@ -16,7 +16,8 @@ import yaml
 
 from core.actions import ActionSet
 from core.config import Config, load_config, parse_config
-from core.schema import ConfigError
+from core.qlearning import LearningConfig
+from core.schema import ConfigError, bounded, build_from_yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "assets" / "configs" / "paper.yaml"
@@ -181,7 +182,7 @@ def test_unknown_top_level_key(tmp_path):
 
 def test_unknown_nested_key(tmp_path):
     data = with_value("learning", "epsilonn", 0.5)
-    assert_error(tmp_path, data, "learning.epsilonn", "unknown key (known keys here: algorithm, epsilon, mu, tau0, tau_decay, tau_min)")
+    assert_error(tmp_path, data, "learning.epsilonn", "unknown key (known keys here: algorithm, epsilon, mu, tau0, tau_decay, tau_min, tau_on_load)")
 
 
 def test_missing_section(tmp_path):
@@ -393,7 +394,7 @@ def test_oversized_file(tmp_path):
 def test_unknown_key_with_a_line_break_gives_one_line(tmp_path):
     assert_error(
         tmp_path, with_value("learning", "eps\nilon", 0.5), "learning.'eps\\nilon'",
-        "unknown key (known keys here: algorithm, epsilon, mu, tau0, tau_decay, tau_min)",
+        "unknown key (known keys here: algorithm, epsilon, mu, tau0, tau_decay, tau_min, tau_on_load)",
     )
 
 
@@ -435,3 +436,124 @@ def test_deeply_nested_yaml_is_a_config_error(tmp_path):
     path.write_text("[" * 10_000 + "]" * 10_000, encoding="utf-8")
     assert path.stat().st_size < MAX_CONFIG_BYTES
     assert str(config_error(path)) == f"{path}: not a config file: nested too deeply"
+
+
+# --- overrides (--set KEY=VALUE) -----------------------------------------------------------
+
+
+def override_error(tmp_path: Path, *overrides: str) -> ConfigError:
+    """The one-line ConfigError of loading paper.yaml's core sections with ``overrides``."""
+    with pytest.raises(ConfigError) as info:
+        load_config(write_config(tmp_path, paper_data(), "paper.yaml"), overrides=overrides)
+    assert "\n" not in str(info.value)
+    return info.value
+
+
+def test_overrides_set_values_read_as_yaml(tmp_path):
+    path = write_config(tmp_path, paper_data(), "paper.yaml")
+    cfg = load_config(path, overrides=["learning.tau0=0.5", "learning.algorithm=single", "actions.forces=[20, 40]"])
+    assert (cfg.learning.tau0, cfg.learning.algorithm, cfg.actions.forces) == (0.5, "single", (20.0, 40.0))
+    assert cfg.learning.epsilon == load_config(path).learning.epsilon  # the rest as in the file
+
+
+def test_later_override_of_a_key_wins(tmp_path):
+    cfg = load_config(write_config(tmp_path, paper_data(), "paper.yaml"), overrides=["ga.population=12", "ga.population=14"])
+    assert cfg.ga.population == 14
+
+
+def test_override_of_a_whole_section(tmp_path):
+    cfg = load_config(write_config(tmp_path, paper_data(), "paper.yaml"), overrides=["arbitration={rl_probability: 0.25}"])
+    assert cfg.arbitration.rl_probability == 0.25
+
+
+def test_bad_override_value_gives_the_files_message_naming_the_override(tmp_path):
+    err = override_error(tmp_path, "learning.tau0=0.5", "learning.epsilon=1.7")
+    assert str(err) == "--set learning.epsilon=1.7: learning.epsilon: must be in (0, 1), got 1.7"
+    assert (err.source, err.path, err.message) == ("--set learning.epsilon=1.7", "learning.epsilon", "must be in (0, 1), got 1.7")
+
+
+def test_bad_value_in_an_overridden_section_names_the_override(tmp_path):
+    err = override_error(tmp_path, "arbitration={rl_probability: 2}")
+    assert str(err) == "--set arbitration={rl_probability: 2}: arbitration.rl_probability: must be in [0, 1], got 2"
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("learning.nope=1", "no such key (known keys in learning: " + ", ".join(f.name for f in dataclasses.fields(LearningConfig)) + ")"),
+        ("nope=1", "no such key (known sections: state, actions, learning, ga, arbitration)"),
+        ("physics.dt=0.1", "no such key (known sections: state, actions, learning, ga, arbitration)"),  # not a section of Config
+        ("learning.tau0.x=1", "no such key (learning.tau0 is a value, not a section)"),
+        ("learning..tau0=1", "no such key (known keys in learning: "),
+        ("=1", "no such key (known sections: "),
+        ("learning", "expected KEY=VALUE"),
+        ("learning.tau0=[1,", "not valid YAML at line 1, column 4: "),
+        ("learning.tau0=!!python/object/apply:os.system [true]", "not valid YAML at line 1, column 1: "),
+    ],
+    ids=["unknown-key", "unknown-section", "other-schemas-section", "below-a-value", "empty-name", "empty-key", "no-equals", "bad-yaml", "python-tag"],
+)
+def test_bad_override_key_or_syntax(tmp_path, override, message):
+    err = override_error(tmp_path, override)
+    assert str(err).startswith(f"--set {override}: {message}")
+    assert err.source == f"--set {override}"
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("learning.tau0=abc", "learning.tau0: must be a number, got 'abc'"),
+        ("state.n_theta=2.5", "state.n_theta: must be an integer, got 2.5"),
+        ("learning.tau0=", "learning.tau0: must be a number, got nothing (null)"),
+        ("state.walls_are_obstacles=maybe", "state.walls_are_obstacles: must be true or false, got 'maybe'"),
+    ],
+)
+def test_override_of_the_wrong_type(tmp_path, override, message):
+    assert str(override_error(tmp_path, override)) == f"--set {override}: {message}"
+
+
+def test_override_that_breaks_a_relation_names_the_file_with_the_overrides(tmp_path):
+    err = override_error(tmp_path, "ga.population=12", "learning.tau0=0.01")
+    path = tmp_path / "paper.yaml"
+    assert str(err) == f"{path} with --set ga.population=12 --set learning.tau0=0.01: learning.tau_min: must be <= tau0 (0.01), got 0.02"
+
+
+def test_an_override_can_repair_the_file(tmp_path):
+    cfg = load_config(write_config(tmp_path, with_value("learning", "epsilon", 1.7)), overrides=["learning.epsilon=0.5"])
+    assert cfg.learning.epsilon == 0.5
+
+
+def config_error_with(path: Path, *overrides: str) -> ConfigError:
+    with pytest.raises(ConfigError) as info:
+        load_config(path, overrides=overrides)
+    return info.value
+
+
+def test_file_errors_come_before_the_overrides(tmp_path):
+    assert str(config_error_with(tmp_path / "nope.yaml", "learning")) == f"{tmp_path / 'nope.yaml'}: no such file"
+
+
+@dataclasses.dataclass(frozen=True)
+class _Inner:
+    v: int = bounded(ge=0)
+    w: int = bounded(ge=0, default=7)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Outer:
+    a: _Inner
+    b: _Inner = _Inner(v=0)
+
+
+def test_override_of_a_key_the_file_leaves_to_its_default():
+    assert build_from_yaml(_Outer, "a: {v: 1}", "f.yaml", "file", ["a.w=3", "b.v=2"]) == _Outer(a=_Inner(1, 3), b=_Inner(2, 7))
+
+
+def test_override_does_not_reach_a_section_shared_through_a_yaml_alias():
+    cfg = build_from_yaml(_Outer, "a: &x {v: 1}\nb: *x\n", "f.yaml", "file", ["a.v=5"])
+    assert (cfg.a.v, cfg.b.v) == (5, 1)
+
+
+def test_override_below_a_section_that_is_not_a_mapping_is_the_files_error():
+    with pytest.raises(ConfigError) as info:
+        build_from_yaml(_Outer, "a: {v: 1}\nb: 3\n", "f.yaml", "file", ["b.v=5"])
+    assert str(info.value) == "f.yaml: b: must be a mapping, got 3"

@@ -28,15 +28,18 @@ from core.team import RobotSpec
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def core_config_text(path: Path) -> str:
-    """The learning core's sections of a shipped config file (which also holds the lab's), as YAML."""
+def core_config_text(path: Path, **learning) -> str:
+    """The learning core's sections of a shipped config file (which also holds the lab's), as
+    YAML, with ``learning`` keys changed."""
     data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    data["learning"].update(learning)
     return yaml.safe_dump({f.name: data[f.name] for f in dataclasses.fields(Config)})
 
 
-TINY_TEXT = core_config_text(ROOT / "assets" / "configs" / "tiny.yaml")
+# Round trips are exact only when the saved tau comes back too (tau_on_load: restore).
+TINY_TEXT = core_config_text(ROOT / "assets" / "configs" / "tiny.yaml", tau_on_load="restore")
 TINY = parse_config(TINY_TEXT)
-PAPER = parse_config(core_config_text(ROOT / "assets" / "configs" / "paper.yaml"))
+PAPER = parse_config(core_config_text(ROOT / "assets" / "configs" / "paper.yaml", tau_on_load="restore"))
 ROBOTS = (RobotSpec("r1", "mobile", True), RobotSpec("r2", "arm", False), RobotSpec("r3", "mobile", True))
 ALGORITHMS = ("sequential", "single", "team")
 
@@ -171,6 +174,21 @@ def test_round_trip_restores_every_block_tau_and_steps(tmp_path, algorithm):
         for state in theirs.blocks:
             assert mine.best(state, True) == theirs.best(state, True)
             assert mine.best(state, False) == theirs.best(state, False)
+
+
+def test_a_load_restarts_tau_at_tau0_unless_told_to_restore_it(tmp_path):
+    original = trained("sequential", steps=1000)
+    path = tmp_path / "kb.npz"
+    save_knowledge(path, original, TINY.state)
+    assert original.tau < 0.5 * TINY.learning.tau0
+    restarting = new_learner("sequential", config=parse_config(core_config_text(ROOT / "assets" / "configs" / "tiny.yaml")))
+    assert restarting.config.tau_on_load == "restart"  # the shipped default
+    load_knowledge(path, restarting, TINY.state)
+    restored = new_learner("sequential")
+    load_knowledge(path, restored, TINY.state)
+    assert restarting.tau == TINY.learning.tau0 and restored.tau == original.tau
+    assert restarting.steps == restored.steps == original.steps
+    assert snapshot(restarting)[2] == snapshot(restored)[2]  # the same tables
 
 
 def test_round_trip_with_the_paper_action_set(tmp_path):

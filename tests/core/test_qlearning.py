@@ -173,20 +173,57 @@ def test_same_seed_same_decisions(paper_config, algorithm):
     assert run(1)[0] != run(2)[0]
 
 
-def test_snap_respects_exclusion_for_sequential_not_for_single(paper_config):
-    seq, single = learner(paper_config), learner(paper_config, "single")
+@pytest.mark.parametrize("algorithm", ["sequential", "single"])
+def test_snap_never_credits_two_robots_with_one_spot(paper_config, algorithm):
+    q = learner(paper_config, algorithm)
     both_at_right_centre = ((0.0, 0.0, 60.0), (0.01, 0.0, 60.0))
-    a1, a2 = seq.snap(both_at_right_centre)
-    assert seq.actions.pushes[a1].location == 1 and seq.actions.pushes[a2].location in (0, 2)
-    b1, b2 = single.snap(both_at_right_centre)
-    assert b1 == b2 == a1
+    a1, a2 = q.snap(both_at_right_centre)
+    assert q.actions.pushes[a1].location == 1 and q.actions.pushes[a2].location in (0, 2)
 
 
 def test_single_credits_a_ga_sweep_to_the_robot_that_sweeps(paper_config):
     arm_first = (RobotSpec("arm", "arm", False), RobotSpec("r2", "mobile", True))
     q = learner(paper_config, "single", robots=arm_first)
-    joint = q.sweep_joint()
+    joint = q.credit(q.sweep_joint(), (False, False))
     assert joint == (q.actions.hold, q.actions.sweep)
     q.update(3, joint, 5.0, 3, True)
     assert q.tables[1].value(3, (q.actions.sweep,)) == pytest.approx(4.5)
     assert 3 not in q.tables[0].blocks  # the holding arm learned nothing
+
+
+@pytest.mark.parametrize("algorithm", ["sequential", "single", "team"])
+def test_a_blocked_robot_is_credited_with_holding_and_learns_nothing(paper_config, algorithm):
+    q = learner(paper_config, algorithm)
+    pushes = (0, 8)  # two pushes at different spots
+    credited = q.credit(pushes, (False, True))
+    assert credited == (0, q.actions.hold)
+    q.update(3, credited, 5.0, 3, False)
+    learned = [table.updated.get(3) for table in q.tables]
+    if algorithm == "single":
+        assert q.tables[0].value(3, (0,)) == pytest.approx(4.5)
+        assert learned[1] is None  # the blocked robot's table was not touched
+    elif algorithm == "sequential":
+        assert q.tables[0].value(3, (0,)) == pytest.approx(4.5)
+        assert learned[1] is None  # (0, hold) is no entry of robot 2's table
+    else:
+        assert learned[0] is None  # the team executed no joint action it could choose
+
+
+def test_single_executes_a_sweep_as_a_team_sweep(paper_config):
+    """Who sweeps and who holds is one rule for every algorithm: a robot's sweep makes the
+    others hold; the robot that pushed instead is credited with holding."""
+    q = learner(paper_config, "single")
+    acts = q.actions
+    assert q.credit((0, acts.sweep), (False, False)) == (acts.hold, acts.sweep)
+    assert q.credit((acts.sweep, acts.sweep), (False, False)) == (acts.sweep, acts.hold)
+
+
+def test_coverage_counts_the_entries_learning_updated(paper_config):
+    q = learner(paper_config, "single")
+    table = q.tables[0]
+    assert table.coverage() == 0.0
+    q.update(3, (0, 1), 1.0, 4, False)
+    q.update(3, (2, 1), 1.0, 4, False)
+    feasible = int(np.isfinite(table.template).sum())
+    assert table.coverage() == pytest.approx(2 / feasible)
+    assert q.tables[1].coverage() == pytest.approx(1 / feasible)  # (1,) twice is one entry

@@ -265,6 +265,10 @@ def test_simulated_robot_is_identified_on_line(paper_config):
     driver = sim.drivers[0]
     p = paper_config.physics
     driver.servo.model = ModelIdentifier(3.0 * p.robot_mass, paper_config.control.rls_forgetting)
+    # The other robot waits far off: a bump into it is no free motion to learn from.
+    far = (600.0, 500.0)
+    sim.world.put_robot(sim.world.robots[1], far, 0.0)
+    sim.drivers[1].send(HoldCommand(far))
     for alpha in (0.0, 2.0, -2.0, 1.0, -0.5):
         driver.send(push_at(alpha, 30.0))
         sim.run_period(paper_config.rounds.approach_max_frames, paper_config.rounds.sweep_max_frames, placed=False)

@@ -12,7 +12,7 @@ import pytest
 from simtools import scenario_data, with_rounds, write_scenario
 
 from robots.agents import StepRecord
-from robots.rounds import Lab, RoundResult, round_seed, run_rounds, summarize, write_results
+from robots.rounds import Lab, RoundDiagnostics, RoundResult, round_seed, run_rounds, summarize, write_results
 from robots.scenario import load_scenario
 
 CAP = 12
@@ -103,7 +103,7 @@ def test_mechanism_follows_the_arbitrator(short, rl_probability, mechanisms):
 
 def test_write_results_files(tmp_path, short):
     results = run_rounds(short, load_scenario("open"), rounds=3, seed=2)
-    fake = RoundResult(3, 4, -1.25, True, 100, ())
+    fake = RoundResult(3, 4, -1.25, True, 100, (), RoundDiagnostics(4, 0, 0, 0, 0, 3.9, (0.1, 0.1)))
     results.append(fake)
     out = tmp_path / "out" / "nested"
     write_results(out, results, extra={"scenario": "open"})
