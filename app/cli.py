@@ -1,6 +1,7 @@
 """The `pushlab` command line.
 
-Every command takes ``--config FILE`` (default ``assets/configs/paper.yaml``). Bad input
+Every command takes ``--config FILE`` (default ``assets/configs/paper.yaml``) and any number
+of ``--set KEY=VALUE`` overrides of it (e.g. ``--set learning.tau0=0.5``). Bad input
 of any kind ends with one line on stderr and exit status 2; no traceback reaches the user.
 """
 
@@ -29,7 +30,7 @@ from core.knowledge import KnowledgeError, save_knowledge
 from core.qlearning import ALGORITHMS
 from core.schema import ConfigError
 from robots.config import DEFAULT_CONFIG
-from robots.experiment import Protocol
+from robots.experiment import ABLATIONS, Protocol
 from robots.rounds import Lab, RoundResult, round_seed, run_rounds, train_rounds, write_results
 from robots.scenario import known_scenarios, load_scenario
 from robots.world import raise_held, raise_when_safe
@@ -45,13 +46,13 @@ class UsageError(Exception):
 
 
 def _check_config(args: argparse.Namespace) -> int:
-    load_app_config(args.file)
+    load_app_config(args.file, args.overrides)
     print("ok")
     return 0
 
 
 def _serve(args: argparse.Namespace) -> int:
-    config = load_app_config(args.config)
+    config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
     if args.kb is not None and not Path(args.kb).is_file():
         raise UsageError(f"--kb {args.kb}: no such file")
@@ -122,7 +123,7 @@ def _round_progress(label: str, rounds: int) -> tuple[Progress, Callable[[RoundR
 
 
 def _run(args: argparse.Namespace) -> int:
-    config = load_app_config(args.config)
+    config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
     out = _results_folder(args.out, args.force, "rounds.csv", "results")
     knowledge = _knowledge_file(args.kb)
@@ -143,7 +144,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    config = load_app_config(args.config)
+    config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
     out = _results_folder(args.out, args.force, KNOWLEDGE_FILE, "a knowledge base")
     _create(out)
@@ -172,7 +173,9 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _what_ran(args: argparse.Namespace, config, scenario) -> dict:
-    return {"scenario": scenario.name, "algorithm": args.algorithm or config.learning.algorithm, "seed": args.seed}
+    """What summary.json records of a run's inputs; the overrides as given, to rerun it."""
+    algorithm = args.algorithm or config.learning.algorithm
+    return {"scenario": scenario.name, "algorithm": algorithm, "seed": args.seed, "overrides": list(args.overrides)}
 
 
 def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict) -> None:
@@ -190,7 +193,7 @@ def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict) ->
 
 
 def _experiment(args: argparse.Namespace) -> int:
-    config = load_app_config(args.config)
+    config = load_app_config(args.config, args.overrides)
     if config.vision.in_loop:
         raise UsageError(f"{args.config}: vision.in_loop is for run and train; experiments read the simulator's ground truth")
     scenario = load_scenario(args.scenario)
@@ -203,11 +206,16 @@ def _experiment(args: argparse.Namespace) -> int:
     results = run_experiment(
         config, scenario, out, protocol=protocol, scale=args.scale, algorithms=algorithms, seeds=tuple(range(args.seeds)),
         backend=args.backend, workers=args.workers, address=args.address,
-    )
+        ablations=(args.ablation,) if args.ablation else (), overrides=tuple(args.overrides),
+    )  # fmt: skip
     trained, single = (_ratio_text(results["ratios"][key]) for key in ("trained_over_untrained", "single_over_sequential"))
+    ablations = "".join(
+        f", {name}: single / sequential {_ratio_text(ablation['ratios']['single_over_sequential'])}"
+        for name, ablation in results["ablations"].items()
+    )
     print(
         f"experiment on {scenario.name}, {args.seeds} seed{'s' if args.seeds > 1 else ''}, scale {args.scale:g}: "
-        f"trained / untrained {trained}, single / sequential {single}; "
+        f"trained / untrained {trained}, single / sequential {single}{ablations}; "
         f"{results['elapsed_s']:.0f} s; results in {out}/results.json, report in {out}/report.md"
     )
     return 0
@@ -218,7 +226,7 @@ def _ratio_text(ratio: dict | None) -> str:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    config = load_app_config(args.config)
+    config = load_app_config(args.config, args.overrides)
     figures = run_bench(config, load_scenario(args.scenario), seconds=args.seconds, seed=args.seed)
     if args.json:
         print(json.dumps(figures, indent=2))
@@ -261,20 +269,33 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
-def _config_option(default) -> argparse.ArgumentParser:
+OVERRIDES_AFTER = "overrides_after"  # where --set given after the command is parsed to
+
+
+def _config_options(top_level: bool) -> argparse.ArgumentParser:
+    """--config and --set, for the top level (before the command) or for a command (after it).
+
+    Only the top level sets defaults, or a command's default would overwrite a value given
+    before the command. --set after the command goes to its own list, which ``parse_args``
+    appends to the one before: both apply, in command-line order.
+    """
+    config, overrides = (str(DEFAULT_CONFIG), []) if top_level else (argparse.SUPPRESS, argparse.SUPPRESS)
     holder = _Parser(add_help=False)
-    holder.add_argument("--config", default=default, metavar="FILE", help=f"config file (default: {DEFAULT_CONFIG.name})")
+    holder.add_argument("--config", default=config, metavar="FILE", help=f"config file (default: {DEFAULT_CONFIG.name})")
+    holder.add_argument(
+        "--set", action="append", dest="overrides" if top_level else OVERRIDES_AFTER, default=overrides, metavar="KEY=VALUE",
+        help="override a config value, validated like the file (repeatable; e.g. --set learning.tau0=0.5)",
+    )  # fmt: skip
     return holder
 
 
 def build_parser() -> argparse.ArgumentParser:
-    # --config is accepted before and after the command; only the top level sets the default,
-    # or a subcommand's default would overwrite a value given before the command.
-    common = _config_option(argparse.SUPPRESS)
+    # --config and --set are accepted before and after the command (see _config_options).
+    common = _config_options(top_level=False)
     parser = _Parser(
         prog="pushlab",
         description="PushLab: multi-robot cooperative box-pushing lab.",
-        parents=[_config_option(str(DEFAULT_CONFIG))],
+        parents=[_config_options(top_level=True)],
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
@@ -321,6 +342,9 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_argument("--backend", choices=BACKENDS, default="local", help="local processes (default) or a Ray cluster")
     experiment.add_argument("--address", metavar="ADDR", help="Ray cluster to join (default: start a local Ray)")
     experiment.add_argument("--team", action="store_true", help="also run team Q-learning")
+    experiment.add_argument(
+        "--ablation", choices=tuple(ABLATIONS), help="also run every algorithm again with a part taken out (rl-only: the GA never executes)"
+    )
     experiment.add_argument("--force", action="store_true", help="overwrite an experiment already in --out")
     experiment.set_defaults(run=_experiment)
 
@@ -335,6 +359,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line, with ``overrides``: the --set given before the command, then after it."""
+    args = build_parser().parse_args(argv)
+    args.overrides = [*args.overrides, *vars(args).pop(OVERRIDES_AFTER, [])]
+    return args
+
+
 def main(argv: list[str] | None = None) -> int:
     # SIGTERM ends the program through the normal exit path, so that files being written
     # (knowledge bases, results) are cleaned up rather than left half-written. Neither it nor
@@ -342,7 +373,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda signum, frame: raise_when_safe(SystemExit(128 + signum)))
     signal.signal(signal.SIGINT, lambda signum, frame: raise_when_safe(KeyboardInterrupt()))
     try:
-        args = build_parser().parse_args(argv)
+        args = parse_args(argv)
         code = args.run(args)
         raise_held()  # a signal that came while pymunk was cleaning up after the last round
         return code

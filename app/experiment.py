@@ -3,8 +3,9 @@ plotted and reported beside the paper.
 
 Writes into the output folder: ``results.json``, the figures, ``report.md``, and per
 algorithm and seed the rounds of each phase (``<algorithm>/seed<k>/<phase>.csv``) and the
-trained knowledge base (``<algorithm>/seed<k>/knowledge.npz``). Interrupted, it writes all
-of that for the jobs that finished, with ``"complete": false``.
+trained knowledge base (``<algorithm>/seed<k>/knowledge.npz``); an ablation's rounds and
+knowledge bases go the same way under its name (``rl-only/<algorithm>/seed<k>/...``).
+Interrupted, it writes all of that for the jobs that finished, with ``"complete": false``.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from app.figures import write_figures
 from app.jobs import RoundDone, make_backend, run_plan
 from app.progress import Progress
 from app.report import write_report
-from robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, summarize_runs
+from robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, seed_folder, summarize_runs
 from robots.scenario import Scenario
 
 MARKER = "results.json"  # what makes a folder an experiment's
@@ -37,14 +38,24 @@ def run_experiment(
     workers: int | None,
     address: str | None,
     chunk: int = CHUNK,
+    ablations: tuple[str, ...] = (),
+    overrides: tuple[str, ...] = (),
 ) -> dict:
-    """Run the whole protocol; returns what ``results.json`` holds."""
-    plan = Plan(out, protocol, algorithms, seeds, chunk)
+    """Run the whole protocol, and again for each of ``ablations``; returns what ``results.json``
+    holds. ``overrides`` (the "KEY=VALUE" settings ``config`` was loaded with) are recorded only."""
+    plan = Plan(out, protocol, algorithms, seeds, chunk, ablations)
+    settings = {
+        "scenario": scenario.name,
+        "scale": scale,
+        "overrides": list(overrides),
+        "tau_on_load": config.learning.tau_on_load,
+    }
     started = time.perf_counter()
     runner = make_backend(backend, config, scenario, workers=workers, address=address)
-    for algorithm in algorithms:
-        for seed in seeds:
-            (out / algorithm / f"seed{seed}").mkdir(parents=True, exist_ok=True)
+    for variant in plan.variants:
+        for algorithm in algorithms:
+            for seed in seeds:
+                seed_folder(out, variant, algorithm, seed).mkdir(parents=True, exist_ok=True)
     progress = Progress("experiment", plan.total_rounds)
     done = RoundsDone()
 
@@ -64,7 +75,7 @@ def run_experiment(
         raise
     finally:
         progress.close()
-        write_outputs(out, plan, scenario, scale, time.perf_counter() - started)
+        write_outputs(out, plan, settings, time.perf_counter() - started)
     return json.loads((out / MARKER).read_text())
 
 
@@ -98,27 +109,41 @@ class RoundsDone:
         return len(result.steps) > rounds
 
 
-def write_outputs(out: Path, plan: Plan, scenario: Scenario, scale: float, elapsed: float) -> None:
-    """Everything the finished jobs support: round files, results.json, figures, report."""
-    runs = plan.runs()
-    for algorithm, phases in runs.items():
-        for phase, per_seed in phases.items():
-            for seed, run in zip(plan.seeds, per_seed):
-                _write_rounds(out / algorithm / f"seed{seed}" / f"{phase}.csv", run)
-    algorithms, ratios = summarize_runs(runs)
+def write_outputs(out: Path, plan: Plan, settings: dict, elapsed: float) -> None:
+    """Everything the finished jobs support: round files, results.json, figures, report.
+
+    ``settings``: the run's scenario name, scale, config overrides and tau_on_load, recorded
+    so that results.json says what produced it."""
+    runs = {variant: plan.runs(variant) for variant in plan.variants}
+    for variant, by_algorithm in runs.items():
+        for algorithm, phases in by_algorithm.items():
+            for phase, per_seed in phases.items():
+                for seed, run in zip(plan.seeds, per_seed):
+                    _write_rounds(seed_folder(out, variant, algorithm, seed) / f"{phase}.csv", run)
+    summaries = {variant: _summary(by_algorithm) for variant, by_algorithm in runs.items()}
+    default = summaries.pop("")
     results = {
-        "scenario": scenario.name,
+        "scenario": settings["scenario"],
         "seeds": list(plan.seeds),
-        "scale": scale,
+        "scale": settings["scale"],
         "rounds": {phase: plan.protocol.rounds(phase) for phase in PHASES},
-        "algorithms": algorithms,
-        "ratios": ratios,
+        "overrides": settings["overrides"],
+        "tau_on_load": settings["tau_on_load"],
+        **default,
+        "ablations": summaries,
         "elapsed_s": round(elapsed, 1),
         "complete": plan.complete,
     }
     (out / MARKER).write_text(json.dumps(results, indent=2) + "\n")
-    figures = write_figures(out, runs)
+    ablations = {variant: by_algorithm for variant, by_algorithm in runs.items() if variant}
+    figures = write_figures(out, runs[""], ablations)
     write_report(out, results, figures)
+
+
+def _summary(runs: dict) -> dict:
+    """One variant's part of results.json: ``algorithms`` (per phase) and ``ratios``."""
+    algorithms, ratios = summarize_runs(runs)
+    return {"algorithms": algorithms, "ratios": ratios}
 
 
 def _write_rounds(path: Path, run: dict) -> None:

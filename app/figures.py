@@ -1,7 +1,8 @@
 """The paper's Figs. 9-11 (Wang & de Silva 2008) and a learning curve, drawn from per-round results.
 
 ``runs`` maps algorithm -> phase -> one dict per seed of per-round lists
-(``steps``, ``reward``, ``success``). A figure whose data are missing is not drawn.
+(``steps``, ``reward``, ``success``); ``ablations`` maps an ablation's name to its own
+``runs``. A figure whose data are missing is not drawn.
 Figures are built on ``matplotlib.figure.Figure`` directly: no pyplot, no global state.
 """
 
@@ -25,13 +26,14 @@ PHASE_COLORS = {"untrained": "tab:red", "trained": "tab:blue"}
 PAPER = "Wang & de Silva 2008"
 
 
-def write_figures(out: Path, runs: dict) -> list[Path]:
+def write_figures(out: Path, runs: dict, ablations: dict[str, dict] | None = None) -> list[Path]:
     """Write every figure whose data are present into ``out``; return the paths written."""
     drawings: dict[str, Callable[[dict], Figure | None]] = {
         "fig9_steps_density.png": _fig9_steps_density,
         "fig10_reward_per_round.png": _fig10_reward_per_round,
         "fig11_steps_density_seq_vs_single.png": _fig11_steps_density_seq_vs_single,
         "learning_curve.png": _learning_curve,
+        "ablation_trained_steps.png": lambda default: _ablation_trained_steps(default, ablations or {}),
     }
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -64,6 +66,33 @@ def _fig11_steps_density_seq_vs_single(runs: dict) -> Figure | None:
     if not {"sequential, trained", "single, trained"} <= samples.keys():
         return None
     return _density_figure(f"Trained robots: sequential vs single-agent Q-learning\n(mirrors Fig. 11 of {PAPER})", samples)
+
+
+def _ablation_trained_steps(runs: dict, ablations: dict[str, dict]) -> Figure | None:
+    """Trained steps per round of each algorithm, the default beside each ablation: whether
+    what an ablation takes away (the GA, for rl-only) narrows the gap between the algorithms."""
+    variants = {"default": runs, **ablations}
+    boxes = [
+        (algorithm, name, steps)
+        for algorithm in ALGORITHMS
+        for name, variant_runs in variants.items()
+        if (steps := _pooled_steps(variant_runs, algorithm, "trained")).size
+    ]
+    if all(name == "default" for _, name, _ in boxes):
+        return None
+    figure, axes = _new_figure(
+        "Trained steps per round: the default protocol beside its ablations\n(box: quartiles, line: median, dot: mean)"
+    )
+    drawn = axes.boxplot(
+        [steps for _, _, steps in boxes], tick_labels=[f"{algorithm}\n{name}" for algorithm, name, _ in boxes],
+        patch_artist=True, showmeans=True, medianprops={"color": "black"},
+        meanprops={"marker": "o", "markerfacecolor": "black", "markeredgecolor": "black"},
+    )  # fmt: skip
+    for box, (algorithm, _, _) in zip(drawn["boxes"], boxes):
+        color = ALGORITHM_COLORS[algorithm]
+        box.set(facecolor=to_rgba(color, 0.3), edgecolor=color)
+    axes.set_ylabel("steps per round")
+    return figure
 
 
 def _fig10_reward_per_round(runs: dict) -> Figure | None:

@@ -57,7 +57,9 @@ class QTable:
         self.shape = template.shape
         self.n_without_sweep = n_without_sweep
         self.blocks: dict[int, np.ndarray] = {}
-        # state -> which entries learning has set since the table was empty or loaded (coverage).
+        # state -> which entries learning has ever set (coverage). A file holds values only, so
+        # after a load the entries that are not 0 count as set: a lower bound, exact unless an
+        # update happened to leave an entry at 0.
         self.updated: dict[int, np.ndarray] = {}
         self._feasible_per_block = int(np.isfinite(template).sum())
         # state -> [max without sweep, max with sweep], None once stale: the max over a block
@@ -76,8 +78,8 @@ class QTable:
         return self.template[entry] == 0.0
 
     def coverage(self) -> float:
-        """Of the feasible entries of the states learning has updated (since the table was empty
-        or loaded), the share it has updated; 0 before the first update."""
+        """Of the feasible entries of the states learning has updated, the share it has ever
+        updated; 0 before the first update."""
         if not self.updated:
             return 0.0
         return sum(int(m.sum()) for m in self.updated.values()) / (self._feasible_per_block * len(self.updated))
@@ -145,7 +147,7 @@ class QTable:
         self.check_arrays(states, values)
         self.blocks = {int(s): np.array(v, dtype=np.float64) for s, v in zip(states.tolist(), values)}
         self._best = {s: [None, None] for s in self.blocks}
-        self.updated = {}
+        self.updated = {s: np.isfinite(b) & (b != 0.0) for s, b in self.blocks.items()}
 
 
 class QLearner:

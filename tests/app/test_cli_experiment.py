@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import re
 import signal
+import statistics
 import subprocess
 import sys
 import time
@@ -79,6 +81,7 @@ def test_evaluating_a_knowledge_base_of_another_algorithm_is_refused(quick_confi
         (("experiment", "paper", "--out", "{tmp}/o", "--workers", "-1"), ("--workers",)),
         (("experiment", "paper", "--out", "{tmp}/o", "--scenario", "nowhere"), ("nowhere",)),
         (("experiment", "paper", "--out", "{tmp}/o", "--address", "10.0.0.1:6379"), ("--address", "ray")),
+        (("experiment", "paper", "--out", "{tmp}/o", "--ablation", "ga-only"), ("--ablation", "ga-only")),
         (("experiment", "nonsense", "--out", "{tmp}/o"), ("nonsense",)),
         (("train", "--scenario", "open", "--out", "/proc/pushlab"), ("--out /proc/pushlab", "cannot be created")),
     ],
@@ -148,6 +151,93 @@ def test_ray_backend_gives_the_same_results(quick_config, tmp_path):
     assert result.returncode == 0, result.stderr
     assert results_without_time(local) == results_without_time(ray)
     assert round_files(local) == round_files(ray)
+
+
+# A goal within reach of the start and a cap above what a round needs: rounds end at the goal
+# after different numbers of steps, so that the ratios are not all 1 (as when every round hits the cap).
+REACHABLE_CAP = "rounds.step_cap=200"
+
+
+@pytest.fixture(scope="module")
+def reachable(tmp_path_factory):
+    scenario = tmp_path_factory.mktemp("reachable") / "near.yaml"
+    scenario.write_text(
+        (ROOT / "assets" / "scenarios" / "open.yaml").read_text().replace("name: open", "name: near").replace("x: 800, y: 580", "x: 190, y: 140")
+    )
+    return scenario
+
+
+def expected_ratio(folder, numerator: tuple[str, str], denominator: tuple[str, str]) -> dict:
+    """A ratio of mean steps recomputed from the per-seed round files, with its 95 % interval for two seeds."""
+
+    def mean_steps(algorithm: str, phase: str, seed: int) -> float:
+        return statistics.mean(int(row["steps"]) for row in rows(folder / algorithm / f"seed{seed}" / f"{phase}.csv"))
+
+    per_seed = [mean_steps(*numerator, seed) / mean_steps(*denominator, seed) for seed in (0, 1)]
+    mean, half = statistics.mean(per_seed), 12.706 * statistics.stdev(per_seed) / math.sqrt(2)
+    return {"value": mean, "ci95": [mean - half, mean + half], "per_seed": per_seed}
+
+
+DIAGNOSTIC_KEYS = {
+    "same_spot_picks_per_100_steps", "blocked_robot_periods_per_100_steps", "ga_share", "still_share", "mean_tau", "coverage",
+    "coverage_last",
+}  # fmt: skip
+
+
+def test_the_rl_only_ablation_runs_beside_the_default_and_every_ratio_follows_from_the_round_files(reachable, tmp_path):
+    out, plain = tmp_path / "ablation", tmp_path / "plain"
+    run = ("experiment", "paper", "--scenario", str(reachable), "--scale", "0.004", "--seeds", "2", "--set", REACHABLE_CAP)
+    result = pushlab(TINY, *run, "--out", str(out), "--ablation", "rl-only")
+    assert result.returncode == 0, result.stderr
+    assert "64/64 rounds" in result.stderr  # 2 variants x 2 algorithms x 2 seeds x 8 rounds: the ablation's count too
+    assert "rl-only: single / sequential" in result.stdout
+    results = json.loads((out / "results.json").read_text())
+    assert (results["overrides"], results["tau_on_load"]) == ([REACHABLE_CAP], "restart")
+    assert list(results["ablations"]) == ["rl-only"]
+    ablation = results["ablations"]["rl-only"]
+    assert ablation.keys() == {"algorithms", "ratios"} and ablation["algorithms"].keys() == results["algorithms"].keys()
+
+    # The ablation's files, laid out as the default's under rl-only/; the default's where they always were.
+    files = {"knowledge.npz", "untrained.csv", "training.csv", "trained.csv"}
+    for folder in (out, out / "rl-only"):
+        for algorithm in ("sequential", "single"):
+            for seed in (0, 1):
+                assert {p.name for p in (folder / algorithm / f"seed{seed}").iterdir()} == files
+    assert sorted(p.name for p in (out / "rl-only").iterdir()) == ["sequential", "single"]
+
+    ratios = {"trained_over_untrained": (("sequential", "trained"), ("sequential", "untrained")),
+              "single_over_sequential": (("single", "trained"), ("sequential", "trained"))}  # fmt: skip
+    for folder, found in ((out, results), (out / "rl-only", ablation)):
+        for name, (numerator, denominator) in ratios.items():
+            expected = expected_ratio(folder, numerator, denominator)
+            assert found["ratios"][name]["per_seed"] == pytest.approx(expected["per_seed"])
+            assert found["ratios"][name]["value"] == pytest.approx(expected["value"])
+            assert found["ratios"][name]["ci95"] == pytest.approx(expected["ci95"], rel=1e-3)
+    # Without the GA the robots take other paths: the ablation's rounds are its own.
+    assert ablation["ratios"]["single_over_sequential"]["per_seed"] != results["ratios"]["single_over_sequential"]["per_seed"]
+
+    for variant, found in (("default", results), ("rl-only", ablation)):
+        for algorithm, phases in found["algorithms"].items():
+            for phase, summary in phases.items():
+                where = (variant, algorithm, phase)
+                diagnostics = summary["diagnostics"]
+                assert diagnostics.keys() == DIAGNOSTIC_KEYS, where
+                assert (diagnostics["ga_share"] == 0) if variant == "rl-only" else (diagnostics["ga_share"] > 0), where
+                assert 0 <= diagnostics["still_share"] <= 1 and 0 <= diagnostics["ga_share"] <= 1, where
+                assert diagnostics["same_spot_picks_per_100_steps"] >= 0 and diagnostics["blocked_robot_periods_per_100_steps"] >= 0, where
+                assert 0 < diagnostics["mean_tau"] <= 0.99, where  # tau0 of tiny.yaml
+                assert len(diagnostics["coverage"]) == len(diagnostics["coverage_last"]) == 2, where  # two robots, a table each
+                assert all(0 <= c <= 1 for c in diagnostics["coverage"] + diagnostics["coverage_last"]), where
+    report = (out / "report.md").read_text()
+    assert "## Ablation: rl-only" in report and "Not conclusive" in report and "ablation_trained_steps.png" in report
+
+    # The ablation changes nothing of the default's: same seeds, same results.
+    assert pushlab(TINY, *run, "--out", str(plain)).returncode == 0
+    with_ablation, without = results_without_time(out), results_without_time(plain)
+    assert with_ablation.pop("ablations") and without.pop("ablations") == {}
+    assert with_ablation == without
+    assert round_files(plain) == {path: text for path, text in round_files(out).items() if path.parts[0] != "rl-only"}
+    assert not (plain / "rl-only").exists() and not (plain / "ablation_trained_steps.png").exists()
 
 
 def test_ctrl_c_stops_cleanly_and_keeps_what_finished(quick_config, tmp_path):

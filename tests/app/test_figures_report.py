@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import re
 
 import numpy as np
@@ -37,8 +38,22 @@ def runs() -> dict:
     return runs
 
 
+DIAGNOSTICS = {
+    "same_spot_picks_per_100_steps": 3.25,
+    "blocked_robot_periods_per_100_steps": 4.5,
+    "ga_share": 0.3012,
+    "still_share": 0.125,
+    "mean_tau": 0.5123,
+    "coverage": [0.4, 0.25],
+    "coverage_last": [0.5, 0.375],
+}
+
+
 def _summary(mean: float, ci: list[float] | None) -> dict:
-    return {"rounds": 150, "steps": {"mean": mean, "median": mean - 20, "std": 150.4, "ci95": ci}, "success_rate": 0.96, "reward_per_step": 0.004}
+    return {
+        "rounds": 150, "steps": {"mean": mean, "median": mean - 20, "std": 150.4, "ci95": ci}, "success_rate": 0.96,
+        "reward_per_step": 0.004, "diagnostics": dict(DIAGNOSTICS),
+    }  # fmt: skip
 
 
 @pytest.fixture
@@ -60,10 +75,13 @@ def results() -> dict:
                 "trained": _summary(1063.5, None),
             },
         },
+        "overrides": [],
+        "tau_on_load": "restart",
         "ratios": {
-            "trained_over_untrained": {"value": 0.3456, "ci95": [0.31, 0.38]},
-            "single_over_sequential": {"value": 2.0755, "ci95": None},
+            "trained_over_untrained": {"value": 0.3456, "ci95": [0.31, 0.38], "per_seed": [0.33, 0.34, 0.37]},
+            "single_over_sequential": {"value": 2.0755, "ci95": None, "per_seed": [2.0755]},
         },
+        "ablations": {},
         "elapsed_s": 812.3,
         "complete": True,
     }
@@ -72,6 +90,15 @@ def results() -> dict:
 def _png_size(data: bytes) -> tuple[int, int]:
     """Width and height from a PNG's IHDR chunk."""
     return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+
+
+def _section(text: str, heading: str) -> str:
+    """The text from the line ``heading`` to the next heading of the same or a higher level."""
+    level = heading.split(" ")[0]
+    lines = text.splitlines()
+    start = lines.index(heading)
+    end = next((i for i in range(start + 1, len(lines)) if re.match(rf"#{{1,{len(level)}}} ", lines[i])), len(lines))
+    return "\n".join(lines[start:end])
 
 
 def _cells(text: str, *first: str) -> list[str]:
@@ -125,6 +152,16 @@ def test_seeds_cut_short_by_an_interruption_still_give_training_curves(tmp_path,
     assert [path.name for path in written] == list(FIGURES)
 
 
+def test_an_ablation_adds_a_figure_of_trained_steps_beside_the_default(tmp_path, runs):
+    ablation = copy.deepcopy(runs)
+
+    written = write_figures(tmp_path, runs, {"rl-only": ablation})
+
+    assert [path.name for path in written] == [*FIGURES, "ablation_trained_steps.png"]
+    assert _png_size((tmp_path / "ablation_trained_steps.png").read_bytes()) == (770, 495)
+    assert write_figures(tmp_path / "none", runs, {"rl-only": {}}) == [tmp_path / "none" / name for name in FIGURES]
+
+
 def test_empty_runs_write_nothing(tmp_path):
     assert write_figures(tmp_path, {}) == []
     assert list(tmp_path.iterdir()) == []
@@ -150,16 +187,38 @@ def test_header_gives_the_settings(tmp_path, results):
     assert "812 s" in text
 
 
+def test_header_gives_the_settings_results_json_records(tmp_path, results):
+    results["overrides"] = ["learning.tau_on_load=restore", "rounds.step_cap=900"]
+    results["tau_on_load"] = "restore"
+
+    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+
+    assert "- Config overrides: `learning.tau_on_load=restore`, `rounds.step_cap=900`" in text
+    assert "- Temperature when a knowledge base is loaded: restore" in text
+    assert "- Ablations: none" in text
+
+
 def test_phase_table_rounds_steps_to_whole_numbers(tmp_path, results):
     text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
 
-    assert _cells(text, "sequential", "trained") == ["150", "512", "492", "150", "480–545", "96.0%"]
+    assert _cells(_section(text, "## Steps per round"), "sequential", "trained") == ["150", "512", "492", "150", "480–545", "96.0%"]
 
 
 def test_phase_table_prints_a_null_interval_as_na(tmp_path, results):
     text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
 
-    assert _cells(text, "single", "trained")[4] == "n/a"
+    assert _cells(_section(text, "## Steps per round"), "single", "trained")[4] == "n/a"
+
+
+def test_diagnostics_table_gives_every_figure_per_algorithm_and_phase_and_says_what_it_means(tmp_path, results):
+    results["algorithms"]["single"]["training"]["diagnostics"]["ga_share"] = None
+
+    table = _section(write_report(tmp_path, results, []).read_text(encoding="utf-8"), "## What the robots did")
+
+    assert _cells(table, "sequential", "untrained") == ["3.2", "4.5", "30.1%", "12.5%", "0.512", "40.0% / 25.0%", "50.0% / 37.5%"]
+    assert _cells(table, "single", "training")[2] == "n/a"
+    for column in ("same-spot picks / 100 steps", "blocked robot-periods / 100 steps", "GA share", "still share", "mean tau", "coverage", "coverage, last round"):
+        assert f"- *{column}*: " in table, column
 
 
 def test_beside_the_paper_gives_paper_values_and_ours(tmp_path, results):
@@ -170,8 +229,42 @@ def test_beside_the_paper_gives_paper_values_and_ours(tmp_path, results):
     assert _cells(text, "trained / untrained") == ["about 1/3 = 0.33", "0.35 (95 % CI 0.31–0.38)"]
     assert _cells(text, "Fig. 11 sequential trained mean steps") == ["about 500", "512 (95 % CI 480–545)"]
     assert _cells(text, "Fig. 11 single trained mean steps") == ["about 1050", "1064"]
-    assert _cells(text, "single / sequential") == ["about 2.1", "2.08"]
     assert "the ratios are what" in text
+
+
+def test_a_ratio_is_never_beside_the_papers_without_its_interval(tmp_path, results):
+    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+
+    # One seed behind single / sequential: no interval, so no bare value beside the paper's 2.1.
+    assert _cells(text, "single / sequential") == ["about 2.1", "n/a (no 95 % CI from one seed)"]
+    assert "2.08" not in text
+
+
+def test_fewer_than_three_seeds_are_not_conclusive(tmp_path, results):
+    two_seeds = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+    for found in results["ratios"].values():
+        found.update(ci95=[0.1, 3.0], per_seed=[1.0, 2.0, 3.0])
+    three_seeds = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+
+    assert "**Not conclusive:** the ratios rest on 1 seed;" in _section(two_seeds, "## Beside the paper")
+    assert "Not conclusive" not in three_seeds
+
+
+def test_an_ablation_gets_its_ratios_beside_the_defaults_and_its_own_tables(tmp_path, results):
+    ablation = {"algorithms": copy.deepcopy(results["algorithms"]), "ratios": copy.deepcopy(results["ratios"])}
+    ablation["ratios"]["single_over_sequential"] = {"value": 1.4321, "ci95": [1.2, 1.7], "per_seed": [1.3, 1.4, 1.6]}
+    ablation["algorithms"]["sequential"]["trained"]["diagnostics"]["ga_share"] = 0.0
+    results["ablations"] = {"rl-only": ablation}
+
+    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+    section = _section(text, "## Ablation: rl-only")
+
+    assert "- Ablations: rl-only" in text
+    assert "the GA never executes" in section and "`rl-only/`" in section
+    assert _cells(section, "single / sequential") == ["about 2.1", "n/a (no 95 % CI from one seed)", "1.43 (95 % CI 1.20–1.70)"]
+    assert _cells(section, "trained / untrained") == ["about 1/3 = 0.33", *["0.35 (95 % CI 0.31–0.38)"] * 2]
+    assert _cells(_section(text, "### Steps per round (rl-only)"), "sequential", "trained")[1] == "512"
+    assert _cells(_section(text, "### What the robots did (rl-only)"), "sequential", "trained")[2] == "0.0%"
 
 
 def test_a_null_ratio_prints_as_na(tmp_path, results):

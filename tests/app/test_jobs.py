@@ -12,7 +12,15 @@ import app.experiment
 from app.experiment import RoundsDone, run_experiment
 from app.jobs import LocalBackend, RoundDone, make_backend, run_plan
 from robots.experiment import TRAINED, TRAINING, UNTRAINED, Job, JobResult, Plan, Protocol
+from robots.rounds import RoundDiagnostics
 from robots.scenario import load_scenario
+
+
+def result_of(job: Job, steps: tuple[int, ...]) -> JobResult:
+    """A finished job's result with made-up rounds of ``steps`` each."""
+    n = len(steps)
+    diagnostics = tuple(RoundDiagnostics(s, 0, 0, 0, 0, 0.0, (0.0,)) for s in steps)
+    return JobResult(job, steps, (1.0,) * n, (True,) * n, diagnostics)
 
 
 class OneAtATime:
@@ -28,7 +36,7 @@ class OneAtATime:
 
     def next_event(self):
         job = self.submitted[-1]
-        return JobResult(job, (7,) * job.count, (1.0,) * job.count, (True,) * job.count)
+        return result_of(job, (7,) * job.count)
 
 
 def test_training_chunks_go_first_and_trained_rounds_follow_training(tmp_path):
@@ -42,6 +50,16 @@ def test_training_chunks_go_first_and_trained_rounds_follow_training(tmp_path):
     assert sorted(order[2:]) == sorted([(TRAINED, 0), (UNTRAINED, 0), (UNTRAINED, 2)])
     assert len(finished) == 5 and plan.complete
     assert plan.runs()["sequential"][TRAINING][0]["steps"] == [7, 7, 7, 7]
+
+
+def test_an_ablations_jobs_run_in_the_same_plan_training_first(tmp_path):
+    plan = Plan(tmp_path, Protocol(untrained=2, training=2, trained=2), ("sequential",), (0,), chunk=2, ablations=("rl-only",))
+    backend = OneAtATime()
+    run_plan(plan, backend, lambda result: None)
+    order = [(job.variant, job.phase) for job in backend.submitted]
+    assert order[:2] == [("", TRAINING), ("rl-only", TRAINING)]
+    assert sorted(order) == sorted((variant, phase) for variant in ("", "rl-only") for phase in (UNTRAINED, TRAINING, TRAINED))
+    assert plan.complete and plan.runs("rl-only")["sequential"][TRAINED][0]["steps"] == [7, 7]
 
 
 def rows(path):
@@ -95,13 +113,19 @@ def test_the_experiment_progress_moves_once_per_finished_round(tiny_config, tmp_
     config, scenario = quick(tiny_config), load_scenario("open")
     results = run_experiment(
         config, scenario, tmp_path, protocol=Protocol(untrained=6, training=1, trained=1), scale=1.0, algorithms=("sequential",),
-        seeds=(0,), backend="local", workers=2, address=None, chunk=3,
+        seeds=(0,), backend="local", workers=2, address=None, chunk=3, ablations=("rl-only",),
     )  # fmt: skip
     assert results["complete"] is True
     rounds = [r for r, _ in updates]
-    assert rounds == list(range(1, 9))  # 2 chunks of 3 untrained rounds, 1 training, 1 trained: each round once
+    # Per variant (the default and rl-only): 2 chunks of 3 untrained rounds, 1 training, 1 trained: each round once.
+    assert rounds == list(range(1, 17))
     steps = [s for _, s in updates]
-    written = [int(row["steps"]) for phase in ("untrained", "training", "trained") for row in rows(tmp_path / "sequential" / "seed0" / f"{phase}.csv")]
+    written = [
+        int(row["steps"])
+        for folder in (tmp_path, tmp_path / "rl-only")
+        for phase in ("untrained", "training", "trained")
+        for row in rows(folder / "sequential" / "seed0" / f"{phase}.csv")
+    ]
     assert steps == sorted(steps) and steps[-1] == sum(written)
 
 
@@ -109,9 +133,9 @@ def test_rounds_reported_after_their_jobs_result_are_not_counted_again():
     job, other = Job("sequential", 0, UNTRAINED, 0, 3), Job("sequential", 0, UNTRAINED, 3, 1)
     done = RoundsDone()
     assert done.round_finished(RoundDone(other, 5))
-    assert not done.job_finished(JobResult(other, (5,), (0.0,), (True,)))  # all its rounds already counted
+    assert not done.job_finished(result_of(other, (5,)))  # all its rounds already counted
     assert done.round_finished(RoundDone(job, 10))
-    assert done.job_finished(JobResult(job, (10, 20, 30), (0.0,) * 3, (True,) * 3))  # two rounds unreported
+    assert done.job_finished(result_of(job, (10, 20, 30)))  # two rounds unreported
     assert (done.rounds, done.steps) == (4, 65)
     assert not done.round_finished(RoundDone(job, 20))  # late (a backend may deliver it so)
     assert (done.rounds, done.steps) == (4, 65)

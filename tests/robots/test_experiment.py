@@ -1,8 +1,10 @@
-"""The experiment protocol: phases cut into jobs, chunked training equal to one long run, statistics."""
+"""The experiment protocol: phases cut into jobs, chunked training equal to one long run,
+ablations run beside the default, statistics."""
 
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -19,13 +21,16 @@ from robots.experiment import (
     Protocol,
     chunks,
     confidence_interval,
+    continuing,
+    diagnostics_summary,
     knowledge_path,
     phase_summary,
     ratio,
+    rl_only,
     run_job,
     summarize_runs,
 )
-from robots.rounds import train_rounds
+from robots.rounds import RoundDiagnostics, train_rounds
 from robots.scenario import load_scenario
 
 CAP = 40  # short rounds: these tests check the plumbing, not what is learned
@@ -55,8 +60,13 @@ def test_chunks_cover_a_phase_exactly_once(total, size):
     assert all(1 <= count <= size for _, count in parts)
 
 
+def diagnostics(steps: int, ga_steps: int = 0, coverage: tuple[float, ...] = (0.5, 0.5), **counts) -> RoundDiagnostics:
+    fields = {"same_spot_picks": 0, "blocked_robot_periods": 0, "still_steps": 0, "tau_sum": 0.0, **counts}
+    return RoundDiagnostics(steps=steps, ga_steps=ga_steps, coverage=coverage, **fields)
+
+
 def fake_result(job: Job, steps: int) -> JobResult:
-    return JobResult(job, (steps,) * job.count, (1.0,) * job.count, (True,) * job.count)
+    return JobResult(job, (steps,) * job.count, (1.0,) * job.count, (True,) * job.count, (diagnostics(steps),) * job.count)
 
 
 def test_plan_chains_training_and_releases_trained_rounds_at_its_end(tmp_path):
@@ -92,14 +102,44 @@ def test_rounds_of_a_phase_stop_at_the_first_missing_chunk(tmp_path):
     assert plan.runs()["sequential"][UNTRAINED][0]["steps"] == [3, 3]
     plan.finished(fake_result(jobs[2], 6))
     assert plan.runs()["sequential"][UNTRAINED][0]["steps"] == [3, 3, 6, 6, 9, 9]
+    assert [d.steps for d in plan.runs()["sequential"][UNTRAINED][0]["diagnostics"]] == [3, 3, 6, 6, 9, 9]
+
+
+def test_an_ablation_runs_the_whole_protocol_again_in_a_folder_of_its_own(tmp_path):
+    plan = Plan(tmp_path, Protocol(untrained=1, training=2, trained=1), ("sequential",), (0,), chunk=1, ablations=("rl-only",))
+    assert plan.variants == ("", "rl-only") and plan.total_rounds == 2 * 4
+    first = plan.first_jobs()
+    assert sorted((j.variant, j.phase) for j in first) == [("", TRAINING), ("", UNTRAINED), ("rl-only", TRAINING), ("rl-only", UNTRAINED)]
+    start = next(j for j in first if j.variant == "rl-only" and j.phase == TRAINING)
+    assert start.save == str(tmp_path / "rl-only" / "sequential" / "seed0" / "knowledge.npz")
+    assert knowledge_path(tmp_path, "sequential", 0) == tmp_path / "sequential" / "seed0" / "knowledge.npz"  # the default's, as ever
+    (following,) = plan.finished(fake_result(start, 4))
+    assert (following.variant, following.knowledge) == ("rl-only", start.save)
+    (trained,) = plan.finished(fake_result(following, 4))
+    assert (trained.variant, trained.phase, trained.knowledge) == ("rl-only", TRAINED, start.save)
+    plan.finished(fake_result(trained, 2))
+    assert plan.runs("rl-only")["sequential"][TRAINED][0]["steps"] == [2]
+    assert plan.runs() == {}  # the default has finished nothing
+    assert not plan.complete
+
+
+def test_rl_only_takes_the_ga_out_of_the_jobs_it_runs(quick, scenario):
+    assert rl_only(quick).arbitration.rl_probability == 1.0 and quick.arbitration.rl_probability < 1.0
+    default = run_job(quick, scenario, Job("sequential", 0, UNTRAINED, 0, 2))
+    ablated = run_job(quick, scenario, Job("sequential", 0, UNTRAINED, 0, 2, variant="rl-only"))
+    assert sum(d.ga_steps for d in default.diagnostics) > 0
+    assert [d.ga_steps for d in ablated.diagnostics] == [0, 0]
+    assert [d.steps for d in ablated.diagnostics] == list(ablated.steps)
+    assert pickle.loads(pickle.dumps(ablated)) == ablated  # it travels to and from worker processes and Ray
 
 
 def test_training_in_chunks_equals_one_long_run(quick, scenario, tmp_path):
+    assert quick.learning.tau_on_load == "restart"  # rounds from a knowledge base start at tau0; a chunk must not
     whole, learner = train_rounds(quick, scenario, rounds=4, seed=3)
     kb = tmp_path / "kb.npz"
-    first, learned = train_rounds(quick, scenario, rounds=2, seed=3)
+    first, learned = train_rounds(continuing(quick), scenario, rounds=2, seed=3)
     save_knowledge(kb, learned, quick.state)
-    rest, resumed = train_rounds(quick, scenario, rounds=2, seed=3, knowledge=kb, first=2)
+    rest, resumed = train_rounds(continuing(quick), scenario, rounds=2, seed=3, knowledge=kb, first=2)
     assert [(r.round, r.steps, r.total_reward) for r in first + rest] == [(r.round, r.steps, r.total_reward) for r in whole]
     assert resumed.steps == learner.steps and resumed.tau == learner.tau
     for a, b in zip(resumed.tables, learner.tables):
@@ -121,6 +161,7 @@ def test_a_training_job_saves_the_knowledge_base_its_successor_loads(quick, scen
     second = run_job(quick, scenario, Job("single", 2, TRAINING, 1, 1, knowledge=kb, save=kb))
     whole, _ = train_rounds(quick, scenario, rounds=2, seed=2, algorithm="single")
     assert first.steps + second.steps == tuple(r.steps for r in whole)
+    assert first.rewards + second.rewards == tuple(r.total_reward for r in whole)  # tau carried over, not restarted
     evaluated = run_job(quick, scenario, Job("single", 2, TRAINED, 0, 2, knowledge=kb))
     assert len(evaluated.steps) == 2
 
@@ -134,7 +175,10 @@ def test_confidence_interval_uses_students_t():
 
 
 def run_of(steps, reward_per_step=0.5):
-    return {"steps": list(steps), "reward": [s * reward_per_step for s in steps], "success": [True] * len(steps)}
+    return {
+        "steps": list(steps), "reward": [s * reward_per_step for s in steps], "success": [True] * len(steps),
+        "diagnostics": [diagnostics(s) for s in steps],
+    }  # fmt: skip
 
 
 def test_phase_summary_and_ratios_over_seeds():
@@ -154,3 +198,26 @@ def test_phase_summary_and_ratios_over_seeds():
     assert ratios["single_over_sequential"]["per_seed"] == pytest.approx([3.0, 2.0])
     _, partial = summarize_runs({"sequential": {UNTRAINED: untrained}})
     assert partial == {"trained_over_untrained": None, "single_over_sequential": None}
+
+
+def test_diagnostics_are_pooled_over_the_rounds_and_seeds_of_a_phase():
+    first_seed = {"diagnostics": [
+        diagnostics(100, ga_steps=30, same_spot_picks=4, blocked_robot_periods=6, still_steps=10, tau_sum=50.0, coverage=(0.1, 0.2)),
+        diagnostics(300, ga_steps=90, same_spot_picks=8, blocked_robot_periods=2, still_steps=30, tau_sum=90.0, coverage=(0.3, 0.4)),
+    ]}  # fmt: skip
+    second_seed = {"diagnostics": [diagnostics(100, ga_steps=0, coverage=(0.5, 0.9))]}
+    summary = diagnostics_summary([first_seed, second_seed])
+    assert summary["same_spot_picks_per_100_steps"] == pytest.approx(100 * 12 / 500)
+    assert summary["blocked_robot_periods_per_100_steps"] == pytest.approx(100 * 8 / 500)
+    assert summary["ga_share"] == pytest.approx(120 / 500)
+    assert summary["still_share"] == pytest.approx(40 / 500)
+    assert summary["mean_tau"] == pytest.approx(140 / 500)
+    assert summary["coverage"] == pytest.approx([0.3, 0.5])  # per table, mean over the three rounds
+    assert summary["coverage_last"] == pytest.approx([0.4, 0.65])  # per table, each seed's last round, mean over seeds
+    assert phase_summary([run_of([100, 300])])["diagnostics"]["ga_share"] == 0.0
+
+
+def test_a_phase_without_steps_has_no_shares():
+    summary = diagnostics_summary([{"diagnostics": [diagnostics(0)]}, {"diagnostics": []}])
+    assert summary["ga_share"] is None and summary["mean_tau"] is None
+    assert summary["coverage"] == summary["coverage_last"] == [0.5, 0.5]
