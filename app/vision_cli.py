@@ -82,7 +82,7 @@ def _point_pair(text: str) -> tuple[tuple[float, float], tuple[float, float]]:
 
 
 def _profile(args: argparse.Namespace) -> tuple[VisionProfile, Path]:
-    path = Path(args.profile) if args.profile is not None else load_app_config(args.config).vision_profile
+    path = Path(args.profile) if args.profile is not None else load_app_config(args.config, args.overrides).vision_profile
     return load_profile(path), path
 
 
