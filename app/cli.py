@@ -26,7 +26,8 @@ from app.progress import Progress
 from app.runner import LabRunner
 from app.vision_cli import VisionUsageError, add_vision_commands
 from app.vision_loop import world_source
-from core.knowledge import KnowledgeError, save_knowledge
+from core.files import Content, FileError
+from core.knowledge import KnowledgeError, knowledge_content
 from core.qlearning import ALGORITHMS
 from core.schema import ConfigError
 from robots.config import DEFAULT_CONFIG
@@ -56,18 +57,24 @@ def _serve(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     if args.kb is not None and not Path(args.kb).is_file():
         raise UsageError(f"--kb {args.kb}: no such file")
+    from app.access import MIN_TOKEN
+
     token = None
     if needs_token(args.host):
         token = args.token or new_token()
     elif args.token is not None:
         raise UsageError("--token: only needed with a --host other than loopback (on 127.0.0.1 everyone here operates)")
+    if token is not None and len(token) < MIN_TOKEN:
+        raise UsageError(f"--token: must be at least {MIN_TOKEN} characters, got {len(token)} (leave it out for a new random one)")
     runner = LabRunner(
         config, scenario, scenario_name=args.scenario, scenarios=tuple(dict.fromkeys([*known_scenarios(), args.scenario])),
         seed=args.seed, algorithm=args.algorithm, knowledge=args.kb, knowledge_dir=Path(args.knowledge_dir),
         world_source=world_source(config),
     )  # fmt: skip
     try:
-        console = Console(runner, host=args.host, port=args.port, token=token)
+        console = Console(
+            runner, host=args.host, port=args.port, token=token, allow_hosts=tuple(args.allow_host), allow_origins=tuple(args.allow_origin)
+        )
     except OSError as error:  # the port is taken, or the host cannot be bound
         raise UsageError(f"--host {args.host} --port {args.port}: {error}") from None
     try:
@@ -164,10 +171,9 @@ def _train(args: argparse.Namespace) -> int:
         )
     finally:
         progress.close()
-        if learned:
-            # Interrupted, the tables hold the finished rounds and what the last one had learned.
-            save_knowledge(out / KNOWLEDGE_FILE, learned[0], config.state)
-        _finish(out, results, args.rounds, _what_ran(args, config, scenario))
+        # Interrupted, the tables hold the finished rounds and what the last one had learned.
+        knowledge = {KNOWLEDGE_FILE: knowledge_content(learned[0], config.state)} if learned else {}
+        _finish(out, results, args.rounds, _what_ran(args, config, scenario), knowledge)
     print(f"knowledge base in {out / KNOWLEDGE_FILE}")
     return 0
 
@@ -178,13 +184,12 @@ def _what_ran(args: argparse.Namespace, config, scenario) -> dict:
     return {"scenario": scenario.name, "algorithm": algorithm, "seed": args.seed, "overrides": list(args.overrides)}
 
 
-def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict) -> None:
-    """Write what finished (also when interrupted) and say so."""
+def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict, knowledge: dict[str, Content] | None = None) -> None:
+    """Write what finished (also when interrupted), with the ``knowledge`` base last, and say so."""
     if not results:
         return
     complete = len(results) == planned
-    write_results(out, results, {**extra, "complete": complete})
-    summary = json.loads((out / "summary.json").read_text())
+    summary = write_results(out, results, {**extra, "complete": complete}, knowledge)
     print(
         f"{summary['rounds']} rounds on {extra['scenario']}{'' if complete else f' (interrupted, of {planned})'}: "
         f"success {summary['success_rate']:.0%}, steps mean {summary['steps']['mean']:.0f} "
@@ -303,12 +308,25 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("file", metavar="FILE")
     check.set_defaults(run=_check_config)
 
+    from app.access import MIN_TOKEN
+    from app.origin_guard import allowed_host, allowed_origin
+
     serve = commands.add_parser("serve", parents=[common], help="start the browser lab console")
     serve.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE", help="scenario to start with (default: paper-8b)")
     serve.add_argument("--kb", metavar="FILE", help="knowledge base to start from (the console starts in evaluate mode)")
     serve.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1; another opens the lab network and needs a token)")
     serve.add_argument("--port", type=_port, default=8080, help="default: 8080")
-    serve.add_argument("--token", help="operator token for --host other than loopback (default: a new one, printed)")
+    serve.add_argument(
+        "--token", help=f"operator token for --host other than loopback, at least {MIN_TOKEN} characters (default: a new one, printed)"
+    )
+    serve.add_argument(
+        "--allow-host", action="append", default=[], type=allowed_host, metavar="NAME",
+        help="another name browsers may reach the console by (repeatable; always: localhost, 127.0.0.1, [::1] and --host)",
+    )  # fmt: skip
+    serve.add_argument(
+        "--allow-origin", action="append", default=[], type=allowed_origin, metavar="ORIGIN",
+        help="another site whose pages may use the console, e.g. http://lab-pc:3000 (repeatable; always: the console's own)",
+    )  # fmt: skip
     serve.add_argument("--seed", type=_console_seed, default=0, metavar="S")
     serve.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
     serve.add_argument("--knowledge-dir", default="knowledge", metavar="DIR", help="where the console saves and loads knowledge bases (default: ./knowledge)")
@@ -377,7 +395,7 @@ def main(argv: list[str] | None = None) -> int:
         code = args.run(args)
         raise_held()  # a signal that came while pymunk was cleaning up after the last round
         return code
-    except (UsageError, ConfigError, KnowledgeError, BackendError, VisionUsageError, CameraError) as err:
+    except (UsageError, ConfigError, KnowledgeError, FileError, BackendError, VisionUsageError, CameraError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -5,6 +5,10 @@ callbacks, which only queue commands; the publisher here draws the latest snapsh
 scene (batched in ``server.atomic()``, at most ``SCENE_HZ`` times a second, less with many browsers)
 and the views (at most ``VIEWS_HZ``), and hands replies to the browsers. A slow or stalled browser therefore
 costs the simulation nothing but the drawing, which does not depend on the simulation's speed.
+
+The server answers only this console's own pages (``origin_guard``: other sites' pages and
+rebound host names get 403), and what a browser sends is handled on viser's event loop
+(``panel``, ``_on_click``): one browser's flood does not queue up ahead of another's commands.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import viser
 from viser import _messages
 
 from app.access import Access
+from app.origin_guard import Guard, guarded
 from app.panel import ControlPanel
 from app.runner import LabRunner
 from app.scene import SCALE, LabScene, floor_point
@@ -73,13 +78,19 @@ def _check_free(host: str, port: int) -> None:
 
 
 class Console:
-    def __init__(self, runner: LabRunner, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None):
+    def __init__(
+        self, runner: LabRunner, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
+        allow_hosts: tuple[str, ...] = (), allow_origins: tuple[str, ...] = (),
+    ):  # fmt: skip
+        """``allow_hosts``, ``allow_origins``: more names browsers may reach the console by, and
+        more origins whose pages may use it (``origin_guard``)."""
         self.runner = runner
         self.host = host
         self.access = Access(token)
+        self.guard = Guard(host, allow_hosts, allow_origins)
         if port != 0:
             _check_free(host, port)
-        with contextlib.redirect_stdout(io.StringIO()):  # viser prints its own banner; we print ours
+        with guarded(self.guard), contextlib.redirect_stdout(io.StringIO()):  # viser prints its own banner; we print ours
             self.server = viser.ViserServer(host=host, port=port, label="PushLab", verbose=False)
         if port != 0 and self.server.get_port() != port:  # taken in between: viser moved to the next port
             self.stop_server()
@@ -99,12 +110,13 @@ class Console:
         self._thread: threading.Thread | None = None
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
-        self.server.scene.on_click()(lambda event: self._click(event, shift=False))
-        self.server.scene.on_click(modifier="shift")(lambda event: self._click(event, shift=True))
+        self.server.scene.on_click()(self._on_click)
+        self.server.scene.on_click(modifier="shift")(self._on_shift_click)
 
     @property
     def url(self) -> str:
-        return f"http://{self.host}:{self.port}"
+        host = f"[{self.host}]" if ":" in self.host else self.host  # an IPv6 address
+        return f"http://{host}:{self.port}"
 
     def _block_share_url(self) -> None:
         """Viewers cannot open the console to the internet: the share-URL request is dropped."""
@@ -130,6 +142,10 @@ class Console:
         is left alone."""
 
         def fit(camera) -> None:
+            with self._unreadable(client.client_id, "a camera report"):
+                refit(camera)
+
+        def refit(camera) -> None:
             if camera.image_width <= 0 or camera.image_height <= 0:
                 return
             look_at, position = top_down_view(self._arena, camera.image_width, camera.image_height)
@@ -163,7 +179,7 @@ class Console:
         snap = self.runner.snapshot()
         panel = ControlPanel(
             client, submit=self.runner.submit, access=self.access, scenarios=self.runner.scenarios, snapshot=snap,
-            max_obstacle_size=self.runner.config.physics.max_obstacle_size,
+            max_obstacle_size=self.runner.config.physics.max_obstacle_size, address=self._address(client),
         )  # fmt: skip
         with self._panels_lock:
             self.panels[client.client_id] = panel
@@ -176,13 +192,37 @@ class Console:
         self._fitted.pop(client.client_id, None)
         self.access.forget(client.client_id)
 
+    def _address(self, client: viser.ClientHandle) -> str | None:
+        """The browser's IP address, from viser's record of its connection (None if it is gone already)."""
+        connection = self.server._websock_server._live_connections.get(client.client_id)
+        address = getattr(connection, "remote_address", None)
+        return address[0] if address else None
+
+    # Coroutine functions: viser runs them at once on its event loop, not behind other browsers'
+    # callbacks in its thread pool.
+    async def _on_click(self, event) -> None:
+        self._click(event, shift=False)
+
+    async def _on_shift_click(self, event) -> None:
+        self._click(event, shift=True)
+
     def _click(self, event, *, shift: bool) -> None:
         with self._panels_lock:
             panel = self.panels.get(event.client_id)
-        point = floor_point(event.ray_origin, event.ray_direction)
-        if panel is None or point is None:
-            return
-        panel.click(self.runner.snapshot(), *point, shift)
+        point = None
+        with self._unreadable(event.client_id, "a click"):
+            point = floor_point(event.ray_origin, event.ray_direction)
+        if panel is not None and point is not None:
+            panel.click(self.runner.snapshot(), *point, shift)
+
+    @contextlib.contextmanager
+    def _unreadable(self, client_id: int, what: str):
+        """Something a browser sent that the console cannot read (a client sending garbage) costs
+        one log line, not a traceback."""
+        try:
+            yield
+        except (TypeError, ValueError, IndexError) as error:
+            self.guard.log(f"browser {client_id}: {what} the console cannot read ({type(error).__name__})")
 
     # -- publishing -------------------------------------------------------------------------------
 

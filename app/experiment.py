@@ -10,7 +10,6 @@ Interrupted, it writes all of that for the jobs that finished, with ``"complete"
 
 from __future__ import annotations
 
-import csv
 import json
 import time
 from pathlib import Path
@@ -19,6 +18,7 @@ from app.figures import write_figures
 from app.jobs import RoundDone, make_backend, run_plan
 from app.progress import Progress
 from app.report import write_report
+from core.files import csv_bytes, write_atomically
 from robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, seed_folder, summarize_runs
 from robots.scenario import Scenario
 
@@ -112,14 +112,16 @@ class RoundsDone:
 def write_outputs(out: Path, plan: Plan, settings: dict, elapsed: float) -> None:
     """Everything the finished jobs support: round files, results.json, figures, report.
 
-    ``settings``: the run's scenario name, scale, config overrides and tau_on_load, recorded
-    so that results.json says what produced it."""
+    The round files and results.json are written together (``write_atomically``), results.json
+    last: all of them, or none on a full disk. ``settings``: the run's scenario name, scale,
+    config overrides and tau_on_load, recorded so that results.json says what produced it."""
     runs = {variant: plan.runs(variant) for variant in plan.variants}
+    files = {}
     for variant, by_algorithm in runs.items():
         for algorithm, phases in by_algorithm.items():
             for phase, per_seed in phases.items():
                 for seed, run in zip(plan.seeds, per_seed):
-                    _write_rounds(seed_folder(out, variant, algorithm, seed) / f"{phase}.csv", run)
+                    files[seed_folder(out, variant, algorithm, seed) / f"{phase}.csv"] = _rounds_csv(run)
     summaries = {variant: _summary(by_algorithm) for variant, by_algorithm in runs.items()}
     default = summaries.pop("")
     results = {
@@ -134,7 +136,8 @@ def write_outputs(out: Path, plan: Plan, settings: dict, elapsed: float) -> None
         "elapsed_s": round(elapsed, 1),
         "complete": plan.complete,
     }
-    (out / MARKER).write_text(json.dumps(results, indent=2) + "\n")
+    files[out / MARKER] = (json.dumps(results, indent=2) + "\n").encode()
+    write_atomically(files)
     ablations = {variant: by_algorithm for variant, by_algorithm in runs.items() if variant}
     figures = write_figures(out, runs[""], ablations)
     write_report(out, results, figures)
@@ -146,9 +149,9 @@ def _summary(runs: dict) -> dict:
     return {"algorithms": algorithms, "ratios": ratios}
 
 
-def _write_rounds(path: Path, run: dict) -> None:
-    with open(path, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(["round", "steps", "total_reward", "success"])
-        for r, (steps, reward, success) in enumerate(zip(run["steps"], run["reward"], run["success"])):
-            writer.writerow([r, steps, f"{reward:.6f}", int(success)])
+def _rounds_csv(run: dict) -> bytes:
+    """One phase's rounds of one job, as ``rounds.csv`` holds them."""
+    rows = [["round", "steps", "total_reward", "success"]]
+    for r, (steps, reward, success) in enumerate(zip(run["steps"], run["reward"], run["success"])):
+        rows.append([r, steps, f"{reward:.6f}", int(success)])
+    return csv_bytes(rows)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import logging
 import math
 import queue
 import threading
@@ -41,6 +42,8 @@ TRAIL_POINTS = 600
 MESSAGES_SHOWN = 14
 SNAPSHOT_INTERVAL = 1 / 30  # s: no view is refreshed more often than this
 RANDOM_BLOCK_RATE = 2.0  # per 1000 steps, when an operator turns random blocks on in a scenario without them
+
+log = logging.getLogger("pushlab.console")
 
 
 @dataclass(frozen=True)
@@ -224,11 +227,18 @@ class LabRunner:
     # -- commands ----------------------------------------------------------------------------
 
     def apply(self, command: cmd.Command) -> None:
-        """Carry out one command now (the runner's thread, or a test's)."""
+        """Carry out one command now (the runner's thread, or a test's). Whatever goes wrong is
+        a reply to who asked, and the run goes on: the runner's thread must outlive any command
+        (a Load of a huge file can raise MemoryError), or the simulation would end while the
+        page stays up."""
         try:
             text = self._apply(command)
         except (Refused, KnowledgeError, ConfigError, OSError, ValueError) as error:
             self.replies.append(Reply(command.client, False, str(error)))
+        except Exception as error:  # noqa: BLE001 - see above
+            failure = f"{type(command).__name__} failed ({_error_text(error)}); the run goes on"
+            log.warning("console: browser %s: %s", command.client, failure)
+            self.replies.append(Reply(command.client, False, failure))
         else:
             if text:
                 self.replies.append(Reply(command.client, True, text))
@@ -391,6 +401,12 @@ class LabRunner:
             camera=_camera_image(lab),
             vision=_vision_status(lab),
         )
+
+
+def _error_text(error: Exception) -> str:
+    """An unexpected error in one line: its type, and its message if it has one."""
+    message = " ".join(str(error).split())[:200]
+    return f"{type(error).__name__}: {message}" if message else type(error).__name__
 
 
 def _camera_image(lab: Lab) -> np.ndarray | None:

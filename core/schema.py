@@ -8,6 +8,9 @@ message names the dotted path and quotes the bad value, e.g.
 
 Overrides (``--set KEY=VALUE`` on the command line) are written into the YAML data before
 ``build``, so that they are validated exactly as if the file held them.
+
+Input files are read by ``read_text`` (regular files of at most MAX_FILE_BYTES, through
+``core.files``) and parsed by a ``yaml.SafeLoader`` that gives up after MAX_NODES nodes.
 """
 
 from __future__ import annotations
@@ -22,8 +25,12 @@ from typing import Any, TypeVar
 
 import yaml
 
+from core.files import FileError, read_limited
+
 T = TypeVar("T")
-MAX_FILE_BYTES = 1 << 20
+MAX_FILE_BYTES = 1 << 20  # config, scenario and vision-profile files
+MAX_NODES = 10_000  # keys, values and list entries of one file; the shipped files have under 200
+MAX_INT_CHARS = 1000  # the longest integer literal (see _Loader.construct_yaml_int)
 
 
 class ConfigError(ValueError):
@@ -206,29 +213,63 @@ def to_plain(obj: Any) -> Any:
 
 
 def read_text(path: str | Path, what: str) -> str:
-    """The UTF-8 text of a small input file; every problem is a one-line ``ConfigError``."""
-    path = Path(path)
+    """The UTF-8 text of a small input file (``core.files.read_limited``: a regular file of at
+    most MAX_FILE_BYTES); every problem is a one-line ``ConfigError``."""
     source = str(path)
     try:
-        if path.stat().st_size > MAX_FILE_BYTES:
-            raise ConfigError("", f"larger than {MAX_FILE_BYTES} bytes, not a {what}", source)
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError("", "no such file", source) from None
-    except IsADirectoryError:
-        raise ConfigError("", "is a folder, not a file", source) from None
-    except OSError as err:
-        raise ConfigError("", f"cannot be read ({err.strerror})", source) from None
+        raw = read_limited(path, MAX_FILE_BYTES, what)
+    except FileError as err:
+        raise ConfigError("", err.reason, source) from None
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError:
         raise ConfigError("", "not UTF-8 text", source) from None
 
 
+class _TooManyNodes(Exception):
+    """Raised by ``_Loader`` at the (MAX_NODES + 1)-th node."""
+
+
+class _Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that gives up after MAX_NODES nodes, so that a file of tens of
+    thousands of keys is refused in a fraction of a second instead of read for seconds (the
+    pure-Python parser is slow), and reports a value that cannot be read as a YAML error at
+    its line rather than as Python's exception."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._nodes = 0
+
+    def compose_node(self, parent, index):
+        self._nodes += 1
+        if self._nodes > MAX_NODES:
+            raise _TooManyNodes
+        return super().compose_node(parent, index)
+
+    def construct_object(self, node, deep=False):
+        # Explicit tags and dates reach Python's constructors: !!float "x", 2001-02-30.
+        try:
+            return super().construct_object(node, deep)
+        except (ValueError, TypeError, KeyError, AttributeError, OverflowError) as err:
+            kind = node.tag.rpartition(":")[2]
+            raise yaml.constructor.ConstructorError(None, None, f"cannot be read as {kind} ({_short(str(err))})", node.start_mark) from None
+
+    def construct_yaml_int(self, node):
+        """Integers of at most MAX_INT_CHARS characters: longer ones take long to read or to
+        print, and Python refuses to read decimals of more than 4300 digits."""
+        if len(node.value) > MAX_INT_CHARS:
+            raise yaml.constructor.ConstructorError(None, None, f"an integer of more than {MAX_INT_CHARS} characters", node.start_mark)
+        return super().construct_yaml_int(node)
+
+
+_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
+
+
 def _load_yaml(text: str, source: str, what: str) -> Any:
-    """``yaml.safe_load(text)``; a syntax error is a one-line ``ConfigError`` naming ``source``."""
+    """``yaml.safe_load(text)``, within MAX_NODES nodes; a problem is a one-line ``ConfigError``
+    naming ``source``."""
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -236,6 +277,8 @@ def _load_yaml(text: str, source: str, what: str) -> Any:
         raise ConfigError("", f"not valid YAML{where}: {problem}", source) from None
     except RecursionError:
         raise ConfigError("", f"not a {what}: nested too deeply", source) from None
+    except _TooManyNodes:
+        raise ConfigError("", f"not a {what}: more than {MAX_NODES} keys, values and list entries", source) from None
 
 
 def _check_key(cls: type, names: list[str], source: str) -> None:

@@ -7,10 +7,9 @@ command the robots, the robots execute for one push period and report back.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import numpy as np
 
 from core.arbitration import GA
 from core.decision import DecisionMaker
+from core.files import Content, csv_bytes, write_atomically
 from core.knowledge import load_knowledge
 from core.qlearning import QLearner
 from core.schema import bounded
@@ -230,13 +230,14 @@ def summarize(results: list[RoundResult]) -> dict:
     }
 
 
-def write_results(out: Path, results: list[RoundResult], extra: dict | None = None) -> None:
-    """``rounds.csv`` (round, steps, total_reward, success) and ``summary.json`` in ``out``."""
+def write_results(out: Path, results: list[RoundResult], extra: dict | None = None, last: Mapping[str, Content] | None = None) -> dict:
+    """``rounds.csv`` (round, steps, total_reward, success) and ``summary.json`` in ``out``, then
+    the files of ``last`` (name -> content; ``train``'s knowledge base), written together by
+    ``write_atomically``: all of them, or none on a full disk. Returns the summary."""
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "rounds.csv", "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(["round", "steps", "total_reward", "success"])
-        for r in results:
-            writer.writerow([r.round, r.steps, f"{r.total_reward:.6f}", int(r.success)])
+    rows = [["round", "steps", "total_reward", "success"]]
+    rows += [[r.round, r.steps, f"{r.total_reward:.6f}", int(r.success)] for r in results]
     summary = {**summarize(results), **(extra or {})}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    files = {out / "rounds.csv": csv_bytes(rows), out / "summary.json": (json.dumps(summary, indent=2) + "\n").encode()}
+    write_atomically({**files, **{out / name: content for name, content in (last or {}).items()}})
+    return summary

@@ -325,6 +325,8 @@ class SimWorld:
         grown = outline(shape, x, y, size + margin)
         if polygons_overlap(grown, self.box_polygon()):
             return "it would overlap the box"
+        if polygons_overlap(grown, self.goal_region()):
+            return "it would block the goal"
         for robot in self.robots:
             if polygons_overlap(grown, outline(CIRCLE, *robot.position, ROBOT_RADIUS)):
                 return f"it would overlap robot {robot.name}"
@@ -332,6 +334,11 @@ class SimWorld:
             if other.id != ignore and polygons_overlap(grown, obstacle_polygon(other)):
                 return f"it would overlap obstacle {other.id}"
         return None
+
+    def goal_region(self) -> np.ndarray:
+        """Where the box must be free to stand to reach the goal, in any orientation: a disc of
+        its circumradius plus the goal's tolerance around the goal (no obstacle may go there)."""
+        return outline(CIRCLE, *self.goal, self.box_radius + self.scenario.goal.tolerance)
 
     def appear_random_block(self, size: float) -> int | None:
         """A removable block at a random free spot (the dynamic scenarios' random appearance)."""

@@ -2,9 +2,19 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
+import os
+import stat
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tests.app.test_cli import TINY, assert_usage_error, run
@@ -100,3 +110,228 @@ def test_bench_prints_the_figures_as_json():
     # The quasi-static floor's checks, as paper.yaml documents them.
     checks = figures["physics_checks"]
     assert checks["rest_over_continuing"] >= 0.9 and checks["dt_error"] <= 0.05 and checks["force_error"] <= 0.05
+
+
+# --- bad input files: one `error:` line, exit 2, refused unread ------------------------------
+
+
+def fifo(folder: Path) -> Path:
+    path = folder / "pipe.yaml"
+    os.mkfifo(path)
+    return path
+
+
+def elapsed(*args: str) -> tuple[subprocess.CompletedProcess, float]:
+    started = time.perf_counter()
+    result = run(*args)
+    return result, time.perf_counter() - started
+
+
+@pytest.mark.parametrize(
+    "make, reason",
+    [(fifo, "is a named pipe, not a file"), (lambda d: Path("/dev/zero"), "is a device, not a file")],
+    ids=["fifo", "dev-zero"],
+)
+def test_check_config_refuses_what_is_not_a_regular_file_at_once(tmp_path, make, reason):
+    path = make(tmp_path)
+    assert assert_usage_error(run("check-config", str(path))) == f"error: {path}: {reason}"
+
+
+@pytest.mark.parametrize(
+    "make, reason",
+    [(fifo, "is a named pipe, not a file"), (lambda d: Path("/dev/zero"), "is a device, not a file")],
+    ids=["fifo", "dev-zero"],
+)
+def test_run_refuses_a_scenario_that_is_not_a_regular_file(tmp_path, make, reason):
+    path = make(tmp_path)
+    result = run("run", "--scenario", str(path), "--out", str(tmp_path / "out"))
+    assert assert_usage_error(result) == f"error: {path}: {reason}"
+    assert not (tmp_path / "out").exists()
+
+
+def test_check_config_of_sixty_thousand_keys_is_refused_fast(tmp_path):
+    path = tmp_path / "keys.yaml"
+    path.write_text("".join(f"k{i}: {i}\n" for i in range(60_000)), encoding="utf-8")
+    good, baseline = elapsed("check-config", str(TINY))
+    assert good.returncode == 0
+    result, seconds = elapsed("check-config", str(path))
+    assert assert_usage_error(result) == f"error: {path}: not a config file: more than 10000 keys, values and list entries"
+    assert seconds < baseline + 1, (seconds, baseline)  # the start of Python and numpy aside, under a second
+
+
+def test_check_config_of_a_5000_digit_integer(tmp_path):
+    path = tmp_path / "digits.yaml"
+    path.write_text(TINY.read_text().replace("tau0: 0.99", "tau0: " + "9" * 5000), encoding="utf-8")
+    assert "9" * 5000 in path.read_text()
+    line = assert_usage_error(run("check-config", str(path)))
+    assert line.startswith(f"error: {path}: not valid YAML at line ") and line.endswith(": an integer of more than 1000 characters")
+
+
+@pytest.fixture(scope="module")
+def trained_folder(quick_config, tmp_path_factory):
+    """The folder of a two-round `train` on the quick config."""
+    out = tmp_path_factory.mktemp("trained") / "out"
+    result = run("--config", str(quick_config), "train", "--scenario", "open", "--rounds", "2", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+def kb_arrays(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as archive:
+        return {key: archive[key] for key in archive.files}
+
+
+def with_header_text(arrays: dict, text: str) -> dict:
+    return {**arrays, "header": np.frombuffer(text.encode(), dtype=np.uint8)}
+
+
+def header_changed(arrays: dict, **changes) -> dict:
+    header = {**json.loads(arrays["header"].tobytes().decode()), **changes}
+    return with_header_text(arrays, json.dumps(header))
+
+
+@pytest.mark.parametrize(
+    "change, reason",
+    [
+        (lambda a: header_changed(a, steps=1e30), "invalid header (steps must be a whole number in [0, 2^53], got 1e+30)"),
+        (lambda a: header_changed(a, steps=True), "invalid header (steps must be a whole number in [0, 2^53], got true)"),
+        (lambda a: header_changed(a, tau=1e308), "invalid header (tau must be a number in (0, 1e+06], got 1e+308)"),
+        (lambda a: with_header_text(a, "[" * 30_000 + "]" * 30_000), "not a PushLab knowledge base"),
+        (lambda a: with_header_text(a, '{"steps": 1' + "0" * 5000 + "}"), "not a PushLab knowledge base"),
+    ],
+    ids=["steps-1e30", "steps-true", "tau-1e308", "deep-json", "5000-digit-json"],
+)
+def test_run_refuses_a_knowledge_base_with_a_bad_header(quick_config, trained_folder, tmp_path, change, reason):
+    kb = tmp_path / "kb.npz"
+    np.savez(kb, **change(kb_arrays(trained_folder / "knowledge.npz")))
+    result = run("--config", str(quick_config), "run", "--scenario", "open", "--kb", str(kb), "--out", str(tmp_path / "out"))
+    assert assert_usage_error(result) == f"error: {kb}: {reason}"
+    assert not (tmp_path / "out").exists()
+
+
+def test_run_refuses_a_zip_bomb_before_memory_is_used(quick_config, trained_folder, tmp_path):
+    """A deflated member of a few hundred kB declaring 8 GiB of states; the child may not grow past 4 GiB."""
+    kb = tmp_path / "bomb.npz"
+    with zipfile.ZipFile(kb, "w") as archive:
+        for key, array in kb_arrays(trained_folder / "knowledge.npz").items():
+            if key != "table0_states":
+                archive.writestr(f"{key}.npy", npy_bytes(array))
+        info = zipfile.ZipInfo("table0_states.npy")
+        info.compress_type = zipfile.ZIP_DEFLATED
+        with archive.open(info, "w", force_zip64=True) as member:
+            np.lib.format.write_array_header_1_0(member, {"descr": "<i8", "fortran_order": False, "shape": (2**30,)})
+            for _ in range(64):
+                member.write(bytes(1 << 20))
+    assert kb.stat().st_size < 1 << 20
+    limited = f"import resource, sys; resource.setrlimit(resource.RLIMIT_AS, ({4 << 30}, {4 << 30})); from app.cli import main; sys.exit(main())"
+    result = run(
+        "--config", str(quick_config), "run", "--scenario", "open", "--kb", str(kb), "--out", str(tmp_path / "out"),
+        command=(sys.executable, "-c", limited),
+    )  # fmt: skip
+    assert_usage_error(result, f"{kb}: table 0 is damaged (more states than the state encoding has (")
+
+
+def test_run_refuses_a_huge_sparse_knowledge_base(quick_config, tmp_path):
+    kb = tmp_path / "sparse.npz"
+    with open(kb, "wb") as f:
+        f.truncate(3 << 30)
+    result = run("--config", str(quick_config), "run", "--scenario", "open", "--kb", str(kb), "--out", str(tmp_path / "out"))
+    assert_usage_error(result, f"{kb}: 3221225472 bytes, larger than a knowledge base of this setup can be (")
+
+
+def npy_bytes(array: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    np.save(buffer, array)
+    return buffer.getvalue()
+
+
+# --- outputs: written together, atomically, with the user's umask ---------------------------
+
+OUTPUTS = ("knowledge.npz", "rounds.csv", "summary.json")
+
+
+def train(config, out: Path, *extra: str, command=(sys.executable, "-m", "app")) -> subprocess.CompletedProcess:
+    args = ("--config", str(config), "train", "--scenario", "open", "--rounds", "2", "--out", str(out), *extra)
+    return run(*args, command=command)
+
+
+def contents(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def assert_no_space(result: subprocess.CompletedProcess, path: Path) -> None:
+    """Exit 2, the progress lines and then one error line naming ``path``."""
+    assert result.returncode == 2, (result.returncode, result.stderr)
+    assert result.stdout == "" and "Traceback" not in result.stderr
+    assert result.stderr.splitlines()[-1] == f"error: {path}: no space left on device"
+
+
+# Runs the CLI with every fsync of a regular file failing as on a full disk.
+FULL_DISK = """
+import errno, os, stat, sys
+real_fsync = os.fsync
+def fsync(fd):
+    if stat.S_ISREG(os.fstat(fd).st_mode):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    real_fsync(fd)
+os.fsync = fsync
+from app.cli import main
+sys.exit(main())
+"""
+
+
+def test_train_on_a_full_disk_keeps_the_previous_run(quick_config, tmp_path):
+    out = tmp_path / "out"
+    assert train(quick_config, out).returncode == 0
+    previous = contents(out)
+    assert sorted(previous) == sorted(OUTPUTS)
+    assert_no_space(train(quick_config, out, "--seed", "3", "--force", command=(sys.executable, "-c", FULL_DISK)), out / "rounds.csv")
+    assert contents(out) == previous  # no temporary file left either
+
+
+def test_train_on_a_full_disk_leaves_nothing_partial(quick_config, tmp_path):
+    out = tmp_path / "out"
+    assert_no_space(train(quick_config, out, command=(sys.executable, "-c", FULL_DISK)), out / "rounds.csv")
+    assert contents(out) == {}
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 256 kB tmpfs (needs root); skipped where it cannot be mounted."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(mount)], capture_output=True).returncode:
+        pytest.skip("cannot mount a small tmpfs here")
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", str(mount)], check=True)
+
+
+def fill(disk: Path) -> None:
+    """Write a file until the disk is full."""
+    with open(disk / "filler", "wb", buffering=0) as f, contextlib.suppress(OSError):
+        while True:
+            f.write(bytes(4096))
+
+
+def test_train_on_a_really_full_disk(quick_config, small_disk):
+    out, fresh = small_disk / "out", small_disk / "fresh"
+    assert train(quick_config, out).returncode == 0
+    fresh.mkdir()
+    previous = contents(out)
+    fill(small_disk)
+    assert_no_space(train(quick_config, out, "--seed", "3", "--force"), out / "rounds.csv")
+    assert contents(out) == previous
+    assert_no_space(train(quick_config, fresh), fresh / "rounds.csv")
+    assert contents(fresh) == {}
+
+
+@pytest.mark.parametrize("mask, mode", [(0o022, 0o644), (0o027, 0o640)])
+def test_train_outputs_follow_the_umask(quick_config, tmp_path, mask, mode):
+    previous = os.umask(mask)
+    try:
+        assert train(quick_config, tmp_path / "out").returncode == 0
+    finally:
+        os.umask(previous)
+    assert {name: stat.S_IMODE((tmp_path / "out" / name).stat().st_mode) for name in OUTPUTS} == dict.fromkeys(OUTPUTS, mode)

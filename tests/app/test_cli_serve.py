@@ -1,4 +1,4 @@
-"""`pushlab serve`'s bad input: one line, exit 2, before any server is left running."""
+"""`pushlab serve`'s bad input: one line, exit 2, before any server is left running; its address line."""
 
 from __future__ import annotations
 
@@ -52,6 +52,37 @@ def test_a_good_knowledge_base_starts_in_evaluate_mode(tmp_path):
 
 
 def test_a_lab_network_console_prints_its_token():
-    code, output, err = serve_until_ready("serve", "--config", str(TINY), "--host", "0.0.0.0", "--token", "s3cret")
+    code, output, err = serve_until_ready("serve", "--config", str(TINY), "--host", "0.0.0.0", "--token", "s3cret-of-the-lab")
     assert code == 0, err
-    assert "operator token: s3cret" in output
+    assert "operator token: s3cret-of-the-lab" in output
+
+
+def test_a_short_token_is_refused():
+    line = assert_usage_error(run("serve", "--config", str(TINY), "--host", "0.0.0.0", "--token", "s3cret"))
+    assert line == "error: --token: must be at least 16 characters, got 6 (leave it out for a new random one)"
+
+
+def test_bad_allowed_hosts_and_origins():
+    for value in ("lab-pc:8080", "http://lab-pc", "a/b", ""):
+        assert_usage_error(run("serve", "--allow-host", value), "--allow-host", "must be a host name or address")
+    for value in ("lab-pc:8080", "ftp://lab-pc", "http://lab-pc/page", "http://lab-pc:99999", "http://a b"):
+        assert_usage_error(run("serve", "--allow-origin", value), "--allow-origin", "must be an origin like http://lab-pc:8080")
+
+
+def test_allowed_hosts_and_origins_are_accepted():
+    code, output, err = serve_until_ready(
+        "serve", "--config", str(TINY), "--allow-host", "lab-pc.local", "--allow-host", "192.168.1.20",
+        "--allow-origin", "https://dashboard.lab:3000",
+    )  # fmt: skip
+    assert code == 0, err
+
+
+def test_an_ipv6_address_is_bracketed_in_the_url():
+    with socket.socket(socket.AF_INET6) as probe:
+        try:
+            probe.bind(("::1", 0))
+        except OSError:
+            pytest.skip("no IPv6 loopback here")
+    code, output, err = serve_until_ready("serve", "--config", str(TINY), "--host", "::1")
+    assert code == 0, err
+    assert "PushLab console: http://[::1]:" in output

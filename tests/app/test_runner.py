@@ -300,7 +300,9 @@ def test_save_and_load_round_trip(config, tmp_path):
     assert not same_tables(tables(runner.lab.maker.learner), saved)
     runner.apply(cmd.LoadKnowledge(5, "first.npz"))
     assert last_reply(runner).ok and "evaluate" in last_reply(runner).text and runner.mode == cmd.EVALUATE
-    assert same_tables(tables(runner.knowledge), saved) and runner.knowledge.tau == saved_tau
+    assert same_tables(tables(runner.knowledge), saved)
+    # Rounds from a knowledge base start at tau0 (learning.tau_on_load: restart), not at the saved tau.
+    assert saved_tau < config.learning.tau0 and runner.knowledge.tau == config.learning.tau0
     assert same_tables(tables(runner.lab.maker.learner), saved) and runner.lab.learning.records == []
 
 
@@ -404,6 +406,36 @@ def test_submit_never_blocks_and_a_full_queue_is_refused(config, tmp_path):
         runner.submit(cmd.Pause(None))
     runner.submit(cmd.Run(9))
     assert last_reply(runner) == type(last_reply(runner))(9, False, "the lab is busy; try again")
+
+
+@pytest.mark.parametrize("error", [MemoryError(), RuntimeError("the disk\nmelted")], ids=["MemoryError", "RuntimeError"])
+def test_the_runner_outlives_a_command_that_fails_unexpectedly(running, monkeypatch, error):
+    """A Load of a huge file can raise MemoryError inside the runner's thread: the browser that
+    asked is told, and the run goes on."""
+    runner = running
+
+    def fail(path):
+        raise error
+
+    monkeypatch.setattr(runner, "_load_learner", fail)
+    runner.knowledge_dir.mkdir(parents=True)
+    (runner.knowledge_dir / "huge.npz").write_bytes(b"\0" * 64)
+    runner.submit(cmd.LoadKnowledge(6, "huge.npz"))
+    runner.submit(cmd.SetSpeed(None, None))
+    runner.submit(cmd.Run(None))
+    wait_for(runner, lambda s: s.running and done(s) >= 5)
+    reply = next(r for r in runner.replies if r.client == 6)
+    text = "MemoryError" if isinstance(error, MemoryError) else "RuntimeError: the disk melted"
+    assert reply == type(reply)(6, False, f"LoadKnowledge failed ({text}); the run goes on")
+    assert runner._thread.is_alive() and runner.mode == cmd.TRAIN
+
+
+def test_a_drop_on_the_goal_is_refused(config, tmp_path):
+    runner = make_runner(config, tmp_path)
+    world = runner.lab.sim.world
+    runner.apply(cmd.AddObstacle(4, "fixed", *world.goal, 10.0))
+    assert last_reply(runner) == type(last_reply(runner))(4, False, "it would block the goal")
+    assert world.obstacles() == ()
 
 
 # -- snapshots -----------------------------------------------------------------------------------

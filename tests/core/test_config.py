@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import os
+import time
 from pathlib import Path
 
 import pytest
@@ -17,7 +19,8 @@ import yaml
 from core.actions import ActionSet
 from core.config import Config, load_config, parse_config
 from core.qlearning import LearningConfig
-from core.schema import ConfigError, bounded, build_from_yaml
+from core.schema import MAX_NODES, ConfigError, bounded, build_from_yaml
+from tests.core.test_files import within
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "assets" / "configs" / "paper.yaml"
@@ -438,6 +441,74 @@ def test_deeply_nested_yaml_is_a_config_error(tmp_path):
     assert str(config_error(path)) == f"{path}: not a config file: nested too deeply"
 
 
+@pytest.mark.parametrize(
+    "make, reason",
+    [(lambda d: (os.mkfifo(d / "pipe.yaml"), d / "pipe.yaml")[1], "is a named pipe, not a file"), (lambda d: Path("/dev/zero"), "is a device, not a file")],
+    ids=["fifo", "dev-zero"],
+)
+def test_what_is_not_a_regular_file_is_refused_at_once(tmp_path, make, reason):
+    path = make(tmp_path)
+    started = time.perf_counter()
+    with within(5):  # a named pipe without a writer must not block the open
+        assert str(config_error(path)) == f"{path}: {reason}"
+    assert time.perf_counter() - started < 1
+
+
+def keys_text(count: int) -> str:
+    return "".join(f"k{i}: {i}\n" for i in range(count))
+
+
+def test_sixty_thousand_keys_are_refused_fast(tmp_path):
+    path = tmp_path / "keys.yaml"
+    path.write_text(keys_text(60_000), encoding="utf-8")
+    assert path.stat().st_size < MAX_CONFIG_BYTES
+    started = time.perf_counter()
+    assert str(config_error(path)) == f"{path}: not a config file: more than {MAX_NODES} keys, values and list entries"
+    assert time.perf_counter() - started < 1
+
+
+def test_the_node_limit_counts_keys_and_values(tmp_path):
+    """The top mapping and two nodes per key: 4999 keys are 9999 nodes, 5000 keys 10001."""
+    below = write_config(tmp_path, None, "below.yaml")
+    below.write_text(keys_text(MAX_NODES // 2 - 1), encoding="utf-8")
+    assert config_error(below).message.startswith("unknown key")
+    above = write_config(tmp_path, None, "above.yaml")
+    above.write_text(keys_text(MAX_NODES // 2), encoding="utf-8")
+    assert "more than" in config_error(above).message
+
+
+@pytest.mark.parametrize(
+    "literal, column",
+    [("9" * 5000, 9), ("0x" + "f" * 5000, 9), ("1_" * 600, 9), ("-" + "1" * 1000, 9)],
+    ids=["5000-digits", "hex", "underscores", "negative"],
+)
+def test_an_integer_too_long_to_read_is_a_config_error(tmp_path, literal, column):
+    path = tmp_path / "long.yaml"
+    path.write_text(f"learning:\n  tau0: {literal}\n", encoding="utf-8")
+    assert str(config_error(path)) == f"{path}: not valid YAML at line 2, column {column}: an integer of more than 1000 characters"
+
+
+def test_an_integer_of_a_thousand_characters_is_read(tmp_path):
+    assert_error(tmp_path, with_value("state", "n_theta", int("9" * 1000)), "state.n_theta", f"must be in [1, 360], got {'9' * 57}...")
+
+
+@pytest.mark.parametrize(
+    "value, message",
+    [
+        ("0000-01-01", "cannot be read as timestamp (year 0 is out of range)"),
+        ("2001-02-30", "cannot be read as timestamp (day is out of range for month)"),
+        ('!!float "x"', "cannot be read as float (could not convert string to float: 'x')"),
+        ('!!bool "maybe"', "cannot be read as bool ('maybe')"),
+        ('!!timestamp "x"', "cannot be read as timestamp ('NoneType' object has no attribute 'groupdict')"),
+    ],
+    ids=["year-0", "february-30", "float-tag", "bool-tag", "timestamp-tag"],
+)
+def test_a_value_yaml_cannot_construct_is_a_config_error(tmp_path, value, message):
+    path = tmp_path / "value.yaml"
+    path.write_text(f"learning:\n  tau0: {value}\n", encoding="utf-8")
+    assert str(config_error(path)) == f"{path}: not valid YAML at line 2, column 9: {message}"
+
+
 # --- overrides (--set KEY=VALUE) -----------------------------------------------------------
 
 
@@ -475,6 +546,12 @@ def test_bad_override_value_gives_the_files_message_naming_the_override(tmp_path
 def test_bad_value_in_an_overridden_section_names_the_override(tmp_path):
     err = override_error(tmp_path, "arbitration={rl_probability: 2}")
     assert str(err) == "--set arbitration={rl_probability: 2}: arbitration.rl_probability: must be in [0, 1], got 2"
+
+
+def test_an_override_with_an_integer_too_long_names_the_override(tmp_path):
+    err = override_error(tmp_path, "learning.tau0=" + "9" * 5000)
+    assert err.source == "--set learning.tau0=" + "9" * 5000
+    assert err.message == "not valid YAML at line 1, column 1: an integer of more than 1000 characters"
 
 
 @pytest.mark.parametrize(

@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
+import errno
+import io
 import json
 import os
 import random
 import signal
+import stat
 import struct
 import subprocess
 import sys
 import textwrap
 import time
+import tracemalloc
 import zipfile
 from pathlib import Path
 
@@ -351,7 +355,7 @@ def test_empty_file_is_refused(tmp_path):
 def test_missing_file_and_folder_are_refused(tmp_path):
     learner = trained("sequential", script_seed=4)
     assert assert_refused(tmp_path / "nope.npz", learner, TINY.state) == f"{tmp_path / 'nope.npz'}: no such file"
-    assert assert_refused(tmp_path, learner, TINY.state) == f"{tmp_path}: is a folder, not a knowledge base"
+    assert assert_refused(tmp_path, learner, TINY.state) == f"{tmp_path}: is a folder, not a file"
 
 
 def test_other_format_version_is_refused(saved, tmp_path):
@@ -435,16 +439,73 @@ def test_missing_table_is_refused(saved, tmp_path):
     assert_refused(path, trained("sequential", script_seed=4), TINY.state, "holds 2 tables, expected 3")
 
 
+TAU_RULE = "invalid header (tau must be a number in (0, 1e+06], got "
+STEPS_RULE = "invalid header (steps must be a whole number in [0, 2^53], got "
+
+
 @pytest.mark.parametrize(
-    "changes",
-    [{"tau": -0.5}, {"tau": 0.0}, {"tau": float("nan")}, {"tau": "0.5"}, {"steps": -1}, {"steps": 2.5}, {"tau": float("inf")}],
-    ids=["tau-negative", "tau-zero", "tau-nan", "tau-string", "steps-negative", "steps-float", "tau-inf"],
-)
-def test_tampered_tau_or_steps_are_refused(saved, tmp_path, changes):
+    "changes, reason",
+    [
+        ({"tau": -0.5}, TAU_RULE + "-0.5)"),
+        ({"tau": 0.0}, TAU_RULE + "0.0)"),
+        ({"tau": float("nan")}, TAU_RULE + "NaN)"),
+        ({"tau": float("inf")}, TAU_RULE + "Infinity)"),
+        ({"tau": 1e308}, TAU_RULE + "1e+308)"),
+        ({"tau": "0.5"}, TAU_RULE + '"0.5")'),
+        ({"tau": True}, TAU_RULE + "true)"),
+        ({"tau": [0.5]}, TAU_RULE + "a list)"),
+        ({"steps": -1}, STEPS_RULE + "-1)"),
+        ({"steps": 2.5}, STEPS_RULE + "2.5)"),
+        ({"steps": 1e30}, STEPS_RULE + "1e+30)"),
+        ({"steps": 2**53 + 1}, STEPS_RULE + "9007199254740993)"),
+        ({"steps": 10**200}, STEPS_RULE + "1" + "0" * 36 + "...)"),
+        ({"steps": True}, STEPS_RULE + "true)"),
+        ({"steps": None}, STEPS_RULE + "null)"),
+        ({"steps": {"n": 1}}, STEPS_RULE + "a mapping)"),
+        ({"algorithm": "team"}, "invalid header (algorithm \"team\", its tables are sequential's)"),
+        ({"version": True}, "format version true, this PushLab reads version 1"),
+        ({"version": 1.0}, "format version 1.0, this PushLab reads version 1"),
+        ({"comment": "hi"}, "invalid header (its keys must be format, version, fingerprint, meaning, algorithm, tau, steps)"),
+    ],
+    ids=[
+        "tau-negative", "tau-zero", "tau-nan", "tau-inf", "tau-1e308", "tau-string", "tau-bool", "tau-list",
+        "steps-negative", "steps-float", "steps-1e30", "steps-above-2^53", "steps-huge", "steps-bool", "steps-null", "steps-mapping",
+        "other-algorithm", "version-bool", "version-float", "unknown-key",
+    ],
+)  # fmt: skip
+def test_every_header_field_is_checked(saved, tmp_path, changes, reason):
     _, good = saved
     path = tmp_path / "header.npz"
     np.savez(path, **with_header(npz_arrays(good), **changes))
-    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "invalid tau or step count in the header")
+    assert assert_refused(path, trained("sequential", script_seed=4), TINY.state) == f"{path}: {reason}"
+
+
+@pytest.mark.parametrize("tau, steps", [(1e6, 2**53), (1, 0)], ids=["largest", "whole-tau"])
+def test_counters_within_their_ranges_load(saved, tmp_path, tau, steps):
+    _, good = saved
+    path = tmp_path / "header.npz"
+    np.savez(path, **with_header(npz_arrays(good), tau=tau, steps=steps))
+    learner = new_learner("sequential")
+    load_knowledge(path, learner, TINY.state)
+    assert (learner.tau, learner.steps) == (tau, steps) and type(learner.tau) is float
+
+
+def test_a_missing_header_field_is_refused(saved, tmp_path):
+    _, good = saved
+    header = header_of(npz_arrays(good))
+    del header["steps"]
+    path = tmp_path / "header.npz"
+    np.savez(path, **{**npz_arrays(good), "header": np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)})
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "invalid header (its keys must be ")
+
+
+def test_a_setup_that_does_not_match_its_fingerprint_is_refused(saved, tmp_path):
+    _, good = saved
+    described = header_of(npz_arrays(good))["meaning"]
+    path = tmp_path / "header.npz"
+    np.savez(path, **with_header(npz_arrays(good), meaning={**described, "algorithm": "single"}))
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state,
+                   'learned under another setup (algorithm: file has "single", this setup has "sequential")')
 
 
 @pytest.mark.parametrize("meaning", [5, [1, 2], "sequential", None], ids=["int", "list", "str", "null"])
@@ -481,6 +542,145 @@ def test_object_arrays_are_never_unpickled(saved, tmp_path, key):
     assert not marker.exists()
 
 
+# --- files that declare more than the setup can hold ----------------------------------------
+
+
+def npy_bytes(array: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    np.save(buffer, array)
+    return buffer.getvalue()
+
+
+def write_bomb(path: Path, good: Path, name: str, shape: tuple[int, ...], dtype) -> None:
+    """``good``'s members, with ``name`` replaced by a deflated member whose .npy header declares
+    ``shape`` and ``dtype``: 64 MiB of zeros, a file of a few hundred kB."""
+    with zipfile.ZipFile(path, "w") as archive:
+        for key, array in npz_arrays(good).items():
+            if f"{key}.npy" != name:
+                archive.writestr(f"{key}.npy", npy_bytes(array))
+        info = zipfile.ZipInfo(name)
+        info.compress_type = zipfile.ZIP_DEFLATED
+        with archive.open(info, "w", force_zip64=True) as member:
+            header = {"descr": np.lib.format.dtype_to_descr(np.dtype(dtype)), "fortran_order": False, "shape": shape}
+            np.lib.format.write_array_header_1_0(member, header)
+            for _ in range(64):
+                member.write(bytes(1 << 20))
+    assert path.stat().st_size < 1 << 20
+
+
+def refused_within_memory(path, *fragments, limit=16 << 20) -> str:
+    """``assert_refused``, allocating less than ``limit`` bytes on the way."""
+    learner = trained("sequential", script_seed=4)
+    tracemalloc.start()
+    try:
+        text = assert_refused(path, learner, TINY.state, *fragments)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < limit, f"{peak} bytes allocated"
+    return text
+
+
+@pytest.mark.parametrize(
+    "name, shape, dtype, reason",
+    [
+        ("table0_states.npy", (2**28,), np.int64, f"table 0 is damaged (more states than the state encoding has ({TINY.state.n_states}))"),
+        ("table1_values.npy", (2**22, 8, 8), np.float64, "table 1 is damaged (shape (4194304, 8, 8), expected ("),
+        ("table2_values.npy", (2**28,), np.float64, "table 2 is damaged (shape (268435456,), expected ("),
+        ("table0_states.npy", (2**28,), np.float64, "table 0 is damaged (wrong data types)"),
+        ("header.npy", (2**31,), np.uint8, "not a PushLab knowledge base"),
+    ],
+    ids=["2GiB-of-states", "1GiB-of-values", "2GiB-flat-values", "wrong-dtype", "2GiB-header"],
+)
+def test_a_zip_bomb_is_refused_before_memory_is_used(saved, tmp_path, name, shape, dtype, reason):
+    _, good = saved
+    path = tmp_path / "bomb.npz"
+    write_bomb(path, good, name, shape, dtype)
+    started = time.perf_counter()
+    refused_within_memory(path, reason)
+    assert time.perf_counter() - started < 1
+
+
+def test_a_huge_sparse_file_is_refused_by_its_size(tmp_path):
+    path = tmp_path / "sparse.npz"
+    with open(path, "wb") as f:
+        f.write(b"PK\x03\x04")
+        f.truncate(3 << 30)
+    text = refused_within_memory(path, "3221225472 bytes, larger than a knowledge base of this setup can be (")
+    assert text.endswith(" bytes)")
+
+
+def test_a_large_zip_directory_is_refused_unread(tmp_path):
+    """zipfile would read a directory of 200 MB into memory before listing it."""
+    path = tmp_path / "directory.npz"
+    size = 200 << 20
+    with open(path, "wb") as f:
+        f.write(b"PK\x03\x04")
+        f.truncate(size)
+        f.seek(size)
+        f.write(struct.pack("<4s4H2LH", b"PK\x05\x06", 0, 0, 1, 1, size, 0, 0))
+    refused_within_memory(path, "not a PushLab knowledge base")
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "[" * 30_000 + "]" * 30_000,
+        '{"format": "pushlab-knowledge", "version": 1, "meaning": ' + "[" * 30_000 + "]" * 30_000 + "}",
+        '{"format": "pushlab-knowledge", "version": 1, "steps": 1' + "0" * 5000 + "}",
+        " " * 70_000 + "{}",
+    ],
+    ids=["deep-list", "deep-meaning", "5000-digit-number", "over-64kB"],
+)
+def test_a_header_too_deep_or_too_large_is_refused(saved, tmp_path, text):
+    _, good = saved
+    path = tmp_path / "header.npz"
+    np.savez(path, **{**npz_arrays(good), "header": np.frombuffer(text.encode(), dtype=np.uint8)})
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "not a PushLab knowledge base")
+
+
+def test_a_setup_nested_deep_is_refused_in_one_line(saved, tmp_path):
+    _, good = saved
+    path = tmp_path / "header.npz"
+    deep = json.loads("[" * 900 + "]" * 900)
+    np.savez(path, **with_header(npz_arrays(good), meaning={"state": deep}))
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state)
+
+
+def test_an_unknown_member_is_refused(saved, tmp_path):
+    _, good = saved
+    path = tmp_path / "extra.npz"
+    np.savez(path, **npz_arrays(good), notes=np.zeros(3))
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "not a PushLab knowledge base")
+
+
+def test_more_tables_than_the_learner_has_are_refused(saved, tmp_path):
+    _, good = saved
+    arrays = npz_arrays(good)
+    path = tmp_path / "four.npz"
+    np.savez(path, **arrays, table3_states=arrays["table0_states"], table3_values=arrays["table0_values"])
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "holds 4 tables, expected 3")
+
+
+def test_data_after_an_array_is_refused(saved, tmp_path):
+    _, good = saved
+    path = tmp_path / "trailing.npz"
+    with zipfile.ZipFile(path, "w") as archive:
+        for key, array in npz_arrays(good).items():
+            archive.writestr(f"{key}.npy", npy_bytes(array) + (b"\0" * 64 if key == "table1_values" else b""))
+    assert_refused(path, trained("sequential", script_seed=4), TINY.state, "corrupt or truncated knowledge base")
+
+
+@pytest.mark.parametrize(
+    "make, reason",
+    [(lambda d: (os.mkfifo(d / "kb.npz"), d / "kb.npz")[1], "is a named pipe, not a file"), (lambda d: Path("/dev/zero"), "is a device, not a file")],
+    ids=["fifo", "dev-zero"],
+)
+def test_what_is_not_a_regular_file_is_refused_unread(tmp_path, make, reason):
+    path = make(tmp_path)
+    assert assert_refused(path, trained("sequential", script_seed=4), TINY.state) == f"{path}: {reason}"
+
+
 # --- saving --------------------------------------------------------------------------------
 
 
@@ -495,7 +695,7 @@ def test_save_over_a_folder_fails_clearly_and_leaves_no_temp(tmp_path):
     target = tmp_path / "kb.npz"
     target.mkdir()
     text = one_line_error(lambda: save_knowledge(target, trained("sequential"), TINY.state))
-    assert text == f"{target}: cannot be written (Is a directory)"
+    assert text == f"{target}: is a folder, not a file"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["kb.npz"]
 
 
@@ -515,6 +715,34 @@ def test_save_replaces_the_old_version_and_removes_stale_temps(tmp_path):
     reloaded = new_learner("sequential")
     load_knowledge(path, reloaded, TINY.state)
     assert snapshot(reloaded) == snapshot(second)
+
+
+@pytest.mark.parametrize("mask, mode", [(0o022, 0o644), (0o077, 0o600)])
+def test_a_saved_knowledge_base_follows_the_umask(tmp_path, mask, mode):
+    path = tmp_path / "kb.npz"
+    previous = os.umask(mask)
+    try:
+        save_knowledge(path, trained("sequential"), TINY.state)
+    finally:
+        os.umask(previous)
+    assert stat.S_IMODE(path.stat().st_mode) == mode
+
+
+def test_a_full_disk_keeps_the_old_version(tmp_path, monkeypatch):
+    path = tmp_path / "kb.npz"
+    old = trained("sequential", script_seed=1)
+    save_knowledge(path, old, TINY.state)
+
+    def no_space(fd):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr("core.files.os.fsync", no_space)
+    assert one_line_error(lambda: save_knowledge(path, trained("sequential", script_seed=2), TINY.state)) == f"{path}: no space left on device"
+    monkeypatch.undo()
+    assert temp_files(tmp_path, "kb.npz") == []
+    reloaded = new_learner("sequential")
+    load_knowledge(path, reloaded, TINY.state)
+    assert snapshot(reloaded) == snapshot(old)
 
 
 def test_stale_temps_of_a_name_with_glob_characters_are_removed(tmp_path):

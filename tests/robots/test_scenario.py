@@ -4,15 +4,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from simtools import SHIPPED, circle_rectangle_gap, scenario_data, write_scenario
 
-from core.schema import ConfigError
+from core.schema import MAX_NODES, ConfigError
 from robots.scenario import ROBOT_RADIUS, SCENARIOS, known_scenarios, load_scenario
 from robots.world import SimWorld
+from tests.core.test_files import within
 
 # -- the shipped scenarios ---------------------------------------------------------------------
 
@@ -238,3 +243,33 @@ def test_not_a_mapping_or_broken_yaml_is_one_line(tmp_path, content):
     with pytest.raises(ConfigError) as info:
         load_scenario(str(path))
     assert "\n" not in str(info.value) and str(path) in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "make, reason",
+    [(lambda d: (os.mkfifo(d / "pipe.yaml"), d / "pipe.yaml")[1], "is a named pipe, not a file"), (lambda d: Path("/dev/zero"), "is a device, not a file")],
+    ids=["fifo", "dev-zero"],
+)
+def test_what_is_not_a_regular_file_is_refused_at_once(tmp_path, make, reason):
+    path = make(tmp_path)
+    with within(5), pytest.raises(ConfigError) as info:
+        load_scenario(str(path))
+    assert str(info.value) == f"{path}: {reason}"
+
+
+def test_a_scenario_of_thousands_of_obstacles_is_refused_fast(tmp_path):
+    path = tmp_path / "crowded.yaml"
+    posts = "".join(f"  - {{kind: fixed, shape: circle, x: {i % 900 + 20}, y: 20, radius: 1}}\n" for i in range(2000))
+    path.write_text(open_scenario_text() + "obstacles:\n" + posts, encoding="utf-8")
+    started = time.perf_counter()
+    with pytest.raises(ConfigError) as info:
+        load_scenario(str(path))
+    assert time.perf_counter() - started < 1
+    assert str(info.value) == f"{path}: not a scenario: more than {MAX_NODES} keys, values and list entries"
+
+
+def open_scenario_text() -> str:
+    """The shipped ``open`` scenario without its (empty) obstacles."""
+    data = scenario_data("open")
+    data.pop("obstacles", None)
+    return yaml.safe_dump(data, sort_keys=False)

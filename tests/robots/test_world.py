@@ -552,3 +552,43 @@ def test_a_signal_inside_pymunk_in_the_main_thread_is_held_until_pymunk_is_done(
             raise_when_safe(KeyboardInterrupt())
             reached = True  # held: the block runs to its end
     assert reached
+
+
+# -- the goal stays reachable -------------------------------------------------------------------------
+
+
+def _goal_reach(world: SimWorld) -> float:
+    """How far from the goal the box may have to stand: its circumradius plus the tolerance."""
+    return math.hypot(*world.box_size) / 2 + world.scenario.goal.tolerance
+
+
+@pytest.mark.parametrize("kind, shape", [("fixed", "circle"), ("removable", "square")])
+def test_a_drop_on_the_goal_is_refused_and_one_beside_it_is_not(paper_config, kind, shape):
+    world = new_world(paper_config)
+    gx, gy = world.goal
+    reach = _goal_reach(world)
+    for x, y in ((gx, gy), (gx - reach, gy), (gx + 0.7 * reach, gy - 0.7 * reach)):  # on it, touching its edge
+        reason = _check_refused(world, lambda x=x, y=y: world.add_obstacle(kind, shape, x, y, 10), "block the goal")
+        assert reason == "it would block the goal"
+    world.add_obstacle(kind, shape, gx - reach - 12, gy, 10)  # just clear of it (a square's corner reaches 7.1 out)
+
+
+def test_a_move_onto_the_goal_is_refused_and_the_obstacle_stays(paper_config):
+    world = new_world(paper_config)
+    reason = _check_refused(world, lambda: world.move_obstacle(3, *world.goal), "block the goal")
+    assert reason == "it would block the goal"
+    _still_works(paper_config, world, [])
+
+
+def test_random_blocks_and_posts_keep_the_goal_clear(paper_config):
+    scenario = _dynamic(1000, "random")
+    for seed in range(8):
+        sim, ids = _drops(paper_config, scenario, seed, 40)
+        world = sim.world
+        assert sum(i is not None for i in ids) >= 10  # enough of them to tell
+        reach = _goal_reach(world)
+        for o in world.obstacles():
+            if o.shape == "circle":
+                assert math.dist((o.x, o.y), world.goal) > reach + o.size, o
+            else:
+                assert circle_rectangle_gap(world.goal, reach, (o.x, o.y, o.angle), (o.size, o.size)) > 0, o
