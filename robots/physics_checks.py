@@ -66,7 +66,7 @@ def standard_pushes(config, box_size) -> tuple[StandardPush, ...]:
     beta = math.radians(ANGLE_DEG)
     out = []
     for shape, betas in (("straight", (0.0, 0.0)), ("angled", (beta, beta))):
-        for label, forces in ((f"F_low + F_high", (f_low, f_high)), ("F_high + F_high", (f_high, f_high))):
+        for label, forces in (("F_low + F_high", (f_low, f_high)), ("F_high + F_high", (f_high, f_high))):
             commands = tuple(push_command(a, b, f, box_size) for a, b, f in zip(left, betas, forces))
             out.append(StandardPush(f"{shape}, {label}", commands))
     return tuple(out)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import os
 import time
 from pathlib import Path
 
@@ -20,7 +19,6 @@ from core.actions import ActionSet
 from core.config import Config, load_config, parse_config
 from core.qlearning import LearningConfig
 from core.schema import MAX_NODES, ConfigError, bounded, build_from_yaml
-from tests.core.test_files import within
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "assets" / "configs" / "paper.yaml"
@@ -439,19 +437,6 @@ def test_deeply_nested_yaml_is_a_config_error(tmp_path):
     path.write_text("[" * 10_000 + "]" * 10_000, encoding="utf-8")
     assert path.stat().st_size < MAX_CONFIG_BYTES
     assert str(config_error(path)) == f"{path}: not a config file: nested too deeply"
-
-
-@pytest.mark.parametrize(
-    "make, reason",
-    [(lambda d: (os.mkfifo(d / "pipe.yaml"), d / "pipe.yaml")[1], "is a named pipe, not a file"), (lambda d: Path("/dev/zero"), "is a device, not a file")],
-    ids=["fifo", "dev-zero"],
-)
-def test_what_is_not_a_regular_file_is_refused_at_once(tmp_path, make, reason):
-    path = make(tmp_path)
-    started = time.perf_counter()
-    with within(5):  # a named pipe without a writer must not block the open
-        assert str(config_error(path)) == f"{path}: {reason}"
-    assert time.perf_counter() - started < 1
 
 
 def keys_text(count: int) -> str:

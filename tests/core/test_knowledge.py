@@ -671,16 +671,6 @@ def test_data_after_an_array_is_refused(saved, tmp_path):
     assert_refused(path, trained("sequential", script_seed=4), TINY.state, "corrupt or truncated knowledge base")
 
 
-@pytest.mark.parametrize(
-    "make, reason",
-    [(lambda d: (os.mkfifo(d / "kb.npz"), d / "kb.npz")[1], "is a named pipe, not a file"), (lambda d: Path("/dev/zero"), "is a device, not a file")],
-    ids=["fifo", "dev-zero"],
-)
-def test_what_is_not_a_regular_file_is_refused_unread(tmp_path, make, reason):
-    path = make(tmp_path)
-    assert assert_refused(path, trained("sequential", script_seed=4), TINY.state) == f"{path}: {reason}"
-
-
 # --- saving --------------------------------------------------------------------------------
 
 

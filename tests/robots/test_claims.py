@@ -4,7 +4,6 @@ credited with (core/qlearning.py ``credit``), and robots as bodies to each other
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest

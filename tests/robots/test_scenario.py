@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import re
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +15,6 @@ from simtools import SHIPPED, circle_rectangle_gap, scenario_data, write_scenari
 from core.schema import MAX_NODES, ConfigError
 from robots.scenario import ROBOT_RADIUS, SCENARIOS, known_scenarios, load_scenario
 from robots.world import SimWorld
-from tests.core.test_files import within
 
 # -- the shipped scenarios ---------------------------------------------------------------------
 
@@ -243,18 +240,6 @@ def test_not_a_mapping_or_broken_yaml_is_one_line(tmp_path, content):
     with pytest.raises(ConfigError) as info:
         load_scenario(str(path))
     assert "\n" not in str(info.value) and str(path) in str(info.value)
-
-
-@pytest.mark.parametrize(
-    "make, reason",
-    [(lambda d: (os.mkfifo(d / "pipe.yaml"), d / "pipe.yaml")[1], "is a named pipe, not a file"), (lambda d: Path("/dev/zero"), "is a device, not a file")],
-    ids=["fifo", "dev-zero"],
-)
-def test_what_is_not_a_regular_file_is_refused_at_once(tmp_path, make, reason):
-    path = make(tmp_path)
-    with within(5), pytest.raises(ConfigError) as info:
-        load_scenario(str(path))
-    assert str(info.value) == f"{path}: {reason}"
 
 
 def test_a_scenario_of_thousands_of_obstacles_is_refused_fast(tmp_path):

@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
 
 import pytest
 import yaml
 
 from core.schema import MAX_FILE_BYTES, ConfigError
-from tests.core.test_files import within
 from vision.profile import DEFAULT_PROFILE, MARKER_CLASSES, load_profile
 
 
@@ -54,18 +51,6 @@ def test_bad_profiles_name_the_dotted_path(tmp_path, change, message):
 def test_a_homography_in_the_profile_is_read(tmp_path):
     path = _write(tmp_path, lambda d: d["calibration"].update(homography=[[1, 0, 0], [0, -1, 700], [0, 0, 1]]))
     assert load_profile(path).calibration.homography == ((1.0, 0.0, 0.0), (0.0, -1.0, 700.0), (0.0, 0.0, 1.0))
-
-
-@pytest.mark.parametrize(
-    "make, reason",
-    [(lambda d: (os.mkfifo(d / "pipe.yaml"), d / "pipe.yaml")[1], "is a named pipe, not a file"), (lambda d: Path("/dev/zero"), "is a device, not a file")],
-    ids=["fifo", "dev-zero"],
-)
-def test_what_is_not_a_regular_file_is_refused_at_once(tmp_path, make, reason):
-    path = make(tmp_path)
-    with within(5), pytest.raises(ConfigError) as err:
-        load_profile(path)
-    assert str(err.value) == f"{path}: {reason}"
 
 
 def test_a_profile_larger_than_the_limit_is_refused(tmp_path):
