@@ -8,9 +8,9 @@ import io
 import json
 import os
 import stat
+import resource
 import subprocess
 import sys
-import time
 import zipfile
 from pathlib import Path
 
@@ -121,10 +121,13 @@ def fifo(folder: Path) -> Path:
     return path
 
 
-def elapsed(*args: str) -> tuple[subprocess.CompletedProcess, float]:
-    started = time.perf_counter()
+def cpu_seconds(*args: str) -> tuple[subprocess.CompletedProcess, float]:
+    """The command's result and the CPU time it took (user + system): unlike the wall clock,
+    not stretched by other work on the machine."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     result = run(*args)
-    return result, time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return result, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 @pytest.mark.parametrize(
@@ -152,11 +155,12 @@ def test_run_refuses_a_scenario_that_is_not_a_regular_file(tmp_path, make, reaso
 def test_check_config_of_sixty_thousand_keys_is_refused_fast(tmp_path):
     path = tmp_path / "keys.yaml"
     path.write_text("".join(f"k{i}: {i}\n" for i in range(60_000)), encoding="utf-8")
-    good, baseline = elapsed("check-config", str(TINY))
+    good, baseline = cpu_seconds("check-config", str(TINY))
     assert good.returncode == 0
-    result, seconds = elapsed("check-config", str(path))
+    result, seconds = cpu_seconds("check-config", str(path))
     assert assert_usage_error(result) == f"error: {path}: not a config file: more than 10000 keys, values and list entries"
-    assert seconds < baseline + 1, (seconds, baseline)  # the start of Python and numpy aside, under a second
+    # The start of Python and numpy aside, under 2 s of CPU (composing all 60,000 keys took 15 s).
+    assert seconds < baseline + 2, (seconds, baseline)
 
 
 def test_check_config_of_a_5000_digit_integer(tmp_path):

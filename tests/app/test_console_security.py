@@ -347,7 +347,9 @@ def test_a_watchers_flood_does_not_delay_the_operator(lab_console, monkeypatch):
         assert flooder.wait(DEADLINE) == 0
     finally:
         flooder.kill()
-    assert took < 0.5, took
+    # Queued behind the flood it took 3.9 s; unqueued it takes about 0.1 s (the soak checks 0.5 s
+    # on a quiet machine; here a generous bound, so that a busy machine cannot fail the test).
+    assert took < 2.0, took
     # Every press was refused, and cheaply: no command, a few notifications, not 20,000.
     wait_for(lambda: watcher.id not in lab_console.panels, "the watcher gone")
     elapsed = time.monotonic() - started

@@ -447,9 +447,9 @@ def test_sixty_thousand_keys_are_refused_fast(tmp_path):
     path = tmp_path / "keys.yaml"
     path.write_text(keys_text(60_000), encoding="utf-8")
     assert path.stat().st_size < MAX_CONFIG_BYTES
-    started = time.perf_counter()
+    started = time.process_time()  # CPU time: other work on the machine does not stretch it
     assert str(config_error(path)) == f"{path}: not a config file: more than {MAX_NODES} keys, values and list entries"
-    assert time.perf_counter() - started < 1
+    assert time.process_time() - started < 1
 
 
 def test_the_node_limit_counts_keys_and_values(tmp_path):
