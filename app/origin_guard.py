@@ -26,6 +26,11 @@ whose ``asyncio.server.serve`` puts the pending guard before viser's own ``proce
 and sends the server's errors (websockets' log, viser's event loop) to the console's log as
 one line each, rate-limited: a client sending garbage would otherwise fill the log with
 tracebacks. Other servers, and every other use of websockets, are left alone.
+
+The same patch paces what each connection sends: the server reads at most MESSAGES_PER_S
+messages a second from one connection (after a burst of MESSAGE_BURST) and leaves the rest
+unread, so TCP makes a flooding client wait. A flood then costs the console the messages it
+reads, a few hundred a second, not the tens of thousands a client can send.
 """
 
 from __future__ import annotations
@@ -44,10 +49,14 @@ from urllib.parse import urlsplit
 import websockets.asyncio.server
 from viser.infra import _infra
 
+from app.rate import Rate
+
 log = logging.getLogger("pushlab.console")
 
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
 EVERY_ADDRESS = ("0.0.0.0", "::", "")
+MESSAGES_PER_S = 200.0  # per connection: a browser sends a few dozen a second (camera, a slider dragged)
+MESSAGE_BURST = 400
 LOG_LINES = 10  # lines a console writes about its clients per LOG_WINDOW; the others are counted
 LOG_WINDOW = 60.0  # s
 _LABEL = r"(?!-)[a-z0-9-]{1,63}(?<!-)"
@@ -255,4 +264,27 @@ def _serve(handler, *args, **kwargs):
         kwargs["process_request"] = guard.before(kwargs.get("process_request"))
         kwargs["logger"] = _ErrorsAsLines(guard.log)
         asyncio.get_running_loop().set_exception_handler(guard.loop_error)
+        handler = _paced(handler, guard)
     return websockets.asyncio.server.serve(handler, *args, **kwargs)
+
+
+def _paced(handler, guard: Guard):
+    """viser's connection handler, with each connection's ``recv`` (viser's only read) waiting
+    while the connection has sent more than its rate."""
+
+    async def paced_handler(connection):
+        rate, recv, told = Rate(MESSAGES_PER_S, MESSAGE_BURST), connection.recv, False
+
+        async def paced_recv(*args, **kwargs):
+            nonlocal told
+            while not rate.allow():
+                if not told:
+                    told = True
+                    guard.log(f"{_peer(connection)} sends over {MESSAGES_PER_S:g} messages a second: read at that pace")
+                await asyncio.sleep(1.0 / MESSAGES_PER_S)
+            return await recv(*args, **kwargs)
+
+        connection.recv = paced_recv
+        await handler(connection)
+
+    return paced_handler

@@ -15,8 +15,6 @@ commands reach the lab at most COMMANDS_PER_S a second (in bursts of COMMAND_BUR
 from __future__ import annotations
 
 import asyncio
-import threading
-import time
 from collections.abc import Callable
 
 import viser
@@ -24,6 +22,7 @@ import viser
 from app import commands as cmd
 from app.access import Access, TokenRefused
 from app.obstacle_tool import TOOL_MODES, ObstacleTool
+from app.rate import Rate
 from app.snapshot import Snapshot
 from core.qlearning import ALGORITHMS
 
@@ -32,25 +31,6 @@ COMMANDS_PER_S = 30.0  # per browser: more than a hand on a slider sends
 COMMAND_BURST = 60
 NOTICES_PER_S = 0.5  # refusals shown to a browser that keeps provoking them
 NOTICE_BURST = 3
-
-
-class Rate:
-    """A token bucket: ``allow()`` is True ``burst`` times at once, then ``per_s`` times a second."""
-
-    def __init__(self, per_s: float, burst: int, clock=time.monotonic):
-        self.per_s, self.burst, self._clock = per_s, burst, clock
-        self._tokens, self._at = float(burst), clock()
-        self._lock = threading.Lock()
-
-    def allow(self) -> bool:
-        with self._lock:
-            now = self._clock()
-            self._tokens = min(self.burst, self._tokens + (now - self._at) * self.per_s)
-            self._at = now
-            if self._tokens < 1:
-                return False
-            self._tokens -= 1
-            return True
 
 
 def _from_browser(react: Callable[[object], None]):

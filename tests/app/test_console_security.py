@@ -317,9 +317,10 @@ with connect(f"ws://127.0.0.1:{port}", origin=f"http://127.0.0.1:{port}", subpro
 """
 
 
-def test_a_watchers_flood_does_not_delay_the_operator(lab_console, monkeypatch):
+def test_a_watchers_flood_does_not_delay_the_operator(lab_console, monkeypatch, caplog):
     """The watcher floods from another process, as another machine would: the measure is the
     console's, not this process's threads competing with it."""
+    caplog.set_level(logging.WARNING, "pushlab.console")
     operator = Client(lab_console)
     operator.try_token(TOKEN)
     wait_for(lambda: operator.answers("Controls unlocked"), "the operator unlocked")
@@ -332,9 +333,11 @@ def test_a_watchers_flood_does_not_delay_the_operator(lab_console, monkeypatch):
     try:
         new = wait_for(lambda: set(lab_console.panels) - before, "the watcher's panel")
         watcher = lab_console.panels[new.pop()]
-        queued, told = [], []
+        queued, told, read = [], [], []
         monkeypatch.setattr(watcher, "submit", queued.append)
         monkeypatch.setattr(watcher, "notify", lambda title, body, *, ok: told.append(title))
+        allowed = watcher.allowed
+        monkeypatch.setattr(watcher, "allowed", lambda: read.append(1) or allowed())
         started = time.monotonic()
         flooder.stdin.write(watcher.run_buttons._impl.uuid + "\n")
         flooder.stdin.flush()
@@ -350,11 +353,15 @@ def test_a_watchers_flood_does_not_delay_the_operator(lab_console, monkeypatch):
     # Queued behind the flood it took 3.9 s; unqueued it takes about 0.1 s (the soak checks 0.5 s
     # on a quiet machine; here a generous bound, so that a busy machine cannot fail the test).
     assert took < 2.0, took
-    # Every press was refused, and cheaply: no command, a few notifications, not 20,000.
+    # Every press was refused, and cheaply: no command, a few notifications, not 20,000; and
+    # the server read only its pace of them, leaving the rest to wait in TCP's buffers.
     wait_for(lambda: watcher.id not in lab_console.panels, "the watcher gone")
     elapsed = time.monotonic() - started
     assert queued == [] and 1 <= len(told) <= panel.NOTICE_BURST + panel.NOTICES_PER_S * elapsed + 1
     assert set(told) == {"Watching only"}
+    assert 0 < len(read) <= origin_guard.MESSAGE_BURST + origin_guard.MESSAGES_PER_S * elapsed + 1, (len(read), elapsed)
+    (paced,) = [line for line in console_lines(caplog) if "messages a second" in line]
+    assert paced.startswith("console: 127.0.0.1:") and paced.endswith("sends over 200 messages a second: read at that pace")
 
 
 def test_each_browser_gets_a_bounded_rate_of_commands(console, monkeypatch):
