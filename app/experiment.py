@@ -14,10 +14,10 @@ import json
 import time
 from pathlib import Path
 
-from app.figures import write_figures
+from app.figures import figure_files
 from app.jobs import RoundDone, make_backend, run_plan
 from app.progress import Progress
-from app.report import write_report
+from app.report import report_markdown
 from core.files import csv_bytes, write_atomically
 from robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, seed_folder, summarize_runs
 from robots.scenario import Scenario
@@ -112,8 +112,8 @@ class RoundsDone:
 def write_outputs(out: Path, plan: Plan, settings: dict, elapsed: float) -> None:
     """Everything the finished jobs support: round files, results.json, figures, report.
 
-    The round files and results.json are written together (``write_atomically``), results.json
-    last: all of them, or none on a full disk. ``settings``: the run's scenario name, scale,
+    Everything is written together (``write_atomically``), results.json last: all of it, or
+    none on a full disk, and a kill leaves the previous run's files or this one's. ``settings``: the run's scenario name, scale,
     config overrides and tau_on_load, recorded so that results.json says what produced it."""
     runs = {variant: plan.runs(variant) for variant in plan.variants}
     files = {}
@@ -136,11 +136,12 @@ def write_outputs(out: Path, plan: Plan, settings: dict, elapsed: float) -> None
         "elapsed_s": round(elapsed, 1),
         "complete": plan.complete,
     }
+    ablations = {variant: by_algorithm for variant, by_algorithm in runs.items() if variant}
+    figures = figure_files(runs[""], ablations)
+    files.update({out / name: content for name, content in figures.items()})
+    files[out / "report.md"] = report_markdown(results, list(figures))
     files[out / MARKER] = (json.dumps(results, indent=2) + "\n").encode()
     write_atomically(files)
-    ablations = {variant: by_algorithm for variant, by_algorithm in runs.items() if variant}
-    figures = write_figures(out, runs[""], ablations)
-    write_report(out, results, figures)
 
 
 def _summary(runs: dict) -> dict:

@@ -9,13 +9,13 @@ Figures are built on ``matplotlib.figure.Figure`` directly: no pyplot, no global
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 
+from core.files import Content
 from core.qlearning import ALGORITHMS
 
 FIGURE_SIZE_IN = (7.0, 4.5)
@@ -26,8 +26,9 @@ PHASE_COLORS = {"untrained": "tab:red", "trained": "tab:blue"}
 PAPER = "Wang & de Silva 2008"
 
 
-def write_figures(out: Path, runs: dict, ablations: dict[str, dict] | None = None) -> list[Path]:
-    """Write every figure whose data are present into ``out``; return the paths written."""
+def figure_files(runs: dict, ablations: dict[str, dict] | None = None) -> dict[str, Content]:
+    """Every figure whose data are present: file name -> what writes it (a PNG), in the order
+    the report shows them."""
     drawings: dict[str, Callable[[dict], Figure | None]] = {
         "fig9_steps_density.png": _fig9_steps_density,
         "fig10_reward_per_round.png": _fig10_reward_per_round,
@@ -35,16 +36,12 @@ def write_figures(out: Path, runs: dict, ablations: dict[str, dict] | None = Non
         "learning_curve.png": _learning_curve,
         "ablation_trained_steps.png": lambda default: _ablation_trained_steps(default, ablations or {}),
     }
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
+    files: dict[str, Content] = {}
     for name, draw in drawings.items():
         figure = draw(runs)
-        if figure is None:
-            continue
-        path = out / name
-        figure.savefig(path, dpi=DPI)
-        written.append(path)
-    return written
+        if figure is not None:
+            files[name] = lambda f, figure=figure: figure.savefig(f, dpi=DPI, format="png")
+    return files
 
 
 def _fig9_steps_density(runs: dict) -> Figure | None:

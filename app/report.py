@@ -9,9 +9,7 @@ and with fewer than ``CONCLUSIVE_SEEDS`` seeds the report says the comparison is
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
-from pathlib import Path
 
 from robots.experiment import ABLATIONS, PHASES
 
@@ -45,8 +43,8 @@ DIAGNOSTICS = (
 )  # fmt: skip
 
 
-def write_report(out: Path, results: dict, figures: list[Path]) -> Path:
-    """Write ``out/report.md`` from ``results``, embedding ``figures``; return its path."""
+def report_markdown(results: dict, figures: list[str]) -> bytes:
+    """``report.md`` from ``results``, embedding ``figures`` (file names beside it)."""
     algorithms = results.get("algorithms", {})
     sections = [
         _header(results),
@@ -56,11 +54,8 @@ def write_report(out: Path, results: dict, figures: list[Path]) -> Path:
     ]
     sections += [_ablation_section(name, ablation, results) for name, ablation in (results.get("ablations") or {}).items()]
     if figures:
-        sections.append(_figure_links(out, figures))
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "report.md"
-    path.write_text("\n\n".join(sections) + "\n", encoding="utf-8")
-    return path
+        sections.append(_figure_links(figures))
+    return ("\n\n".join(sections) + "\n").encode("utf-8")
 
 
 def _header(results: dict) -> str:
@@ -215,12 +210,9 @@ def _inconclusive(ratios: dict | None) -> list[str]:
     ]
 
 
-def _figure_links(out: Path, figures: list[Path]) -> str:
-    # Paths relative to the report, so that the folder can be moved or published as a whole.
-    links = [
-        f"![{FIGURE_CAPTIONS.get(figure.name, figure.stem)}]({Path(os.path.relpath(figure, out)).as_posix()})"
-        for figure in figures
-    ]
+def _figure_links(figures: list[str]) -> str:
+    # Names relative to the report, so that the folder can be moved or published as a whole.
+    links = [f"![{FIGURE_CAPTIONS.get(name, name.rsplit('.', 1)[0])}]({name})" for name in figures]
     return "\n\n".join(["## Figures", *links])
 
 

@@ -11,6 +11,7 @@ import stat
 import resource
 import subprocess
 import sys
+import time
 import zipfile
 from pathlib import Path
 
@@ -339,3 +340,81 @@ def test_train_outputs_follow_the_umask(quick_config, tmp_path, mask, mode):
     finally:
         os.umask(previous)
     assert {name: stat.S_IMODE((tmp_path / "out" / name).stat().st_mode) for name in OUTPUTS} == dict.fromkeys(OUTPUTS, mode)
+
+
+# --- kill -9 while train writes its results ------------------------------------------------------
+
+# Runs the CLI on a slow disk: every fsync of a regular file takes 0.2 s, so writing the three
+# outputs takes about 0.6 s instead of a few ms and a kill can land in the middle of it.
+SLOW_DISK = """
+import os, stat, sys, time
+real_fsync = os.fsync
+def fsync(fd):
+    if stat.S_ISREG(os.fstat(fd).st_mode):
+        time.sleep(0.2)
+    real_fsync(fd)
+os.fsync = fsync
+from app.cli import main
+sys.exit(main())
+"""
+KILL_TRIES = 20
+
+
+def one_run(config: Path, out: Path) -> dict:
+    """The run ``out`` holds, checked for being one whole run: the three outputs (and maybe the
+    hidden temporary file of a killed write, which the next write removes), the round file and
+    the summary agree, and the knowledge base loads and learned those rounds."""
+    from robots.config import load_lab_config
+    from robots.rounds import Lab, round_seed
+    from robots.scenario import load_scenario
+
+    names = [p.name for p in out.iterdir()]
+    assert sorted(name for name in names if not name.startswith(".")) == sorted(OUTPUTS)
+    assert all(name.endswith(".tmp") for name in names if name.startswith(".")), names
+    summary = json.loads((out / "summary.json").read_text())
+    rows = list(csv.DictReader(io.StringIO((out / "rounds.csv").read_text())))
+    steps = [int(row["steps"]) for row in rows]
+    assert len(rows) == summary["rounds"] and summary["steps"]["mean"] == pytest.approx(np.mean(steps))
+    lab = Lab(load_lab_config(config), load_scenario("open"), round_seed(0, 0), knowledge=out / "knowledge.npz")
+    assert lab.maker.learner.steps == sum(steps)  # the tables learned exactly these rounds
+    return summary
+
+
+def test_kill_9_while_train_writes_leaves_one_whole_run(quick_config, tmp_path):
+    """20 runs, each killed at a random moment of its last half second or so: after the last
+    round, while the outputs are written (the only time the folder changes; a kill earlier
+    leaves it as it was, as the before-writing tries show too). Each time the folder holds the
+    previous run or the new one, whole."""
+    out, rng = tmp_path / "out", np.random.default_rng(0)
+    assert train(quick_config, out).returncode == 0
+    seeds = [one_run(quick_config, out)["seed"]]
+    outcomes = {"previous run": 0, "new run": 0}
+    for seed in range(1, KILL_TRIES + 1):
+        previous = visible(out)
+        process = subprocess.Popen(
+            [sys.executable, "-c", SLOW_DISK, "--config", str(quick_config), "train", "--scenario", "open", "--rounds", "2",
+             "--seed", str(seed), "--out", str(out), "--force"],
+            cwd=Path(__file__).resolve().parents[2], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        for line in process.stderr:  # the progress line of the last round: the writing begins
+            if " 2/2 rounds" in line:
+                break
+        time.sleep(rng.uniform(0.0, 1.0))
+        process.kill()
+        process.wait(timeout=60)
+        process.stderr.close()
+        summary = one_run(quick_config, out)
+        if visible(out) == previous:
+            outcomes["previous run"] += 1
+        else:
+            assert summary["seed"] == seed and summary["seed"] not in seeds
+            outcomes["new run"] += 1
+        seeds.append(summary["seed"])
+    print(f"{KILL_TRIES} kills while train wrote its results: {outcomes}")
+    assert outcomes["previous run"] >= 1 and outcomes["new run"] >= 1, outcomes  # the kills landed on both sides of the moves
+    assert train(quick_config, out, "--force").returncode == 0
+    assert sorted(contents(out)) == sorted(OUTPUTS)  # the killed writes' temporary files are gone
+
+
+def visible(folder: Path) -> dict[str, bytes]:
+    return {name: data for name, data in contents(folder).items() if not name.startswith(".")}

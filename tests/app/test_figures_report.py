@@ -8,8 +8,9 @@ import re
 import numpy as np
 import pytest
 
-from app.figures import write_figures
-from app.report import write_report
+from app.figures import figure_files
+from app.report import report_markdown
+from core.files import write_atomically
 
 FIGURES = ("fig9_steps_density.png", "fig10_reward_per_round.png", "fig11_steps_density_seq_vs_single.png", "learning_curve.png")
 ROUNDS = 40
@@ -108,6 +109,18 @@ def _cells(text: str, *first: str) -> list[str]:
     return [cell.strip() for cell in row[len(prefix) : -1].split("|")]
 
 
+def write_figures(out, runs, ablations=None):
+    """The figures written into ``out`` as the experiment writes them; their paths."""
+    files = {out / name: content for name, content in figure_files(runs, ablations).items()}
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomically(files)
+    return list(files)
+
+
+def report(results, figures=()) -> str:
+    return report_markdown(results, list(figures)).decode("utf-8")
+
+
 # --- figures
 
 
@@ -170,15 +183,12 @@ def test_empty_runs_write_nothing(tmp_path):
 # --- report
 
 
-def test_report_is_written_to_report_md(tmp_path, results):
-    path = write_report(tmp_path, results, [])
-
-    assert path == tmp_path / "report.md"
-    assert path.read_text(encoding="utf-8").startswith("# ")
+def test_report_is_markdown_with_a_title(results):
+    assert report(results).startswith("# ")
 
 
-def test_header_gives_the_settings(tmp_path, results):
-    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+def test_header_gives_the_settings(results):
+    text = report(results)
 
     assert "paper-8b" in text
     assert "Seeds: 0, 1, 2" in text
@@ -187,33 +197,33 @@ def test_header_gives_the_settings(tmp_path, results):
     assert "812 s" in text
 
 
-def test_header_gives_the_settings_results_json_records(tmp_path, results):
+def test_header_gives_the_settings_results_json_records(results):
     results["overrides"] = ["learning.tau_on_load=restore", "rounds.step_cap=900"]
     results["tau_on_load"] = "restore"
 
-    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+    text = report(results)
 
     assert "- Config overrides: `learning.tau_on_load=restore`, `rounds.step_cap=900`" in text
     assert "- Temperature when a knowledge base is loaded: restore" in text
     assert "- Ablations: none" in text
 
 
-def test_phase_table_rounds_steps_to_whole_numbers(tmp_path, results):
-    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+def test_phase_table_rounds_steps_to_whole_numbers(results):
+    text = report(results)
 
     assert _cells(_section(text, "## Steps per round"), "sequential", "trained") == ["150", "512", "492", "150", "480–545", "96.0%"]
 
 
-def test_phase_table_prints_a_null_interval_as_na(tmp_path, results):
-    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+def test_phase_table_prints_a_null_interval_as_na(results):
+    text = report(results)
 
     assert _cells(_section(text, "## Steps per round"), "single", "trained")[4] == "n/a"
 
 
-def test_diagnostics_table_gives_every_figure_per_algorithm_and_phase_and_says_what_it_means(tmp_path, results):
+def test_diagnostics_table_gives_every_figure_per_algorithm_and_phase_and_says_what_it_means(results):
     results["algorithms"]["single"]["training"]["diagnostics"]["ga_share"] = None
 
-    table = _section(write_report(tmp_path, results, []).read_text(encoding="utf-8"), "## What the robots did")
+    table = _section(report(results), "## What the robots did")
 
     assert _cells(table, "sequential", "untrained") == ["3.2", "4.5", "30.1%", "12.5%", "0.512", "40.0% / 25.0%", "50.0% / 37.5%"]
     assert _cells(table, "single", "training")[2] == "n/a"
@@ -221,8 +231,8 @@ def test_diagnostics_table_gives_every_figure_per_algorithm_and_phase_and_says_w
         assert f"- *{column}*: " in table, column
 
 
-def test_beside_the_paper_gives_paper_values_and_ours(tmp_path, results):
-    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+def test_beside_the_paper_gives_paper_values_and_ours(results):
+    text = report(results)
 
     assert _cells(text, "Fig. 9 untrained mean steps") == ["about 1500", "1488 (95 % CI 1400–1575)"]
     assert _cells(text, "Fig. 9 trained mean steps") == ["about 500", "512 (95 % CI 480–545)"]
@@ -232,31 +242,31 @@ def test_beside_the_paper_gives_paper_values_and_ours(tmp_path, results):
     assert "the ratios are what" in text
 
 
-def test_a_ratio_is_never_beside_the_papers_without_its_interval(tmp_path, results):
-    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+def test_a_ratio_is_never_beside_the_papers_without_its_interval(results):
+    text = report(results)
 
     # One seed behind single / sequential: no interval, so no bare value beside the paper's 2.1.
     assert _cells(text, "single / sequential") == ["about 2.1", "n/a (no 95 % CI from one seed)"]
     assert "2.08" not in text
 
 
-def test_fewer_than_three_seeds_are_not_conclusive(tmp_path, results):
-    two_seeds = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+def test_fewer_than_three_seeds_are_not_conclusive(results):
+    two_seeds = report(results)
     for found in results["ratios"].values():
         found.update(ci95=[0.1, 3.0], per_seed=[1.0, 2.0, 3.0])
-    three_seeds = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+    three_seeds = report(results)
 
     assert "**Not conclusive:** the ratios rest on 1 seed;" in _section(two_seeds, "## Beside the paper")
     assert "Not conclusive" not in three_seeds
 
 
-def test_an_ablation_gets_its_ratios_beside_the_defaults_and_its_own_tables(tmp_path, results):
+def test_an_ablation_gets_its_ratios_beside_the_defaults_and_its_own_tables(results):
     ablation = {"algorithms": copy.deepcopy(results["algorithms"]), "ratios": copy.deepcopy(results["ratios"])}
     ablation["ratios"]["single_over_sequential"] = {"value": 1.4321, "ci95": [1.2, 1.7], "per_seed": [1.3, 1.4, 1.6]}
     ablation["algorithms"]["sequential"]["trained"]["diagnostics"]["ga_share"] = 0.0
     results["ablations"] = {"rl-only": ablation}
 
-    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+    text = report(results)
     section = _section(text, "## Ablation: rl-only")
 
     assert "- Ablations: rl-only" in text
@@ -267,32 +277,30 @@ def test_an_ablation_gets_its_ratios_beside_the_defaults_and_its_own_tables(tmp_
     assert _cells(_section(text, "### What the robots did (rl-only)"), "sequential", "trained")[2] == "0.0%"
 
 
-def test_a_null_ratio_prints_as_na(tmp_path, results):
+def test_a_null_ratio_prints_as_na(results):
     results["ratios"]["single_over_sequential"] = None
 
-    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+    text = report(results)
 
     assert _cells(text, "single / sequential") == ["about 2.1", "n/a"]
 
 
-def test_only_the_figures_passed_are_linked_relative_to_the_report(tmp_path, results):
-    figures = [tmp_path / "fig9_steps_density.png", tmp_path / "learning_curve.png"]
-
-    text = write_report(tmp_path, results, figures).read_text(encoding="utf-8")
+def test_only_the_figures_passed_are_linked_relative_to_the_report(results):
+    text = report(results, ["fig9_steps_density.png", "learning_curve.png"])
 
     assert re.findall(r"!\[[^\]]+\]\(([^)]+)\)", text) == ["fig9_steps_density.png", "learning_curve.png"]
 
 
-def test_no_figures_no_image_links(tmp_path, results):
-    text = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+def test_no_figures_no_image_links(results):
+    text = report(results)
 
     assert "![" not in text
 
 
-def test_an_interrupted_experiment_is_flagged(tmp_path, results):
-    complete = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+def test_an_interrupted_experiment_is_flagged(results):
+    complete = report(results)
     results["complete"] = False
-    interrupted = write_report(tmp_path, results, []).read_text(encoding="utf-8")
+    interrupted = report(results)
 
     assert "interrupted" not in complete.lower()
     assert "**Interrupted:**" in interrupted
