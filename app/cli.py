@@ -26,7 +26,7 @@ from app.progress import Progress
 from app.runner import LabRunner
 from app.vision_cli import VisionUsageError, add_vision_commands
 from app.vision_loop import world_source
-from core.files import Content, FileError
+from core.files import Content, FileError, open_regular
 from core.knowledge import KnowledgeError, knowledge_content
 from core.qlearning import ALGORITHMS
 from core.schema import ConfigError
@@ -55,8 +55,7 @@ def _check_config(args: argparse.Namespace) -> int:
 def _serve(args: argparse.Namespace) -> int:
     config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
-    if args.kb is not None and not Path(args.kb).is_file():
-        raise UsageError(f"--kb {args.kb}: no such file")
+    _knowledge_file(args.kb)
     from app.access import MIN_TOKEN
 
     token = None
@@ -111,8 +110,12 @@ def _create(folder: Path) -> None:
 
 
 def _knowledge_file(path: str | None) -> str | None:
-    if path is not None and not Path(path).is_file():
-        raise UsageError(f"--kb {path}: no such file")
+    """``path`` if it names a regular file (no folder, pipe or device), else the reason."""
+    if path is not None:
+        try:
+            open_regular(path).close()
+        except FileError as err:
+            raise UsageError(f"--kb {err}") from None
     return path
 
 

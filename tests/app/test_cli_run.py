@@ -86,6 +86,16 @@ def test_run_bad_input(tmp_path, args, fragment):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("kind, reason", [("folder", "is a folder, not a file"), ("pipe", "is a named pipe, not a file")])
+def test_run_refuses_a_knowledge_base_that_is_not_a_file(tmp_path, kind, reason):
+    kb = tmp_path / "kb.npz"
+    kb.mkdir() if kind == "folder" else os.mkfifo(kb)
+    for command in ("run", "serve"):
+        args = ["--scenario", "open", "--kb", str(kb)] + (["--out", str(tmp_path / "out")] if command == "run" else [])
+        assert_usage_error(run(command, *args), f"--kb {kb}: {reason}")
+    assert not (tmp_path / "out").exists()
+
+
 def test_run_with_a_foreign_knowledge_base(tmp_path):
     foreign = tmp_path / "kb.npz"
     foreign.write_bytes(b"not a knowledge base")
