@@ -17,9 +17,10 @@ import secrets
 import threading
 from collections import Counter
 
+from pushlab.app.addresses import LOOPBACK_NAMES
+
 log = logging.getLogger("pushlab.console")
 
-LOOPBACK = ("127.0.0.1", "localhost", "::1")
 MIN_TOKEN = 16  # characters of an operator token given with --token
 FIRST_DELAY = 0.5  # s before the check that follows one wrong token
 MAX_DELAY = 30.0  # s
@@ -31,7 +32,7 @@ class TokenRefused(Exception):
 
 
 def needs_token(host: str) -> bool:
-    return host not in LOOPBACK
+    return host not in LOOPBACK_NAMES
 
 
 def new_token() -> str:

@@ -10,8 +10,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from core.qlearning import ALGORITHMS
-from core.world import FIXED, REMOVABLE
+from pushlab.core.qlearning import ALGORITHMS
+from pushlab.core.world import FIXED, REMOVABLE
 
 TRAIN, EVALUATE = "train", "evaluate"
 MODES = (TRAIN, EVALUATE)

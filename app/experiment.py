@@ -1,5 +1,5 @@
-"""`pushlab experiment paper`: the protocol of SPEC 10, run on a backend, summarised,
-plotted and reported beside the paper.
+"""`pushlab experiment paper`: the protocol of the paper's section 6, run on a backend,
+summarised, plotted and reported beside the paper.
 
 Writes into the output folder: ``results.json``, the figures, ``report.md``, and per
 algorithm and seed the rounds of each phase (``<algorithm>/seed<k>/<phase>.csv``) and the
@@ -14,13 +14,13 @@ import json
 import time
 from pathlib import Path
 
-from app.figures import figure_files
-from app.jobs import RoundDone, make_backend, run_plan
-from app.progress import Progress
-from app.report import report_markdown
-from core.files import csv_bytes, write_atomically
-from robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, seed_folder, summarize_runs
-from robots.scenario import Scenario
+from pushlab.app.figures import figure_files
+from pushlab.app.jobs import RoundDone, make_backend, run_plan
+from pushlab.app.progress import Progress
+from pushlab.app.report import report_markdown
+from pushlab.core.files import csv_bytes, write_atomically
+from pushlab.robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, seed_folder, summarize_runs
+from pushlab.robots.scenario import Scenario
 
 MARKER = "results.json"  # what makes a folder an experiment's
 
@@ -40,15 +40,18 @@ def run_experiment(
     chunk: int = CHUNK,
     ablations: tuple[str, ...] = (),
     overrides: tuple[str, ...] = (),
+    provenance: dict | None = None,
 ) -> dict:
     """Run the whole protocol, and again for each of ``ablations``; returns what ``results.json``
-    holds. ``overrides`` (the "KEY=VALUE" settings ``config`` was loaded with) are recorded only."""
+    holds. ``overrides`` (the "KEY=VALUE" settings ``config`` was loaded with) and ``provenance``
+    (what produced the run: ``app/provenance.py``) are recorded only."""
     plan = Plan(out, protocol, algorithms, seeds, chunk, ablations)
     settings = {
         "scenario": scenario.name,
         "scale": scale,
         "overrides": list(overrides),
         "tau_on_load": config.learning.tau_on_load,
+        "provenance": provenance,
     }
     started = time.perf_counter()
     runner = make_backend(backend, config, scenario, workers=workers, address=address)
@@ -114,7 +117,7 @@ def write_outputs(out: Path, plan: Plan, settings: dict, elapsed: float) -> None
 
     Everything is written together (``write_atomically``), results.json last: all of it, or
     none on a full disk, and a kill leaves the previous run's files or this one's. ``settings``: the run's scenario name, scale,
-    config overrides and tau_on_load, recorded so that results.json says what produced it."""
+    config overrides, tau_on_load and provenance, recorded so that results.json says what produced it."""
     runs = {variant: plan.runs(variant) for variant in plan.variants}
     files = {}
     for variant, by_algorithm in runs.items():
@@ -131,6 +134,7 @@ def write_outputs(out: Path, plan: Plan, settings: dict, elapsed: float) -> None
         "rounds": {phase: plan.protocol.rounds(phase) for phase in PHASES},
         "overrides": settings["overrides"],
         "tau_on_load": settings["tau_on_load"],
+        "provenance": settings["provenance"],
         **default,
         "ablations": summaries,
         "elapsed_s": round(elapsed, 1),

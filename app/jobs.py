@@ -19,12 +19,13 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from robots.experiment import TRAINING, Job, JobResult, Plan, run_job
+from pushlab.core.errors import InputError
+from pushlab.robots.experiment import TRAINING, Job, JobResult, Plan, run_job
 
 BACKENDS = ("local", "ray")
 
 
-class BackendError(Exception):
+class BackendError(InputError):
     """A backend that cannot start (Ray missing, a cluster not reachable): one line."""
 
 

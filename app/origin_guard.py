@@ -35,13 +35,10 @@ reads, a few hundred a second, not the tens of thousands a client can send.
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import contextlib
 import http
-import ipaddress
 import logging
-import re
 import threading
 import time
 from urllib.parse import urlsplit
@@ -49,64 +46,15 @@ from urllib.parse import urlsplit
 import websockets.asyncio.server
 from viser.infra import _infra
 
-from app.rate import Rate
+from pushlab.app.addresses import EVERY_ADDRESS, LOOPBACK_NAMES, allowed_host, allowed_origin, canonical, host_name, is_address
+from pushlab.app.rate import Rate
 
 log = logging.getLogger("pushlab.console")
 
-LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
-EVERY_ADDRESS = ("0.0.0.0", "::", "")
 MESSAGES_PER_S = 200.0  # per connection: a browser sends a few dozen a second (camera, a slider dragged)
 MESSAGE_BURST = 400
 LOG_LINES = 10  # lines a console writes about its clients per LOG_WINDOW; the others are counted
 LOG_WINDOW = 60.0  # s
-_LABEL = r"(?!-)[a-z0-9-]{1,63}(?<!-)"
-_HOST_NAME = re.compile(rf"{_LABEL}(\.{_LABEL})*\.?")
-_ORIGIN = re.compile(r"(https?)://(\[[^\]]+\]|[^:/?#@\[\]]+)(?::(\d{1,5}))?")
-
-
-# -- what --allow-host and --allow-origin accept (argparse types) ------------------------------------
-
-
-def allowed_host(text: str) -> str:
-    """A host name or IP address browsers may reach the console by, as the guard compares it."""
-    name = _name(text)
-    if not _valid_host(name):
-        raise argparse.ArgumentTypeError(f"must be a host name or address, like lab-pc or 192.168.1.20, got {text!r}")
-    return _canonical(name)
-
-
-def allowed_origin(text: str) -> str:
-    """A web origin (scheme://host[:port]) whose pages may use the console, as the guard compares it."""
-    match = _ORIGIN.fullmatch(text.strip().lower())
-    if match is None or not _valid_host(_name(match[2])) or (match[3] is not None and not 0 < int(match[3]) < 65536):
-        raise argparse.ArgumentTypeError(f"must be an origin like http://lab-pc:8080, got {text!r}")
-    return match[0]
-
-
-def _valid_host(name: str) -> bool:
-    return _is_address(name) or _HOST_NAME.fullmatch(name) is not None
-
-
-def _name(text: str) -> str:
-    """A host as compared: lower case, an IPv6 address without its brackets."""
-    text = text.strip().lower()
-    return text[1:-1] if text.startswith("[") and text.endswith("]") else text
-
-
-def _canonical(name: str) -> str:
-    """A host as compared: an address in its standard form, a name without a final dot."""
-    try:
-        return str(ipaddress.ip_address(name))
-    except ValueError:
-        return name.rstrip(".")
-
-
-def _is_address(name: str) -> bool:
-    try:
-        ipaddress.ip_address(name)
-    except ValueError:
-        return False
-    return True
 
 
 # -- the guard --------------------------------------------------------------------------------------
@@ -116,7 +64,7 @@ class Guard:
     """What one console's server answers; see the module's docstring."""
 
     def __init__(self, host: str, allow_hosts=(), allow_origins=()):
-        self.hosts = frozenset((*LOOPBACK_NAMES, _canonical(_name(host)), *map(allowed_host, allow_hosts)))
+        self.hosts = frozenset((*LOOPBACK_NAMES, canonical(host_name(host)), *map(allowed_host, allow_hosts)))
         self.any_address = host in EVERY_ADDRESS
         self.origins = frozenset(map(allowed_origin, allow_origins))
         self.log = OneLineLog()
@@ -142,7 +90,7 @@ class Guard:
             name = urlsplit("//" + host.strip()).hostname
         except ValueError:  # e.g. an unclosed IPv6 bracket
             return False
-        return bool(name) and (_canonical(name) in self.hosts or (self.any_address and _is_address(name)))
+        return bool(name) and (canonical(name) in self.hosts or (self.any_address and is_address(name)))
 
     def before(self, inner):
         """A ``process_request`` that refuses what ``why_not`` refuses, then asks ``inner`` (viser's)."""

@@ -19,12 +19,12 @@ from collections.abc import Callable
 
 import viser
 
-from app import commands as cmd
-from app.access import Access, TokenRefused
-from app.obstacle_tool import TOOL_MODES, ObstacleTool
-from app.rate import Rate
-from app.snapshot import Snapshot
-from core.qlearning import ALGORITHMS
+from pushlab.app import commands as cmd
+from pushlab.app.access import Access, TokenRefused
+from pushlab.app.obstacle_tool import TOOL_MODES, ObstacleTool
+from pushlab.app.rate import Rate
+from pushlab.app.snapshot import Snapshot
+from pushlab.core.qlearning import ALGORITHMS
 
 FASTEST = "as fast as possible"
 COMMANDS_PER_S = 30.0  # per browser: more than a hand on a slider sends

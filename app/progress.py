@@ -1,7 +1,9 @@
-"""A progress line for long commands: rounds done, decision steps per second, ETA.
+"""The progress bar of long commands (run, train, experiment): rounds done, decision steps per
+second, elapsed time and ETA, drawn by tqdm.
 
-On a terminal the line is redrawn in place; into a file or a pipe a new line is written
-at most every few seconds, so logs stay readable.
+On a terminal the bar is redrawn in place after every round; into a file or a pipe it is a
+plain line, written at the start, at most every few seconds and at the end, so logs stay
+readable.
 """
 
 from __future__ import annotations
@@ -10,55 +12,47 @@ import sys
 import time
 from typing import TextIO
 
+from tqdm import tqdm
 
-def duration(seconds: float) -> str:
-    seconds = max(0, int(round(seconds)))
-    hours, rest = divmod(seconds, 3600)
-    return f"{hours}:{rest // 60:02d}:{rest % 60:02d}" if hours else f"{rest // 60}:{rest % 60:02d}"
+BAR = "{desc} [{bar:24}] {n}/{total} rounds{postfix} steps/s, {elapsed} elapsed, ETA {remaining}"
 
 
 class Progress:
     """``update(rounds_done, steps_done)`` as work finishes; ``close()`` at the end."""
-
-    WIDTH = 24
 
     def __init__(self, label: str, total_rounds: int, stream: TextIO | None = None, every: float = 5.0):
         self.label = label
         self.total = total_rounds
         self.stream = stream if stream is not None else sys.stderr
         self.every = every
-        self.live = self.stream.isatty()
         self.started = time.perf_counter()
-        self._last_print = -float("inf")
-        self._line = ""
-        self.update(0, 0)  # at once: the first round may take a while
+        self._last_line = -float("inf")
+        self.bar = None
+        if self.stream.isatty():
+            self.bar = tqdm(total=total_rounds, desc=label, file=self.stream, bar_format=BAR, ascii=".#", mininterval=0, postfix="0")
+        else:
+            self.update(0, 0)  # at once: the first round may take a while
 
     def line(self, rounds: int, steps: int) -> str:
         elapsed = time.perf_counter() - self.started
-        done = rounds / self.total if self.total else 1.0
-        filled = int(self.WIDTH * done)
-        eta = elapsed / rounds * (self.total - rounds) if rounds else float("nan")
-        eta_text = duration(eta) if rounds else "?"
-        rate = steps / elapsed if elapsed > 0 else 0.0
-        return (
-            f"{self.label} [{'#' * filled}{'.' * (self.WIDTH - filled)}] {rounds}/{self.total} rounds, "
-            f"{rate:,.0f} steps/s, {duration(elapsed)} elapsed, ETA {eta_text}"
-        )
+        return tqdm.format_meter(rounds, self.total, elapsed, prefix=self.label, bar_format=BAR, ascii=".#", postfix=_rate(steps, elapsed))
 
     def update(self, rounds: int, steps: int) -> None:
-        now = time.perf_counter()
-        final = rounds >= self.total
-        if not self.live and not final and now - self._last_print < self.every:
+        if self.bar is not None:
+            self.bar.set_postfix_str(_rate(steps, time.perf_counter() - self.started), refresh=False)
+            self.bar.update(rounds - self.bar.n)
             return
-        self._last_print = now
-        self._line = self.line(rounds, steps)
-        if self.live:
-            self.stream.write("\r" + self._line + "\x1b[K")
-        else:
-            self.stream.write(self._line + "\n")
+        now = time.perf_counter()
+        if rounds < self.total and now - self._last_line < self.every:
+            return
+        self._last_line = now
+        self.stream.write(self.line(rounds, steps) + "\n")
         self.stream.flush()
 
     def close(self) -> None:
-        if self.live and self._line:
-            self.stream.write("\n")
-            self.stream.flush()
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _rate(steps: int, elapsed: float) -> str:
+    return f"{steps / elapsed if elapsed > 0 else 0.0:,.0f}"

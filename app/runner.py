@@ -27,16 +27,16 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from app import commands as cmd
-from app.snapshot import GAView, MessageLine, QView, RobotState, Snapshot
-from app.vision_loop import camera_frame
-from core.knowledge import KnowledgeError, load_knowledge, save_knowledge
-from core.qlearning import QLearner
-from core.sampling import boltzmann_probabilities
-from core.schema import ConfigError
-from robots.rounds import Lab, WorldSource, round_seed
-from robots.scenario import Scenario, load_scenario
-from robots.world import Refused
+from pushlab.app import commands as cmd
+from pushlab.app.snapshot import GAView, MessageLine, QView, RobotState, Snapshot
+from pushlab.app.vision_loop import camera_frame
+from pushlab.core.knowledge import KnowledgeError, load_knowledge, save_knowledge
+from pushlab.core.qlearning import QLearner
+from pushlab.core.sampling import boltzmann_probabilities
+from pushlab.core.schema import ConfigError
+from pushlab.robots.rounds import Lab, WorldSource, round_seed
+from pushlab.robots.scenario import Scenario, load_scenario
+from pushlab.robots.world import Refused
 
 TRAIL_POINTS = 600
 MESSAGES_SHOWN = 14

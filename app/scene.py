@@ -22,14 +22,14 @@ import math
 import numpy as np
 import viser
 
-from app.runner import TRAIL_POINTS
-from app.snapshot import Snapshot
-from core.world import CIRCLE, FIXED, Obstacle
-from robots.scenario import ROBOT_RADIUS
+from pushlab.app.runner import TRAIL_POINTS
+from pushlab.app.snapshot import Snapshot
+from pushlab.core.world import CIRCLE, FIXED, Obstacle
+from pushlab.robots.scenario import ROBOT_RADIUS
 
 SCALE = 0.01  # scene units per world unit
 FORCE_SCALE = 1.0  # world units of arrow per unit of force
-# Marker colours as the overhead camera sees them (SPEC 9), so the console and the camera agree.
+# Marker colours as the overhead camera sees them (docs/vision.md), so the console and the camera agree.
 FLOOR = (225, 225, 225)
 WALL = (70, 70, 70)
 BOX = (40, 160, 70)

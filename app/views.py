@@ -1,7 +1,7 @@
 """The console's learning and agents views, shared by every browser.
 
 Q tables of the current state, visited states, the GA's last population, arbitration counts,
-steps and reward per round, and the agents with their recent messages (SPEC 7). Everything
+steps and reward per round, and the agents with their recent messages (the paper's section 3). Everything
 is drawn from runner snapshots; nothing here touches the lab.
 """
 
@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import viser
 
-from app.heatmaps import ga_image, q_image, visited_image
-from app.snapshot import Snapshot
-from core.arbitration import GA, RL
+from pushlab.app.heatmaps import ga_image, q_image, visited_image
+from pushlab.app.snapshot import Snapshot
+from pushlab.core.arbitration import GA, RL
 
 BLANK = np.full((10, 10, 3), 255, np.uint8)
 

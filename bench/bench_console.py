@@ -40,11 +40,11 @@ import msgspec
 import viser
 from viser import _messages
 
-from app import commands as cmd
-from app.console import Console
-from app.runner import LabRunner
-from robots.config import DEFAULT_CONFIG, load_lab_config
-from robots.scenario import known_scenarios, load_scenario
+from pushlab.app import commands as cmd
+from pushlab.app.console import Console
+from pushlab.app.runner import LabRunner
+from pushlab.robots.config import DEFAULT_CONFIG, load_lab_config
+from pushlab.robots.scenario import known_scenarios, load_scenario
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
 AIM_PERCENT = 10.0

@@ -20,11 +20,11 @@ import time
 
 import numpy as np
 
-from core.actions import ActionSet
-from core.ga import GeneticSearch
-from core.qlearning import make_learner
-from core.team import RobotSpec
-from robots.config import DEFAULT_CONFIG, load_lab_config
+from pushlab.core.actions import ActionSet
+from pushlab.core.ga import GeneticSearch
+from pushlab.core.qlearning import make_learner
+from pushlab.core.team import RobotSpec
+from pushlab.robots.config import DEFAULT_CONFIG, load_lab_config
 
 ROBOTS = (RobotSpec("r1", "mobile", True), RobotSpec("r2", "mobile", True))
 

@@ -23,10 +23,10 @@ import time
 import cv2
 import numpy as np
 
-from vision.accuracy import random_scene, score, sweep
-from vision.detector import BlobDetector, in_range
-from vision.profile import DEFAULT_PROFILE, load_profile
-from vision.virtual_camera import Scene, VirtualCamera
+from pushlab.vision.accuracy import random_scene, score, sweep
+from pushlab.vision.detector import BlobDetector, in_range
+from pushlab.vision.profile import DEFAULT_PROFILE, load_profile
+from pushlab.vision.virtual_camera import Scene, VirtualCamera
 
 
 def moving_frames(profile, count: int, seed: int) -> list[tuple[Scene, np.ndarray]]:

@@ -15,9 +15,9 @@ import argparse
 import dataclasses
 import json
 
-from robots.config import DEFAULT_CONFIG, load_lab_config
-from robots.physics_checks import physics_checks
-from robots.scenario import load_scenario
+from pushlab.robots.config import DEFAULT_CONFIG, load_lab_config
+from pushlab.robots.physics_checks import physics_checks
+from pushlab.robots.scenario import load_scenario
 
 LIMITS = {"rest_over_continuing": (0.9, None), "dt_error": (None, 0.05), "force_error": (None, 0.05)}
 

@@ -1,4 +1,4 @@
-"""Push actions, the sweep and hold actions, and their conflicts (SPEC 3, paper Fig. 4).
+"""Push actions, the sweep and hold actions, and their conflicts (paper section 4.1, Fig. 4).
 
 A push action of one robot is (alpha, beta, F) in the box frame: alpha picks the point
 where the ray from the box centre meets the outline, beta turns the force away from the
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.schema import ConfigError, bounded
+from pushlab.core.schema import ConfigError, bounded
 
 SIDES = 4  # right (+x), top (+y), left, bottom: counter-clockwise from the box's x axis
 
@@ -90,7 +90,7 @@ class ActionSet:
         self._masks: dict[tuple[tuple[int, ...], bool], np.ndarray] = {}
 
     def _conflict_matrix(self) -> np.ndarray:
-        """conflicts[a, b]: b may not follow a predecessor's a (SPEC 3)."""
+        """conflicts[a, b]: b may not follow a predecessor's a (docs/paper.md)."""
         m = np.zeros((self.size, self.size), dtype=bool)
         n = self.n_push
         if self.config.exclusion == "location":
@@ -134,7 +134,7 @@ class ActionSet:
     def nearest(self, alpha: float, beta: float, force: float, mask: np.ndarray) -> int:
         """The available push nearest to a continuous one: contact point first, then beta, then F.
 
-        Used to credit a GA strategy to the Q tables (SPEC 6).
+        Used to credit a GA strategy to the Q tables (paper section 4.3).
         """
         px, py, _, _ = contact_point(alpha, self.box_width, self.box_height)
         loc_dist = np.hypot(self.contact_xy[:, 0] - px, self.contact_xy[:, 1] - py)

@@ -1,4 +1,4 @@
-"""The probabilistic arbitrator between RL and GA (SPEC 6, paper section 4.3, Fig. 5)."""
+"""The probabilistic arbitrator between RL and GA (paper section 4.3, Fig. 5)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.sampling import UniformStream
-from core.schema import bounded
+from pushlab.core.sampling import UniformStream
+from pushlab.core.schema import bounded
 
 RL = "rl"
 GA = "ga"

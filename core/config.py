@@ -8,16 +8,19 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
-from core.actions import ActionConfig
-from core.arbitration import ArbitrationConfig
-from core.ga import GAConfig
-from core.qlearning import LearningConfig
-from core.schema import build_from_yaml, read_text, to_plain
-from core.state import StateConfig
+from pushlab.core.actions import ActionConfig
+from pushlab.core.arbitration import ArbitrationConfig
+from pushlab.core.ga import GAConfig
+from pushlab.core.qlearning import LearningConfig
+from pushlab.core.schema import build_from_yaml, read_text, to_plain
+from pushlab.core.state import StateConfig
 
-ASSETS = Path(__file__).resolve().parent.parent / "assets"
+# The shipped configs, scenarios and vision profiles: package data, where the package is
+# installed (a wheel unpacks them as files; a checkout's assets/ folder is the same package).
+ASSETS = Path(str(resources.files("pushlab.assets")))
 
 
 @dataclass(frozen=True)

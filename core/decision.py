@@ -1,4 +1,4 @@
-"""One decision step of the learning/evolution agent: RL + GA + arbitrator (SPEC 4-6).
+"""One decision step of the learning/evolution agent: RL + GA + arbitrator (paper sections 4.1-4.3).
 
 RL proposes every step (GA needs its proposal, and its Q tables learn from whatever is
 executed); the arbitrator draws the winner first and the GA runs only when it wins. The
@@ -13,15 +13,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.actions import ActionSet
-from core.arbitration import GA, RL, Arbitrator
-from core.config import Config
-from core.ga import GeneticSearch, SearchResult
-from core.qlearning import QLearner, make_learner
-from core.sampling import StepStreams
-from core.state import Observation, StateEncoder
-from core.team import RobotSpec, sweep_roles
-from core.world import WorldView
+from pushlab.core.actions import ActionSet
+from pushlab.core.arbitration import GA, RL, Arbitrator
+from pushlab.core.config import Config
+from pushlab.core.ga import GeneticSearch, SearchResult
+from pushlab.core.qlearning import QLearner, make_learner
+from pushlab.core.sampling import StepStreams
+from pushlab.core.state import Observation, StateEncoder
+from pushlab.core.team import RobotSpec, sweep_roles
+from pushlab.core.world import WorldView
 
 PUSH, SWEEP, HOLD = "push", "sweep", "hold"
 

@@ -30,6 +30,8 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import BinaryIO
 
+from pushlab.core.errors import InputError
+
 TEMP_SUFFIX = ".tmp"
 
 # What a file is written from: its bytes, or a function that writes them to the open file.
@@ -39,7 +41,7 @@ Content = bytes | Callable[[BinaryIO], None]
 _NOT_FILES = {stat.S_IFDIR: "a folder", stat.S_IFIFO: "a named pipe", stat.S_IFSOCK: "a socket", stat.S_IFCHR: "a device", stat.S_IFBLK: "a device"}
 
 
-class FileError(ValueError):
+class FileError(InputError):
     """A file that cannot be read or written: ``<path>: <reason>``, in one line."""
 
     def __init__(self, path: str | Path, reason: str):

@@ -1,4 +1,4 @@
-"""Genetic search of cooperation strategies (SPEC 5, paper section 4.2, eqs. 3-5).
+"""Genetic search of cooperation strategies (paper section 4.2, eqs. 3-5).
 
 A strategy is (alpha_1, beta_1, F_1, ..., alpha_n, beta_n, F_n) with continuous genes,
 plus the special sweep individual, which holds slot 0 of every generation.
@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.actions import contact_point
-from core.schema import ConfigError, bounded
+from pushlab.core.actions import contact_point
+from pushlab.core.schema import ConfigError, bounded
 
 SWEEP_SLOT = 0
 # One robot's part of a push strategy, box frame: its genes alpha (where the ray from the box
@@ -38,7 +38,7 @@ N_GENES = 3  # per robot: alpha, beta, force, the first three entries of its Rob
 
 @dataclass(frozen=True)
 class GAConfig:
-    """Genetic-algorithm parameters (paper section 6.1, with our readings marked in SPEC 5)."""
+    """Genetic-algorithm parameters (paper section 6.1, with our readings in docs/paper.md)."""
 
     population: int = bounded(ge=4, le=1000, doc="p, individuals per generation, the sweep individual included")
     crossover_fraction: float = bounded(gt=0, lt=1, doc="eta, fraction of the population replaced by crossover")
@@ -189,7 +189,7 @@ def _no_area(robots: Strategy) -> float:
 
 
 class GeneticSearch:
-    """The GA of SPEC 5 for a team of ``n_robots`` pushing a box of the given size."""
+    """The GA of the paper's section 4.2 for a team of ``n_robots`` pushing a box of the given size."""
 
     def __init__(self, config: GAConfig, n_robots: int, box_width: float, box_height: float):
         self.config = config
@@ -217,7 +217,7 @@ class GeneticSearch:
         """One search for the current world state (angles in the box frame).
 
         ``seed_genes``, RL's proposal as (alpha, beta, F) per robot, replaces the worst random
-        member of generation 1 (SPEC 6: RL feeds GA).
+        member of generation 1 (the paper's section 4.3: RL feeds GA).
         """
         cfg, model, p = self.config, self.fitness, self.config.population
         n_genes, n_kept, n_pairs, n_mutated = self.n_genes, self.n_kept, self.n_pairs, self.n_mutated

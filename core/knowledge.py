@@ -30,10 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from core.files import Content, FileError, open_regular, write_atomically
-from core.qlearning import QLearner, QTable
-from core.schema import to_plain
-from core.state import StateConfig
+from pushlab.core.errors import InputError
+from pushlab.core.files import Content, FileError, open_regular, write_atomically
+from pushlab.core.qlearning import QLearner, QTable
+from pushlab.core.schema import to_plain
+from pushlab.core.state import StateConfig
 
 FORMAT = "pushlab-knowledge"
 VERSION = 1
@@ -47,7 +48,7 @@ ZIP_MAGIC = b"PK\x03\x04"
 NPY_HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
 
 
-class KnowledgeError(ValueError):
+class KnowledgeError(InputError):
     """A knowledge-base file that cannot be used, with the reason in one line."""
 
 
@@ -89,7 +90,7 @@ def save_knowledge(path: str | Path, learner: QLearner, state: StateConfig) -> N
 
 def load_knowledge(path: str | Path, learner: QLearner, state: StateConfig) -> None:
     """Replace the learner's tables and step count by those saved in ``path``; tau restarts at
-    tau0 or is restored from the file, as ``learning.tau_on_load`` says (SPEC 4)."""
+    tau0 or is restored from the file, as ``learning.tau_on_load`` says (docs/paper.md)."""
     header, tables = _read(Path(path), learner, state)
     for table, (states, values) in zip(learner.tables, tables):
         table.load_arrays(states, values)

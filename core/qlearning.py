@@ -1,4 +1,4 @@
-"""Sequential Q-learning (SPEC 4, paper section 4.1, eq. 1) and the `single` and `team` baselines.
+"""Sequential Q-learning (paper section 4.1, eq. 1) and the `single` and `team` baselines.
 
 Each learner keeps Q tables that hold only the states visited: one dense block of Q values
 per visited state, shaped by what the table is conditioned on. Robot i of `sequential` has
@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.actions import ActionSet
-from core.sampling import UniformStream, boltzmann_draw
-from core.schema import ConfigError, bounded
-from core.team import RobotSpec, sweep_roles, team_can_sweep
+from pushlab.core.actions import ActionSet
+from pushlab.core.sampling import UniformStream, boltzmann_draw
+from pushlab.core.schema import ConfigError, bounded
+from pushlab.core.team import RobotSpec, sweep_roles, team_can_sweep
 
 ALGORITHMS = ("sequential", "single", "team")
 TAU_ON_LOAD = ("restart", "restore")
@@ -175,7 +175,7 @@ class QLearner:
         self.tables, self.tau, self.steps = previous.tables, previous.tau, previous.steps
 
     def end_step(self) -> None:
-        """tau <- tau * decay, with the floor tau_min (SPEC 4 step 5)."""
+        """tau <- tau * decay, with the floor tau_min (paper section 4.1; docs/paper.md)."""
         self.tau = max(self.tau * self.config.tau_decay, self.config.tau_min)
         self.steps += 1
 
@@ -208,7 +208,7 @@ class QLearner:
 
     def snap(self, moves: tuple[tuple[float, float, float], ...]) -> tuple[int, ...]:
         """The joint discrete action nearest to a continuous push strategy, one robot after another
-        and excluding what conflicts with the predecessors (GA feeds RL, SPEC 6): two robots are
+        and excluding what conflicts with the predecessors (GA feeds RL, paper section 4.3): two robots are
         never credited with one spot, under any algorithm."""
         joint: tuple[int, ...] = ()
         for alpha, beta, force in moves:

@@ -34,7 +34,7 @@ class UniformStream:
 def boltzmann_weights(q: list[float], tau: float) -> list[float]:
     """exp(Q(a) / tau) for each action, up to a common factor: the numerator of
 
-    P(a) = exp(Q(a) / tau) / sum over available a' of exp(Q(a') / tau)    (SPEC 4, step 2)
+    P(a) = exp(Q(a) / tau) / sum over available a' of exp(Q(a') / tau)    (paper section 4.1)
 
     Unavailable actions carry Q = -inf and get weight 0. The maximum is subtracted before
     exp so that a small tau cannot overflow.

@@ -25,7 +25,8 @@ from typing import Any, TypeVar
 
 import yaml
 
-from core.files import FileError, read_limited
+from pushlab.core.errors import InputError
+from pushlab.core.files import FileError, read_limited
 
 T = TypeVar("T")
 MAX_FILE_BYTES = 1 << 20  # config, scenario and vision-profile files
@@ -33,7 +34,7 @@ MAX_NODES = 10_000  # keys, values and list entries of one file; the shipped fil
 MAX_INT_CHARS = 1000  # the longest integer literal (see _Loader.construct_yaml_int)
 
 
-class ConfigError(ValueError):
+class ConfigError(InputError):
     """A problem in user-supplied configuration data, with the dotted path it is at."""
 
     def __init__(self, path: str, message: str, source: str = ""):

@@ -1,4 +1,4 @@
-"""World state encoding of SPEC 2 (paper section 4.1, Fig. 3): s = (theta, b0 ... b15).
+"""World state encoding of the paper's section 4.1 (Fig. 3): s = (theta, b0 ... b15).
 
 theta is the goal direction in the box frame, binned; bit k of the obstacle code is set
 when an obstacle lies in sector k of the detection circle around the box. Obstacles and
@@ -14,8 +14,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from core.schema import ConfigError, bounded
-from core.world import CIRCLE, REMOVABLE, Obstacle, WorldView
+from pushlab.core.schema import ConfigError, bounded
+from pushlab.core.world import CIRCLE, REMOVABLE, Obstacle, WorldView
 
 TWO_PI = 2.0 * math.pi
 
@@ -108,7 +108,7 @@ def _wall_outline(width: float, height: float, spacing: float) -> np.ndarray:
 
 
 class StateEncoder:
-    """Encodes a ``WorldView`` as the discrete state of SPEC 2."""
+    """Encodes a ``WorldView`` as the discrete state of the paper's section 4.1 (docs/paper.md)."""
 
     def __init__(self, config: StateConfig):
         self.config = config

@@ -19,7 +19,7 @@ def team_can_sweep(robots: tuple[RobotSpec, ...]) -> bool:
 
 
 def sweep_roles(joint: tuple[int, ...], sweep: int, hold: int, robots: tuple[RobotSpec, ...]) -> tuple[int, ...]:
-    """Who sweeps and who holds (SPEC 3), decided here and nowhere else: when any robot's action
+    """Who sweeps and who holds (docs/paper.md), decided here and nowhere else: when any robot's action
     is the sweep, the team sweeps. The first robot that chose it and can sweep does (in a
     sequence the first robot may choose the sweep for the team, whoever can do it), else the
     first robot that can; every other robot holds. A joint action without the sweep stands."""

@@ -2,7 +2,7 @@
 
 The vision agent fills a ``WorldView`` from the simulator or from camera frames; the
 state encoder and the genetic algorithm read it. Units are the paper's ("units"),
-world frame x right, y up, origin at the arena's bottom-left corner (SPEC 1).
+world frame x right, y up, origin at the arena's bottom-left corner (docs/scenarios.md).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The agents of SPEC 7 (paper section 3, Fig. 2), talking only through the message bus.
+"""The agents of the paper's section 3 (Fig. 2), talking only through the message bus.
 
 - the vision agent produces the world state and broadcasts it;
 - the learning/evolution agent builds the state, runs RL + GA + arbitrator, assigns roles
@@ -17,13 +17,13 @@ from collections.abc import Callable
 from functools import partial
 from typing import NamedTuple
 
-from core.actions import contact_point
-from core.arbitration import GA, RL
-from core.decision import HOLD, PUSH, SWEEP, Decision, DecisionMaker, Move, reward
-from core.world import WorldView
-from robots.bus import BROADCAST, Message, MessageBus
-from robots.control import HOLD_ALL, Selection
-from robots.drivers import BLOCKED, Command, HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
+from pushlab.core.actions import contact_point
+from pushlab.core.arbitration import GA, RL
+from pushlab.core.decision import HOLD, PUSH, SWEEP, Decision, DecisionMaker, Move, reward
+from pushlab.core.world import WorldView
+from pushlab.robots.bus import BROADCAST, Message, MessageBus
+from pushlab.robots.control import HOLD_ALL, Selection
+from pushlab.robots.drivers import BLOCKED, Command, HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
 
 VISION, LEARNING = "vision", "learning"
 ROLES = {PUSH: "pusher", SWEEP: "sweeper", HOLD: "holder"}

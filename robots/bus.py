@@ -1,4 +1,4 @@
-"""The in-process message bus the agents talk through (SPEC 7).
+"""The in-process message bus the agents talk through (paper section 3).
 
 Delivery is synchronous and in order: a message sent while another is being handled
 waits in a queue, so handlers never nest. Every message is kept in a bounded log that

@@ -1,4 +1,4 @@
-"""Hybrid force/position control of one robot (SPEC 8, paper section 5, Fig. 6), executed by
+"""Hybrid force/position control of one robot (paper section 5, Fig. 6), executed by
 the physics engine.
 
 The selection matrices are the axes of pymunk constraints between the robot and the floor:
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import pymunk
 
-from core.schema import ConfigError, bounded
+from pushlab.core.schema import ConfigError, bounded
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Robot drivers: the one interface between a physical agent and its robot (SPEC 7).
+"""Robot drivers: the one interface between a physical agent and its robot (paper section 3).
 
 A physical agent hands its driver a command; the robot keeps executing the last command
 until a new one comes, so a slow decision never stalls it. The driver reports feedback
@@ -13,10 +13,10 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
-from robots.control import ControlConfig, HybridServo, path_waypoint
-from robots.kinds import CAN_SWEEP, make_steering
-from robots.scenario import ROBOT_RADIUS
-from robots.world import SimWorld
+from pushlab.robots.control import ControlConfig, HybridServo, path_waypoint
+from pushlab.robots.kinds import CAN_SWEEP, make_steering
+from pushlab.robots.scenario import ROBOT_RADIUS
+from pushlab.robots.world import SimWorld
 
 APPROACH, PUSH, HOLD, SWEEP, BLOCKED = "approach", "push", "hold", "sweep", "blocked"
 PLACED_DEPTH = 0.3  # how far into the box a placed robot stands, so that it touches it from the first frame
@@ -242,7 +242,7 @@ class SimDriver(RobotDriver):
 
     def block(self) -> None:
         """Another robot has this robot's contact point: it waits where it is for this period
-        (two robots cannot stand on one spot; the sequential learners avoid that, SPEC 4)."""
+        (two robots cannot stand on one spot; the sequential learners avoid that, paper section 4.1)."""
         self.phase = BLOCKED
         self._blocked_at = self.robot.position
         self._push_start = None

@@ -1,4 +1,4 @@
-"""The experiment protocol of SPEC 10 (paper section 6), cut into jobs that can run anywhere.
+"""The experiment protocol of the paper's section 6, cut into jobs that can run anywhere.
 
 Per algorithm and seed: 500 untrained rounds (empty tables every round), 1000 rounds of
 continuous learning that end in a saved knowledge base, then 500 trained rounds (the saved
@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from core.knowledge import save_knowledge
-from robots.rounds import RoundDiagnostics, RoundResult, run_rounds, train_rounds
-from robots.scenario import Scenario
+from pushlab.core.knowledge import save_knowledge
+from pushlab.robots.rounds import RoundDiagnostics, RoundResult, run_rounds, train_rounds
+from pushlab.robots.scenario import Scenario
 
 UNTRAINED, TRAINING, TRAINED = "untrained", "training", "trained"
 PHASES = (UNTRAINED, TRAINING, TRAINED)
@@ -52,7 +52,7 @@ def variant_config(config, variant: str):
 
 def continuing(config):
     """The config a training chunk runs on: it takes up the one long training run where the
-    chunk before left it, tau included (SPEC 4: continuous training carries tau over), whatever
+    chunk before left it, tau included (docs/paper.md: continuous training carries tau over), whatever
     ``tau_on_load`` says for rounds that start from a knowledge base."""
     return replace(config, learning=replace(config.learning, tau_on_load="restore"))
 
@@ -269,6 +269,7 @@ def phase_summary(per_seed: list[dict]) -> dict:
             "mean": float(steps.mean()),
             "median": float(np.median(steps)),
             "std": float(steps.std()),
+            "std_ddof": 0,  # the rounds' own spread; ci95 uses the per-seed means' sample std (ddof 1)
             "ci95": confidence_interval(means),
         },
         "success_rate": float(successes.mean()),
@@ -317,7 +318,7 @@ def ratio(numerators: list[dict], denominators: list[dict]) -> dict | None:
 
 
 def summarize_runs(runs: dict) -> tuple[dict, dict]:
-    """The per-algorithm, per-phase summaries and the two ratios of the issue (SPEC 10):
+    """The per-algorithm, per-phase summaries and the two ratios the experiment reports (docs/experiments.md):
     ``trained_over_untrained`` (sequential) and ``single_over_sequential`` (trained).
     The same for the default and for every ablation, so that their numbers compare."""
     algorithms = {a: {phase: phase_summary(seeds) for phase, seeds in phases.items()} for a, phases in runs.items()}

@@ -1,4 +1,4 @@
-"""Robot kinds (SPEC 8, paper section 7): where each kind can go next on its way to a target.
+"""Robot kinds (paper sections 5 and 7): where each kind can go next on its way to a target.
 
 The robot's position servo (robots/control.py) pulls it towards an aim point; the kind decides
 that point:
@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import math
 
-from robots.scenario import ARM, MOBILE
-from robots.world import PhysicsConfig, RobotBody
+from pushlab.robots.scenario import ARM, MOBILE
+from pushlab.robots.world import PhysicsConfig, RobotBody
 
 CAN_SWEEP = {MOBILE: True, ARM: False}
 TURN_IN_PLACE = math.radians(30)  # a mobile robot further off its heading turns before it drives

@@ -1,4 +1,4 @@
-"""The checks that choose the push period and frame rate of the quasi-static floor (SPEC 8).
+"""The checks that choose the push period and frame rate of the quasi-static floor (docs/simulation.md).
 
 Each is measured on the standard pushes, straight and angled, at F_low + F_high and
 F_high + F_high, with the robots placed at their contact points as rounds place them:
@@ -25,11 +25,11 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from core.actions import contact_point
-from robots.drivers import PushCommand
-from robots.scenario import Scenario
-from robots.simulation import Simulation
-from robots.world import BOX_TYPE, SimWorld
+from pushlab.core.actions import contact_point
+from pushlab.robots.drivers import PushCommand
+from pushlab.robots.scenario import Scenario
+from pushlab.robots.simulation import Simulation
+from pushlab.robots.world import BOX_TYPE, SimWorld
 
 REFERENCE_DT = 1 / 240
 CONTINUED_PERIODS = 4  # periods of the same push before the one measured as "continuing"

@@ -1,6 +1,6 @@
 """Rounds of box-pushing: from the scenario's start until the box is at the goal or a step cap.
 
-One step is one decision of SPEC 4/6 and its execution: the vision agent broadcasts the
+One step is one decision (paper sections 4.1-4.3) and its execution: the vision agent broadcasts the
 world state, the learning agent learns from the last step and decides, the assistants
 command the robots, the robots execute for one push period and report back.
 """
@@ -15,19 +15,19 @@ from pathlib import Path
 
 import numpy as np
 
-from core.arbitration import GA
-from core.decision import DecisionMaker
-from core.files import Content, csv_bytes, write_atomically
-from core.knowledge import load_knowledge
-from core.qlearning import QLearner
-from core.schema import bounded
-from core.team import RobotSpec
-from core.world import WorldView
-from robots.agents import AssistantAgent, LearningAgent, PhysicalAgent, StepRecord, VisionAgent
-from robots.bus import MessageBus
-from robots.scenario import Scenario
-from robots.simulation import Simulation
-from robots.world import SimWorld
+from pushlab.core.arbitration import GA
+from pushlab.core.decision import DecisionMaker
+from pushlab.core.files import Content, csv_bytes, write_atomically
+from pushlab.core.knowledge import load_knowledge
+from pushlab.core.qlearning import QLearner
+from pushlab.core.schema import bounded
+from pushlab.core.team import RobotSpec
+from pushlab.core.world import WorldView
+from pushlab.robots.agents import AssistantAgent, LearningAgent, PhysicalAgent, StepRecord, VisionAgent
+from pushlab.robots.bus import MessageBus
+from pushlab.robots.scenario import Scenario
+from pushlab.robots.simulation import Simulation
+from pushlab.robots.world import SimWorld
 
 # Builds, from a round's simulated world, the vision agent's source of world states (None: no current one).
 WorldSource = Callable[[SimWorld], Callable[[], WorldView | None]]
@@ -46,7 +46,7 @@ class RoundConfig:
 
 @dataclass(frozen=True)
 class RoundDiagnostics:
-    """What explains a round's step count (SPEC 10's diagnostics), summed over its steps."""
+    """What explains a round's step count (the experiment's diagnostics, docs/experiments.md), summed over its steps."""
 
     steps: int  # decision steps of the round
     same_spot_picks: int  # steps in which two robots picked the same contact spot
@@ -194,7 +194,7 @@ def train_rounds(
     on_round: Callable[[RoundResult, QLearner], None] | None = None,
     world_source: WorldSource | None = None,
 ) -> tuple[list[RoundResult], QLearner]:
-    """Continuous learning (SPEC 10): rounds ``first`` .. ``first + rounds - 1``, each starting
+    """Continuous learning (paper section 6): rounds ``first`` .. ``first + rounds - 1``, each starting
     from the tables, tau and step count the last one ended with (the first from ``knowledge``,
     or empty tables). Returns the rounds and the learner, to be saved.
 
@@ -225,6 +225,7 @@ def summarize(results: list[RoundResult]) -> dict:
             "mean": float(steps.mean()) if len(steps) else math.nan,
             "median": float(np.median(steps)) if len(steps) else math.nan,
             "std": float(steps.std()) if len(steps) else math.nan,
+            "std_ddof": 0,  # the rounds' own spread, not an estimate of a population's
         },
         "reward": {"mean": float(rewards.mean()) if len(rewards) else math.nan},
     }

@@ -1,4 +1,4 @@
-"""Scenario files (SPEC 1): arena, box, goal, robots in their sequence, obstacles.
+"""Scenario files (docs/scenarios.md): arena, box, goal, robots in their sequence, obstacles.
 
 The format is public and kept stable; ``assets/scenarios/*.yaml`` are examples. Errors name
 the offending path, e.g. ``obstacles[3].radius: must be > 0, got -4``.
@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from core.config import ASSETS
-from core.schema import ConfigError, bounded, build_from_yaml, read_text
-from core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
+from pushlab.core.config import ASSETS
+from pushlab.core.schema import ConfigError, bounded, build_from_yaml, read_text
+from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
 
 SCENARIOS = ASSETS / "scenarios"
 MOBILE, ARM = "mobile", "arm"
@@ -122,8 +122,11 @@ class Scenario:
     obstacles: tuple[ObstacleEntry, ...] = bounded(default=())
     random_obstacles: RandomObstacles = bounded(default=RandomObstacles())
     dynamic: DynamicSpec = bounded(default=DynamicSpec())
+    description: str = bounded(default="", doc="one line for `pushlab scenarios`")
 
     def validate(self) -> None:
+        if "\n" in self.description:
+            raise ConfigError("description", "must be one line")
         names = [r.name for r in self.robots]
         for i, name in enumerate(names):
             if name in names[:i]:

@@ -7,11 +7,11 @@ import math
 
 import numpy as np
 
-from core.sampling import StepStreams
-from robots.control import ControlConfig
-from robots.drivers import PUSH, STEER_EVERY, SimDriver
-from robots.scenario import ROBOT_RADIUS, Scenario
-from robots.world import PhysicsConfig, SimWorld
+from pushlab.core.sampling import StepStreams
+from pushlab.robots.control import ControlConfig
+from pushlab.robots.drivers import PUSH, STEER_EVERY, SimDriver
+from pushlab.robots.scenario import ROBOT_RADIUS, Scenario
+from pushlab.robots.world import PhysicsConfig, SimWorld
 
 
 class Simulation:

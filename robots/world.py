@@ -1,4 +1,4 @@
-"""The simulated world (SPEC 1): pymunk physics of the arena, box, obstacles and robot bodies.
+"""The simulated world (docs/simulation.md): pymunk physics of the arena, box, obstacles and robot bodies.
 
 Top-down, no gravity. The box and the removable blocks slide on the floor with Coulomb
 friction, modelled by a pivot joint and a gear joint to the static body with
@@ -6,7 +6,7 @@ friction, modelled by a pivot joint and a gear joint to the static body with
 rail keeps the box and the blocks ``rail_gap`` off the walls. Robots are discs that collide
 with the box, the blocks and the walls, but pass each other, the posts and the rail.
 
-The floor is quasi-static (SPEC 8): every body keeps only ``floor_retention`` of its velocity
+The floor is quasi-static (docs/simulation.md): every body keeps only ``floor_retention`` of its velocity
 from one frame to the next (pymunk's space damping), and its mass is set from its viscous
 drag b so that the steady speed under a net force F is F / b whatever ``dt`` is:
 m = b dt / (1 - retention), since v' = retention v + F dt / m. A heavy box on a high-friction
@@ -30,9 +30,9 @@ import numpy as np
 import pymunk
 from pymunk._chipmunk import lib as cp
 
-from core.schema import ConfigError, bounded
-from core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Box, Obstacle, WorldView
-from robots.scenario import ARM, ROBOT_RADIUS, Scenario, inside, outline, polygons_overlap, rectangle
+from pushlab.core.schema import ConfigError, bounded
+from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Box, Obstacle, WorldView
+from pushlab.robots.scenario import ARM, ROBOT_RADIUS, Scenario, inside, outline, polygons_overlap, rectangle
 
 BOX_TYPE, OBSTACLE_TYPE, WALL_TYPE = 1, 3, 4
 FIRST_ROBOT_TYPE = 100  # robot i has collision type FIRST_ROBOT_TYPE + i

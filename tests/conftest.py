@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from core.config import ASSETS
-from core.team import RobotSpec
-from robots.config import load_lab_config
+from pushlab.core.config import ASSETS
+from pushlab.core.team import RobotSpec
+from pushlab.robots.config import load_lab_config
 
 TWO_MOBILES = (RobotSpec("r1", "mobile", True), RobotSpec("r2", "mobile", True))
 

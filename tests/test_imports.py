@@ -1,4 +1,8 @@
-"""The dependency rules of STYLE.md, checked on the source: app -> robots, vision -> core.
+"""The dependency rule, checked on the source: app -> robots, vision -> core.
+
+The folders are the subpackages of one import name (core/ is ``pushlab.core``, ...), and
+PushLab's modules import each other by that name only (a bare ``import core`` would find a
+student's core.py, or nothing once installed). Then:
 
 - core imports only the standard library, numpy, yaml and core itself;
 - robots and vision may import core and third-party libraries, but not each other and not app;
@@ -24,8 +28,9 @@ STDLIB = set(sys.stdlib_module_names)
 
 
 def module_name(root: Path, path: Path) -> tuple[str, bool]:
-    """The dotted module name of ``path`` under ``root``, and whether it is a package's __init__."""
-    parts = list(path.relative_to(root).with_suffix("").parts)
+    """The dotted module name of ``path`` under ``root`` (the ``pushlab`` package), and whether
+    it is a package's __init__."""
+    parts = ["pushlab", *path.relative_to(root).with_suffix("").parts]
     is_package = parts[-1] == "__init__"
     if is_package:
         parts.pop()
@@ -68,14 +73,24 @@ def sources(root: Path, package: str) -> list[Path]:
     return sorted((root / package).rglob("*.py"))
 
 
+def part_of(name: str) -> str:
+    """Which of PushLab's folders module ``name`` is in ("core" for pushlab.core.state), or its
+    top-level name if it is another library's."""
+    parts = name.split(".")
+    return parts[1] if parts[0] == "pushlab" and len(parts) > 1 else parts[0]
+
+
 def violations(root: Path) -> list[str]:
     """Every import that breaks a rule, as 'file:line: imports X (why)'."""
     problems = []
     for package in PACKAGES:
         for path in sources(root, package):
             for line, name in imports_of(root, path):
-                top = name.split(".")[0]
+                top = part_of(name)
                 where = f"{path.relative_to(root)}:{line}: imports {name}"
+                if name.split(".")[0] in PACKAGES:
+                    problems.append(f"{where} (PushLab's modules are imported as pushlab.{name})")
+                    continue
                 if package == "core" and top not in STDLIB | CORE_THIRD_PARTY | {"core"}:
                     problems.append(f"{where} (core may import only the standard library, numpy, yaml and core)")
                 if package == "robots" and top == "vision" or package == "vision" and top == "robots":
@@ -98,13 +113,22 @@ def test_walker_sees_the_real_source():
     core_files = {p.name for p in sources(ROOT, "core")}
     assert {"qlearning.py", "config.py", "knowledge.py", "state.py", "schema.py"} <= core_files
     qlearning = {name for _, name in imports_of(ROOT, ROOT / "core" / "qlearning.py")}
-    assert {"numpy", "math", "core.actions", "core.schema", "core.team"} <= qlearning
+    assert {"numpy", "math", "pushlab.core.actions", "pushlab.core.schema", "pushlab.core.team"} <= qlearning
     config = {name for _, name in imports_of(ROOT, ROOT / "core" / "config.py")}
-    assert {"core.qlearning", "core.state", "core.schema"} <= config
-    in_core = {name.split(".")[0] for path in sources(ROOT, "core") for _, name in imports_of(ROOT, path)}
+    assert {"pushlab.core.qlearning", "pushlab.core.state", "pushlab.core.schema"} <= config
+    in_core = {part_of(name) for path in sources(ROOT, "core") for _, name in imports_of(ROOT, path)}
     assert {"numpy", "yaml", "core", "math"} <= in_core
     cli = {name for _, name in imports_of(ROOT, ROOT / "app" / "cli.py")}
-    assert "argparse" in cli and any(name.startswith("core.") for name in cli)
+    assert "argparse" in cli and any(name.startswith("pushlab.core.") for name in cli)
+
+
+def test_the_scripts_and_tests_import_pushlab_by_its_one_name():
+    files = [ROOT / "__main__.py", *sorted((ROOT / "bench").rglob("*.py")), *sorted((ROOT / "tests").rglob("*.py"))]
+    bare = [
+        f"{path.relative_to(ROOT)}:{line}: imports {name}"
+        for path in files for line, name in imports_of(ROOT, path) if name.split(".")[0] in PACKAGES
+    ]  # fmt: skip
+    assert bare == []
 
 
 def test_stdlib_list_is_what_the_rule_needs():
@@ -152,35 +176,39 @@ def test_walker_finds_every_kind_of_import(tmp_path):
     })
     found = sorted({name for _, name in imports_of(tmp_path, tmp_path / "core" / "sub" / "helper.py")})
     assert found == sorted([
-        "os", "json", "core", "core.schema", "core.sub", "core.sub.sibling", "numpy", "collections",
-        "importlib", "pymunk", "cv2", "yaml",
+        "os", "json", "pushlab.core", "pushlab.core.schema", "pushlab.core.sub", "pushlab.core.sub.sibling", "numpy",
+        "collections", "importlib", "pymunk", "cv2", "yaml",
     ])
     init = {name for _, name in imports_of(tmp_path, tmp_path / "core" / "sub" / "__init__.py")}
-    assert init == {"core.sub", "core.sub.helper", "core", "core.schema"}
+    assert init == {"pushlab.core.sub", "pushlab.core.sub.helper", "pushlab.core", "pushlab.core.schema"}
 
 
 def test_relative_import_beyond_the_top_is_an_error(tmp_path):
-    write_tree(tmp_path, {"core/bad.py": "from .. import app\n"})
+    write_tree(tmp_path, {"core/bad.py": "from ... import app\n"})
     with pytest.raises(ValueError, match="beyond the top-level package"):
         imports_of(tmp_path, tmp_path / "core" / "bad.py")
 
 
 def test_every_rule_reports_its_violations(tmp_path):
     write_tree(tmp_path, {
-        "core/ok.py": "import math\nimport numpy as np\nimport yaml\nfrom core.schema import build\nfrom . import state\n",
+        "core/ok.py": "import math\nimport numpy as np\nimport yaml\nfrom pushlab.core.schema import build\nfrom . import state\n",
         "core/physics.py": "def f():\n    import pymunk\n",
-        "core/console.py": "from app import cli\n",
-        "core/relative.py": "from .state import x\nfrom .sub import y\n",
-        "robots/sim.py": "import pymunk\nfrom core.state import StateConfig\nfrom vision.camera import Camera\n",
-        "robots/ui.py": "from app.cli import main\n",
-        "vision/camera.py": "import cv2\nimport core\nfrom robots import sim\n",
-        "app/cli.py": "import viser\nimport robots, vision, core\nfrom app import web\n",
+        "core/console.py": "from pushlab.app import cli\n",
+        "core/relative.py": "from .state import x\nfrom .sub import y\nfrom .. import robots\n",
+        "core/bare.py": "from core.state import x\n",
+        "robots/sim.py": "import pymunk\nfrom pushlab.core.state import StateConfig\nfrom pushlab.vision.camera import Camera\n",
+        "robots/ui.py": "from pushlab.app.cli import main\n",
+        "vision/camera.py": "import cv2\nimport pushlab.core\nfrom pushlab.robots import sim\n",
+        "app/cli.py": "import viser\nimport pushlab.robots, pushlab.vision, pushlab.core\nfrom pushlab.app import web\n",
     })
     assert violations(tmp_path) == [
-        "core/console.py:1: imports app (core may import only the standard library, numpy, yaml and core)",
-        "core/console.py:1: imports app (only app imports app)",
+        "core/bare.py:1: imports core.state (PushLab's modules are imported as pushlab.core.state)",
+        "core/console.py:1: imports pushlab.app (core may import only the standard library, numpy, yaml and core)",
+        "core/console.py:1: imports pushlab.app (only app imports app)",
         "core/physics.py:2: imports pymunk (core may import only the standard library, numpy, yaml and core)",
-        "robots/sim.py:3: imports vision.camera (robots and vision do not import each other)",
-        "robots/ui.py:1: imports app.cli (only app imports app)",
-        "vision/camera.py:3: imports robots (robots and vision do not import each other)",
+        "core/relative.py:3: imports pushlab (core may import only the standard library, numpy, yaml and core)",
+        "core/relative.py:3: imports pushlab.robots (core may import only the standard library, numpy, yaml and core)",
+        "robots/sim.py:3: imports pushlab.vision.camera (robots and vision do not import each other)",
+        "robots/ui.py:1: imports pushlab.app.cli (only app imports app)",
+        "vision/camera.py:3: imports pushlab.robots (robots and vision do not import each other)",
     ]

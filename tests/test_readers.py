@@ -9,13 +9,13 @@ from pathlib import Path
 
 import pytest
 
-from core.config import load_config
-from core.knowledge import KnowledgeError, load_knowledge
-from core.schema import ConfigError
-from robots.scenario import load_scenario
+from pushlab.core.config import load_config
+from pushlab.core.knowledge import KnowledgeError, load_knowledge
+from pushlab.core.schema import ConfigError
+from pushlab.robots.scenario import load_scenario
 from tests.core.test_files import within
 from tests.core.test_knowledge import TINY, new_learner
-from vision.profile import load_profile
+from pushlab.vision.profile import load_profile
 
 READERS = {
     "config": load_config,

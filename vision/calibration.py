@@ -1,7 +1,7 @@
-"""Pixels -> world units through a homography (SPEC 9).
+"""Pixels -> world units through a homography (docs/vision.md).
 
 Pixel (u, v): column and row of a pixel's centre, v growing downwards. World (x, y): units,
-y up, origin at the arena's bottom-left corner (SPEC 1). The default maps the whole frame onto
+y up, origin at the arena's bottom-left corner (docs/scenarios.md). The default maps the whole frame onto
 the arena: the frame's outer edges (u = -0.5 and u = W - 0.5, likewise v) are the walls.
 """
 

@@ -20,6 +20,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from pushlab.core.errors import InputError
 # A source that fails is reported here in one line; OpenCV's and FFmpeg's own messages would go
 # straight to stderr. (FFmpeg reads its level when first loaded, so this is set on import.)
 os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
@@ -28,7 +29,7 @@ cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
 
-class CameraError(RuntimeError):
+class CameraError(InputError):
     """A camera that cannot be opened or read: one line, naming the source."""
 
 

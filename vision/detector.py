@@ -1,4 +1,4 @@
-"""Colour-blob detection (SPEC 9): marker pixels by HSV thresholds, blobs by contours, poses by moments.
+"""Colour-blob detection (docs/vision.md): marker pixels by HSV thresholds, blobs by contours, poses by moments.
 
 Each marker class (box, robot, fixed, removable) has an HSV box in the profile. A blob is an
 outer contour of a class's mask. It is measured by the moments of its coverage (each edge
@@ -8,7 +8,7 @@ rounded to the pixel grid; the moments are mapped to world units through the cal
 - centre: the centroid;
 - box orientation: the principal axis of the second central moments. For a w x h rectangle the
   covariance's eigenvalues are w^2 / 12 and h^2 / 12, so the larger one's axis is the long side
-  and the sides are sqrt(12 lambda). The box frame's x is the long side (SPEC 1); a rectangle
+  and the sides are sqrt(12 lambda). The box frame's x is the long side (docs/scenarios.md); a rectangle
   looks the same turned by 180 degrees, so the angle is given in (-90, 90] degrees;
 - obstacle kind: decided by colour (purple fixed, orange removable) and confirmed by shape: a
   blob filling more than ``square_fill_min`` of its smallest bounding rectangle is a square
@@ -36,9 +36,9 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
-from vision.calibration import Calibration
-from vision.profile import MARKER_CLASSES, MarkerClass, VisionProfile
+from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
+from pushlab.vision.calibration import Calibration
+from pushlab.vision.profile import MARKER_CLASSES, MarkerClass, VisionProfile
 
 Rect = tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive), pixels
 # A blob's edge band and the floor ring around it: pixels within 2, and from 3 to 4, of its mask.

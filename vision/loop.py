@@ -1,4 +1,4 @@
-"""Vision in the loop: camera frames -> the world state the vision agent broadcasts (SPEC 7, 9).
+"""Vision in the loop: camera frames -> the world state the vision agent broadcasts (paper sections 3 and 7).
 
 ``VisionLoop`` is a world-state source: called once per decision step, it returns a
 ``WorldView`` built from the newest fresh frame, or None when there is no current one:
@@ -25,11 +25,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from core.world import Box, Obstacle, WorldView
-from vision.cameras import CameraError, Frame, Freshness
-from vision.detector import BlobDetector, Detections
-from vision.profile import CameraConfig
-from vision.tracking import ObstacleTracker
+from pushlab.core.world import Box, Obstacle, WorldView
+from pushlab.vision.cameras import CameraError, Frame, Freshness
+from pushlab.vision.detector import BlobDetector, Detections
+from pushlab.vision.profile import CameraConfig
+from pushlab.vision.tracking import ObstacleTracker
 
 OK, STALE, NOT_DETECTED = "ok", "stale", "not detected"
 

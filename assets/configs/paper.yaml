@@ -1,7 +1,8 @@
-# PushLab's default configuration: the parameters of Wang & de Silva (2008), SPEC sections 2-6.
+# PushLab's default configuration: the parameters of Wang & de Silva (2008),
+# sections 4 and 6.1 of the paper (docs/configuration.md).
 # Every key is required; `pushlab check-config FILE` validates a file.
 
-state:                      # SPEC 2, paper Fig. 3
+state:                      # paper section 4.1, Fig. 3
   n_theta: 8                # bins of the goal direction in the box frame (bin 0 centred on 0 deg)
   n_sectors: 16             # sectors of the detection circle, 22.5 deg each
   detection_range: 72       # units
@@ -9,13 +10,13 @@ state:                      # SPEC 2, paper Fig. 3
   walls_are_obstacles: true
   outline_spacing: 4        # units between points sampled along obstacle and wall outlines
 
-actions:                    # SPEC 3, paper Fig. 4: 12 contact points x 1 beta x 2 forces = 24 pushes
+actions:                    # paper Fig. 4: 12 contact points x 1 beta x 2 forces = 24 pushes
   contact_fractions: [-0.6667, 0.0, 0.6667]   # on each side, as fractions of its half-length
   betas_deg: [0]            # force direction off the inward normal
   forces: [30, 60]          # F_low, F_high
   exclusion: location       # location | exact
 
-learning:                   # SPEC 4, paper section 6.1
+learning:                   # paper sections 4.1 (eq. 1) and 6.1
   algorithm: sequential     # sequential | single | team
   epsilon: 0.9              # learning rate of eq. 1
   mu: 0.8                   # discount rate of eq. 1
@@ -24,7 +25,7 @@ learning:                   # SPEC 4, paper section 6.1
   tau_min: 0.02             # floor (our reading)
   tau_on_load: restart      # a round that starts from a knowledge base starts at tau0 (the paper); restore: at the saved tau
 
-ga:                         # SPEC 5, paper section 4.2
+ga:                         # paper sections 4.2 (eqs. 3-5) and 6.1
   population: 10            # p, the sweep individual included
   crossover_fraction: 0.2   # eta
   mutation_rate: 0.5        # m (the paper's "M = 0.5")
@@ -37,10 +38,10 @@ ga:                         # SPEC 5, paper section 4.2
   force_max: 60
   torque_floor: 0.05        # torque fraction of n F_max R below which 1/|G| scores 1
 
-arbitration:                # SPEC 6, paper section 4.3
+arbitration:                # paper section 4.3, Fig. 5
   rl_probability: 0.7
 
-# The floor is quasi-static (SPEC 8): a body keeps floor_retention of its velocity from one frame
+# The floor is quasi-static (docs/simulation.md): a body keeps floor_retention of its velocity from one frame
 # to the next, and its mass is drag * dt / (1 - floor_retention), so under a net force F it moves
 # at F / drag from the first frame on, whatever dt is. The push period and frame rate are the
 # fewest frames that pass the three checks of `pushlab bench` (physics_checks), measured on
@@ -51,11 +52,11 @@ arbitration:                # SPEC 6, paper section 4.3
 #   (c) the robots push with the desired force within 5 %.
 # `python bench/calibrate_floor.py` measures every candidate: 17 frames of 1/60 s are the fewest
 # that pass, with (b) at 4.90 %; 18 frames keep a margin ((a) 0.945, (b) 4.6 %, (c) 0.03 %).
-# At 1/30 s it takes 20 frames. See README, The simulation.
+# At 1/30 s it takes 20 frames. See docs/simulation.md.
 # box_drag = T / 0.15 for the push period T: two robots at F_high move the box 6 units a step, and
 # untrained rounds on paper-8b take about as many steps as the paper's (about 1,500; measured
 # 1,470 mean over 16 rounds). The box moves as far per step whatever T is.
-physics:                    # the simulated floor (SPEC 1); units, seconds
+physics:                    # the simulated floor (docs/simulation.md); units, seconds
   dt: 0.0166667             # 60 frames per second
   frames_per_step: 18       # push period of one decision step: 0.3 s (see above)
   iterations: 12            # the force servo of a robot placed at rest saturates within the first frame
@@ -74,7 +75,7 @@ physics:                    # the simulated floor (SPEC 1); units, seconds
   max_obstacles: 40
   max_obstacle_size: 150
 
-control:                    # hybrid force/position control (SPEC 8), executed by pymunk constraints
+control:                    # hybrid force/position control (paper section 5), executed by pymunk constraints
   position_bandwidth: 15.0  # rad/s
   force_gain: 0.8           # the force loop takes 0.8 of the last period's error into the command
   lateral_ratio: 0.5        # about the robot-box friction: more would slide the contact

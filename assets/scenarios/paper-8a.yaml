@@ -1,6 +1,7 @@
 # In the spirit of the paper's Fig. 8(a): the box first meets two posts with a passage
 # between them, then a removable block and, before the goal, one more post.
 name: paper-8a
+description: "The paper's Fig. 8(a): two posts with a passage, a removable block, a post before the goal."
 arena: {width: 950, height: 700}
 box: {width: 120, height: 80, x: 150, y: 120, angle_deg: 0}
 goal: {x: 800, y: 580, tolerance: 25}

@@ -1,6 +1,7 @@
 # In the spirit of the paper's Fig. 8(b), a more crowded floor: a passage between two posts,
 # a post and a removable block on the straight line to the goal, a post ahead of the goal.
 name: paper-8b
+description: "The paper's Fig. 8(b), more crowded: the experiment's floor (posts, a removable block on the way)."
 arena: {width: 950, height: 700}
 box: {width: 120, height: 80, x: 150, y: 120, angle_deg: 0}
 goal: {x: 800, y: 580, tolerance: 25}

@@ -1,5 +1,6 @@
 # Fixed posts placed at random (the seed fixes where), removable blocks appearing now and then.
 name: random
+description: "Eight posts placed at random (the seed fixes where); removable blocks appear now and then."
 arena: {width: 950, height: 700}
 box: {width: 120, height: 80, x: 150, y: 120, angle_deg: 0}
 goal: {x: 800, y: 580, tolerance: 25}

@@ -1,4 +1,4 @@
-# PushLab's default vision profile: the marker convention of SPEC 9 and the virtual camera.
+# PushLab's default vision profile: the marker convention (docs/vision.md) and the virtual camera.
 # Colours: BGR channel order; HSV with hue in [0, 180) (degrees / 2), saturation and value in [0, 255].
 # Every key is required; `pushlab vision detect IMAGE --config FILE` reads a profile.
 

@@ -17,7 +17,7 @@ TINY = ROOT / "assets" / "configs" / "tiny.yaml"
 PUSHLAB = Path(sys.executable).parent / "pushlab"
 
 
-def run(*args: str, command: tuple[str, ...] = (sys.executable, "-m", "app")) -> subprocess.CompletedProcess:
+def run(*args: str, command: tuple[str, ...] = (sys.executable, "-m", "pushlab")) -> subprocess.CompletedProcess:
     return subprocess.run([*command, *args], cwd=ROOT, capture_output=True, text=True, timeout=60)
 
 
@@ -109,7 +109,7 @@ def test_serve_with_a_missing_config_option(tmp_path, where):
 def serve_until_ready(*args: str) -> tuple[int, str, str]:
     """Start `pushlab serve` on a free port, wait for its address line, stop it with Ctrl-C."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "app", *args, "--port", "0"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-m", "pushlab", *args, "--port", "0"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     try:
         seen = []

@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 import re
+import shlex
 import signal
 import statistics
 import subprocess
 import sys
 import time
+from importlib.metadata import version
 
+import numpy as np
 import pytest
 
 from tests.app.test_cli import ROOT, TINY, assert_usage_error
@@ -28,7 +32,7 @@ def quick_config(tmp_path_factory):
 
 def pushlab(config, *args: str, timeout: float = 240) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "app", "--config", str(config), *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout
+        [sys.executable, "-m", "pushlab", "--config", str(config), *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout
     )
 
 
@@ -53,6 +57,12 @@ def test_train_writes_the_knowledge_base_and_rounds(quick_config, tmp_path):
     result = pushlab(quick_config, "run", "--scenario", "open", "--rounds", "2", "--kb", str(out / "knowledge.npz"), "--out", str(evaluated))
     assert result.returncode == 0, result.stderr
     assert len(rows(evaluated / "rounds.csv")) == 2
+    kb = out / "knowledge.npz"
+    header = json.loads(np.load(kb)["header"].tobytes())
+    made_by = json.loads((evaluated / "summary.json").read_text())["provenance"]
+    assert made_by["knowledge"] == {"path": str(kb), "sha256": hashlib.sha256(kb.read_bytes()).hexdigest(), "fingerprint": header["fingerprint"]}
+    assert made_by["git_commit"].startswith(subprocess.check_output(["git", "-C", str(ROOT), "rev-parse", "HEAD"], text=True).strip())
+    assert made_by["pushlab_version"] == version("pushlab") and made_by["command"].startswith("pushlab --config ")
 
     again = pushlab(quick_config, "train", "--scenario", "open", "--rounds", "1", "--out", str(out))
     assert_usage_error(again, "already holds a knowledge base", "--force")
@@ -106,6 +116,11 @@ def test_experiment_writes_results_figures_and_report(quick_config, tmp_path):
     results = json.loads((out / "results.json").read_text())
     assert results["rounds"] == {"untrained": 2, "training": 4, "trained": 2}
     assert results["complete"] is True and results["seeds"] == [0, 1]
+    made_by = results["provenance"]
+    assert made_by["command"] == shlex.join(["pushlab", "--config", str(quick_config), *result.args[5:]])
+    assert made_by["config"] == {"path": str(quick_config), "sha256": hashlib.sha256(quick_config.read_bytes()).hexdigest()}
+    assert made_by["scenario"]["path"].endswith("assets/scenarios/open.yaml") and made_by["knowledge"] is None
+    assert results["algorithms"]["single"]["trained"]["steps"]["std_ddof"] == 0
     for algorithm in ("sequential", "single"):
         for phase, count in results["rounds"].items():
             summary = results["algorithms"][algorithm][phase]
@@ -126,8 +141,10 @@ def test_experiment_writes_results_figures_and_report(quick_config, tmp_path):
 
 
 def results_without_time(out):
+    """results.json without what tells the runs apart: the time taken and the command line."""
     results = json.loads((out / "results.json").read_text())
     results.pop("elapsed_s")
+    results["provenance"].pop("command")
     return results
 
 
@@ -243,7 +260,7 @@ def test_the_rl_only_ablation_runs_beside_the_default_and_every_ratio_follows_fr
 def test_ctrl_c_stops_cleanly_and_keeps_what_finished(quick_config, tmp_path):
     out = tmp_path / "stopped"
     process = subprocess.Popen(
-        [sys.executable, "-m", "app", "--config", str(quick_config), "experiment", "paper", "--scenario", "open",
+        [sys.executable, "-m", "pushlab", "--config", str(quick_config), "experiment", "paper", "--scenario", "open",
          "--scale", "1", "--seeds", "2", "--workers", "2", "--out", str(out)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
@@ -266,7 +283,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(quick_config, tmp_path):
 def test_ctrl_c_during_training_keeps_the_finished_rounds_and_the_knowledge_base(quick_config, tmp_path):
     out = tmp_path / "train"
     process = subprocess.Popen(
-        [sys.executable, "-m", "app", "--config", str(quick_config), "train", "--scenario", "open", "--rounds", "500", "--out", str(out)],
+        [sys.executable, "-m", "pushlab", "--config", str(quick_config), "train", "--scenario", "open", "--rounds", "500", "--out", str(out)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     assert "0/500 rounds" in process.stderr.readline()
@@ -290,7 +307,7 @@ def test_a_signal_in_the_middle_of_physics_is_never_lost(quick_config, tmp_path,
     """Most of a round's time is spent solving physics frames, whose contact callback must not
     swallow the interrupt: whenever the signal comes, the command stops at once and cleanly."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "app", "--config", str(quick_config), "train", "--scenario", "open", "--rounds", "500", "--out", str(tmp_path / "t")],
+        [sys.executable, "-m", "pushlab", "--config", str(quick_config), "train", "--scenario", "open", "--rounds", "500", "--out", str(tmp_path / "t")],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     assert "0/500 rounds" in process.stderr.readline()  # running

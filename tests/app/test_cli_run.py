@@ -53,8 +53,10 @@ def test_run_writes_rounds_and_summary(quick_config, tmp_path):
 def test_same_seed_same_files(quick_config, tmp_path):
     for name in ("a", "b"):
         assert run_rounds(quick_config, tmp_path / name).returncode == 0
-    for file in ("rounds.csv", "summary.json"):
-        assert (tmp_path / "a" / file).read_bytes() == (tmp_path / "b" / file).read_bytes()
+    assert (tmp_path / "a" / "rounds.csv").read_bytes() == (tmp_path / "b" / "rounds.csv").read_bytes()
+    summaries = [json.loads((tmp_path / name / "summary.json").read_text()) for name in ("a", "b")]
+    commands = [summary["provenance"].pop("command") for summary in summaries]
+    assert summaries[0] == summaries[1] and commands[0].replace(" --out " + str(tmp_path / "a"), " --out " + str(tmp_path / "b")) == commands[1]
     assert run("--config", str(quick_config), "run", "--scenario", "open", "--rounds", "2", "--seed", "6",
                "--out", str(tmp_path / "c")).returncode == 0
     assert (tmp_path / "c" / "rounds.csv").read_bytes() != (tmp_path / "a" / "rounds.csv").read_bytes()
@@ -265,7 +267,7 @@ def npy_bytes(array: np.ndarray) -> bytes:
 OUTPUTS = ("knowledge.npz", "rounds.csv", "summary.json")
 
 
-def train(config, out: Path, *extra: str, command=(sys.executable, "-m", "app")) -> subprocess.CompletedProcess:
+def train(config, out: Path, *extra: str, command=(sys.executable, "-m", "pushlab")) -> subprocess.CompletedProcess:
     args = ("--config", str(config), "train", "--scenario", "open", "--rounds", "2", "--out", str(out), *extra)
     return run(*args, command=command)
 
@@ -290,7 +292,7 @@ def fsync(fd):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
     real_fsync(fd)
 os.fsync = fsync
-from app.cli import main
+from pushlab.app.cli import main
 sys.exit(main())
 """
 
@@ -364,7 +366,7 @@ def fsync(fd):
         time.sleep(0.2)
     real_fsync(fd)
 os.fsync = fsync
-from app.cli import main
+from pushlab.app.cli import main
 sys.exit(main())
 """
 KILL_TRIES = 20
@@ -374,9 +376,9 @@ def one_run(config: Path, out: Path) -> dict:
     """The run ``out`` holds, checked for being one whole run: the three outputs (and maybe the
     hidden temporary file of a killed write, which the next write removes), the round file and
     the summary agree, and the knowledge base loads and learned those rounds."""
-    from robots.config import load_lab_config
-    from robots.rounds import Lab, round_seed
-    from robots.scenario import load_scenario
+    from pushlab.robots.config import load_lab_config
+    from pushlab.robots.rounds import Lab, round_seed
+    from pushlab.robots.scenario import load_scenario
 
     names = [p.name for p in out.iterdir()]
     assert sorted(name for name in names if not name.startswith(".")) == sorted(OUTPUTS)

@@ -7,8 +7,8 @@ import json
 
 import pytest
 
-from app.cli import parse_args
-from app.config import load_app_config
+from pushlab.app.cli import parse_args
+from pushlab.app.config import load_app_config
 from tests.app.test_cli import TINY, assert_usage_error, run
 
 

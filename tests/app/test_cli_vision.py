@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 import yaml
 
-from core.world import Box, Obstacle, WorldView
+from pushlab.core.world import Box, Obstacle, WorldView
 from tests.app.test_cli import TINY, assert_usage_error, run
-from vision.calibration import Calibration
-from vision.profile import DEFAULT_PROFILE, load_profile
-from vision.virtual_camera import Scene, VirtualCamera
+from pushlab.vision.calibration import Calibration
+from pushlab.vision.profile import DEFAULT_PROFILE, load_profile
+from pushlab.vision.virtual_camera import Scene, VirtualCamera
 
 VIEW = WorldView(950, 700, Box(420.5, 300.25, math.radians(33.0), 120, 80), 800, 580, (
     Obstacle(0, "fixed", "circle", 150, 550, 25), Obstacle(1, "removable", "square", 750, 200, 30, 0.3),

@@ -16,12 +16,12 @@ import cv2
 import numpy as np
 import pytest
 
-from app import commands as cmd
-from app.console import CAMERA_FOV, Console, top_down_view
-from app.runner import LabRunner
-from app.scene import BOX, REMOVABLE_BLOCK, SCALE
-from robots.config import load_lab_config
-from robots.scenario import known_scenarios, load_scenario
+from pushlab.app import commands as cmd
+from pushlab.app.console import CAMERA_FOV, Console, top_down_view
+from pushlab.app.runner import LabRunner
+from pushlab.app.scene import BOX, REMOVABLE_BLOCK, SCALE
+from pushlab.robots.config import load_lab_config
+from pushlab.robots.scenario import known_scenarios, load_scenario
 
 playwright_api = pytest.importorskip("playwright.sync_api")
 CHROMIUM = "/usr/bin/chromium"

@@ -29,11 +29,11 @@ from viser import _messages
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from app import access, origin_guard, panel
-from app.console import Console
-from app.runner import LabRunner
-from robots.config import load_lab_config
-from robots.scenario import known_scenarios, load_scenario
+from pushlab.app import access, origin_guard, panel
+from pushlab.app.console import Console
+from pushlab.app.runner import LabRunner
+from pushlab.robots.config import load_lab_config
+from pushlab.robots.scenario import known_scenarios, load_scenario
 
 TINY = Path(__file__).resolve().parents[2] / "assets" / "configs" / "tiny.yaml"
 TOKEN = "a-long-operator-token"

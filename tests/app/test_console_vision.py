@@ -6,12 +6,12 @@ import dataclasses
 
 import numpy as np
 
-from app.config import load_app_config
-from app.runner import LabRunner
-from app.vision_loop import world_source
-from core.config import ASSETS
-from robots.scenario import known_scenarios, load_scenario
-from vision.profile import VisionConfig
+from pushlab.app.config import load_app_config
+from pushlab.app.runner import LabRunner
+from pushlab.app.vision_loop import world_source
+from pushlab.core.config import ASSETS
+from pushlab.robots.scenario import known_scenarios, load_scenario
+from pushlab.vision.profile import VisionConfig
 
 
 def runner_for(config) -> LabRunner:

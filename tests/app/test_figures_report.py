@@ -8,9 +8,9 @@ import re
 import numpy as np
 import pytest
 
-from app.figures import figure_files
-from app.report import report_markdown
-from core.files import write_atomically
+from pushlab.app.figures import figure_files
+from pushlab.app.report import report_markdown
+from pushlab.core.files import write_atomically
 
 FIGURES = ("fig9_steps_density.png", "fig10_reward_per_round.png", "fig11_steps_density_seq_vs_single.png", "learning_curve.png")
 ROUNDS = 40

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.heatmaps import LUT, MARK, NO_VALUE, colour, ga_image, q_image, visited_image
+from pushlab.app.heatmaps import LUT, MARK, NO_VALUE, colour, ga_image, q_image, visited_image
 
 CELL = 10
 GAP, CAPTION = 4, 14  # q_image's layout below the Q cells

@@ -8,12 +8,12 @@ import dataclasses
 
 import pytest
 
-import app.experiment
-from app.experiment import RoundsDone, run_experiment
-from app.jobs import LocalBackend, RoundDone, make_backend, run_plan
-from robots.experiment import TRAINED, TRAINING, UNTRAINED, Job, JobResult, Plan, Protocol
-from robots.rounds import RoundDiagnostics
-from robots.scenario import load_scenario
+import pushlab.app.experiment
+from pushlab.app.experiment import RoundsDone, run_experiment
+from pushlab.app.jobs import LocalBackend, RoundDone, make_backend, run_plan
+from pushlab.robots.experiment import TRAINED, TRAINING, UNTRAINED, Job, JobResult, Plan, Protocol
+from pushlab.robots.rounds import RoundDiagnostics
+from pushlab.robots.scenario import load_scenario
 
 
 def result_of(job: Job, steps: tuple[int, ...]) -> JobResult:
@@ -109,7 +109,7 @@ def test_the_experiment_progress_moves_once_per_finished_round(tiny_config, tmp_
         def close(self):
             pass
 
-    monkeypatch.setattr(app.experiment, "Progress", Recorder)
+    monkeypatch.setattr(pushlab.app.experiment, "Progress", Recorder)
     config, scenario = quick(tiny_config), load_scenario("open")
     results = run_experiment(
         config, scenario, tmp_path, protocol=Protocol(untrained=6, training=1, trained=1), scale=1.0, algorithms=("sequential",),

@@ -6,9 +6,9 @@ import math
 
 import pytest
 
-from app import commands as cmd
-from app.obstacle_tool import DROP, HIT_MARGIN, MOVE, ObstacleTool, obstacle_at
-from core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Obstacle
+from pushlab.app import commands as cmd
+from pushlab.app.obstacle_tool import DROP, HIT_MARGIN, MOVE, ObstacleTool, obstacle_at
+from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Obstacle
 
 POST = Obstacle(0, FIXED, CIRCLE, 100.0, 100.0, 20.0)  # radius 20
 BLOCK = Obstacle(1, REMOVABLE, SQUARE, 300.0, 200.0, 40.0, math.radians(45))  # side 40, turned 45 deg

@@ -1,22 +1,16 @@
-"""The progress line: what it says, and how often it writes into a file."""
+"""The progress bar: what it says, redrawn on a terminal, and how often it writes into a file."""
 
 from __future__ import annotations
 
 import io
 import re
 
-from app.progress import Progress, duration
+from pushlab.app.progress import Progress
 
 
 class Terminal(io.StringIO):
     def isatty(self) -> bool:
         return True
-
-
-def test_durations_read_as_a_clock():
-    assert duration(0) == "0:00"
-    assert duration(75.4) == "1:15"
-    assert duration(3 * 3600 + 62) == "3:01:02"
 
 
 def test_line_gives_rounds_rate_and_eta():
@@ -26,7 +20,7 @@ def test_line_gives_rounds_rate_and_eta():
     assert line.startswith("train [#########...............] 4/10 rounds, ")
     rate = float(re.search(r"([\d,]+) steps/s", line).group(1).replace(",", ""))
     assert 390 <= rate <= 400  # 8000 steps in a little over 20 s
-    assert "0:20 elapsed" in line and "ETA 0:30" in line  # 6 rounds to go at 5 s a round
+    assert "00:20 elapsed" in line and "ETA 00:30" in line  # 6 rounds to go at 5 s a round
 
 
 def test_into_a_file_it_writes_the_start_then_at_most_every_few_seconds_and_the_end():
@@ -46,5 +40,5 @@ def test_on_a_terminal_it_redraws_one_line():
     progress.update(2, 20)
     progress.close()
     text = stream.getvalue()
-    assert text.count("\r") == 3 and text.endswith("\n") and text.count("\n") == 1
+    assert text.count("\r") >= 3 and text.endswith("\n") and text.count("\n") == 1
     assert "2/2 rounds" in text.rsplit("\r", 1)[1]

@@ -9,12 +9,12 @@ import time
 import numpy as np
 import pytest
 
-from app import commands as cmd
-from app.runner import LabRunner
-from core.arbitration import GA, RL
-from core.knowledge import save_knowledge
-from robots.rounds import run_rounds, train_rounds
-from robots.scenario import load_scenario
+from pushlab.app import commands as cmd
+from pushlab.app.runner import LabRunner
+from pushlab.core.arbitration import GA, RL
+from pushlab.core.knowledge import save_knowledge
+from pushlab.robots.rounds import run_rounds, train_rounds
+from pushlab.robots.scenario import load_scenario
 from tests.robots.simtools import ALL_SHAPES, with_physics, with_rounds
 
 CAP = 25  # steps per round: short rounds keep these tests quick

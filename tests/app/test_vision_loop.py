@@ -8,13 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from app.config import AppConfig, load_app_config
-from app.vision_loop import camera_frame, world_source
-from core.config import ASSETS
-from robots.rounds import Lab, round_seed, train_rounds
-from robots.scenario import load_scenario
-from vision.loop import OK, VisionLoop
-from vision.profile import VisionConfig
+from pushlab.app.config import AppConfig, load_app_config
+from pushlab.app.vision_loop import camera_frame, world_source
+from pushlab.core.config import ASSETS
+from pushlab.robots.rounds import Lab, round_seed, train_rounds
+from pushlab.robots.scenario import load_scenario
+from pushlab.vision.loop import OK, VisionLoop
+from pushlab.vision.profile import VisionConfig
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Action sets and conflicts of SPEC 3."""
+"""Action sets and conflicts of the paper's Fig. 4 (docs/paper.md)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from core.actions import ActionSet, contact_point
+from pushlab.core.actions import ActionSet, contact_point
 
 
 @pytest.fixture

@@ -15,10 +15,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from core.actions import ActionSet
-from core.config import Config, load_config, parse_config
-from core.qlearning import LearningConfig
-from core.schema import MAX_NODES, ConfigError, bounded, build_from_yaml
+from pushlab.core.actions import ActionSet
+from pushlab.core.config import Config, load_config, parse_config
+from pushlab.core.qlearning import LearningConfig
+from pushlab.core.schema import MAX_NODES, ConfigError, bounded, build_from_yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "assets" / "configs" / "paper.yaml"
@@ -87,7 +87,7 @@ def test_core_sections_are_the_five_of_the_spec():
 
 @pytest.mark.parametrize("path", [PAPER, TINY], ids=["paper", "tiny"])
 def test_shipped_files_load_with_the_lab_sections(path):
-    from robots.config import LabConfig  # the lab's extension of Config, which the shipped files are written for
+    from pushlab.robots.config import LabConfig  # the lab's extension of Config, which the shipped files are written for
 
     cfg = load_config(path, LabConfig)
     assert isinstance(cfg, Config)
@@ -114,7 +114,7 @@ def test_paper_yaml_holds_the_papers_values():
     assert (st.n_theta, st.n_sectors, st.detection_range) == (8, 16, 72)
     assert st.measured_from == "outline" and st.walls_are_obstacles is True
     assert st.n_states == 8 * 2**16
-    # SPEC 3: 12 contact points x 1 beta x 2 forces = 24 pushes, then sweep and hold.
+    # The paper's Fig. 4 as paper.yaml reads it: 12 contact points x 1 beta x 2 forces = 24 pushes, then sweep and hold.
     assert cfg.actions.forces == (30, 60) and cfg.actions.betas_deg == (0,)
     assert cfg.actions.exclusion == "location"
     actions = ActionSet(cfg.actions, 120, 80)

@@ -1,4 +1,4 @@
-"""RL + GA + arbitrator in one decision step (SPEC 6), and eq. 2."""
+"""RL + GA + arbitrator in one decision step (paper section 4.3), and eq. 2."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from core.arbitration import GA, RL, Arbitrator
-from core.decision import HOLD, PUSH, SWEEP, DecisionMaker, reward
-from core.team import RobotSpec
-from core.world import Box, Obstacle, WorldView
+from pushlab.core.arbitration import GA, RL, Arbitrator
+from pushlab.core.decision import HOLD, PUSH, SWEEP, DecisionMaker, reward
+from pushlab.core.team import RobotSpec
+from pushlab.core.world import Box, Obstacle, WorldView
 from tests.conftest import TWO_MOBILES
 
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from core import files
-from core.files import FileError, csv_bytes, open_regular, read_limited, write_atomically
+from pushlab.core import files
+from pushlab.core.files import FileError, csv_bytes, open_regular, read_limited, write_atomically
 
 
 @contextmanager

@@ -1,4 +1,4 @@
-"""The genetic algorithm of SPEC 5: eq. 3 selection, eq. 4-5 fitness, the search loop."""
+"""The genetic algorithm of the paper's section 4.2: eq. 3 selection, eq. 4-5 fitness, the search loop."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from core.ga import FitnessModel, GeneticSearch, proportional_picks
+from pushlab.core.ga import FitnessModel, GeneticSearch, proportional_picks
 
 K = (0.4, 0.3, 0.05, 0.1, 0.15)
 

@@ -23,11 +23,11 @@ import numpy as np
 import pytest
 import yaml
 
-from core.actions import ActionSet
-from core.config import Config, parse_config
-from core.knowledge import KnowledgeError, load_knowledge, save_knowledge
-from core.qlearning import make_learner
-from core.team import RobotSpec
+from pushlab.core.actions import ActionSet
+from pushlab.core.config import Config, parse_config
+from pushlab.core.knowledge import KnowledgeError, load_knowledge, save_knowledge
+from pushlab.core.qlearning import make_learner
+from pushlab.core.team import RobotSpec
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -726,7 +726,7 @@ def test_a_full_disk_keeps_the_old_version(tmp_path, monkeypatch):
     def no_space(fd):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr("core.files.os.fsync", no_space)
+    monkeypatch.setattr("pushlab.core.files.os.fsync", no_space)
     assert one_line_error(lambda: save_knowledge(path, trained("sequential", script_seed=2), TINY.state)) == f"{path}: no space left on device"
     monkeypatch.undo()
     assert temp_files(tmp_path, "kb.npz") == []
@@ -787,7 +787,7 @@ def test_a_signal_during_a_save_takes_effect_after_it(tmp_path, monkeypatch):
         real_savez(file, **arrays)
 
     previous = signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(143))
-    monkeypatch.setattr("core.knowledge.np.savez", savez_with_signal)
+    monkeypatch.setattr("pushlab.core.knowledge.np.savez", savez_with_signal)
     try:
         with pytest.raises(SystemExit) as exit_info:
             save_knowledge(path, newer, TINY.state)
@@ -810,11 +810,11 @@ CHILD = textwrap.dedent(
 
     import numpy as np
 
-    from core.actions import ActionSet
-    from core.config import load_config
-    from core.knowledge import load_knowledge, save_knowledge
-    from core.qlearning import make_learner
-    from core.team import RobotSpec
+    from pushlab.core.actions import ActionSet
+    from pushlab.core.config import load_config
+    from pushlab.core.knowledge import load_knowledge, save_knowledge
+    from pushlab.core.qlearning import make_learner
+    from pushlab.core.team import RobotSpec
 
     mode, config_path, target, ready, a_path, b_path, at_signal = sys.argv[1:]
     target = Path(target)

@@ -1,4 +1,4 @@
-"""Sequential Q-learning (SPEC 4, eq. 1) and the single and team baselines."""
+"""Sequential Q-learning (paper section 4.1, eq. 1) and the single and team baselines."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from core.actions import ActionSet
-from core.qlearning import make_learner
-from core.team import RobotSpec
+from pushlab.core.actions import ActionSet
+from pushlab.core.qlearning import make_learner
+from pushlab.core.team import RobotSpec
 from tests.conftest import TWO_MOBILES
 
 

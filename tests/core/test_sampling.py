@@ -1,4 +1,4 @@
-"""Boltzmann selection (SPEC 4 step 2) and the random streams."""
+"""Boltzmann selection (paper section 4.1) and the random streams."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from core.sampling import StepStreams, UniformStream, boltzmann_draw, boltzmann_probabilities
+from pushlab.core.sampling import StepStreams, UniformStream, boltzmann_draw, boltzmann_probabilities
 
 
 def test_probabilities_match_the_formula():

@@ -1,4 +1,4 @@
-"""State encoding of SPEC 2: goal bins, sector bits, detection range, removable-in-path."""
+"""State encoding of the paper's section 4.1 (Fig. 3): goal bins, sector bits, detection range, removable-in-path."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from core.state import StateEncoder, _wall_outline, obstacle_outline, theta_bin
-from core.world import Box, Obstacle, WorldView
+from pushlab.core.state import StateEncoder, _wall_outline, obstacle_outline, theta_bin
+from pushlab.core.world import Box, Obstacle, WorldView
 
 ARENA = (950.0, 700.0)
 
@@ -159,7 +159,7 @@ def evolving_worlds(seed, steps=150):
 
 
 def brute_force(config, world):
-    """SPEC 2 over every outline point of the world, with no cut and no cache: the sector code,
+    """The state encoding over every outline point of the world, with no cut and no cache: the sector code,
     the removable ids towards the goal, and the distance of the nearest point from the outline."""
     spacing = config.outline_spacing
     clouds = [obstacle_outline(o, spacing) for o in world.obstacles]

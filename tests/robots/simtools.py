@@ -15,10 +15,10 @@ import numpy as np
 import pymunk
 import yaml
 
-from core.actions import contact_point
-from robots.drivers import PushCommand
-from robots.scenario import SCENARIOS
-from robots.simulation import Simulation
+from pushlab.core.actions import contact_point
+from pushlab.robots.drivers import PushCommand
+from pushlab.robots.scenario import SCENARIOS
+from pushlab.robots.simulation import Simulation
 
 SHIPPED = ("open", "paper-8a", "paper-8b", "random", "testbed")
 ALL_SHAPES = pymunk.ShapeFilter()  # a query filter that sees every category

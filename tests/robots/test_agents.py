@@ -1,4 +1,4 @@
-"""The agents and their message bus (robots/agents.py, robots/bus.py; SPEC 7), and sweeping (SPEC 3, 8)."""
+"""The agents and their message bus (robots/agents.py, robots/bus.py; paper section 3), and sweeping (docs/simulation.md)."""
 
 from __future__ import annotations
 
@@ -11,14 +11,14 @@ from pathlib import Path
 import pytest
 from simtools import make_sim, scenario_data, with_rounds, write_scenario
 
-from core.actions import contact_point
-from core.decision import HOLD, PUSH, SWEEP, Move
-from core.world import WorldView
-from robots.agents import ROLES, AssistantAgent, PhysicalAgent, Strategy
-from robots.bus import BROADCAST, MessageBus
-from robots.drivers import HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
-from robots.rounds import Lab, round_seed
-from robots.scenario import load_scenario
+from pushlab.core.actions import contact_point
+from pushlab.core.decision import HOLD, PUSH, SWEEP, Move
+from pushlab.core.world import WorldView
+from pushlab.robots.agents import ROLES, AssistantAgent, PhysicalAgent, Strategy
+from pushlab.robots.bus import BROADCAST, MessageBus
+from pushlab.robots.drivers import HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
+from pushlab.robots.rounds import Lab, round_seed
+from pushlab.robots.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -309,8 +309,8 @@ def test_agents_module_does_not_know_the_simulator():
             imported.update(f"{node.module}.{a.name}" for a in node.names)
         elif isinstance(node, ast.Import):
             imported.update(a.name for a in node.names)
-    assert not {m for m in imported if m.startswith(("robots.simulation", "robots.world", "robots.kinds", "pymunk"))}
-    assert "robots.drivers.SimDriver" not in imported
+    assert not {m for m in imported if m.startswith(("pushlab.robots.simulation", "pushlab.robots.world", "pushlab.robots.kinds", "pymunk"))}
+    assert "pushlab.robots.drivers.SimDriver" not in imported
 
 
 # -- sweeping -------------------------------------------------------------------------------------------

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from simtools import push_at, with_rounds
 
-from robots.drivers import BLOCKED, PUSH
-from robots.rounds import run_rounds
-from robots.scenario import ROBOT_RADIUS, load_scenario
-from robots.simulation import Simulation
+from pushlab.robots.drivers import BLOCKED, PUSH
+from pushlab.robots.rounds import run_rounds
+from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
+from pushlab.robots.simulation import Simulation
 
 
 def claim_sim(config, claims_seed: int) -> Simulation:
@@ -65,7 +65,7 @@ def test_sequential_robots_never_pick_one_spot(paper_config):
 
 
 def test_robots_collide_with_each_other(paper_config):
-    from robots.drivers import HoldCommand
+    from pushlab.robots.drivers import HoldCommand
 
     sim = claim_sim(paper_config, 0)
     world = sim.world
@@ -82,8 +82,8 @@ def test_robots_collide_with_each_other(paper_config):
 
 @pytest.mark.parametrize("tau_on_load", ["restart", "restore"])
 def test_the_trained_phase_starts_at_tau0_or_at_the_saved_tau(tiny_config, tmp_path, tau_on_load):
-    from core.knowledge import save_knowledge
-    from robots.rounds import train_rounds
+    from pushlab.core.knowledge import save_knowledge
+    from pushlab.robots.rounds import train_rounds
 
     config = dataclasses.replace(tiny_config, learning=dataclasses.replace(tiny_config.learning, tau_on_load=tau_on_load))
     config = with_rounds(config, step_cap=60)

@@ -1,4 +1,4 @@
-"""Low-level control (robots/control.py, robots/drivers.py, robots/kinds.py; SPEC 8).
+"""Low-level control (robots/control.py, robots/drivers.py, robots/kinds.py; docs/simulation.md).
 
 Force and position errors are measured in the real pymunk world through the drivers' own
 feedback (the force a robot exerts on the box, from contact impulses) and the bodies' poses.
@@ -24,10 +24,10 @@ from simtools import (
     write_scenario,
 )
 
-from robots.control import HOLD_ALL, ModelIdentifier, Selection, path_waypoint
-from robots.drivers import STEER_EVERY, HoldCommand
-from robots.rounds import Lab, round_seed
-from robots.scenario import ROBOT_RADIUS, load_scenario
+from pushlab.robots.control import HOLD_ALL, ModelIdentifier, Selection, path_waypoint
+from pushlab.robots.drivers import STEER_EVERY, HoldCommand
+from pushlab.robots.rounds import Lab, round_seed
+from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
 
 PERIOD_FRAMES = 15
 # How far a robot's disc may sink into the box: pymunk moves bodies before it resolves their

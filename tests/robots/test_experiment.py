@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from simtools import with_rounds
 
-from core.knowledge import save_knowledge
-from robots.experiment import (
+from pushlab.core.knowledge import save_knowledge
+from pushlab.robots.experiment import (
     TRAINED,
     TRAINING,
     UNTRAINED,
@@ -30,8 +30,8 @@ from robots.experiment import (
     run_job,
     summarize_runs,
 )
-from robots.rounds import RoundDiagnostics, train_rounds
-from robots.scenario import load_scenario
+from pushlab.robots.rounds import RoundDiagnostics, train_rounds
+from pushlab.robots.scenario import load_scenario
 
 CAP = 40  # short rounds: these tests check the plumbing, not what is learned
 

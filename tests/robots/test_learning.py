@@ -1,4 +1,4 @@
-"""Learning works (SPEC 10): after a short training, trained rounds are shorter than untrained
+"""Learning works (the paper's section 6): after a short training, trained rounds are shorter than untrained
 ones, by a margin chance cannot explain. A real run on paper-8b, where the block and the posts
 make untrained rounds long; on the open floor an untrained team already pushes about as well as
 it can, so there is little to learn."""
@@ -8,9 +8,9 @@ from __future__ import annotations
 import itertools
 import statistics
 
-from core.knowledge import save_knowledge
-from robots.rounds import run_rounds, train_rounds
-from robots.scenario import load_scenario
+from pushlab.core.knowledge import save_knowledge
+from pushlab.robots.rounds import run_rounds, train_rounds
+from pushlab.robots.scenario import load_scenario
 
 
 def mann_whitney_p(longer: list[int], shorter: list[int]) -> float:

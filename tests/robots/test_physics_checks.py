@@ -1,5 +1,5 @@
 """The quasi-static floor and the hybrid controller executed by pymunk (robots/physics_checks.py,
-robots/control.py; SPEC 8): the checks that chose the push period, on every standard push."""
+robots/control.py; docs/simulation.md): the checks that chose the push period, on every standard push."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import dataclasses
 import pytest
 from simtools import make_sim, side_push
 
-from robots.physics_checks import measure_push, physics_checks, reference_config, standard_pushes
-from robots.scenario import load_scenario
+from pushlab.robots.physics_checks import measure_push, physics_checks, reference_config, standard_pushes
+from pushlab.robots.scenario import load_scenario
 
 OPEN = load_scenario("open")
 BOX = (OPEN.box.width, OPEN.box.height)

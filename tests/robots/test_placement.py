@@ -15,8 +15,8 @@ import math
 import pytest
 from simtools import distance_to_box, make_sim, rotate, scenario_data, side_push, to_world, write_scenario
 
-from robots.drivers import PLACED_DEPTH, HoldCommand
-from robots.scenario import ROBOT_RADIUS, load_scenario
+from pushlab.robots.drivers import PLACED_DEPTH, HoldCommand
+from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
 
 F_LOW, F_HIGH = 30.0, 60.0
 # Two distinct contact points on the box's left side (open: a 120 x 80 box), both pushing +x.

@@ -11,9 +11,9 @@ import statistics
 import pytest
 from simtools import scenario_data, with_rounds, write_scenario
 
-from robots.agents import StepRecord
-from robots.rounds import Lab, RoundDiagnostics, RoundResult, round_seed, run_rounds, summarize, write_results
-from robots.scenario import load_scenario
+from pushlab.robots.agents import StepRecord
+from pushlab.robots.rounds import Lab, RoundDiagnostics, RoundResult, round_seed, run_rounds, summarize, write_results
+from pushlab.robots.scenario import load_scenario
 
 CAP = 12
 

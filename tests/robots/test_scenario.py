@@ -1,4 +1,4 @@
-"""Scenario files (robots/scenario.py, SPEC 1): the shipped files, random posts, one-line errors."""
+"""Scenario files (robots/scenario.py, docs/scenarios.md): the shipped files, random posts, one-line errors."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ import pytest
 import yaml
 from simtools import SHIPPED, circle_rectangle_gap, scenario_data, write_scenario
 
-from core.schema import MAX_NODES, ConfigError
-from robots.scenario import ROBOT_RADIUS, SCENARIOS, known_scenarios, load_scenario
-from robots.world import SimWorld
+from pushlab.core.schema import MAX_NODES, ConfigError
+from pushlab.robots.scenario import ROBOT_RADIUS, SCENARIOS, known_scenarios, load_scenario
+from pushlab.robots.world import SimWorld
 
 # -- the shipped scenarios ---------------------------------------------------------------------
 
@@ -187,7 +187,7 @@ def test_error_names_the_offending_path(tmp_path, label, base, change, expected)
 
 
 def test_negative_radius_message_is_the_spec_example(tmp_path):
-    """SPEC 1 gives the message for exactly this input: ``obstacles[3].radius: must be > 0, got -4``."""
+    """docs/scenarios.md gives the message for exactly this input: ``obstacles[3].radius: must be > 0, got -4``."""
     _, located = _error(tmp_path, _set(scenario_data("paper-8a"), ["obstacles", 3, "radius"], -4))
     assert located == "obstacles[3].radius: must be > 0, got -4"
 

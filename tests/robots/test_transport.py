@@ -1,4 +1,4 @@
-"""A scripted team brings the box to the goal in the real simulation (SPEC 1, 8).
+"""A scripted team brings the box to the goal in the real simulation (docs/simulation.md).
 
 Every step both robots are told to push from the side of the box opposite the goal: the side
 whose inward normal points most nearly at the goal, at +-2/3 of its half-length (no torque),
@@ -11,7 +11,7 @@ import math
 
 from simtools import make_sim, side_push, to_box_frame
 
-from robots.scenario import load_scenario
+from pushlab.robots.scenario import load_scenario
 
 STEP_BOUND = 800  # the staircase path is about 1110 units at about 2 units per step: some 550 steps
 

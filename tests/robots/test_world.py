@@ -1,4 +1,4 @@
-"""The simulated world (robots/world.py, SPEC 1): live obstacle changes, random blocks, floor friction.
+"""The simulated world (robots/world.py, docs/simulation.md): live obstacle changes, random blocks, floor friction.
 
 Everything runs in the real pymunk world; the tests look at it through its public readings
 (``obstacles()``, ``view()``, ``box_pose()``) and through pymunk queries on its space.
@@ -26,11 +26,11 @@ from simtools import (
     write_scenario,
 )
 
-from core.schema import ConfigError
-from robots.drivers import HoldCommand
-from robots.rounds import Lab, round_seed
-from robots.scenario import ROBOT_RADIUS, load_scenario
-from robots.world import Refused, SimWorld
+from pushlab.core.schema import ConfigError
+from pushlab.robots.drivers import HoldCommand
+from pushlab.robots.rounds import Lab, round_seed
+from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
+from pushlab.robots.world import Refused, SimWorld
 
 HH = 40.0  # half the box's short side
 LEFT_PUSHERS = (side_push((-60, -2 / 3 * HH), (1, 0), 60.0), side_push((-60, 2 / 3 * HH), (1, 0), 60.0))
@@ -518,7 +518,7 @@ def test_a_scenario_box_across_the_rail_is_a_config_error(paper_config, tmp_path
 def test_a_signal_is_raised_at_once_while_pymunk_is_busy_in_another_thread():
     """The console steps the world in a runner thread; Ctrl-C (handled in the main thread)
     must not be held for it, nor handed to that thread."""
-    from robots.world import raise_held, raise_when_safe, signals_held
+    from pushlab.robots.world import raise_held, raise_when_safe, signals_held
 
     inside, leave = threading.Event(), threading.Event()
     raised_in_runner: list[BaseException] = []
@@ -545,7 +545,7 @@ def test_a_signal_is_raised_at_once_while_pymunk_is_busy_in_another_thread():
 
 
 def test_a_signal_inside_pymunk_in_the_main_thread_is_held_until_pymunk_is_done():
-    from robots.world import raise_when_safe, signals_held
+    from pushlab.robots.world import raise_when_safe, signals_held
 
     with pytest.raises(KeyboardInterrupt):
         with signals_held():

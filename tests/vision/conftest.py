@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from vision.profile import load_profile
-from vision.virtual_camera import VirtualCamera
+from pushlab.vision.profile import load_profile
+from pushlab.vision.virtual_camera import VirtualCamera
 
 
 @pytest.fixture(scope="session")

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from vision.accuracy import Score, random_scene, score, sweep
-from vision.detector import Detections
+from pushlab.vision.accuracy import Score, random_scene, score, sweep
+from pushlab.vision.detector import Detections
 
 
 def test_sweep_passes_in_good_light_and_reports_where_it_fails(profile):

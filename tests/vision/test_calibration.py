@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from vision.calibration import Calibration, CalibrationError
+from pushlab.vision.calibration import Calibration, CalibrationError
 
 
 def test_whole_frame_maps_the_frame_edges_onto_the_walls_with_y_flipped():

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from vision.cameras import CameraError, FolderCamera, Frame, Freshness, VideoCaptureCamera, open_camera
+from pushlab.vision.cameras import CameraError, FolderCamera, Frame, Freshness, VideoCaptureCamera, open_camera
 
 
 def _image(value: int) -> np.ndarray:

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from conftest import camera
 
-from core.world import Box, Obstacle, WorldView
-from vision.accuracy import ANGLE_TOLERANCE_DEG, POSITION_TOLERANCE, random_scene, score
-from vision.detector import BlobDetector, merge_regions
-from vision.virtual_camera import Scene
+from pushlab.core.world import Box, Obstacle, WorldView
+from pushlab.vision.accuracy import ANGLE_TOLERANCE_DEG, POSITION_TOLERANCE, random_scene, score
+from pushlab.vision.detector import BlobDetector, merge_regions
+from pushlab.vision.virtual_camera import Scene
 
 SCENES = 12
 
@@ -23,7 +23,7 @@ def _view(*obstacles, box=Box(300.3, 222.7, math.radians(27.4), 120, 80)) -> Wor
 
 
 def test_accuracy_on_noisy_blurred_frames_at_950_by_700(profile):
-    """SPEC budget: box within 1 unit and 1 degree, kinds always right, no missed or phantom blobs."""
+    """The accuracy aim (docs/vision.md): box within 1 unit and 1 degree, kinds always right, no missed or phantom blobs."""
     rng = np.random.default_rng(7)
     cam = camera(profile, seed=7, noise_sigma=8, blur_sigma=1.2)
     detector = BlobDetector(profile)

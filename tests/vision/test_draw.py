@@ -7,10 +7,10 @@ import math
 import numpy as np
 from conftest import camera
 
-from core.world import Box, Obstacle, WorldView
-from vision.detector import BlobDetector, Detections
-from vision.draw import BOX_BGR, REMOVABLE_BGR, UNCONFIRMED_BGR, draw_detections
-from vision.virtual_camera import Scene
+from pushlab.core.world import Box, Obstacle, WorldView
+from pushlab.vision.detector import BlobDetector, Detections
+from pushlab.vision.draw import BOX_BGR, REMOVABLE_BGR, UNCONFIRMED_BGR, draw_detections
+from pushlab.vision.virtual_camera import Scene
 
 
 def test_outlines_are_drawn_on_a_copy(profile):

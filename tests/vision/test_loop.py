@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from conftest import camera
 
-from core.world import Box, Obstacle, WorldView
-from vision.cameras import CameraError, Frame
-from vision.detector import BlobDetector
-from vision.loop import NOT_DETECTED, OK, STALE, VisionLoop
-from vision.profile import CameraConfig
-from vision.tracking import ObstacleTracker
-from vision.virtual_camera import Scene
+from pushlab.core.world import Box, Obstacle, WorldView
+from pushlab.vision.cameras import CameraError, Frame
+from pushlab.vision.detector import BlobDetector
+from pushlab.vision.loop import NOT_DETECTED, OK, STALE, VisionLoop
+from pushlab.vision.profile import CameraConfig
+from pushlab.vision.tracking import ObstacleTracker
+from pushlab.vision.virtual_camera import Scene
 
 TIMING = CameraConfig(stale_after_s=0.5, give_up_after_s=3.0, open_timeout_s=1.0)
 

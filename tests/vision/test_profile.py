@@ -6,8 +6,8 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from core.schema import MAX_FILE_BYTES, ConfigError
-from vision.profile import DEFAULT_PROFILE, MARKER_CLASSES, load_profile
+from pushlab.core.schema import MAX_FILE_BYTES, ConfigError
+from pushlab.vision.profile import DEFAULT_PROFILE, MARKER_CLASSES, load_profile
 
 
 def _write(tmp_path, change):
@@ -20,7 +20,7 @@ def _write(tmp_path, change):
 
 def test_default_profile_holds_the_marker_convention(profile):
     assert set(profile.markers.classes()) == set(MARKER_CLASSES)
-    # SPEC 9: box green, robots blue, fixed purple, removable orange (OpenCV hue = degrees / 2)
+    # The marker convention (docs/vision.md): box green, robots blue, fixed purple, removable orange (OpenCV hue = degrees / 2)
     hues = {name: (m.hsv_low[0] + m.hsv_high[0]) / 2 for name, m in profile.markers.classes().items()}
     assert 50 <= hues["box"] <= 70 and 100 <= hues["robot"] <= 120 and 140 <= hues["fixed"] <= 155 and 10 <= hues["removable"] <= 20
     assert profile.calibration.homography is None

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from vision.detector import ObstacleDetection
-from vision.profile import TrackingConfig
-from vision.tracking import ObstacleTracker
+from pushlab.vision.detector import ObstacleDetection
+from pushlab.vision.profile import TrackingConfig
+from pushlab.vision.tracking import ObstacleTracker
 
 CONFIG = TrackingConfig(match_distance=30, memory_frames=2)
 

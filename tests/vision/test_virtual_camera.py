@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from conftest import camera
 
-from core.world import Box, Obstacle, WorldView
-from vision.virtual_camera import Scene
+from pushlab.core.world import Box, Obstacle, WorldView
+from pushlab.vision.virtual_camera import Scene
 
 
 def _scene(angle=0.0, x=300.0, y=200.0, robots=((365.0, 200.0, 5.0),)) -> Scene:

@@ -1,7 +1,0 @@
-"""`python -m app` is `pushlab`."""
-
-import sys
-
-from app.cli import main
-
-sys.exit(main())

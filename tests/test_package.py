@@ -1,0 +1,79 @@
+"""The wheel, as a user installs it: built from this checkout, installed (not editable) into a
+new virtual environment, and run from another directory."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory) -> tuple[Path, Path]:
+    """(the wheel, the bin folder of a new environment holding it and nothing else of PushLab)."""
+    where = tmp_path_factory.mktemp("wheel")
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "--no-build-isolation", "-q", "-w", str(where)],
+        check=True, capture_output=True, timeout=300,
+    )  # fmt: skip
+    (wheel,) = where.glob("pushlab-*.whl")
+    env = where / "env"
+    subprocess.run([sys.executable, "-m", "venv", str(env)], check=True, timeout=300)
+    subprocess.run([env / "bin" / "python", "-m", "pip", "install", "-q", "--no-deps", "--no-index", str(wheel)], check=True, timeout=300)
+    # The dependencies (numpy, pymunk, ...) come from the test environment's site-packages as a
+    # plain path entry: its .pth files, among them the editable install of this checkout, are not read.
+    (site,) = (env / "lib").glob("python*/site-packages")
+    (site / "dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    return wheel, env / "bin"
+
+
+def pushlab(bin: Path, cwd: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([bin / "pushlab", *args], cwd=cwd, capture_output=True, text=True, timeout=120)
+
+
+def test_the_wheel_puts_one_name_into_site_packages(installed):
+    wheel, _ = installed
+    names = zipfile.ZipFile(wheel).namelist()
+    top = {name.split("/")[0] for name in names}
+    assert {t for t in top if not t.endswith(".dist-info")} == {"pushlab"}
+    for shipped in ("pushlab/assets/configs/paper.yaml", "pushlab/assets/scenarios/paper-8b.yaml", "pushlab/assets/vision/default.yaml"):
+        assert shipped in names
+    assert not any(name.startswith(("pushlab/tests/", "pushlab/bench/", "pushlab/scripts/")) for name in names)
+
+
+def test_the_installed_package_is_the_wheel_not_the_checkout(installed, tmp_path):
+    _, bin = installed
+    done = subprocess.run(
+        [bin / "python", "-c", "import pushlab, pushlab.core.config as c; print(pushlab.__file__); print(c.ASSETS)"],
+        cwd=tmp_path, capture_output=True, text=True, check=True, timeout=60,
+    )  # fmt: skip
+    package, assets = done.stdout.splitlines()
+    assert Path(package).is_relative_to(bin.parent) and Path(assets).is_relative_to(bin.parent)
+
+
+def test_the_installed_cli_runs_from_another_folder(installed, tmp_path):
+    _, bin = installed
+    version = pushlab(bin, tmp_path, "--version")
+    assert (version.returncode, version.stdout) == (0, "pushlab 0.1.0\n")
+    listed = pushlab(bin, tmp_path, "scenarios")
+    assert listed.returncode == 0 and [line.split()[0] for line in listed.stdout.splitlines()] == [
+        "open", "paper-8a", "paper-8b", "random", "testbed",
+    ]  # fmt: skip
+    shipped = Path(subprocess.check_output([bin / "python", "-c", "import pushlab.robots.config as c; print(c.DEFAULT_CONFIG)"], text=True).strip())
+    checked = pushlab(bin, tmp_path, "check-config", str(shipped))
+    assert (checked.returncode, checked.stdout, checked.stderr) == (0, "ok\n", "")
+    ran = pushlab(bin, tmp_path, "run", "--scenario", "open", "--rounds", "1", "--out", "first")
+    assert ran.returncode == 0, ran.stderr
+    summary = json.loads((tmp_path / "first" / "summary.json").read_text())
+    assert summary["rounds"] == 1 and summary["provenance"]["pushlab_version"] == "0.1.0"
+    assert summary["provenance"]["git_commit"] is None  # not a checkout
+    scenario = summary["provenance"]["scenario"]
+    assert Path(scenario["path"]).is_relative_to(bin.parent) and yaml.safe_load(Path(scenario["path"]).read_text())["name"] == "open"
