@@ -596,9 +596,9 @@ def test_a_zip_bomb_is_refused_before_memory_is_used(saved, tmp_path, name, shap
     _, good = saved
     path = tmp_path / "bomb.npz"
     write_bomb(path, good, name, shape, dtype)
-    started = time.perf_counter()
+    started = time.process_time()  # CPU time: the work done, whatever else the machine runs
     refused_within_memory(path, reason)
-    assert time.perf_counter() - started < 1
+    assert time.process_time() - started < 1
 
 
 def test_a_huge_sparse_file_is_refused_by_its_size(tmp_path):

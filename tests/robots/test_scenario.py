@@ -246,10 +246,10 @@ def test_a_scenario_of_thousands_of_obstacles_is_refused_fast(tmp_path):
     path = tmp_path / "crowded.yaml"
     posts = "".join(f"  - {{kind: fixed, shape: circle, x: {i % 900 + 20}, y: 20, radius: 1}}\n" for i in range(2000))
     path.write_text(open_scenario_text() + "obstacles:\n" + posts, encoding="utf-8")
-    started = time.perf_counter()
+    started = time.process_time()  # CPU time: the work done, whatever else the machine runs
     with pytest.raises(ConfigError) as info:
         load_scenario(str(path))
-    assert time.perf_counter() - started < 1
+    assert time.process_time() - started < 1
     assert str(info.value) == f"{path}: not a scenario: more than {MAX_NODES} keys, values and list entries"
 
 
