@@ -148,11 +148,13 @@ class ControlPanel:
             self.notify("Wrong token", "The controls stay locked; each wrong token makes the next check wait longer.", ok=False)
 
     def _lock_inputs(self, locked: bool) -> None:
+        self._locked = locked
         for handle in self.inputs:
             if isinstance(handle, viser.GuiButtonGroupHandle):
                 handle.visible = not locked  # button groups cannot be disabled: a watcher does not see them
             else:
                 handle.disabled = locked
+        self.speed.disabled = locked or bool(self.fastest.value)  # no pace to set while it runs as fast as it can
 
     def allowed(self) -> bool:
         """May this browser send a command now: it operates, and it is within its rate."""
@@ -236,6 +238,7 @@ class ControlPanel:
             "rl_probability": snap.rl_probability,
             "epsilon": snap.epsilon,
             "mu": snap.mu,
+            "tau": round(snap.tau, 3),  # it falls as the robots learn: the field shows the value in force
             "random_blocks": snap.random_blocks,
         }
         for name, value in shown.items():
@@ -243,3 +246,4 @@ class ControlPanel:
                 self._shown[name] = value
                 if value is not None:
                     getattr(self, name).value = value
+        self.speed.disabled = self._locked or snap.steps_per_s is None

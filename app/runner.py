@@ -99,6 +99,7 @@ class LabRunner:
         self.round = 0
         self.round_steps: list[int] = []
         self.round_rewards: list[float] = []
+        self.round_untrained: list[bool] = []  # per finished round: did it start from empty tables
         self.visited: set[int] = set()
         self._visited_grid = np.zeros((config.state.n_theta, config.state.n_sectors + 1), dtype=int)
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_POINTS)
@@ -177,6 +178,7 @@ class LabRunner:
             records = lab.learning.records
             self.round_steps.append(len(records))
             self.round_rewards.append(float(sum(r.reward for r in records)))
+            self.round_untrained.append(self._starts_untrained)
             self.round += 1
             self._start_round(self._next_learner(lab.maker.learner))
         self._step_times.append(time.perf_counter() - started)
@@ -200,6 +202,7 @@ class LabRunner:
             learned=learned, world_source=self.world_source,
         )  # fmt: skip
         self._action_names = _action_names(self.lab.maker.actions)
+        self._starts_untrained = learned is None
         self._trail.clear()
         self._trail.append(self.lab.sim.world.box_pose()[:2])
         self._dirty = True
@@ -217,6 +220,7 @@ class LabRunner:
         self.round = 0
         self.round_steps.clear()
         self.round_rewards.clear()
+        self.round_untrained.clear()
         self.visited.clear()
         self._visited_grid[:] = 0
         self._last_ga = None
@@ -394,6 +398,7 @@ class LabRunner:
             counts=dict(maker.counts),
             round_steps=tuple(self.round_steps),
             round_rewards=tuple(self.round_rewards),
+            round_untrained=tuple(self.round_untrained),
             agents=tuple(lab.bus.agents),
             messages=tuple(
                 MessageLine(m.seq, m.step, m.sender, m.recipient, m.kind, m.summary) for m in list(lab.bus.log)[-MESSAGES_SHOWN:]

@@ -100,6 +100,7 @@ class Snapshot:
     counts: dict
     round_steps: tuple[int, ...]
     round_rewards: tuple[float, ...]
+    round_untrained: tuple[bool, ...]  # per finished round: it started from empty tables
     agents: tuple[str, ...]
     messages: tuple[MessageLine, ...]
     # vision in the loop: the camera frame with its detections drawn (RGB), and its status

@@ -1,7 +1,8 @@
 """The console's learning and agents views, shared by every browser.
 
 Q tables of the current state, visited states, the GA's last population, arbitration counts,
-steps and reward per round, and the agents with their recent messages (the paper's section 3). Everything
+steps per round (with their moving average and the untrained rounds' mean) and reward per
+step, and the agents with their recent messages (the paper's section 3). Everything
 is drawn from runner snapshots; nothing here touches the lab.
 """
 
@@ -15,6 +16,16 @@ from pushlab.app.snapshot import Snapshot
 from pushlab.core.arbitration import GA, RL
 
 BLANK = np.full((10, 10, 3), 255, np.uint8)
+MOVING_AVERAGE = 10  # rounds
+# uPlot reads x as time unless told otherwise; the rounds charts count rounds.
+ROUND_SCALES = {"x": {"time": False}}
+ROUND_AXES = ({"label": "round"}, {"label": "steps"})
+STEPS_SERIES = (
+    {"label": "round"},
+    {"label": "steps", "stroke": "#1f6fd1", "points": {"show": True, "size": 4}, "width": 1},
+    {"label": f"mean of the last {MOVING_AVERAGE}", "stroke": "#111111", "width": 2},
+    {"label": "untrained mean", "stroke": "#999999", "dash": [6, 4], "width": 2, "show": False},
+)
 
 
 class LearningViews:
@@ -32,9 +43,14 @@ class LearningViews:
             self.ga_caption = gui.add_markdown("")
             self.ga = gui.add_image(BLANK, label="fitness", format="png")
         with tabs.add_tab("Rounds"):
-            empty = (np.zeros(0), np.zeros(0))
-            self.steps_chart = gui.add_uplot(empty, ({"label": "round"}, {"label": "steps", "stroke": "blue"}), title="steps per round", aspect=2.0)
-            self.reward_chart = gui.add_uplot(empty, ({"label": "round"}, {"label": "reward", "stroke": "green"}), title="reward per round", aspect=2.0)
+            self.rounds_caption = gui.add_markdown("")
+            self.steps_chart = gui.add_uplot(
+                rounds_series((), ()), STEPS_SERIES, title="steps per round", scales=ROUND_SCALES, axes=ROUND_AXES, aspect=2.0
+            )
+            self.reward_chart = gui.add_uplot(
+                (np.zeros(0), np.zeros(0)), ({"label": "round"}, {"label": "reward per step", "stroke": "#2a9d3a", "points": {"show": True, "size": 4}}),
+                title="reward per step", scales=ROUND_SCALES, axes=({"label": "round"}, {"label": "reward per step"}), aspect=2.0,
+            )  # fmt: skip
         with tabs.add_tab("Agents"):
             self.agents = gui.add_markdown("")
         with tabs.add_tab("Camera"):
@@ -44,11 +60,11 @@ class LearningViews:
         self._ga_step = None
 
     def update(self, snap: Snapshot) -> None:
-        speed = "as fast as possible" if snap.steps_per_s is None else f"{snap.steps_per_s:g} steps/s"
-        state = "running" if snap.running else "paused"
+        pace = "as fast as possible" if snap.steps_per_s is None else f"at {snap.steps_per_s:g} steps a second"
+        state = ("running " if snap.running else "paused; runs ") + pace
         self.status.content = (
             f"**{snap.scenario}** · {snap.algorithm} · {snap.mode} · seed {snap.seed} · {state} "
-            f"({speed}; {snap.measured_steps_per_s:.0f} steps/s when stepping)  \n"
+            f"(this machine manages {snap.measured_steps_per_s:.0f} a second)  \n"
             f"round {snap.round}, step {snap.step}, reward {snap.last_reward:+.2f}, tau {snap.tau:.3f}"
             + (f"  \ncamera: {snap.vision}" if snap.vision is not None else "")
         )
@@ -78,16 +94,46 @@ class LearningViews:
             self._ga_step = ga.step
         elif snap.ga is None:
             self.ga_caption.content = "The GA has not won a step yet."
+        self.rounds_caption.content = _rounds_caption(snap)
         if len(snap.round_steps) != self._rounds_shown:
-            x = np.arange(len(snap.round_steps), dtype=float)
-            self.steps_chart.data = (x, np.array(snap.round_steps, dtype=float))
-            self.reward_chart.data = (x, np.array(snap.round_rewards, dtype=float))
+            data = rounds_series(snap.round_steps, snap.round_untrained)
+            reference = bool(data[3].size) and not np.isnan(data[3][0])
+            if reference != self.steps_chart.series[3].get("show"):
+                self.steps_chart.series = (*STEPS_SERIES[:3], {**STEPS_SERIES[3], "show": reference})
+            self.steps_chart.data = (*data[:3], np.nan_to_num(data[3], nan=0.0))
+            steps = np.maximum(np.array(snap.round_steps, dtype=float), 1.0)
+            self.reward_chart.data = (data[0], np.array(snap.round_rewards, dtype=float) / steps)
             self._rounds_shown = len(snap.round_steps)
         self.agents.content = _agents_markdown(snap)
         if snap.camera is not None:
             self.camera.image = snap.camera
             self.camera.visible = True
             self.camera_caption.content = f"Vision in the loop: {snap.vision}"
+
+
+def rounds_series(steps, untrained) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The steps chart's data: round numbers from 1, steps, their mean over the last
+    MOVING_AVERAGE rounds, and the mean of the rounds that started from empty tables, once a
+    round has learned from earlier ones (NaN before: nothing to compare with)."""
+    steps = np.asarray(steps, dtype=float)
+    untrained = np.asarray(untrained, dtype=bool)
+    rounds = np.arange(1, len(steps) + 1, dtype=float)
+    sums = np.cumsum(np.concatenate(([0.0], steps)))
+    first = np.maximum(np.arange(len(steps)) + 1 - MOVING_AVERAGE, 0)
+    moving = (sums[1:] - sums[first]) / (np.arange(len(steps)) + 1 - first)
+    learned_from = untrained.any() and not untrained.all()
+    reference = np.full(len(steps), steps[untrained].mean() if learned_from else np.nan)
+    return rounds, steps, moving, reference
+
+
+def _rounds_caption(snap: Snapshot) -> str:
+    now = f"this round: {snap.step} steps so far"
+    if not snap.round_steps:
+        return f"No round finished yet ({now}). Each finished round adds a point."
+    last = snap.round_steps[-MOVING_AVERAGE:]
+    untrained = [s for s, u in zip(snap.round_steps, snap.round_untrained) if u]
+    reference = f"; untrained rounds: {np.mean(untrained):.0f} steps on average ({len(untrained)})" if untrained else ""
+    return f"{len(snap.round_steps)} rounds finished; last {len(last)}: {np.mean(last):.0f} steps on average{reference}; {now}."
 
 
 def _agents_markdown(snap: Snapshot) -> str:

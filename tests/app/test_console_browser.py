@@ -8,6 +8,7 @@ draws a few frames a second here: every wait is on state, with a deadline.
 from __future__ import annotations
 
 import math
+import re
 import shutil
 import time
 from pathlib import Path
@@ -228,3 +229,23 @@ def test_share_url_cannot_be_requested(console):
     from viser import _messages
 
     assert _messages.ShareUrlRequest not in console.server._websock_server._incoming_handlers
+
+
+def test_rounds_tab_counts_rounds_and_the_fields_show_the_values_in_force(browser, contexts, console):
+    page = open_page(browser, contexts, console)
+    page.get_by_text("Rounds", exact=True).click()
+    wait_for(lambda: page.get_by_text("No round finished yet").count() > 0, "the Rounds tab saying no round has finished")
+    console.runner.submit(cmd.SetSpeed(None, None))
+    console.runner.submit(cmd.Run(None))
+    wait_for(lambda: console.runner.snapshot().round >= 2, "two finished rounds")
+    wait_for(lambda: page.get_by_text(re.compile(r"^\d+ rounds finished")).count() > 0, "the count of finished rounds")
+    (panel,) = console.panels.values()
+    assert panel.fastest.value is True and panel.speed.disabled is True  # no pace to set at full speed
+    console.runner.submit(cmd.Pause(None))
+    wait_for(lambda: not console.runner.snapshot().running, "the runner paused")
+    tau = round(console.runner.snapshot().tau, 3)
+    assert tau < 0.99  # it has fallen since the first step
+    wait_for(lambda: panel.tau.value == tau, "the tau field at the value in force", explain=lambda: f"{panel.tau.value} != {tau}")
+    page.get_by_text("Parameters", exact=True).click()
+    shown = lambda: page.evaluate("Array.from(document.querySelectorAll('input')).map(i => i.value)")  # noqa: E731
+    wait_for(lambda: f"{tau:g}" in shown(), f"tau {tau:g} in the browser's field", explain=shown)

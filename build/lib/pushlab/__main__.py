@@ -1,0 +1,7 @@
+"""`python -m pushlab` is `pushlab`."""
+
+import sys
+
+from pushlab.app.cli import main
+
+sys.exit(main())

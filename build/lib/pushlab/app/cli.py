@@ -1,0 +1,487 @@
+"""The `pushlab` command line.
+
+Every command takes ``--config FILE`` (default: the shipped ``paper.yaml``) and any number of
+``--set KEY=VALUE`` overrides of it (e.g. ``--set learning.tau0=0.5``). Bad input of any kind
+ends with one line on stderr and exit status 2; no traceback reaches the user.
+
+A command imports what it needs when it runs (the console viser, experiments matplotlib,
+vision OpenCV), so that ``--help``, ``--version`` and the light commands start at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+from collections.abc import Callable
+from pathlib import Path
+
+from pushlab.app.access import MIN_TOKEN, needs_token, new_token
+from pushlab.app.addresses import allowed_host, allowed_origin
+from pushlab.app.commands import MAX_SEED
+from pushlab.app.config import load_app_config
+from pushlab.app.jobs import BACKENDS
+from pushlab.app.progress import Progress
+from pushlab.app.provenance import file_record, provenance, version
+from pushlab.app.vision_cli import add_vision_commands
+from pushlab.core.errors import InputError
+from pushlab.core.files import Content, FileError, open_regular
+from pushlab.core.qlearning import ALGORITHMS
+from pushlab.robots.config import DEFAULT_CONFIG
+from pushlab.robots.experiment import ABLATIONS, Protocol
+from pushlab.robots.rounds import RoundResult, write_results
+from pushlab.robots.scenario import known_scenarios, load_scenario, scenario_path
+from pushlab.robots.world import raise_held, raise_when_safe
+
+KNOWLEDGE_FILE = "knowledge.npz"
+
+EXIT_USAGE = 2
+
+
+def _check_config(args: argparse.Namespace) -> int:
+    load_app_config(args.file, args.overrides)
+    print("ok")
+    return 0
+
+
+def _scenarios(args: argparse.Namespace) -> int:
+    names = known_scenarios()
+    width = max(map(len, names))
+    for name in names:
+        print(f"{name:{width}s}  {load_scenario(name).description}")
+    return 0
+
+
+def _serve(args: argparse.Namespace) -> int:
+    config = load_app_config(args.config, args.overrides)
+    scenario = load_scenario(args.scenario)
+    _knowledge_file(args.kb)
+    token = None
+    if needs_token(args.host):
+        token = args.token or new_token()
+    elif args.token is not None:
+        raise InputError("--token: only needed with a --host other than loopback (on 127.0.0.1 everyone here operates)")
+    if token is not None and len(token) < MIN_TOKEN:
+        raise InputError(f"--token: must be at least {MIN_TOKEN} characters, got {len(token)} (leave it out for a new random one)")
+    from pushlab.app.console import Console
+    from pushlab.app.runner import LabRunner
+    from pushlab.app.vision_loop import world_source
+
+    runner = LabRunner(
+        config, scenario, scenario_name=args.scenario, scenarios=tuple(dict.fromkeys([*known_scenarios(), args.scenario])),
+        seed=args.seed, algorithm=args.algorithm, knowledge=args.kb, knowledge_dir=Path(args.knowledge_dir),
+        world_source=world_source(config),
+    )  # fmt: skip
+    try:
+        console = Console(
+            runner, host=args.host, port=args.port, token=token, allow_hosts=tuple(args.allow_host), allow_origins=tuple(args.allow_origin)
+        )
+    except OSError as error:  # the port is taken, or the host cannot be bound
+        raise InputError(f"--host {args.host} --port {args.port}: {error}") from None
+    try:
+        console.start()
+        if token is not None:
+            print(f"operator token: {token}  (browsers without it can only watch)", flush=True)
+        print(f"PushLab console: {console.url}  ({args.scenario}, {runner.algorithm}, {runner.mode}, seed {args.seed}; Ctrl-C stops)", flush=True)
+        threading.Event().wait()
+    except KeyboardInterrupt:
+        print("console stopped", file=sys.stderr)
+    finally:
+        # A second Ctrl-C must not cut the shutdown short: the runner may be inside a physics frame.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        console.stop()
+    return 0
+
+
+def _results_folder(out: str, force: bool, marker: str, what: str) -> Path:
+    """The --out folder, refused when it holds ``marker`` (results of ``what``) unless --force."""
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"--out {folder}: exists and is not a folder")
+    if (folder / marker).exists() and not force:
+        raise InputError(f"--out {folder}: already holds {what} ({marker}); use --force to overwrite")
+    return folder
+
+
+def _create(folder: Path) -> None:
+    """Create the --out folder once every input has been checked."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise InputError(f"--out {folder}: cannot be created ({err.strerror})") from None
+
+
+def _knowledge_file(path: str | None) -> str | None:
+    """``path`` if it names a regular file (no folder, pipe or device), else the reason."""
+    if path is not None:
+        try:
+            open_regular(path).close()
+        except FileError as err:
+            raise InputError(f"--kb {err}") from None
+    return path
+
+
+def _round_progress(label: str, rounds: int) -> tuple[Progress, Callable[[RoundResult], None]]:
+    """A progress line and the callback that advances it by one finished round."""
+    progress = Progress(label, rounds)
+    done = {"rounds": 0, "steps": 0}
+
+    def on_round(result: RoundResult) -> None:
+        done["rounds"] += 1
+        done["steps"] += result.steps
+        progress.update(done["rounds"], done["steps"])
+
+    return progress, on_round
+
+
+def _run(args: argparse.Namespace) -> int:
+    from pushlab.app.vision_loop import world_source
+    from pushlab.core.knowledge import fingerprint, meaning
+    from pushlab.robots.rounds import Lab, round_seed, run_rounds
+
+    config = load_app_config(args.config, args.overrides)
+    scenario = load_scenario(args.scenario)
+    out = _results_folder(args.out, args.force, "rounds.csv", "results")
+    knowledge = _knowledge_file(args.kb)
+    evaluated = None
+    if knowledge is not None:  # a bad file fails here, before any output
+        lab = Lab(config, scenario, round_seed(args.seed, 0), algorithm=args.algorithm, knowledge=knowledge)
+        evaluated = {**file_record(knowledge), "fingerprint": fingerprint(meaning(lab.maker.learner, config.state))}
+    what_ran = _what_ran(args, config, scenario, evaluated)
+    _create(out)
+    progress, on_round = _round_progress("run", args.rounds)
+    results: list[RoundResult] = []
+    try:
+        run_rounds(
+            config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, knowledge=knowledge,
+            on_round=lambda r: (results.append(r), on_round(r)), world_source=world_source(config),
+        )
+    finally:
+        progress.close()
+        _finish(out, results, args.rounds, what_ran)
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from pushlab.app.vision_loop import world_source
+    from pushlab.core.knowledge import knowledge_content
+    from pushlab.robots.rounds import train_rounds
+
+    config = load_app_config(args.config, args.overrides)
+    scenario = load_scenario(args.scenario)
+    out = _results_folder(args.out, args.force, KNOWLEDGE_FILE, "a knowledge base")
+    what_ran = _what_ran(args, config, scenario)
+    _create(out)
+    progress, on_round = _round_progress("train", args.rounds)
+    results: list[RoundResult] = []
+    learned = []
+
+    def finished(result: RoundResult, learner) -> None:
+        results.append(result)
+        learned[:] = [learner]
+        on_round(result)
+
+    try:
+        train_rounds(
+            config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, on_round=finished,
+            world_source=world_source(config),
+        )
+    finally:
+        progress.close()
+        # Interrupted, the tables hold the finished rounds and what the last one had learned.
+        knowledge = {KNOWLEDGE_FILE: knowledge_content(learned[0], config.state)} if learned else {}
+        _finish(out, results, args.rounds, what_ran, knowledge)
+    print(f"knowledge base in {out / KNOWLEDGE_FILE}")
+    return 0
+
+
+def _what_ran(args: argparse.Namespace, config, scenario, knowledge: dict | None = None) -> dict:
+    """What summary.json records of a run's inputs; the overrides as given, to rerun it."""
+    algorithm = args.algorithm or config.learning.algorithm
+    return {
+        "scenario": scenario.name, "algorithm": algorithm, "seed": args.seed, "overrides": list(args.overrides),
+        "provenance": provenance(args.argv, args.config, scenario_path(args.scenario), knowledge),
+    }  # fmt: skip
+
+
+def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict, knowledge: dict[str, Content] | None = None) -> None:
+    """Write what finished (also when interrupted), with the ``knowledge`` base last, and say so."""
+    if not results:
+        return
+    complete = len(results) == planned
+    summary = write_results(out, results, {**extra, "complete": complete}, knowledge)
+    print(
+        f"{summary['rounds']} rounds on {extra['scenario']}{'' if complete else f' (interrupted, of {planned})'}: "
+        f"success {summary['success_rate']:.0%}, steps mean {summary['steps']['mean']:.0f} "
+        f"(median {summary['steps']['median']:.0f}); results in {out}/rounds.csv and {out}/summary.json"
+    )
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    from pushlab.app.experiment import MARKER, run_experiment
+
+    config = load_app_config(args.config, args.overrides)
+    if config.vision.in_loop:
+        raise InputError(f"{args.config}: vision.in_loop is for run and train; experiments read the simulator's ground truth")
+    scenario = load_scenario(args.scenario)
+    out = _results_folder(args.out, args.force, MARKER, "another experiment")
+    if args.address and args.backend != "ray":
+        raise InputError("--address is for --backend ray")
+    algorithms = ("sequential", "single") + (("team",) if args.team else ())
+    protocol = Protocol().scaled(args.scale)
+    _create(out)
+    results = run_experiment(
+        config, scenario, out, protocol=protocol, scale=args.scale, algorithms=algorithms, seeds=tuple(range(args.seeds)),
+        backend=args.backend, workers=args.workers, address=args.address,
+        ablations=(args.ablation,) if args.ablation else (), overrides=tuple(args.overrides),
+        provenance=provenance(args.argv, args.config, scenario_path(args.scenario)),
+    )  # fmt: skip
+    trained, single = (_ratio_text(results["ratios"][key]) for key in ("trained_over_untrained", "single_over_sequential"))
+    ablations = "".join(
+        f", {name}: single / sequential {_ratio_text(ablation['ratios']['single_over_sequential'])}"
+        for name, ablation in results["ablations"].items()
+    )
+    print(
+        f"experiment on {scenario.name}, {args.seeds} seed{'s' if args.seeds > 1 else ''}, scale {args.scale:g}: "
+        f"trained / untrained {trained}, single / sequential {single}{ablations}; "
+        f"{results['elapsed_s']:.0f} s; results in {out}/results.json, report in {out}/report.md"
+    )
+    return 0
+
+
+def _ratio_text(ratio: dict | None) -> str:
+    return "n/a" if ratio is None else f"{ratio['value']:.2f}"
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from pushlab.app.bench import run_bench
+
+    config = load_app_config(args.config, args.overrides)
+    figures = run_bench(config, load_scenario(args.scenario), seconds=args.seconds, seed=args.seed)
+    if args.json:
+        print(json.dumps(figures, indent=2))
+        return 0
+    for key, value in figures.items():
+        if isinstance(value, dict):
+            print(key)
+            for part, figure in value.items():
+                print(f"  {part:26s} {figure:,.4g}")
+        else:
+            print(f"{key:28s} {value:,.1f}" if isinstance(value, float) else f"{key:28s} {value}")
+    return 0
+
+
+def _number(kind: type, low: float, high: float, rule: str):
+    """An argparse type: a number of ``kind`` within [low, high], or a one-line error."""
+
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {'a whole number' if kind is int else 'a number'}, got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be {rule}, got {value:g}")
+        return value
+
+    return parse
+
+
+_positive_int = _number(int, 1, 10**9, "at least 1")
+_seed = _number(int, 0, 2**63 - 1, "in [0, 2^63)")
+_seconds = _number(float, 0.1, 3600, "in [0.1, 3600]")
+_scale = _number(float, 1e-4, 10.0, "in [0.0001, 10]")
+_port = _number(int, 0, 65535, "in [0, 65535] (0: any free port)")
+_console_seed = _number(int, 0, MAX_SEED, "in [0, 2^53)")  # browsers hold numbers as doubles
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Ends each option's help with its default, unless the help says it already; examples
+    (the epilog) keep their lines."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        unset = action.default is None or action.default is False or action.default == [] or action.default == argparse.SUPPRESS
+        if "default" in text or unset or not action.option_strings:
+            return text
+        return f"{text} (default: %(default)s)"
+
+
+class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, formatter_class=_HelpFormatter, **kwargs)
+
+    def error(self, message: str):  # one line, exit 2, like every other bad input
+        raise InputError(f"{self.prog}: {message}")
+
+
+def _examples(*lines: str) -> str:
+    return "examples:\n" + "\n".join(f"  {line}" for line in lines)
+
+
+OVERRIDES_AFTER = "overrides_after"  # where --set given after the command is parsed to
+
+
+def _config_options(top_level: bool) -> argparse.ArgumentParser:
+    """--config and --set, for the top level (before the command) or for a command (after it).
+
+    Only the top level sets defaults, or a command's default would overwrite a value given
+    before the command. --set after the command goes to its own list, which ``parse_args``
+    appends to the one before: both apply, in command-line order.
+    """
+    config, overrides = (str(DEFAULT_CONFIG), []) if top_level else (argparse.SUPPRESS, argparse.SUPPRESS)
+    holder = _Parser(add_help=False)
+    holder.add_argument("--config", default=config, metavar="FILE", help=f"config file (default: the shipped {DEFAULT_CONFIG.name})")
+    holder.add_argument(
+        "--set", action="append", dest="overrides" if top_level else OVERRIDES_AFTER, default=overrides, metavar="KEY=VALUE",
+        help="override a config value, validated like the file (repeatable; e.g. --set learning.tau0=0.5; default: none)",
+    )  # fmt: skip
+    return holder
+
+
+def build_parser() -> argparse.ArgumentParser:
+    # --config and --set are accepted before and after the command (see _config_options).
+    common = _config_options(top_level=False)
+    parser = _Parser(
+        prog="pushlab",
+        description="PushLab: multi-robot cooperative box-pushing lab.",
+        parents=[_config_options(top_level=True)],
+        epilog=_examples("pushlab serve", "pushlab run --scenario paper-8b --rounds 10 --out runs/first"),
+    )
+    parser.add_argument("-V", "--version", action="version", version=f"pushlab {version()}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
+
+    check = commands.add_parser(
+        "check-config", parents=[common], help="validate a config file: prints ok or the error",
+        epilog=_examples("pushlab check-config my-lab.yaml", "pushlab check-config my-lab.yaml --set learning.tau0=0.5"),
+    )  # fmt: skip
+    check.add_argument("file", metavar="FILE")
+    check.set_defaults(run=_check_config)
+
+    scenarios = commands.add_parser(
+        "scenarios", parents=[common], help="list the shipped scenarios, one line each", epilog=_examples("pushlab scenarios")
+    )
+    scenarios.set_defaults(run=_scenarios)
+
+    serve = commands.add_parser(
+        "serve", parents=[common], help="start the browser lab console",
+        epilog=_examples("pushlab serve --scenario paper-8a", "pushlab serve --kb runs/trained/knowledge.npz --port 8090"),
+    )  # fmt: skip
+    serve.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE", help="scenario to start with")
+    serve.add_argument("--kb", metavar="FILE", help="knowledge base to start from, in evaluate mode (default: empty tables, in train mode)")
+    serve.add_argument("--host", default="127.0.0.1", help="address to listen on; another than loopback opens the lab network and needs a token")
+    serve.add_argument("--port", type=_port, default=8080, help="port to listen on (0: any free one)")
+    serve.add_argument(
+        "--token", help=f"operator token for --host other than loopback, at least {MIN_TOKEN} characters (default: a new one, printed)"
+    )
+    serve.add_argument(
+        "--allow-host", action="append", default=[], type=allowed_host, metavar="NAME",
+        help="another name browsers may reach the console by (repeatable; default: localhost, 127.0.0.1, [::1] and --host)",
+    )  # fmt: skip
+    serve.add_argument(
+        "--allow-origin", action="append", default=[], type=allowed_origin, metavar="ORIGIN",
+        help="another site whose pages may use the console, e.g. http://lab-pc:3000 (repeatable; default: the console's own only)",
+    )  # fmt: skip
+    serve.add_argument("--seed", type=_console_seed, default=0, metavar="S", help="seed of the first round")
+    serve.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
+    serve.add_argument("--knowledge-dir", default="knowledge", metavar="DIR", help="where the console saves and loads knowledge bases")
+    serve.set_defaults(run=_serve)
+
+    # What `run` and `train` share: which rounds, of which algorithm.
+    rounds = _Parser(add_help=False)
+    rounds.add_argument("--scenario", required=True, metavar="NAME|FILE", help="a shipped scenario (see pushlab scenarios) or a file")
+    rounds.add_argument("--rounds", type=_positive_int, default=1, metavar="N", help="how many rounds")
+    rounds.add_argument("--seed", type=_seed, default=0, metavar="S", help="seed of the first round; round k uses a seed derived from it")
+    rounds.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
+
+    run = commands.add_parser(
+        "run", parents=[common, rounds], help="run independent rounds of box-pushing, headless",
+        epilog=_examples(
+            "pushlab run --scenario open --rounds 5 --out runs/open",
+            "pushlab run --scenario paper-8b --rounds 20 --kb runs/trained/knowledge.npz --out runs/evaluated",
+        ),
+    )  # fmt: skip
+    run.add_argument("--kb", metavar="FILE", help="knowledge base every round starts from (default: empty tables)")
+    run.add_argument("--out", required=True, metavar="DIR", help="folder for rounds.csv and summary.json")
+    run.add_argument("--force", action="store_true", help="overwrite results already in --out")
+    run.set_defaults(run=_run)
+
+    train = commands.add_parser(
+        "train", parents=[common, rounds], help="continuous learning over N rounds; saves the knowledge base",
+        epilog=_examples(
+            "pushlab train --scenario paper-8b --rounds 200 --out runs/trained",
+            "pushlab train --scenario paper-8b --rounds 200 --algorithm single --out runs/single",
+        ),
+    )  # fmt: skip
+    train.add_argument("--out", required=True, metavar="DIR", help=f"folder for {KNOWLEDGE_FILE}, rounds.csv and summary.json")
+    train.add_argument("--force", action="store_true", help="overwrite a knowledge base already in --out")
+    train.set_defaults(run=_train)
+
+    experiment = commands.add_parser(
+        "experiment", parents=[common], help="run an experiment protocol (paper: sequential against single-agent Q-learning)",
+        epilog=_examples(
+            "pushlab experiment paper --scale 0.1 --seeds 2 --out runs/quick",
+            "pushlab experiment paper --ablation rl-only --workers 2 --out runs/paper",
+        ),
+    )  # fmt: skip
+    experiment.add_argument("protocol", choices=("paper",), help="paper: 500 untrained, 1000 training, 500 trained rounds")
+    experiment.add_argument("--out", required=True, metavar="DIR", help="folder for results.json, figures and report.md")
+    experiment.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE", help="a shipped scenario or a file")
+    experiment.add_argument("--scale", type=_scale, default=1.0, metavar="F", help="every round count times F (0.1: a quick look)")
+    experiment.add_argument("--seeds", type=_positive_int, default=5, metavar="N", help="seeds 0 .. N-1")
+    experiment.add_argument("--workers", type=_positive_int, metavar="W", help="parallel jobs (default: 2; ray: the cluster's CPUs)")
+    experiment.add_argument("--backend", choices=BACKENDS, default="local", help="local processes or a Ray cluster")
+    experiment.add_argument("--address", metavar="ADDR", help="Ray cluster to join (default: start a local Ray)")
+    experiment.add_argument("--team", action="store_true", help="also run team Q-learning")
+    experiment.add_argument(
+        "--ablation", choices=tuple(ABLATIONS),
+        help="also run every algorithm again with a part taken out (rl-only: the GA never executes; default: none)",
+    )  # fmt: skip
+    experiment.add_argument("--force", action="store_true", help="overwrite an experiment already in --out")
+    experiment.set_defaults(run=_experiment)
+
+    bench = commands.add_parser(
+        "bench", parents=[common], help="measure decision steps and physics frames per second",
+        epilog=_examples("pushlab bench", "pushlab bench --json --seconds 4"),
+    )  # fmt: skip
+    bench.add_argument("--json", action="store_true", help="print the figures as JSON")
+    bench.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE", help="a shipped scenario or a file")
+    bench.add_argument("--seconds", type=_seconds, default=10.0, help="time spent on each measurement")
+    bench.add_argument("--seed", type=_seed, default=0, metavar="S", help="seed of the rounds measured")
+    bench.set_defaults(run=_bench)
+
+    add_vision_commands(commands, _examples)
+    return parser
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line, with ``overrides``: the --set given before the command, then after it;
+    and ``argv``, as given, for the provenance of what the command writes."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser().parse_args(argv)
+    args.overrides = [*args.overrides, *vars(args).pop(OVERRIDES_AFTER, [])]
+    args.argv = argv
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    # SIGTERM ends the program through the normal exit path, so that files being written
+    # (knowledge bases, results) are cleaned up rather than left half-written. Neither it nor
+    # Ctrl-C may strike inside a physics callback, where the exception would be lost.
+    signal.signal(signal.SIGTERM, lambda signum, frame: raise_when_safe(SystemExit(128 + signum)))
+    signal.signal(signal.SIGINT, lambda signum, frame: raise_when_safe(KeyboardInterrupt()))
+    try:
+        args = parse_args(argv)
+        code = args.run(args)
+        raise_held()  # a signal that came while pymunk was cleaning up after the last round
+        return code
+    except InputError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except Exception as err:  # noqa: BLE001 - the promise is: no traceback reaches a user
+        print(f"internal error: {type(err).__name__}: {err}", file=sys.stderr)
+        return 1

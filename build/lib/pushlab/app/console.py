@@ -1,0 +1,280 @@
+"""The lab console: a viser server on a running lab (`pushlab serve`).
+
+Threads: the runner owns the lab and steps it; viser's own threads run the browsers'
+callbacks, which only queue commands; the publisher here draws the latest snapshot into the
+scene (batched in ``server.atomic()``, at most ``SCENE_HZ`` times a second, less with many browsers)
+and the views (at most ``VIEWS_HZ``), and hands replies to the browsers. A slow or stalled browser therefore
+costs the simulation nothing but the drawing, which does not depend on the simulation's speed.
+
+The server answers only this console's own pages (``origin_guard``: other sites' pages and
+rebound host names get 403), and what a browser sends is handled on viser's event loop
+(``panel``, ``_on_click``): one browser's flood does not queue up ahead of another's commands.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import io
+import math
+import socket
+import threading
+import time
+
+import numpy as np
+import viser
+from viser import _messages
+
+from pushlab.app.access import Access
+from pushlab.app.origin_guard import Guard, guarded
+from pushlab.app.panel import ControlPanel
+from pushlab.app.runner import LabRunner
+from pushlab.app.scene import SCALE, LabScene, floor_point
+from pushlab.app.views import LearningViews
+
+SCENE_HZ = 30.0
+# viser encodes every message once per browser: the scene's rate falls as browsers join, so that
+# scene updates times browsers stay within this budget per second (ten browsers: 8 Hz).
+SCENE_BUDGET = 80.0
+MIN_SCENE_HZ = 5.0
+VIEWS_HZ = 4.0
+CAMERA_FOV = 0.9  # rad, vertical
+TYPICAL_WINDOW = (1400, 850)  # px
+PANEL_WIDTH = 420  # px: the control panel floats over the right of the view
+MARGIN = 1.06  # the arena and a margin fill the free part of the view
+
+
+def top_down_view(arena: tuple[float, float], width_px: int, height_px: int) -> tuple[tuple, tuple]:
+    """(look_at, position) of a camera looking straight down at the floor, with the arena and
+    the label under it filling the part of a width x height window left of the panel."""
+    w, h = arena
+    free = width_px - PANEL_WIDTH if width_px > 2 * PANEL_WIDTH else width_px
+    px_per_unit = min(free / (MARGIN * w), height_px / (MARGIN * h + 40))
+    view_w, view_h = width_px / px_per_unit, height_px / px_per_unit  # world units the window shows
+    centre_x = w / 2 - free / (2 * px_per_unit) + view_w / 2
+    centre_y = h / 2 - 15  # room for the label under the arena
+    distance = view_h * SCALE / 2 / math.tan(CAMERA_FOV / 2)
+    return (centre_x * SCALE, centre_y * SCALE, 0.0), (centre_x * SCALE, centre_y * SCALE, distance)
+
+
+def _same_pose(a, b) -> bool:
+    return all(np.allclose(x, y, atol=1e-3) for x, y in zip(a, b))
+
+
+class PortTaken(OSError):
+    pass
+
+
+def _check_free(host: str, port: int) -> None:
+    """``PortTaken`` unless (host, port) can be bound now (viser would silently take the next port)."""
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server will: TIME_WAIT is no obstacle
+        try:
+            probe.bind((host, port))
+        except OSError as error:
+            if error.errno == errno.EADDRINUSE:
+                raise PortTaken(f"port {port} on {host} is taken (is another console running? choose one with --port)") from None
+            raise OSError(f"cannot listen on {host}:{port}: {error.strerror}") from None
+
+
+class Console:
+    def __init__(
+        self, runner: LabRunner, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
+        allow_hosts: tuple[str, ...] = (), allow_origins: tuple[str, ...] = (),
+    ):  # fmt: skip
+        """``allow_hosts``, ``allow_origins``: more names browsers may reach the console by, and
+        more origins whose pages may use it (``origin_guard``)."""
+        self.runner = runner
+        self.host = host
+        self.access = Access(token)
+        self.guard = Guard(host, allow_hosts, allow_origins)
+        if port != 0:
+            _check_free(host, port)
+        with guarded(self.guard), contextlib.redirect_stdout(io.StringIO()):  # viser prints its own banner; we print ours
+            self.server = viser.ViserServer(host=host, port=port, label="PushLab", verbose=False)
+        if port != 0 and self.server.get_port() != port:  # taken in between: viser moved to the next port
+            self.stop_server()
+            raise PortTaken(f"port {port} on {host} is taken (is another console running? choose one with --port)")
+        self.port = self.server.get_port()
+        self._block_share_url()
+        self.server.gui.configure_theme(show_share_button=False, control_width="large", brand_color=(40, 90, 220))
+        self.server.scene.set_up_direction("+y")
+        self._fitted: dict[int, tuple] = {}
+        self._fits: dict[int, object] = {}
+        self._place_camera(runner.snapshot().arena)
+        self.scene = LabScene(self.server)
+        self.views = LearningViews(self.server)
+        self.panels: dict[int, ControlPanel] = {}
+        self._panels_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.server.on_client_connect(self._connect)
+        self.server.on_client_disconnect(self._disconnect)
+        self.server.scene.on_click()(self._on_click)
+        self.server.scene.on_click(modifier="shift")(self._on_shift_click)
+
+    @property
+    def url(self) -> str:
+        host = f"[{self.host}]" if ":" in self.host else self.host  # an IPv6 address
+        return f"http://{host}:{self.port}"
+
+    def _block_share_url(self) -> None:
+        """Viewers cannot open the console to the internet: the share-URL request is dropped."""
+        handlers = self.server._websock_server._incoming_handlers
+        handlers.pop(_messages.ShareUrlRequest, None)
+        handlers.pop(_messages.ShareUrlDisconnect, None)
+
+    def _place_camera(self, arena: tuple[float, float]) -> None:
+        """The initial camera, for a typical window; each browser's is fitted to its own window
+        (``_fit_camera``)."""
+        camera = self.server.initial_camera
+        camera.fov = CAMERA_FOV
+        look_at, position = top_down_view(arena, *TYPICAL_WINDOW)
+        camera.position, camera.look_at = position, look_at
+        camera.up = (0.0, 1.0, 0.0)
+        self._initial_pose = (position, look_at)
+        self._arena = arena
+
+    def _fit_camera(self, client: viser.ClientHandle) -> None:
+        """Keep the browser's camera fitted to its window while the user has not moved it: at
+        its first report, whenever it is back at the initial pose (the browser's start-up and
+        its "reset view" put it there) and when the arena changes. A camera the user moved
+        is left alone."""
+
+        def fit(camera) -> None:
+            with self._unreadable(client.client_id, "a camera report"):
+                refit(camera)
+
+        def refit(camera) -> None:
+            if camera.image_width <= 0 or camera.image_height <= 0:
+                return
+            look_at, position = top_down_view(self._arena, camera.image_width, camera.image_height)
+            now = (camera.position, camera.look_at)
+            if _same_pose(now, (position, look_at)):
+                return
+            ours = self._fitted.get(client.client_id)
+            if ours is not None and not _same_pose(now, ours) and not _same_pose(now, self._initial_pose):
+                return
+            self._fitted[client.client_id] = (position, look_at)
+            with client.atomic():
+                camera.fov = CAMERA_FOV
+                camera.up_direction = (0.0, 1.0, 0.0)
+                camera.position = position  # first: moving the camera moves its look-at point too
+                camera.look_at = look_at
+
+        self._fits[client.client_id] = fit
+        client.camera.on_update(fit)
+        fit(client.camera)  # the browser may have reported its size before it counted as connected
+
+    def _arena_changed(self, arena: tuple[float, float]) -> None:
+        self._place_camera(arena)
+        for client_id, fit in list(self._fits.items()):
+            client = self.server.get_clients().get(client_id)
+            if client is not None:
+                fit(client.camera)
+
+    # -- browsers ------------------------------------------------------------------------------
+
+    def _connect(self, client: viser.ClientHandle) -> None:
+        snap = self.runner.snapshot()
+        panel = ControlPanel(
+            client, submit=self.runner.submit, access=self.access, scenarios=self.runner.scenarios, snapshot=snap,
+            max_obstacle_size=self.runner.config.physics.max_obstacle_size, address=self._address(client),
+        )  # fmt: skip
+        with self._panels_lock:
+            self.panels[client.client_id] = panel
+        self._fit_camera(client)
+
+    def _disconnect(self, client: viser.ClientHandle) -> None:
+        with self._panels_lock:
+            self.panels.pop(client.client_id, None)
+        self._fits.pop(client.client_id, None)
+        self._fitted.pop(client.client_id, None)
+        self.access.forget(client.client_id)
+
+    def _address(self, client: viser.ClientHandle) -> str | None:
+        """The browser's IP address, from viser's record of its connection (None if it is gone already)."""
+        connection = self.server._websock_server._live_connections.get(client.client_id)
+        address = getattr(connection, "remote_address", None)
+        return address[0] if address else None
+
+    # Coroutine functions: viser runs them at once on its event loop, not behind other browsers'
+    # callbacks in its thread pool.
+    async def _on_click(self, event) -> None:
+        self._click(event, shift=False)
+
+    async def _on_shift_click(self, event) -> None:
+        self._click(event, shift=True)
+
+    def _click(self, event, *, shift: bool) -> None:
+        with self._panels_lock:
+            panel = self.panels.get(event.client_id)
+        point = None
+        with self._unreadable(event.client_id, "a click"):
+            point = floor_point(event.ray_origin, event.ray_direction)
+        if panel is not None and point is not None:
+            panel.click(self.runner.snapshot(), *point, shift)
+
+    @contextlib.contextmanager
+    def _unreadable(self, client_id: int, what: str):
+        """Something a browser sent that the console cannot read (a client sending garbage) costs
+        one log line, not a traceback."""
+        try:
+            yield
+        except (TypeError, ValueError, IndexError) as error:
+            self.guard.log(f"browser {client_id}: {what} the console cannot read ({type(error).__name__})")
+
+    # -- publishing -------------------------------------------------------------------------------
+
+    def start(self) -> None:
+        self.runner.start()
+        self._thread = threading.Thread(target=self._publish_loop, name="pushlab-publisher", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        self.runner.stop()
+        self.stop_server()
+
+    def stop_server(self) -> None:
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.server.stop()
+
+    def _publish_loop(self) -> None:
+        scene_version = views_version = -1
+        views_at = 0.0
+        while not self._stop.is_set():
+            started = time.perf_counter()
+            snap = self.runner.snapshot()
+            if snap.arena != self._arena:
+                self._arena_changed(snap.arena)
+            if snap.version != scene_version:
+                with self.server.atomic():
+                    self.scene.update(snap)
+                scene_version = snap.version
+            if snap.version != views_version and started - views_at >= 1.0 / VIEWS_HZ:
+                with self.server.atomic():
+                    self.scene.update_slow(snap)
+                self.views.update(snap)
+                with self._panels_lock:
+                    panels = list(self.panels.values())
+                for panel in panels:
+                    panel.sync(snap)
+                views_version, views_at = snap.version, started
+            self._send_replies()
+            self._stop.wait(max(0.0, 1.0 / self.scene_hz() - (time.perf_counter() - started)))
+
+    def scene_hz(self) -> float:
+        with self._panels_lock:
+            browsers = len(self.panels)
+        return max(MIN_SCENE_HZ, min(SCENE_HZ, SCENE_BUDGET / max(1, browsers)))
+
+    def _send_replies(self) -> None:
+        while self.runner.replies:
+            reply = self.runner.replies.popleft()
+            with self._panels_lock:
+                panel = self.panels.get(reply.client)
+            if panel is not None:
+                panel.notify("Done" if reply.ok else "Refused", reply.text, ok=reply.ok)

@@ -1,0 +1,95 @@
+"""Small images of the learning state for the console: Q tables, visited states, GA fitness.
+
+Drawn with NumPy and OpenCV (a few hundred microseconds each), so the views can follow a
+running lab. Cells that cannot be chosen (Q = -inf) are dark grey; chosen cells are framed.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from matplotlib import colormaps
+
+LUT = (colormaps["viridis"](np.linspace(0.0, 1.0, 256))[:, :3] * 255).astype(np.uint8)
+NO_VALUE = np.array([60, 60, 60], np.uint8)
+MARK = (255, 40, 40)
+BACKGROUND = 255
+
+
+def colour(values: np.ndarray) -> np.ndarray:
+    """Values (any shape) as RGB through the colour map, scaled over their finite range."""
+    values = np.asarray(values, dtype=float)
+    finite = np.isfinite(values)
+    out = np.empty(values.shape + (3,), np.uint8)
+    out[...] = NO_VALUE
+    if finite.any():
+        low, high = values[finite].min(), values[finite].max()
+        scaled = np.zeros(values.shape) if high <= low else (values - low) / (high - low)
+        out[finite] = LUT[np.clip((scaled[finite] * 255).astype(int), 0, 255)]
+    return out
+
+
+def _cells(rgb: np.ndarray, cell: int) -> np.ndarray:
+    return np.repeat(np.repeat(rgb, cell, axis=0), cell, axis=1)
+
+
+def _frame(image: np.ndarray, row: int, col: int, cell: int, top: int = 0) -> None:
+    y, x = top + row * cell, col * cell
+    cv2.rectangle(image, (x, y), (x + cell - 1, y + cell - 1), MARK, 2)
+
+
+def _caption(image: np.ndarray, text: str, y: int) -> None:
+    cv2.putText(image, text, (2, y), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (20, 20, 20), 1, cv2.LINE_AA)
+
+
+def q_image(values: np.ndarray, chosen: tuple[int, ...], probabilities: np.ndarray, *, cell: int = 10) -> np.ndarray:
+    """A robot's Q values in the current state and the Boltzmann distribution it drew from.
+
+    1-D values: one row of cells (its actions) above one of probabilities (white = 0, black =
+    1). 2-D values: rows are the first robot's action, columns this robot's; the probability
+    row below is the distribution given the first robot's choice.
+    """
+    grid = values if values.ndim == 2 else values[None, :]
+    n_rows, n_cols = grid.shape
+    gap, caption = 4, 14
+    q_px = _cells(colour(grid), cell)
+    p = np.clip(np.asarray(probabilities, dtype=float), 0.0, 1.0)
+    p_row = (255 - (p[None, :] * 255)).astype(np.uint8)
+    p_px = _cells(np.repeat(p_row[..., None], 3, axis=2), cell)
+    height = n_rows * cell + gap + cell + caption
+    image = np.full((height, n_cols * cell, 3), BACKGROUND, np.uint8)
+    image[: n_rows * cell] = q_px
+    image[n_rows * cell + gap : n_rows * cell + gap + cell] = p_px
+    if chosen:
+        row, col = (0, chosen[0]) if values.ndim == 1 else chosen
+        _frame(image, row, col, cell)
+        _frame(image, 0, col, cell, top=n_rows * cell + gap)
+    finite = values[np.isfinite(values)]
+    span = f"Q {finite.min():+.1f} .. {finite.max():+.1f}" if finite.size else "Q: not visited"
+    _caption(image, f"{span}; below: P(a)", height - 3)
+    return image
+
+
+def visited_image(grid: np.ndarray, current: tuple[int, int] | None, *, cell: int = 14) -> np.ndarray:
+    """Distinct visited states by goal bin (rows) and number of occupied sectors (columns),
+    on a log scale; the current state's cell is framed."""
+    counts = np.log1p(grid.astype(float))
+    counts[grid == 0] = -np.inf
+    image = _cells(colour(counts), cell)
+    if current is not None:
+        _frame(image, current[0], current[1], cell)
+    return image
+
+
+def ga_image(history: np.ndarray, winner: int, *, cell: int = 24) -> np.ndarray:
+    """Fitness of each individual (columns; 0 is the sweep individual) per generation (rows,
+    first at the top), on one scale for the whole search; the winner is framed in the last
+    generation and the sweep column is marked with a bar above."""
+    history = np.asarray(history, dtype=float)
+    marker = 4
+    body = _cells(colour(history), cell)
+    image = np.full((body.shape[0] + marker, body.shape[1], 3), BACKGROUND, np.uint8)
+    image[marker:] = body
+    image[:marker, :cell] = MARK
+    _frame(image, history.shape[0] - 1, winner, cell, top=marker)
+    return image

@@ -1,0 +1,245 @@
+"""One browser's control panel: run controls, live parameters, knowledge base, obstacle tool.
+
+Each browser gets its own panel, so a watcher's panel can be locked while an operator's is
+not. Callbacks only turn what the browser sent into a checked command and queue it; a
+value the console refuses, or a browser without operator rights, gets a notification and
+changes nothing. ``sync`` shows the lab's settings when another operator changed them.
+
+What a browser sends costs the console next to nothing, however much it sends: the callbacks
+run at once on viser's event loop (never queued in viser's thread pool, where one browser's
+flood would hold up everyone's commands), a refusal is a check and, now and then, a
+notification (at most NOTICE_BURST at once, NOTICES_PER_S after that), and each browser's
+commands reach the lab at most COMMANDS_PER_S a second (in bursts of COMMAND_BURST).
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable
+
+import viser
+
+from pushlab.app import commands as cmd
+from pushlab.app.access import Access, TokenRefused
+from pushlab.app.obstacle_tool import TOOL_MODES, ObstacleTool
+from pushlab.app.rate import Rate
+from pushlab.app.snapshot import Snapshot
+from pushlab.core.qlearning import ALGORITHMS
+
+FASTEST = "as fast as possible"
+COMMANDS_PER_S = 30.0  # per browser: more than a hand on a slider sends
+COMMAND_BURST = 60
+NOTICES_PER_S = 0.5  # refusals shown to a browser that keeps provoking them
+NOTICE_BURST = 3
+
+
+def _from_browser(react: Callable[[object], None]):
+    """``react`` as a viser callback: a coroutine function, which viser runs at once on its event
+    loop (a plain function waits in its thread pool, behind every other browser's callbacks), and
+    only for what a browser sent (``sync`` setting a value calls the callbacks too, and is no
+    command). ``react`` checks and queues: it never waits."""
+
+    async def callback(event) -> None:
+        if event.client is not None:
+            react(event)
+
+    return callback
+
+
+class ControlPanel:
+    def __init__(
+        self,
+        client: viser.ClientHandle,
+        *,
+        submit: Callable[[cmd.Command], None],
+        access: Access,
+        scenarios: tuple[str, ...],
+        snapshot: Snapshot,
+        max_obstacle_size: float,
+        knowledge_name: str = "knowledge.npz",
+        address: str | None = None,
+    ):
+        """``address``: the browser's IP address (wrong tokens are counted per address too)."""
+        self.client = client
+        self.id = client.client_id
+        self.address = address
+        self.submit = submit
+        self.access = access
+        self.scenarios = scenarios
+        self.tool = ObstacleTool()
+        self._shown: dict[str, object] = {}
+        self._commands = Rate(COMMANDS_PER_S, COMMAND_BURST)
+        self._notices = Rate(NOTICES_PER_S, NOTICE_BURST)
+        gui = client.gui
+        if access.token is not None:
+            with gui.add_folder("Operator", order=0):
+                self.token = gui.add_text("token", "", hint="the operator token printed when the console started")
+                self.unlock = gui.add_button("Unlock controls")
+                self.unlock.on_click(self._unlock)
+                self.who = gui.add_markdown("Watching: enter the operator token to control the run.")
+        with gui.add_folder("Run", order=1):
+            self.run_buttons = gui.add_button_group("", ("Run", "Pause", "Step", "Reset round"))
+            self.run_buttons.on_click(_from_browser(lambda e: self._on_run_button(e.target.value)))
+            self.fastest = gui.add_checkbox(FASTEST, snapshot.steps_per_s is None)
+            self.speed = gui.add_slider("steps/s", min=1, max=200, step=1, initial_value=snapshot.steps_per_s or 10)
+            self.fastest.on_update(_from_browser(lambda _: self._send_speed()))
+            self.speed.on_update(_from_browser(lambda _: self._send_speed()))
+            self.mode = gui.add_dropdown("mode", cmd.MODES, initial_value=snapshot.mode)
+            self.mode.on_update(_from_browser(lambda _: self._send(lambda: cmd.SetMode(self.id, self.mode.value))))
+            self.algorithm = gui.add_dropdown("algorithm", ALGORITHMS, initial_value=snapshot.algorithm)
+            self.algorithm.on_update(_from_browser(lambda _: self._send(lambda: cmd.SetAlgorithm(self.id, self.algorithm.value))))
+            self.scenario = gui.add_dropdown("scenario", scenarios, initial_value=snapshot.scenario)
+            self.scenario.on_update(
+                _from_browser(lambda _: self._send(lambda: cmd.SetScenario(self.id, self.scenario.value, self.scenarios)))
+            )
+            self.seed = gui.add_number("seed", snapshot.seed, min=0, max=cmd.MAX_SEED, step=1)
+            self.apply_seed = gui.add_button("Restart with this seed")
+            self.apply_seed.on_click(_from_browser(lambda _: self._send(lambda: cmd.SetSeed(self.id, self.seed.value))))
+        with gui.add_folder("Parameters", order=2, expand_by_default=False):
+            self.rl_probability = gui.add_slider("P(RL wins)", min=0, max=1, step=0.05, initial_value=snapshot.rl_probability)
+            self.epsilon = gui.add_slider("epsilon (learning rate)", min=0.05, max=1, step=0.05, initial_value=snapshot.epsilon)
+            self.mu = gui.add_slider("mu (discount)", min=0, max=0.99, step=0.01, initial_value=snapshot.mu)
+            self.tau = gui.add_number("tau (temperature)", round(snapshot.tau, 3), min=0.001, max=100, step=0.001)
+            for name in ("rl_probability", "epsilon", "mu", "tau"):
+                handle = getattr(self, name)
+                handle.on_update(_from_browser(lambda _, name=name, handle=handle: self._send_parameter(name, handle.value)))
+        with gui.add_folder("Knowledge base", order=3, expand_by_default=False):
+            self.kb_name = gui.add_text("file", knowledge_name, hint="a file name in the console's knowledge folder")
+            self.kb_buttons = gui.add_button_group("", ("Save", "Load"))
+            self.kb_buttons.on_click(_from_browser(lambda e: self._on_kb_button(e.target.value)))
+        with gui.add_folder("Obstacles", order=4):
+            gui.add_markdown("Click the floor to drop an obstacle (shift-click: a fixed post); click one to remove it.")
+            self.tool_mode = gui.add_dropdown("click does", TOOL_MODES, initial_value=self.tool.mode)
+            self.tool_mode.on_update(_from_browser(lambda _: setattr(self.tool, "mode", self.tool_mode.value)))
+            self.fixed_kind = gui.add_checkbox("fixed post (else removable block)", False)
+            self.fixed_kind.on_update(_from_browser(lambda _: setattr(self.tool, "fixed", bool(self.fixed_kind.value))))
+            self.size = gui.add_number("size (post radius / block side)", self.tool.size, min=4, max=max_obstacle_size, step=1)
+            self.size.on_update(_from_browser(lambda _: self._set_size()))
+            self.random_blocks = gui.add_checkbox("random removable blocks", snapshot.random_blocks)
+            self.random_blocks.on_update(
+                _from_browser(lambda _: self._send(lambda: cmd.SetRandomBlocks(self.id, self.random_blocks.value)))
+            )
+        self.inputs = [
+            self.run_buttons, self.fastest, self.speed, self.mode, self.algorithm, self.scenario, self.seed, self.apply_seed,
+            self.rl_probability, self.epsilon, self.mu, self.tau, self.kb_name, self.kb_buttons,
+            self.tool_mode, self.fixed_kind, self.size, self.random_blocks,
+        ]  # fmt: skip
+        self._lock_inputs(not access.may_operate(self.id))
+        self.sync(snapshot)
+
+    # -- operator rights ---------------------------------------------------------------------------
+
+    async def _unlock(self, _event) -> None:
+        """Check the token after the wait ``Access`` asks for (asleep on viser's event loop:
+        other browsers go on meanwhile)."""
+        token = self.token.value
+        try:
+            wait = self.access.begin_check(self.id, self.address)
+        except TokenRefused as refusal:
+            self._refuse("Controls stay locked", str(refusal))
+            return
+        await asyncio.sleep(wait)
+        if self.access.grant(self.id, token, self.address):
+            self._lock_inputs(False)
+            self.who.content = "Operating: you control the run and the obstacles."
+            self.token.value = ""
+            self.notify("Controls unlocked", "You can now control the run.", ok=True)
+        else:
+            self.notify("Wrong token", "The controls stay locked; each wrong token makes the next check wait longer.", ok=False)
+
+    def _lock_inputs(self, locked: bool) -> None:
+        for handle in self.inputs:
+            if isinstance(handle, viser.GuiButtonGroupHandle):
+                handle.visible = not locked  # button groups cannot be disabled: a watcher does not see them
+            else:
+                handle.disabled = locked
+
+    def allowed(self) -> bool:
+        """May this browser send a command now: it operates, and it is within its rate."""
+        if not self.access.may_operate(self.id):
+            self._refuse("Watching only", "Enter the operator token to control the run.")
+            return False
+        if not self._commands.allow():
+            self._shown.clear()  # the next sync shows the lab's values over those dropped
+            self._refuse("Too fast", f"At most {COMMANDS_PER_S:g} commands a second: some were dropped.")
+            return False
+        return True
+
+    def _refuse(self, title: str, body: str) -> None:
+        """Tell the browser what was refused, unless it has been told often enough lately."""
+        if self._notices.allow():
+            self.notify(title, body, ok=False)
+
+    # -- sending commands ---------------------------------------------------------------------------
+
+    def _send(self, make: Callable[[], cmd.Command]) -> None:
+        if not self.allowed():
+            return
+        try:
+            command = make()
+        except cmd.BadCommand as error:
+            self._refuse("Refused", str(error))
+            return
+        self.submit(command)
+
+    def _on_run_button(self, which: str) -> None:
+        kinds = {"Run": cmd.Run, "Pause": cmd.Pause, "Step": cmd.SingleStep, "Reset round": cmd.ResetRound}
+        if which in kinds:
+            self._send(lambda: kinds[which](self.id))
+
+    def _send_parameter(self, name: str, value) -> None:
+        self._send(lambda: cmd.SetParameters(self.id, **{name: value}))
+
+    def _send_speed(self) -> None:
+        self._send(lambda: cmd.SetSpeed(self.id, None if self.fastest.value else self.speed.value))
+
+    def _on_kb_button(self, which: str) -> None:
+        if which == "Save":
+            self._send(lambda: cmd.SaveKnowledge(self.id, self.kb_name.value))
+        elif which == "Load":
+            self._send(lambda: cmd.LoadKnowledge(self.id, self.kb_name.value))
+
+    def _set_size(self) -> None:
+        try:
+            self.tool.size = cmd.number("size", self.size.value, 4, self.size.max)
+        except cmd.BadCommand as error:
+            self._refuse("Refused", str(error))
+
+    def click(self, snapshot: Snapshot, x: float, y: float, shift: bool) -> None:
+        if not self.allowed():
+            return
+        try:
+            command, note = self.tool.click(self.id, snapshot.obstacles, x, y, shift=shift)
+        except cmd.BadCommand as error:
+            command, note = None, None
+            self._refuse("Refused", str(error))
+        if note:
+            self.notify("Obstacles", note, ok=True)
+        if command is not None:
+            self.submit(command)
+
+    def notify(self, title: str, body: str, *, ok: bool) -> None:
+        self.client.add_notification(title, body, auto_close_seconds=4.0 if ok else 8.0, color="green" if ok else "red")
+
+    # -- showing the lab's settings --------------------------------------------------------------------
+
+    def sync(self, snap: Snapshot) -> None:
+        """Show settings another operator (or a loaded knowledge base) changed; a value this
+        browser is editing is left alone until the lab's value changes."""
+        shown = {
+            "fastest": snap.steps_per_s is None,
+            "speed": snap.steps_per_s,
+            "mode": snap.mode,
+            "algorithm": snap.algorithm,
+            "scenario": snap.scenario,
+            "seed": snap.seed,
+            "rl_probability": snap.rl_probability,
+            "epsilon": snap.epsilon,
+            "mu": snap.mu,
+            "random_blocks": snap.random_blocks,
+        }
+        for name, value in shown.items():
+            if self._shown.get(name, object()) != value:
+                self._shown[name] = value
+                if value is not None:
+                    getattr(self, name).value = value

@@ -1,0 +1,254 @@
+"""`report.md`: an experiment's results as tables, beside the paper's numbers, with its figures.
+
+``results`` is the dict written to results.json: the run's settings, per algorithm and phase
+a summary of steps per round and diagnostics, the two ratios the paper's claims rest on, and
+the same for each ablation. Any value may be null (one seed gives no interval, a missing
+phase gives no ratio): it prints as "n/a". A ratio is never shown without its 95 % interval,
+and with fewer than ``CONCLUSIVE_SEEDS`` seeds the report says the comparison is not conclusive.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from pushlab.robots.experiment import ABLATIONS, PHASES
+
+MISSING = "n/a"
+CONCLUSIVE_SEEDS = 3  # fewer seeds give intervals too wide (or none) to set a ratio against the paper's
+FIGURE_CAPTIONS = {
+    "fig9_steps_density.png": "Steps per round, untrained vs trained (Fig. 9)",
+    "fig10_reward_per_round.png": "Average reward per step during training (Fig. 10)",
+    "fig11_steps_density_seq_vs_single.png": "Trained steps per round, sequential vs single (Fig. 11)",
+    "learning_curve.png": "Learning curve: steps per round during training",
+    "ablation_trained_steps.png": "Trained steps per round, the default protocol beside its ablations",
+}
+PAPER_RATIOS = {  # name in results.json -> how the report names it, the paper's value
+    "trained_over_untrained": ("trained / untrained", "about 1/3 = 0.33"),
+    "single_over_sequential": ("single / sequential", "about 2.1"),
+}
+# The diagnostics table: key in results.json, column heading, how a value prints, what it means.
+DIAGNOSTICS = (
+    ("same_spot_picks_per_100_steps", "same-spot picks / 100 steps", "{:.1f}",
+     "decision steps in which two robots picked the same contact spot, per 100 steps"),
+    ("blocked_robot_periods_per_100_steps", "blocked robot-periods / 100 steps", "{:.1f}",
+     "robot-periods in which a robot pushed nothing because another held its spot, per 100 steps"),
+    ("ga_share", "GA share", "{:.1%}", "share of the steps whose pushes the GA chose (the rest: RL's)"),
+    ("still_share", "still share", "{:.1%}", "share of the steps in which the box did not move (net force below friction)"),
+    ("mean_tau", "mean tau", "{:.3f}", "mean Boltzmann temperature over the steps (high: near-random choices, low: greedy)"),
+    ("coverage", "coverage", "{:.1%}",
+     "per robot table, the share of the feasible Q entries of the visited states that learning has ever updated "
+     "(a loaded knowledge base's non-zero entries count as updated); mean over the rounds"),
+    ("coverage_last", "coverage, last round", "{:.1%}",
+     "the same at each seed's last round, mean over seeds (for training: what the saved knowledge base covers)"),
+)  # fmt: skip
+
+
+def report_markdown(results: dict, figures: list[str]) -> bytes:
+    """``report.md`` from ``results``, embedding ``figures`` (file names beside it)."""
+    algorithms = results.get("algorithms", {})
+    sections = [
+        _header(results),
+        _phase_table("## Steps per round", algorithms),
+        _diagnostics_table("## What the robots did", algorithms) + "\n\n" + _diagnostics_legend(),
+        _paper_table(results),
+    ]
+    sections += [_ablation_section(name, ablation, results) for name, ablation in (results.get("ablations") or {}).items()]
+    if figures:
+        sections.append(_figure_links(figures))
+    return ("\n\n".join(sections) + "\n").encode("utf-8")
+
+
+def _header(results: dict) -> str:
+    rounds = results.get("rounds", {})
+    lines = [
+        f"# PushLab experiment report: {results.get('scenario', MISSING)}",
+        "",
+        f"- Scenario: {results.get('scenario', MISSING)}",
+        f"- Seeds: {', '.join(str(seed) for seed in results.get('seeds', [])) or MISSING}",
+        f"- Scale: {_number(results.get('scale'), '{:g}')}",
+        "- Rounds per seed: " + ", ".join(f"{_number(rounds.get(phase), '{:.0f}')} {phase}" for phase in PHASES),
+        f"- Config overrides: {', '.join(f'`{o}`' for o in results.get('overrides') or []) or 'none'}",
+        f"- Temperature when a knowledge base is loaded: {results.get('tau_on_load', MISSING)}",
+        f"- Ablations: {', '.join(results.get('ablations') or {}) or 'none'}",
+        f"- Elapsed: {_duration(results.get('elapsed_s'))}",
+    ]
+    if results.get("complete") is False:
+        lines += ["", "> **Interrupted:** the experiment did not finish; the numbers below cover only the rounds that ran."]
+    return "\n".join(lines)
+
+
+def _phase_table(heading: str, algorithms: dict) -> str:
+    lines = [
+        heading,
+        "",
+        "| algorithm | phase | rounds | steps mean | median | std | 95 % CI of mean | success rate |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for algorithm, phase, summary in _phases(algorithms):
+        steps = summary.get("steps", {})
+        cells = [
+            algorithm,
+            phase,
+            _number(summary.get("rounds"), "{:.0f}"),
+            _steps(steps.get("mean")),
+            _steps(steps.get("median")),
+            _steps(steps.get("std")),
+            _interval(steps.get("ci95"), _steps),
+            _number(summary.get("success_rate"), "{:.1%}"),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _diagnostics_table(heading: str, algorithms: dict) -> str:
+    """What the robots did in each phase, pooled over its rounds and seeds."""
+    lines = [
+        heading,
+        "",
+        "| algorithm | phase | " + " | ".join(column for _, column, _, _ in DIAGNOSTICS) + " |",
+        "|---|---|" + "---:|" * len(DIAGNOSTICS),
+    ]
+    for algorithm, phase, summary in _phases(algorithms):
+        diagnostics = summary.get("diagnostics") or {}
+        cells = [algorithm, phase, *(_diagnostic(diagnostics.get(key), pattern) for key, _, pattern, _ in DIAGNOSTICS)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _diagnostics_legend() -> str:
+    """What each column of the diagnostics tables means, one line each."""
+    lines = [f"- *{column}*: {meaning}." for _, column, _, meaning in DIAGNOSTICS]
+    return "\n".join([*lines, "- Coverage lists one share per robot table, separated by /."])
+
+
+def _phases(algorithms: dict):
+    """(algorithm, phase, summary) of every phase present, phases in protocol order."""
+    for algorithm, phases in algorithms.items():
+        for phase in PHASES:
+            if phase in phases:
+                yield algorithm, phase, phases[phase]
+
+
+def _diagnostic(value, pattern: str) -> str:
+    """One figure, or one per table joined by /."""
+    if isinstance(value, list):
+        return " / ".join(_number(v, pattern) for v in value)
+    return _number(value, pattern)
+
+
+def _paper_table(results: dict) -> str:
+    def mean_steps(algorithm: str, phase: str) -> str:
+        steps = _lookup(results, "algorithms", algorithm, phase, "steps") or {}
+        return _with_interval(steps.get("mean"), steps.get("ci95"), _steps)
+
+    def ratio(name: str) -> tuple[str, str, str]:
+        what, paper = PAPER_RATIOS[name]
+        return what, paper, _ratio_with_interval(_lookup(results, "ratios", name))
+
+    rows = [
+        ("Fig. 9 untrained mean steps", "about 1500", mean_steps("sequential", "untrained")),
+        ("Fig. 9 trained mean steps", "about 500", mean_steps("sequential", "trained")),
+        ratio("trained_over_untrained"),
+        ("Fig. 11 sequential trained mean steps", "about 500", mean_steps("sequential", "trained")),
+        ("Fig. 11 single trained mean steps", "about 1050", mean_steps("single", "trained")),
+        ratio("single_over_sequential"),
+    ]
+    lines = ["## Beside the paper", "", "| what | paper | ours |", "|---|---:|---:|"]
+    lines += [f"| {what} | {paper} | {ours} |" for what, paper, ours in rows]
+    lines += [
+        "",
+        "Absolute step counts depend on the push period and the force scale of the simulation, "
+        "so they need not match the paper's; the ratios are what this experiment reproduces.",
+        *_inconclusive(results.get("ratios")),
+    ]
+    return "\n".join(lines)
+
+
+def _ablation_section(name: str, ablation: dict, results: dict) -> str:
+    """An ablation's ratios beside the default's and the paper's, then its own tables."""
+    change = ABLATIONS[name].__doc__ if name in ABLATIONS else ""
+    lines = [
+        f"## Ablation: {name}",
+        "",
+        f"{change} Same scenario, seeds and protocol as above; its files are under `{name}/`, "
+        "its diagnostics columns read as above.",
+        "",
+        f"| ratio | paper | default | {name} |",
+        "|---|---:|---:|---:|",
+    ]
+    lines += [
+        f"| {what} | {paper} | {_ratio_with_interval(_lookup(results, 'ratios', key))} | {_ratio_with_interval(_lookup(ablation, 'ratios', key))} |"
+        for key, (what, paper) in PAPER_RATIOS.items()
+    ]
+    lines += _inconclusive(ablation.get("ratios"))
+    algorithms = ablation.get("algorithms", {})
+    return "\n".join(
+        [*lines, "", _phase_table(f"### Steps per round ({name})", algorithms), "", _diagnostics_table(f"### What the robots did ({name})", algorithms)]
+    )
+
+
+def _ratio_with_interval(found: dict | None) -> str:
+    """A ratio with its 95 % interval; without an interval (one seed) the ratio is not shown,
+    since a lone value beside the paper's would read as a result."""
+    if found is None or found.get("value") is None:
+        return MISSING
+    if found.get("ci95") is None:
+        return f"{MISSING} (no 95 % CI from one seed)"
+    return _with_interval(found["value"], found["ci95"], _ratio)
+
+
+def _inconclusive(ratios: dict | None) -> list[str]:
+    """The warning lines when the ratios rest on fewer than ``CONCLUSIVE_SEEDS`` seeds (none otherwise)."""
+    counts = [len(found.get("per_seed") or []) for found in (ratios or {}).values() if found]
+    if not counts or min(counts) >= CONCLUSIVE_SEEDS:
+        return []
+    seeds = min(counts)
+    return [
+        "",
+        f"> **Not conclusive:** the ratios rest on {seeds} seed{'s' if seeds != 1 else ''}; "
+        f"at least {CONCLUSIVE_SEEDS} are needed before they can be compared with the paper's or with each other.",
+    ]
+
+
+def _figure_links(figures: list[str]) -> str:
+    # Names relative to the report, so that the folder can be moved or published as a whole.
+    links = [f"![{FIGURE_CAPTIONS.get(name, name.rsplit('.', 1)[0])}]({name})" for name in figures]
+    return "\n\n".join(["## Figures", *links])
+
+
+def _lookup(mapping: dict, *keys: str):
+    """``mapping[k1][k2]...``, or None where a key is missing or a value is null."""
+    for key in keys:
+        if not isinstance(mapping, dict) or mapping.get(key) is None:
+            return None
+        mapping = mapping[key]
+    return mapping
+
+
+def _number(value, pattern: str) -> str:
+    return MISSING if value is None else pattern.format(value)
+
+
+def _steps(value: float | None) -> str:
+    return _number(value, "{:.0f}")
+
+
+def _ratio(value: float | None) -> str:
+    return _number(value, "{:.2f}")
+
+
+def _interval(ci: list[float] | None, show: Callable[[float], str]) -> str:
+    return MISSING if ci is None else f"{show(ci[0])}–{show(ci[1])}"
+
+
+def _with_interval(value: float | None, ci: list[float] | None, show: Callable[[float], str]) -> str:
+    """``value`` followed by its 95 % interval when there is one."""
+    if value is None:
+        return MISSING
+    return show(value) if ci is None else f"{show(value)} (95 % CI {_interval(ci, show)})"
+
+
+def _duration(seconds: float | None) -> str:
+    if seconds is None:
+        return MISSING
+    return f"{seconds:.0f} s" + (f" ({seconds / 60:.1f} min)" if seconds >= 60 else "")

@@ -1,0 +1,476 @@
+"""The console's runner: one thread owns the lab (world, agents, learners).
+
+Browser callbacks never touch the lab: they queue commands, which the runner applies
+between steps, and they read the snapshots it publishes. Replies to the operator who asked
+(a refused drop, a saved file) go out through ``replies``.
+
+Rounds follow each other as in the experiments: in ``train`` mode each round starts from the
+tables the last one ended with (continuous learning, as `pushlab train`); in ``evaluate``
+mode each starts from the knowledge base (loaded, or the tables as they were when the mode
+was chosen), reloaded every round (as `pushlab run --kb`). Round r draws from
+``round_seed(seed, r)``: left alone, the console's rounds are `pushlab train`'s rounds.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import logging
+import math
+import queue
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pushlab.app import commands as cmd
+from pushlab.app.snapshot import GAView, MessageLine, QView, RobotState, Snapshot
+from pushlab.app.vision_loop import camera_frame
+from pushlab.core.knowledge import KnowledgeError, load_knowledge, save_knowledge
+from pushlab.core.qlearning import QLearner
+from pushlab.core.sampling import boltzmann_probabilities
+from pushlab.core.schema import ConfigError
+from pushlab.robots.rounds import Lab, WorldSource, round_seed
+from pushlab.robots.scenario import Scenario, load_scenario
+from pushlab.robots.world import Refused
+
+TRAIL_POINTS = 600
+MESSAGES_SHOWN = 14
+SNAPSHOT_INTERVAL = 1 / 30  # s: no view is refreshed more often than this
+RANDOM_BLOCK_RATE = 2.0  # per 1000 steps, when an operator turns random blocks on in a scenario without them
+
+log = logging.getLogger("pushlab.console")
+
+
+@dataclass(frozen=True)
+class Reply:
+    client: int | None
+    ok: bool
+    text: str
+
+
+class LabRunner:
+    """Runs rounds in its own thread; ``submit`` commands, read ``snapshot()``."""
+
+    def __init__(
+        self,
+        config,
+        scenario: Scenario,
+        *,
+        scenario_name: str,
+        scenarios: tuple[str, ...],
+        seed: int = 0,
+        algorithm: str | None = None,
+        knowledge: str | Path | None = None,
+        knowledge_dir: Path = Path("knowledge"),
+        world_source: WorldSource | None = None,
+    ):
+        """``knowledge``: a knowledge base to start from (the console then starts in evaluate
+        mode); ``knowledge_dir``: where operators save and load knowledge bases by name;
+        ``world_source``: where the vision agent reads the world state (default: the simulator's
+        ground truth; ``app.vision_loop.world_source`` puts the camera in the loop)."""
+        self.world_source = world_source
+        self.config = config
+        self.scenario = scenario
+        self.scenario_name = scenario_name
+        self.scenarios = scenarios
+        self.seed = seed
+        self.algorithm = algorithm or config.learning.algorithm
+        self.knowledge_dir = knowledge_dir
+        self.mode = cmd.TRAIN
+        self.knowledge: QLearner | None = None  # what evaluate mode starts every round from
+        self.running = False
+        self.steps_per_s: float | None = 10.0
+        self.replies: deque[Reply] = deque(maxlen=100)
+        self._commands: queue.Queue[cmd.Command] = queue.Queue(maxsize=1000)
+        self._pending_steps = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self._snapshot: Snapshot | None = None
+        self._version = 0
+        self._snapshot_at = 0.0
+        self._dirty = True
+        self._step_times: deque[float] = deque(maxlen=50)
+        self.round = 0
+        self.round_steps: list[int] = []
+        self.round_rewards: list[float] = []
+        self.visited: set[int] = set()
+        self._visited_grid = np.zeros((config.state.n_theta, config.state.n_sectors + 1), dtype=int)
+        self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_POINTS)
+        self._last_ga: GAView | None = None
+        self.random_blocks = scenario.dynamic.removable_rate_per_1000_steps > 0
+        if knowledge is not None:
+            self.knowledge = self._load_learner(knowledge)
+            self.mode = cmd.EVALUATE
+        self._start_round(self._next_learner(None))
+        self._publish(force=True)
+
+    # -- the thread -------------------------------------------------------------------------
+
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._loop, name="pushlab-runner", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=10)
+
+    def submit(self, command: cmd.Command) -> None:
+        """Queue a command (already checked by its constructor); never blocks a caller."""
+        try:
+            self._commands.put_nowait(command)
+        except queue.Full:
+            self.replies.append(Reply(command.client, False, "the lab is busy; try again"))
+
+    def snapshot(self) -> Snapshot:
+        with self._lock:
+            return self._snapshot
+
+    def _loop(self) -> None:
+        next_due = time.perf_counter()
+        while not self._stop.is_set():
+            stepping = self.running or self._pending_steps > 0
+            timeout = 0.05 if not stepping else max(0.0, next_due - time.perf_counter())
+            self._apply_commands(timeout)
+            stepping = self.running or self._pending_steps > 0
+            now = time.perf_counter()
+            if stepping and now >= next_due:
+                self._pending_steps = max(0, self._pending_steps - 1)
+                self.step()
+                interval = 0.0 if self.steps_per_s is None else 1.0 / self.steps_per_s
+                next_due = max(next_due + interval, now) if self.running else now
+            self._publish()
+
+    def _apply_commands(self, timeout: float) -> None:
+        try:
+            command = self._commands.get(timeout=timeout) if timeout > 0 else self._commands.get_nowait()
+        except queue.Empty:
+            return
+        while True:
+            self.apply(command)
+            try:
+                command = self._commands.get_nowait()
+            except queue.Empty:
+                return
+
+    # -- stepping -------------------------------------------------------------------------------
+
+    def step(self) -> None:
+        """One decision step of the current round; a finished round is recorded and the next begins."""
+        started = time.perf_counter()
+        lab = self.lab
+        lab.step()
+        if lab.learning.decision is not None:
+            self._visit(lab.learning.decision.observation)
+            ga = lab.learning.decision.ga
+            if ga is not None:
+                winner = int(np.argmax(ga.history[-1]))
+                self._last_ga = GAView(lab.learning.decision.step, ga.history, winner, ga.sweep)
+        self._trail.append(lab.sim.world.box_pose()[:2])
+        if lab.done:
+            records = lab.learning.records
+            self.round_steps.append(len(records))
+            self.round_rewards.append(float(sum(r.reward for r in records)))
+            self.round += 1
+            self._start_round(self._next_learner(lab.maker.learner))
+        self._step_times.append(time.perf_counter() - started)
+        self._dirty = True
+
+    def _next_learner(self, finished: QLearner | None) -> QLearner | None:
+        if self.mode == cmd.EVALUATE and self.knowledge is not None:
+            return copy.deepcopy(self.knowledge)
+        return finished
+
+    def _visit(self, observation) -> None:
+        """Count a state the first time it is seen, in the map of visited states (goal bin by
+        number of occupied sectors)."""
+        if observation.index not in self.visited:
+            self.visited.add(observation.index)
+            self._visited_grid[observation.theta_bin, bin(observation.code).count("1")] += 1
+
+    def _start_round(self, learned: QLearner | None) -> None:
+        self.lab = Lab(
+            self.config, self._live_scenario(self.scenario), round_seed(self.seed, self.round), algorithm=self.algorithm,
+            learned=learned, world_source=self.world_source,
+        )  # fmt: skip
+        self._action_names = _action_names(self.lab.maker.actions)
+        self._trail.clear()
+        self._trail.append(self.lab.sim.world.box_pose()[:2])
+        self._dirty = True
+
+    def _live_scenario(self, scenario: Scenario) -> Scenario:
+        rate = scenario.dynamic.removable_rate_per_1000_steps
+        if self.random_blocks and rate == 0:
+            rate = RANDOM_BLOCK_RATE
+        elif not self.random_blocks:
+            rate = 0.0
+        return dataclasses.replace(scenario, dynamic=dataclasses.replace(scenario.dynamic, removable_rate_per_1000_steps=rate))
+
+    def _restart(self) -> None:
+        """A new run from round 0 with empty tables (new seed, algorithm or scenario): history cleared."""
+        self.round = 0
+        self.round_steps.clear()
+        self.round_rewards.clear()
+        self.visited.clear()
+        self._visited_grid[:] = 0
+        self._last_ga = None
+        self.knowledge = None
+        self.mode = cmd.TRAIN
+        self._start_round(None)
+
+    # -- commands ----------------------------------------------------------------------------
+
+    def apply(self, command: cmd.Command) -> None:
+        """Carry out one command now (the runner's thread, or a test's). Whatever goes wrong is
+        a reply to who asked, and the run goes on: the runner's thread must outlive any command
+        (a Load of a huge file can raise MemoryError), or the simulation would end while the
+        page stays up."""
+        try:
+            text = self._apply(command)
+        except (Refused, KnowledgeError, ConfigError, OSError, ValueError) as error:
+            self.replies.append(Reply(command.client, False, str(error)))
+        except Exception as error:  # noqa: BLE001 - see above
+            failure = f"{type(command).__name__} failed ({_error_text(error)}); the run goes on"
+            log.warning("console: browser %s: %s", command.client, failure)
+            self.replies.append(Reply(command.client, False, failure))
+        else:
+            if text:
+                self.replies.append(Reply(command.client, True, text))
+        self._dirty = True
+
+    def _apply(self, c: cmd.Command) -> str | None:
+        world = self.lab.sim.world
+        if isinstance(c, cmd.Run):
+            self.running = True
+        elif isinstance(c, cmd.Pause):
+            self.running = False
+        elif isinstance(c, cmd.SingleStep):
+            self.running = False
+            self._pending_steps += 1
+        elif isinstance(c, cmd.ResetRound):
+            self._start_round(self._next_learner(self.lab.maker.learner))
+            return f"round {self.round} restarted"
+        elif isinstance(c, cmd.SetSpeed):
+            self.steps_per_s = c.steps_per_s
+        elif isinstance(c, cmd.SetMode):
+            if c.mode == cmd.EVALUATE and self.knowledge is None:
+                self.knowledge = copy.deepcopy(self.lab.maker.learner)
+            self.mode = c.mode
+            return "evaluate: every round starts from the knowledge base" if c.mode == cmd.EVALUATE else "train: learning goes on across rounds"
+        elif isinstance(c, cmd.SetAlgorithm):
+            self.algorithm = c.algorithm
+            self._restart()
+            return f"{c.algorithm}: empty tables, round 0"
+        elif isinstance(c, cmd.SetScenario):
+            self.scenario = load_scenario(c.scenario)
+            self.scenario_name = c.scenario
+            self.random_blocks = self.scenario.dynamic.removable_rate_per_1000_steps > 0
+            self._restart()
+            return f"scenario {c.scenario}: empty tables, round 0"
+        elif isinstance(c, cmd.SetSeed):
+            self.seed = c.seed
+            self._restart()
+            return f"seed {c.seed}: empty tables, round 0"
+        elif isinstance(c, cmd.SetParameters):
+            self._set_parameters(c)
+        elif isinstance(c, cmd.SaveKnowledge):
+            path = self.knowledge_dir / c.name
+            self.knowledge_dir.mkdir(parents=True, exist_ok=True)
+            save_knowledge(path, self.lab.maker.learner, self.config.state)
+            return f"saved {path}"
+        elif isinstance(c, cmd.LoadKnowledge):
+            path = self.knowledge_dir / c.name
+            if not path.is_file():
+                raise KnowledgeError(f"no knowledge base {path}")
+            self.knowledge = self._load_learner(path)
+            self.mode = cmd.EVALUATE
+            self._start_round(self._next_learner(None))
+            return f"loaded {path}; evaluate mode"
+        elif isinstance(c, cmd.AddObstacle):
+            shape = "circle" if c.kind == "fixed" else "square"
+            oid = world.add_obstacle(c.kind, shape, c.x, c.y, c.size)
+            return f"{c.kind} obstacle {oid} at ({c.x:.0f}, {c.y:.0f})"
+        elif isinstance(c, cmd.RemoveObstacle):
+            world.remove_obstacle(c.obstacle_id)
+            return f"obstacle {c.obstacle_id} removed"
+        elif isinstance(c, cmd.MoveObstacle):
+            world.move_obstacle(c.obstacle_id, c.x, c.y)
+            return f"obstacle {c.obstacle_id} moved to ({c.x:.0f}, {c.y:.0f})"
+        elif isinstance(c, cmd.SetRandomBlocks):
+            self.random_blocks = c.on
+            world.scenario = self._live_scenario(world.scenario)
+            return "random blocks " + ("on" if c.on else "off")
+        else:
+            raise ValueError(f"unknown command {type(c).__name__}")
+        return None
+
+    def _set_parameters(self, c: cmd.SetParameters) -> None:
+        learning, arbitration = self.config.learning, self.config.arbitration
+        if c.epsilon is not None or c.mu is not None:
+            learning = dataclasses.replace(
+                learning, epsilon=c.epsilon if c.epsilon is not None else learning.epsilon, mu=c.mu if c.mu is not None else learning.mu
+            )
+        if c.rl_probability is not None:
+            arbitration = dataclasses.replace(arbitration, rl_probability=c.rl_probability)
+        self.config = dataclasses.replace(self.config, learning=learning, arbitration=arbitration)
+        maker = self.lab.maker
+        maker.learner.config = learning
+        maker.arbitrator.rl_probability = arbitration.rl_probability
+        if c.tau is not None:
+            maker.learner.tau = c.tau
+
+    def _load_learner(self, path: str | Path) -> QLearner:
+        """A learner holding the knowledge base at ``path``, checked against this lab's setup."""
+        lab = Lab(self.config, self.scenario, round_seed(self.seed, self.round), algorithm=self.algorithm)
+        load_knowledge(path, lab.maker.learner, self.config.state)
+        return lab.maker.learner
+
+    # -- snapshots ---------------------------------------------------------------------------------
+
+    def _publish(self, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not (self._dirty and (force or now - self._snapshot_at >= SNAPSHOT_INTERVAL)):
+            return
+        snap = self.build_snapshot()
+        with self._lock:
+            self._snapshot = snap
+        self._snapshot_at = now
+        self._dirty = False
+
+    def build_snapshot(self) -> Snapshot:
+        lab, world = self.lab, self.lab.sim.world
+        maker, learner = lab.maker, lab.maker.learner
+        decision = lab.learning.decision
+        records = lab.learning.records
+        self._version += 1
+        robots = []
+        for body, driver in zip(world.robots, lab.sim.drivers):
+            fb = driver.feedback()
+            robots.append(RobotState(body.name, body.kind, *body.position, body.body.angle, body.base, fb.mean_force_on_box, fb.phase))
+        state_cfg = self.config.state
+        obs = decision.observation if decision is not None else maker.observe(world.view())
+        times = list(self._step_times)
+        return Snapshot(
+            version=self._version,
+            scenario=self.scenario_name,
+            algorithm=self.algorithm,
+            mode=self.mode,
+            seed=self.seed,
+            running=self.running,
+            steps_per_s=self.steps_per_s,
+            measured_steps_per_s=len(times) / sum(times) if times and sum(times) > 0 else 0.0,
+            random_blocks=self.random_blocks,
+            rl_probability=maker.arbitrator.rl_probability,
+            epsilon=learner.config.epsilon,
+            mu=learner.config.mu,
+            tau=learner.tau,
+            round=self.round,
+            step=len(records),
+            last_reward=records[-1].reward if records else 0.0,
+            round_reward=float(sum(r.reward for r in records)),
+            arena=(world.width, world.height),
+            box=world.box_pose(),
+            box_size=world.box_size,
+            goal=world.goal,
+            goal_tolerance=world.scenario.goal.tolerance,
+            detection_radius=_detection_radius(world.box_size, state_cfg),
+            robots=tuple(robots),
+            obstacles=world.obstacles(),
+            trail=np.array(self._trail, dtype=float).reshape(-1, 2),
+            sectors=obs.sectors(state_cfg.n_sectors),
+            state=obs.index,
+            mechanism=decision.mechanism if decision is not None else None,
+            actions=self._action_names,
+            q=_q_views(learner, obs.index, decision.joint if decision is not None else None, learner.sweep_ok(obs.removable_in_path)),
+            visited=self._visited_grid.copy(),
+            current_cell=(obs.theta_bin, bin(obs.code).count("1")),
+            ga=self._last_ga,
+            counts=dict(maker.counts),
+            round_steps=tuple(self.round_steps),
+            round_rewards=tuple(self.round_rewards),
+            agents=tuple(lab.bus.agents),
+            messages=tuple(
+                MessageLine(m.seq, m.step, m.sender, m.recipient, m.kind, m.summary) for m in list(lab.bus.log)[-MESSAGES_SHOWN:]
+            ),
+            camera=_camera_image(lab),
+            vision=_vision_status(lab),
+        )
+
+
+def _error_text(error: Exception) -> str:
+    """An unexpected error in one line: its type, and its message if it has one."""
+    message = " ".join(str(error).split())[:200]
+    return f"{type(error).__name__}: {message}" if message else type(error).__name__
+
+
+def _camera_image(lab: Lab) -> np.ndarray | None:
+    """The camera's last frame with its detections drawn, half size, RGB; None without vision."""
+    frame = camera_frame(lab)
+    if frame is None:
+        return None
+    half = cv2.resize(frame, (frame.shape[1] // 2, frame.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    return np.ascontiguousarray(half[..., ::-1])
+
+
+def _vision_status(lab: Lab) -> str | None:
+    source = lab.vision.source
+    status = getattr(source, "status", None)
+    if status is None:
+        return None
+    reason = getattr(source, "reason", "")
+    return f"{status}: {reason}" if reason else status
+
+
+def _detection_radius(box_size: tuple[float, float], state_cfg) -> float:
+    """The detection circle drawn around the box: the range is counted from the outline (our
+    reading) or from the centre (the literal one); drawn from the half-diagonal out."""
+    half_diagonal = 0.5 * math.hypot(*box_size)
+    if state_cfg.measured_from == "outline":
+        return half_diagonal + state_cfg.detection_range
+    return max(state_cfg.detection_range, half_diagonal)
+
+
+def _action_names(actions) -> tuple[str, ...]:
+    names = [f"{math.degrees(p.alpha):.0f}°/{p.force:g}" for p in actions.pushes]
+    return tuple(names + ["sweep", "hold"])
+
+
+def _q_views(learner: QLearner, state: int, joint: tuple[int, ...] | None, sweep_ok: bool) -> tuple[QView, ...]:
+    """Each table's Q values in ``state``: robot 1 over a1; under `sequential` robot i over
+    (a(i-1), ai) given the actions before; a team table over its last two robots' actions.
+    With the cell of the actions chosen and the Boltzmann distribution of the last choice."""
+    views = []
+    for i, table in enumerate(learner.tables):
+        block = np.array(table.get(state), dtype=float)
+        if learner.algorithm == "team":
+            block = _joint_array(learner, block)
+        if block.ndim == 1:
+            values, row = block, block.copy()
+            chosen = (joint[i],) if joint is not None else ()
+        else:
+            d = block.ndim
+            before = joint[: d - 2] if joint is not None else (0,) * (d - 2)
+            values = block[before]
+            chosen = (joint[d - 2], joint[d - 1]) if joint is not None else ()
+            row = values[joint[d - 2]].copy() if joint is not None else values[0].copy()
+        if not sweep_ok:
+            row[learner.actions.sweep] = -np.inf
+        finite = np.isfinite(row).any()
+        probabilities = np.array(boltzmann_probabilities(row.tolist(), learner.tau)) if finite else np.zeros_like(row)
+        label = "team" if learner.algorithm == "team" else learner.robots[i].name
+        views.append(QView(label, values, chosen, probabilities))
+    return tuple(views)
+
+
+def _joint_array(learner, values: np.ndarray) -> np.ndarray:
+    """A team table (one value per feasible joint action) as an array over (a1, ..., an)."""
+    full = np.full((learner.actions.size,) * len(learner.robots), -np.inf)
+    for k, joint in enumerate(learner.joints):
+        full[joint] = values[k]
+    return full

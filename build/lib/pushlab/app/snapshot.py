@@ -1,0 +1,107 @@
+"""What the console shows of one instant of the running lab: plain, immutable data.
+
+The runner builds a ``Snapshot`` in its own thread; the scene and the views read it in
+theirs, so drawing never touches the world or the learners.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pushlab.core.world import Obstacle
+
+
+@dataclass(frozen=True)
+class RobotState:
+    name: str
+    kind: str
+    x: float
+    y: float
+    heading: float
+    base: tuple[float, float] | None  # an arm's fixed base
+    force: tuple[float, float]  # its mean push on the box over the last step
+    phase: str
+
+
+@dataclass(frozen=True)
+class QView:
+    """Robot i's Q values in the current state, over its actions given its predecessors' choices.
+
+    ``values`` is 1-D (robot 1, or any robot under ``single``) or 2-D (rows: the first robot's
+    action, columns: this robot's); -inf marks actions it cannot take. ``probabilities`` is the
+    Boltzmann distribution it drew from (its row, given the actions chosen before it).
+    """
+
+    robot: str
+    values: np.ndarray
+    chosen: tuple[int, ...]  # the cell marked: (a_i,) or (a_1, a_i)
+    probabilities: np.ndarray
+
+
+@dataclass(frozen=True)
+class GAView:
+    step: int  # the step the search ran for
+    history: np.ndarray  # generations x population fitness; column 0 is the sweep individual
+    winner: int
+    sweep: bool
+
+
+@dataclass(frozen=True)
+class MessageLine:
+    seq: int
+    step: int
+    sender: str
+    recipient: str
+    kind: str
+    summary: str
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    version: int
+    # the run
+    scenario: str
+    algorithm: str
+    mode: str
+    seed: int
+    running: bool
+    steps_per_s: float | None
+    measured_steps_per_s: float
+    random_blocks: bool
+    rl_probability: float
+    epsilon: float
+    mu: float
+    tau: float
+    round: int
+    step: int  # steps of this round learned from so far (the one running is recorded when it ends)
+    last_reward: float
+    round_reward: float
+    # the world
+    arena: tuple[float, float]
+    box: tuple[float, float, float]
+    box_size: tuple[float, float]
+    goal: tuple[float, float]
+    goal_tolerance: float
+    detection_radius: float
+    robots: tuple[RobotState, ...]
+    obstacles: tuple[Obstacle, ...]
+    trail: np.ndarray  # k x 2 box centres, oldest first
+    sectors: tuple[int, ...]
+    # learning
+    state: int | None
+    mechanism: str | None
+    actions: tuple[str, ...]  # each action's short name, by index
+    q: tuple[QView, ...]
+    visited: np.ndarray  # n_theta x (n_sectors + 1): visited states by goal bin and occupied sectors
+    current_cell: tuple[int, int] | None
+    ga: GAView | None
+    counts: dict
+    round_steps: tuple[int, ...]
+    round_rewards: tuple[float, ...]
+    agents: tuple[str, ...]
+    messages: tuple[MessageLine, ...]
+    # vision in the loop: the camera frame with its detections drawn (RGB), and its status
+    camera: np.ndarray | None = None
+    vision: str | None = None

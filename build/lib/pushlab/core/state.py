@@ -1,0 +1,200 @@
+"""World state encoding of the paper's section 4.1 (Fig. 3): s = (theta, b0 ... b15).
+
+theta is the goal direction in the box frame, binned; bit k of the obstacle code is set
+when an obstacle lies in sector k of the detection circle around the box. Obstacles and
+walls are represented by points sampled along their outlines, so a large obstacle lights
+every sector it reaches into, and distance is measured to its surface, not its centre.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from pushlab.core.schema import ConfigError, bounded
+from pushlab.core.world import CIRCLE, REMOVABLE, Obstacle, WorldView
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class StateConfig:
+    """How the world is turned into a discrete state."""
+
+    n_theta: int = bounded(ge=1, le=360, doc="bins of the goal direction in the box frame; bin 0 is centred on 0 deg")
+    n_sectors: int = bounded(ge=4, le=32, doc="sectors of the detection circle (the paper: 16, 22.5 deg each)")
+    detection_range: float = bounded(gt=0, doc="how far around the box obstacles are detected (paper: 72)")
+    measured_from: str = bounded(
+        choices=("outline", "center"),
+        doc="'outline': range counted from the box outline (default reading); 'center': from the box centre (literal)",
+    )
+    walls_are_obstacles: bool = bounded(doc="walls light sectors as fixed obstacles do")
+    outline_spacing: float = bounded(gt=0, le=20, doc="spacing of the points sampled along obstacle and wall outlines")
+
+    def validate(self) -> None:
+        if self.n_theta * 2**self.n_sectors >= 2**62:
+            raise ConfigError("n_sectors", f"state index would overflow, got {self.n_sectors}")
+
+    @property
+    def n_states(self) -> int:
+        return self.n_theta * 2**self.n_sectors
+
+
+@dataclass(frozen=True)
+class Observation:
+    """The encoded state plus what the GA and the sweep action need to know about it."""
+
+    index: int
+    theta_bin: int
+    code: int
+    goal_angle: float
+    removable_in_path: bool
+    removable_ids: tuple[int, ...]
+    nearest_obstacle: tuple[float, float] | None
+
+    def sectors(self, n_sectors: int) -> tuple[int, ...]:
+        """The bits b0 ... b(n-1) of the obstacle code."""
+        return tuple((self.code >> k) & 1 for k in range(n_sectors))
+
+
+def theta_bin(goal_angle: float, n_theta: int) -> int:
+    """Bin of an angle in the box frame; bin 0 is centred on 0."""
+    width = TWO_PI / n_theta
+    return int(math.floor(goal_angle / width + 0.5)) % n_theta
+
+
+def obstacle_outline(obstacle: Obstacle, spacing: float) -> np.ndarray:
+    """Points along an obstacle's outline, shape (k, 2), at most ``spacing`` apart."""
+    return _outline(obstacle.shape, obstacle.x, obstacle.y, obstacle.size, obstacle.angle, spacing)
+
+
+@lru_cache(maxsize=4096)
+def _outline(shape: str, x: float, y: float, size: float, angle: float, spacing: float) -> np.ndarray:
+    if shape == CIRCLE:
+        k = max(8, math.ceil(TWO_PI * size / spacing))
+        t = np.arange(k) * (TWO_PI / k)
+        pts = np.column_stack((size * np.cos(t), size * np.sin(t)))
+    else:
+        per_side = max(2, math.ceil(size / spacing))
+        s = np.linspace(-0.5 * size, 0.5 * size, per_side, endpoint=False)
+        h = np.full_like(s, 0.5 * size)
+        pts = np.concatenate(
+            [np.column_stack((s, -h)), np.column_stack((h, s)), np.column_stack((-s, h)), np.column_stack((-h, -s))]
+        )
+        c, sn = math.cos(angle), math.sin(angle)
+        pts = pts @ np.array([[c, sn], [-sn, c]])
+    pts = pts + (x, y)
+    pts.setflags(write=False)
+    return pts
+
+
+@lru_cache(maxsize=64)
+def _wall_outline(width: float, height: float, spacing: float) -> np.ndarray:
+    nx, ny = math.ceil(width / spacing) + 1, math.ceil(height / spacing) + 1
+    xs, ys = np.linspace(0.0, width, nx), np.linspace(0.0, height, ny)
+    pts = np.concatenate(
+        [
+            np.column_stack((xs, np.zeros(nx))),
+            np.column_stack((xs, np.full(nx, height))),
+            np.column_stack((np.zeros(ny), ys)),
+            np.column_stack((np.full(ny, width), ys)),
+        ]
+    )
+    pts.setflags(write=False)
+    return pts
+
+
+class StateEncoder:
+    """Encodes a ``WorldView`` as the discrete state of the paper's section 4.1 (docs/paper.md)."""
+
+    def __init__(self, config: StateConfig):
+        self.config = config
+        self.sector_width = TWO_PI / config.n_sectors
+        self._static_key: tuple | None = None
+        self._static: tuple[np.ndarray, np.ndarray] = (np.empty(0), np.empty((0, 2)))
+
+    def encode(self, view: WorldView) -> Observation:
+        cfg = self.config
+        box = view.box
+        cos_a, sin_a = math.cos(box.angle), math.sin(box.angle)
+        gx, gy = view.goal_x - box.x, view.goal_y - box.y
+        # Goal direction rotated by minus the box angle: the box frame.
+        goal_angle = math.atan2(-sin_a * gx + cos_a * gy, cos_a * gx + sin_a * gy)
+        t_bin = theta_bin(goal_angle, cfg.n_theta)
+
+        # Cheap cut before the exact test: nothing beyond half-diagonal + range counts.
+        reach = box.half_diagonal + cfg.detection_range
+        rel, owners = self._points_near(view, reach)
+        code, removable_ids, nearest = 0, (), None
+        if len(rel):
+            # Into the box frame: rows (x, y) times the rotation by minus the box angle.
+            local = rel @ np.array([[cos_a, -sin_a], [sin_a, cos_a]])
+            if cfg.measured_from == "outline":
+                outside = np.maximum(np.abs(local) - (0.5 * box.width, 0.5 * box.height), 0.0)
+                dist = np.hypot(outside[:, 0], outside[:, 1])
+            else:
+                dist = np.hypot(local[:, 0], local[:, 1])
+            seen = np.flatnonzero(dist <= cfg.detection_range)
+            if len(seen):
+                local, dist, owners, rel = local[seen], dist[seen], owners[seen], rel[seen]
+                angles = np.arctan2(local[:, 1], local[:, 0]) % TWO_PI
+                sectors = np.minimum((angles / self.sector_width).astype(np.int64), cfg.n_sectors - 1)
+                code = int(np.bitwise_or.reduce(np.left_shift(1, sectors)))
+                closest = int(np.argmin(dist))
+                nearest = (float(rel[closest, 0]), float(rel[closest, 1]))
+                if owners.max() >= 0:  # a removable block is seen: is it towards the goal?
+                    towards_goal = rel @ np.array([gx, gy]) > 0.0
+                    removable_ids = tuple(int(i) for i in np.unique(owners[towards_goal]) if i >= 0)
+        return Observation(
+            index=t_bin * 2**cfg.n_sectors + code,
+            theta_bin=t_bin,
+            code=code,
+            goal_angle=goal_angle,
+            removable_in_path=bool(removable_ids),
+            removable_ids=removable_ids,
+            nearest_obstacle=nearest,
+        )
+
+    def _points_near(self, view: WorldView, reach: float) -> tuple[np.ndarray, np.ndarray]:
+        """Outline points within ``reach`` of the box centre along both axes, relative to the
+        centre, with the removable owner's id (-1: fixed obstacles and walls).
+
+        The removable blocks come first, in the view's order, then the walls and fixed
+        obstacles sorted by x. Those do not move within a round, so they are kept from call to
+        call, sorted, and only the slice of them within reach in x is looked at; an operator
+        adding, removing or moving a fixed obstacle has them built anew. Among points equally
+        near the box, the nearest obstacle is the first of them in this order.
+        """
+        box, spacing = view.box, self.config.outline_spacing
+        key = (view.arena_width, view.arena_height, tuple(o for o in view.obstacles if o.kind != REMOVABLE))
+        if key != self._static_key:
+            self._static_key, self._static = key, self._static_points(view)
+        xs, points = self._static
+        lo, hi = np.searchsorted(xs, (box.x - reach, box.x + reach))
+        clouds, owners = [], []
+        for obstacle in view.obstacles:
+            # An outline lies within its centre's distance plus the obstacle's size (a square's
+            # half-diagonal is less than its side).
+            if obstacle.kind == REMOVABLE and abs(obstacle.x - box.x) <= reach + obstacle.size and abs(obstacle.y - box.y) <= reach + obstacle.size:
+                pts = obstacle_outline(obstacle, spacing)
+                clouds.append(pts)
+                owners.append(np.full(len(pts), obstacle.id, dtype=np.int64))
+        clouds.append(points[lo:hi])
+        owners.append(np.full(hi - lo, -1, dtype=np.int64))
+        rel = np.concatenate(clouds) - (box.x, box.y) if len(clouds) > 1 else clouds[0] - (box.x, box.y)
+        owner = np.concatenate(owners) if len(owners) > 1 else owners[0]
+        near = (np.abs(rel[:, 0]) <= reach) & (np.abs(rel[:, 1]) <= reach)
+        return rel[near], owner[near]
+
+    def _static_points(self, view: WorldView) -> tuple[np.ndarray, np.ndarray]:
+        """The outline points of the fixed obstacles and the walls, sorted by x (and their x)."""
+        spacing = self.config.outline_spacing
+        clouds = [obstacle_outline(o, spacing) for o in view.obstacles if o.kind != REMOVABLE]
+        if self.config.walls_are_obstacles:
+            clouds.append(_wall_outline(view.arena_width, view.arena_height, spacing))
+        points = np.concatenate(clouds) if clouds else np.empty((0, 2))
+        points = points[np.argsort(points[:, 0], kind="stable")]
+        return np.ascontiguousarray(points[:, 0]), points

@@ -1,0 +1,257 @@
+"""The agents of the paper's section 3 (Fig. 2), talking only through the message bus.
+
+- the vision agent produces the world state and broadcasts it;
+- the learning/evolution agent builds the state, runs RL + GA + arbitrator, assigns roles
+  (pusher / sweeper / holder), broadcasts the strategy and monitors progress;
+- one robot assistant agent per robot turns the strategy into its robot's command
+  (contact point, force, constraint matrices) and forwards the robot's feedback upward;
+- one physical agent per robot hands commands to its driver and reports feedback.
+
+With two robots that is the paper's six agents; n robots give 2 + 2n.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from functools import partial
+from typing import NamedTuple
+
+from pushlab.core.actions import contact_point
+from pushlab.core.arbitration import GA, RL
+from pushlab.core.decision import HOLD, PUSH, SWEEP, Decision, DecisionMaker, Move, reward
+from pushlab.core.world import WorldView
+from pushlab.robots.bus import BROADCAST, Message, MessageBus
+from pushlab.robots.control import HOLD_ALL, Selection
+from pushlab.robots.drivers import BLOCKED, Command, HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
+
+VISION, LEARNING = "vision", "learning"
+ROLES = {PUSH: "pusher", SWEEP: "sweeper", HOLD: "holder"}
+STILL = 0.01  # the box moved less than this (and turned less than this in radians): it stood still
+
+
+def assistant_name(robot: str) -> str:
+    return f"assistant-{robot}"
+
+
+def physical_name(robot: str) -> str:
+    return f"robot-{robot}"
+
+
+# NamedTuples, not frozen dataclasses: every decision step makes a strategy and a step record,
+# and a frozen dataclass costs a few times as much to build.
+
+
+class Strategy(NamedTuple):
+    """What the learning agent broadcasts: one move per robot, in the robots' order."""
+
+    step: int
+    moves: tuple[Move, ...]
+    removable_ids: tuple[int, ...]
+    goal: tuple[float, float]
+
+
+class StepRecord(NamedTuple):
+    """One decision step, as a round's log keeps it."""
+
+    step: int
+    state: int
+    actions: tuple[int, ...]  # credited: what was executed (a blocked robot held)
+    mechanism: str
+    reward: float
+    box: tuple[float, float, float]  # x, y, angle after the step
+    forces: tuple[float, ...]  # each robot's mean push on the box over the step
+    tau: float  # the temperature the step's actions were drawn at
+    same_spot: bool  # two robots chose the same contact point
+    blocked: int  # robots another robot kept off their spot
+    still: bool  # the box did not move (the net push stayed below friction)
+
+
+class VisionAgent:
+    """Turns what is seen (the simulator's ground truth, or camera frames) into the world state.
+
+    A source returns None when it has no current world state (camera frames stale, or the box
+    not seen): the agent then broadcasts ``stale`` and every robot holds until views return.
+    """
+
+    name = VISION
+
+    def __init__(self, bus: MessageBus, source: Callable[[], WorldView | None]):
+        self.bus = bus
+        self.source = source
+        bus.register(self)
+
+    def observe(self) -> WorldView | None:
+        view = self.source()
+        if view is None:
+            self.bus.send(self.name, BROADCAST, "stale", "no current world state: robots hold")
+            return None
+        self.bus.send(self.name, BROADCAST, "world_state", describe_view, view)
+        return view
+
+    def receive(self, message: Message) -> None:
+        pass
+
+
+class LearningAgent:
+    """The learning/evolution agent: decides, learns from the outcome, watches for the goal."""
+
+    name = LEARNING
+
+    def __init__(self, bus: MessageBus, maker: DecisionMaker, goal_tolerance: float, step_cap: int):
+        self.bus = bus
+        self.maker = maker
+        self.goal_tolerance = goal_tolerance
+        self.step_cap = step_cap
+        self.records: list[StepRecord] = []
+        self.done = False
+        self.success = False
+        self.decision: Decision | None = None
+        self._last_view: WorldView | None = None
+        names = tuple(robot.name for robot in maker.robots)
+        self._index = {name: i for i, name in enumerate(names)}
+        self._forces = [(0.0, 0.0)] * len(names)  # each robot's last reported mean push on the box
+        self._blocked = [False] * len(names)  # as last reported: another robot had its spot
+        self._describe = {mechanism: partial(describe_strategy, names, mechanism) for mechanism in (RL, GA)}
+        bus.register(self)
+
+    @property
+    def upcoming_step(self) -> int:
+        """The step the next decision will belong to (the last one is still to be learned from)."""
+        return self.maker.step + (self.decision is not None)
+
+    def receive(self, message: Message) -> None:
+        kind = message.kind
+        if kind == "feedback":
+            feedback = message.payload
+            i = self._index[feedback.name]
+            self._forces[i] = feedback.mean_force_on_box
+            self._blocked[i] = feedback.phase == BLOCKED
+        elif kind == "world_state":
+            self._on_world(message.payload)
+        elif kind == "stale":
+            # The step's outcome was not seen when it ended: it is neither learned from nor counted.
+            self.decision = None
+
+    def _on_world(self, view: WorldView) -> None:
+        if self.decision is not None:
+            self._learn(view)
+        self._last_view = view
+        if view.goal_distance <= self.goal_tolerance:
+            self.done = self.success = True
+            self.bus.send(self.name, BROADCAST, "progress", f"goal reached after {len(self.records)} steps")
+            return
+        if len(self.records) >= self.step_cap:
+            self.done = True
+            self.bus.send(self.name, BROADCAST, "progress", f"step cap of {self.step_cap} reached")
+            return
+        decision = self.decision = self.maker.decide(view)
+        strategy = Strategy(decision.step, decision.moves, decision.observation.removable_ids, (view.goal_x, view.goal_y))
+        self.bus.send(self.name, BROADCAST, "strategy", self._describe[decision.mechanism], strategy)
+
+    def _learn(self, view: WorldView) -> None:
+        decision, before = self.decision, self._last_view
+        r = reward(before, view)
+        tau = self.maker.learner.tau
+        blocked = tuple(self._blocked)
+        credited = self.maker.learn(decision, r, view, blocked)
+        b, a = view.box, before.box
+        forces = tuple([math.hypot(fx, fy) for fx, fy in self._forces])
+        still = math.hypot(b.x - a.x, b.y - a.y) < STILL and abs(b.angle - a.angle) < STILL
+        self.records.append(
+            StepRecord(
+                decision.step, decision.observation.index, credited, decision.mechanism, r, (b.x, b.y, b.angle), forces,
+                tau, self.maker.actions.same_spot(decision.joint), sum(blocked), still,
+            )
+        )  # fmt: skip
+        self.decision = None
+
+
+class AssistantAgent:
+    """Turns its robot's move into a command for the robot, and forwards feedback upward."""
+
+    def __init__(self, bus: MessageBus, robot: str, index: int, box_size: tuple[float, float]):
+        self.name = assistant_name(robot)
+        self.robot = robot
+        self.index = index
+        self.box_size = box_size
+        self.bus = bus
+        self.feedback: RobotFeedback | None = None
+        self.selection = HOLD_ALL
+        self._physical = physical_name(robot)
+        bus.register(self)
+
+    def receive(self, message: Message) -> None:
+        kind = message.kind
+        if kind == "strategy":
+            self.bus.send(self.name, self._physical, "command", describe_command, self.command_for(message.payload))
+        elif kind == "feedback" and message.sender == self._physical:
+            self.feedback = message.payload
+            self.bus.send(self.name, LEARNING, "feedback", describe_feedback, message.payload)
+        elif kind == "stale":
+            self.selection = HOLD_ALL
+            command = HoldCommand(self.feedback.position if self.feedback is not None else None)
+            self.bus.send(self.name, self._physical, "command", describe_command, command)
+
+    def command_for(self, strategy: Strategy) -> Command:
+        move = strategy.moves[self.index]
+        here = self.feedback.position if self.feedback is not None else None
+        if move.kind == PUSH:
+            px, py, nx, ny = contact_point(move.alpha, *self.box_size)
+            cb, sb = math.cos(move.beta), math.sin(move.beta)
+            direction = (nx * cb - ny * sb, nx * sb + ny * cb)
+            # Lambda: position control across the push; Lambda' = I - Lambda: force along it.
+            self.selection = Selection(direction)
+            return PushCommand((px, py), (nx, ny), direction, move.force)
+        self.selection = HOLD_ALL
+        if move.kind == SWEEP:
+            return SweepCommand(strategy.removable_ids, strategy.goal, here)
+        return HoldCommand(here)
+
+
+class PhysicalAgent:
+    """A robot: hands each command to its driver, which keeps executing it until the next."""
+
+    def __init__(self, bus: MessageBus, driver: RobotDriver):
+        self.name = physical_name(driver.name)
+        self.driver = driver
+        self.bus = bus
+        self._assistant = assistant_name(driver.name)
+        bus.register(self)
+
+    def receive(self, message: Message) -> None:
+        if message.kind == "command" and message.recipient == self.name:
+            self.driver.send(message.payload)
+
+    def report(self) -> None:
+        self.bus.send(self.name, self._assistant, "feedback", describe_feedback, self.driver.feedback())
+
+
+# The messages' summaries, written from their payloads only when someone reads them (robots/bus.py).
+
+
+def describe_view(view: WorldView) -> str:
+    b = view.box
+    return f"box at ({b.x:.0f}, {b.y:.0f}) {math.degrees(b.angle):.0f} deg, {len(view.obstacles)} obstacles"
+
+
+def describe_strategy(robots: tuple[str, ...], mechanism: str, strategy: Strategy) -> str:
+    roles = ", ".join(f"{robot}: {ROLES[move.kind]}" for robot, move in zip(robots, strategy.moves))
+    return f"{mechanism.upper()} wins; {roles}"
+
+
+def describe_feedback(fb: RobotFeedback) -> str:
+    return f"{fb.phase} at ({fb.position[0]:.0f}, {fb.position[1]:.0f}), pushing {math.hypot(*fb.mean_force_on_box):.0f}"
+
+
+def describe_command(command: Command) -> str:
+    if isinstance(command, PushCommand):
+        # The assistant's Lambda for this command: position control across the push direction.
+        (a, b), (c, d) = Selection(command.direction).position_matrix
+        return (
+            f"push at ({command.contact[0]:.0f}, {command.contact[1]:.0f}) with {command.force:g}, "
+            f"Lambda = [[{a:.2f}, {b:.2f}], [{c:.2f}, {d:.2f}]]"
+        )
+    if isinstance(command, SweepCommand):
+        return f"sweep blocks {list(command.block_ids)} out of the path"
+    return "hold"

@@ -1,0 +1,69 @@
+"""The learning views' Rounds tab: steps against round numbers (not time), their moving
+average, the untrained rounds' mean once there is something to compare with it, reward per
+step, and what the tab says before the first round has finished."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+
+import numpy as np
+import pytest
+import viser
+
+from pushlab.app import commands as cmd
+from pushlab.app.views import MOVING_AVERAGE, LearningViews, rounds_series
+from tests.app.test_runner import config, make_runner, step_rounds  # noqa: F401 - config is a fixture
+
+__all__ = ["config"]
+
+
+def test_rounds_are_numbered_from_1_with_a_moving_average():
+    steps = [100, 80, 60, 40, 20] * 3
+    rounds, shown, moving, reference = rounds_series(steps, [False] * len(steps))
+    assert rounds.tolist() == list(range(1, 16)) and shown.tolist() == steps
+    assert moving[0] == 100 and moving[1] == 90 and moving[4] == 60
+    assert moving[-1] == pytest.approx(np.mean(steps[-MOVING_AVERAGE:]))
+    assert np.isnan(reference).all()  # no round started from empty tables: nothing to compare with
+
+
+def test_the_untrained_mean_is_drawn_once_a_round_has_learned_from_earlier_ones():
+    untrained_only = rounds_series([300, 500], [True, True])[3]
+    assert np.isnan(untrained_only).all()
+    reference = rounds_series([300, 500, 200, 100], [True, True, False, False])[3]
+    assert reference.tolist() == [400.0] * 4
+
+
+@pytest.fixture
+def server():
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    yield server
+    server.stop()
+
+
+def test_the_rounds_tab_counts_rounds_not_time(config, tmp_path, server):  # noqa: F811
+    runner = make_runner(config, tmp_path)
+    views = LearningViews(server)
+    for _ in range(4):
+        runner.step()
+    snap = runner.build_snapshot()
+    views.update(snap)
+    assert snap.step >= 3 and views.rounds_caption.content.startswith(f"No round finished yet (this round: {snap.step} steps so far)")
+    assert views.steps_chart.scales["x"]["time"] is False and views.reward_chart.scales["x"]["time"] is False
+
+    step_rounds(runner, 3)
+    views.update(runner.build_snapshot())
+    x, steps, moving, reference = views.steps_chart.data
+    assert x.tolist() == [1.0, 2.0, 3.0] and steps.tolist() == runner.round_steps
+    assert moving[-1] == pytest.approx(np.mean(runner.round_steps))
+    rewards = views.reward_chart.data[1]
+    assert rewards.tolist() == pytest.approx([r / s for r, s in zip(runner.round_rewards, runner.round_steps)])
+    # Round 1 started from empty tables, rounds 2 and 3 from what it learned: the reference is round 1.
+    assert runner.round_untrained == [True, False, False]
+    assert views.steps_chart.series[3]["show"] is True and reference.tolist() == [runner.round_steps[0]] * 3
+    assert "3 rounds finished" in views.rounds_caption.content
+
+    runner.apply(cmd.SetSeed(None, 11))  # a new run: history cleared
+    views.update(runner.build_snapshot())
+    assert views.rounds_caption.content.startswith("No round finished yet")
