@@ -18,6 +18,7 @@ MODES = (TRAIN, EVALUATE)
 MAX_STEPS_PER_S = 10_000.0
 MAX_SEED = 2**53 - 1  # the largest whole number a browser holds exactly
 KNOWLEDGE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,80}\.npz")
+FLOOR_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,80}\.yaml")
 
 
 class BadCommand(ValueError):
@@ -53,6 +54,13 @@ def knowledge_name(value) -> str:
     """A knowledge-base file name inside the console's knowledge folder (no paths)."""
     if not isinstance(value, str) or not KNOWLEDGE_NAME.fullmatch(value):
         raise BadCommand(f"knowledge file must be a plain file name ending in .npz, got {str(value)[:40]!r}")
+    return value
+
+
+def floor_name(value) -> str:
+    """A scenario file name for a saved floor, inside the console's knowledge folder (no paths)."""
+    if not isinstance(value, str) or not FLOOR_NAME.fullmatch(value):
+        raise BadCommand(f"scenario file must be a plain file name ending in .yaml, got {str(value)[:40]!r}")
     return value
 
 
@@ -195,5 +203,29 @@ class SetRandomBlocks(Command):
     on: bool
 
     def __post_init__(self):
-        if not isinstance(self.on, bool):
-            raise BadCommand(f"random blocks must be on or off, got {str(self.on)[:40]!r}")
+        switch("random blocks", self.on)
+
+
+@dataclass(frozen=True)
+class SetKeepObstacles(Command):
+    """Whether the next rounds keep the obstacles as the operator left them (else: the scenario's)."""
+
+    on: bool
+
+    def __post_init__(self):
+        switch("keeping obstacles", self.on)
+
+
+@dataclass(frozen=True)
+class SaveFloor(Command):
+    """Save the floor as it is (the scenario with the operator's obstacles) as a scenario file."""
+
+    name: str
+
+    def __post_init__(self):
+        floor_name(self.name)
+
+
+def switch(what: str, value) -> None:
+    if not isinstance(value, bool):
+        raise BadCommand(f"{what} must be on or off, got {str(value)[:40]!r}")

@@ -27,6 +27,8 @@ from pushlab.app.snapshot import Snapshot
 from pushlab.core.qlearning import ALGORITHMS
 
 FASTEST = "as fast as possible"
+KEEP_OBSTACLES = "keep dropped obstacles in the next rounds"
+SAVE_FLOOR = "Save this floor as a scenario"
 COMMANDS_PER_S = 30.0  # per browser: more than a hand on a slider sends
 COMMAND_BURST = 60
 NOTICES_PER_S = 0.5  # refusals shown to a browser that keeps provoking them
@@ -119,10 +121,17 @@ class ControlPanel:
             self.random_blocks.on_update(
                 _from_browser(lambda _: self._send(lambda: cmd.SetRandomBlocks(self.id, self.random_blocks.value)))
             )
+            self.keep_obstacles = gui.add_checkbox(KEEP_OBSTACLES, snapshot.keep_obstacles)
+            self.keep_obstacles.on_update(
+                _from_browser(lambda _: self._send(lambda: cmd.SetKeepObstacles(self.id, self.keep_obstacles.value)))
+            )
+            self.floor_name = gui.add_text("scenario file", "floor.yaml", hint="a file name in the console's knowledge folder")
+            self.save_floor = gui.add_button(SAVE_FLOOR)
+            self.save_floor.on_click(_from_browser(lambda _: self._send(lambda: cmd.SaveFloor(self.id, self.floor_name.value))))
         self.inputs = [
             self.run_buttons, self.fastest, self.speed, self.mode, self.algorithm, self.scenario, self.seed, self.apply_seed,
             self.rl_probability, self.epsilon, self.mu, self.tau, self.kb_name, self.kb_buttons,
-            self.tool_mode, self.fixed_kind, self.size, self.random_blocks,
+            self.tool_mode, self.fixed_kind, self.size, self.random_blocks, self.keep_obstacles, self.floor_name, self.save_floor,
         ]  # fmt: skip
         self._lock_inputs(not access.may_operate(self.id))
         self.sync(snapshot)
@@ -240,7 +249,11 @@ class ControlPanel:
             "mu": snap.mu,
             "tau": round(snap.tau, 3),  # it falls as the robots learn: the field shows the value in force
             "random_blocks": snap.random_blocks,
+            "keep_obstacles": snap.keep_obstacles,
         }
+        if snap.scenarios != self.scenarios:  # a floor saved here, by this browser or another
+            self.scenarios = snap.scenarios
+            self.scenario.options = snap.scenarios
         for name, value in shown.items():
             if self._shown.get(name, object()) != value:
                 self._shown[name] = value

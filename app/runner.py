@@ -28,12 +28,15 @@ import cv2
 import numpy as np
 
 from pushlab.app import commands as cmd
+from pushlab.app.floor import Floor
 from pushlab.app.snapshot import GAView, MessageLine, QView, RobotState, Snapshot
 from pushlab.app.vision_loop import camera_frame
+from pushlab.core.files import write_atomically
 from pushlab.core.knowledge import KnowledgeError, load_knowledge, save_knowledge
 from pushlab.core.qlearning import QLearner
 from pushlab.core.sampling import boltzmann_probabilities
 from pushlab.core.schema import ConfigError
+from pushlab.core.world import CIRCLE, FIXED, SQUARE
 from pushlab.robots.rounds import Lab, WorldSource, round_seed
 from pushlab.robots.scenario import Scenario, load_scenario
 from pushlab.robots.world import Refused
@@ -105,6 +108,8 @@ class LabRunner:
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_POINTS)
         self._last_ga: GAView | None = None
         self.random_blocks = scenario.dynamic.removable_rate_per_1000_steps > 0
+        self.floor = Floor(scenario)
+        self.keep_obstacles = True  # the next rounds keep the obstacles as the operator left them
         if knowledge is not None:
             self.knowledge = self._load_learner(knowledge)
             self.mode = cmd.EVALUATE
@@ -179,6 +184,7 @@ class LabRunner:
             self.round_steps.append(len(records))
             self.round_rewards.append(float(sum(r.reward for r in records)))
             self.round_untrained.append(self._starts_untrained)
+            self._carry_floor()
             self.round += 1
             self._start_round(self._next_learner(lab.maker.learner))
         self._step_times.append(time.perf_counter() - started)
@@ -196,9 +202,14 @@ class LabRunner:
             self.visited.add(observation.index)
             self._visited_grid[observation.theta_bin, bin(observation.code).count("1")] += 1
 
+    def _carry_floor(self) -> None:
+        """What the next round is built from: the floor as the operator left it, or the scenario."""
+        self.floor.scenario = self.floor.now() if self.keep_obstacles else self.scenario
+
     def _start_round(self, learned: QLearner | None) -> None:
+        self.floor.round_started()
         self.lab = Lab(
-            self.config, self._live_scenario(self.scenario), round_seed(self.seed, self.round), algorithm=self.algorithm,
+            self.config, self._live_scenario(self.floor.scenario), round_seed(self.seed, self.round), algorithm=self.algorithm,
             learned=learned, world_source=self.world_source,
         )  # fmt: skip
         self._action_names = _action_names(self.lab.maker.actions)
@@ -258,6 +269,7 @@ class LabRunner:
             self.running = False
             self._pending_steps += 1
         elif isinstance(c, cmd.ResetRound):
+            self._carry_floor()
             self._start_round(self._next_learner(self.lab.maker.learner))
             return f"round {self.round} restarted"
         elif isinstance(c, cmd.SetSpeed):
@@ -269,16 +281,19 @@ class LabRunner:
             return "evaluate: every round starts from the knowledge base" if c.mode == cmd.EVALUATE else "train: learning goes on across rounds"
         elif isinstance(c, cmd.SetAlgorithm):
             self.algorithm = c.algorithm
+            self._carry_floor()
             self._restart()
             return f"{c.algorithm}: empty tables, round 0"
         elif isinstance(c, cmd.SetScenario):
             self.scenario = load_scenario(c.scenario)
+            self.floor.scenario = self.scenario
             self.scenario_name = c.scenario
             self.random_blocks = self.scenario.dynamic.removable_rate_per_1000_steps > 0
             self._restart()
             return f"scenario {c.scenario}: empty tables, round 0"
         elif isinstance(c, cmd.SetSeed):
             self.seed = c.seed
+            self._carry_floor()
             self._restart()
             return f"seed {c.seed}: empty tables, round 0"
         elif isinstance(c, cmd.SetParameters):
@@ -297,15 +312,23 @@ class LabRunner:
             self._start_round(self._next_learner(None))
             return f"loaded {path}; evaluate mode"
         elif isinstance(c, cmd.AddObstacle):
-            shape = "circle" if c.kind == "fixed" else "square"
+            shape = CIRCLE if c.kind == FIXED else SQUARE
             oid = world.add_obstacle(c.kind, shape, c.x, c.y, c.size)
+            self.floor.added(oid, c.kind, shape, c.x, c.y, c.size)
             return f"{c.kind} obstacle {oid} at ({c.x:.0f}, {c.y:.0f})"
         elif isinstance(c, cmd.RemoveObstacle):
             world.remove_obstacle(c.obstacle_id)
+            self.floor.removed(c.obstacle_id)
             return f"obstacle {c.obstacle_id} removed"
         elif isinstance(c, cmd.MoveObstacle):
             world.move_obstacle(c.obstacle_id, c.x, c.y)
+            self.floor.moved(c.obstacle_id, c.x, c.y)
             return f"obstacle {c.obstacle_id} moved to ({c.x:.0f}, {c.y:.0f})"
+        elif isinstance(c, cmd.SetKeepObstacles):
+            self.keep_obstacles = c.on
+            return "the next rounds keep the obstacles as they are" if c.on else "the next rounds start from the scenario's obstacles"
+        elif isinstance(c, cmd.SaveFloor):
+            return self._save_floor(c.name)
         elif isinstance(c, cmd.SetRandomBlocks):
             self.random_blocks = c.on
             world.scenario = self._live_scenario(world.scenario)
@@ -313,6 +336,16 @@ class LabRunner:
         else:
             raise ValueError(f"unknown command {type(c).__name__}")
         return None
+
+    def _save_floor(self, name: str) -> str:
+        """The floor as a scenario file in the knowledge folder, checked by reading it back, and
+        offered in the scenario menu from then on."""
+        path = self.knowledge_dir / name
+        self.knowledge_dir.mkdir(parents=True, exist_ok=True)
+        write_atomically({path: self.floor.yaml_text(path.stem, self.scenario_name).encode()})
+        load_scenario(str(path))
+        self.scenarios = tuple(dict.fromkeys([*self.scenarios, str(path)]))
+        return f"saved {path}: a scenario for the menu here and for every command (--scenario {path})"
 
     def _set_parameters(self, c: cmd.SetParameters) -> None:
         learning, arbitration = self.config.learning, self.config.arbitration
@@ -399,6 +432,8 @@ class LabRunner:
             round_steps=tuple(self.round_steps),
             round_rewards=tuple(self.round_rewards),
             round_untrained=tuple(self.round_untrained),
+            keep_obstacles=self.keep_obstacles,
+            scenarios=self.scenarios,
             agents=tuple(lab.bus.agents),
             messages=tuple(
                 MessageLine(m.seq, m.step, m.sender, m.recipient, m.kind, m.summary) for m in list(lab.bus.log)[-MESSAGES_SHOWN:]

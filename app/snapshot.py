@@ -101,6 +101,8 @@ class Snapshot:
     round_steps: tuple[int, ...]
     round_rewards: tuple[float, ...]
     round_untrained: tuple[bool, ...]  # per finished round: it started from empty tables
+    keep_obstacles: bool  # the next rounds keep the obstacles as the operator left them
+    scenarios: tuple[str, ...]  # the scenario menu: shipped ones and floors saved here
     agents: tuple[str, ...]
     messages: tuple[MessageLine, ...]
     # vision in the loop: the camera frame with its detections drawn (RGB), and its status

@@ -249,3 +249,22 @@ def test_rounds_tab_counts_rounds_and_the_fields_show_the_values_in_force(browse
     page.get_by_text("Parameters", exact=True).click()
     shown = lambda: page.evaluate("Array.from(document.querySelectorAll('input')).map(i => i.value)")  # noqa: E731
     wait_for(lambda: f"{tau:g}" in shown(), f"tau {tau:g} in the browser's field", explain=shown)
+
+
+def test_a_dropped_obstacle_stays_in_the_next_round_and_the_floor_saves_as_a_scenario(browser, contexts, console, tmp_path):
+    page = open_page(browser, contexts, console)
+    wait_for(lambda: len(console.panels) == 1, "the browser connected")
+    x, y = FREE_SPOT
+    sx, sy = to_screen(console, x, y)
+    page.mouse.click(sx, sy)
+    wait_for(lambda: console.runner.lab.sim.world.obstacles(), "the obstacle in the world")
+    page.get_by_role("button", name="Reset round").click()
+    wait_for(lambda: page.get_by_text("restarted").count() > 0, "the round restarted")
+    (kept,) = console.runner.lab.sim.world.obstacles()  # the new round's world: the block is in it
+    assert kept.kind == "removable" and math.dist((kept.x, kept.y), (x, y)) < 8.0
+    wait_for(lambda: colour_near(page, sx, sy, REMOVABLE_BLOCK), "the block drawn in the new round")
+    page.get_by_role("button", name="Save this floor as a scenario").click()
+    saved = tmp_path / "knowledge" / "floor.yaml"
+    wait_for(saved.is_file, "the scenario file")
+    assert len(load_scenario(str(saved)).obstacles) == 1
+    wait_for(lambda: str(saved) in console.panels[next(iter(console.panels))].scenario.options, "the floor in the scenario menu")

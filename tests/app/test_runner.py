@@ -469,3 +469,54 @@ def test_q_views(config, tmp_path, algorithm, shapes):
         assert np.isneginf(snap.q[1].values[joint[0], joint[0]])  # robot 2 cannot take robot 1's contact point
     labels = [v.robot for v in snap.q]
     assert labels == (["team"] if algorithm == "team" else ["r1", "r2"])
+
+
+# -- the floor: obstacles that stay -----------------------------------------------------------------
+
+
+def placed(runner: LabRunner) -> list[tuple]:
+    """The obstacles of the round running now, as (kind, shape, x, y, size), in id order."""
+    return [(o.kind, o.shape, round(o.x, 3), round(o.y, 3), o.size) for o in runner.lab.sim.world.obstacles()]
+
+
+def test_the_operators_obstacles_stay_in_the_next_rounds(config, tmp_path):
+    runner = make_runner(config, tmp_path, scenario="paper-8b")
+    shipped = placed(runner)
+    runner.apply(cmd.AddObstacle(None, "fixed", 560.0, 150.0, 12.0))
+    runner.apply(cmd.RemoveObstacle(None, 0))
+    runner.apply(cmd.MoveObstacle(None, 7, 330.0, 640.0))
+    assert all(reply.ok for reply in runner.replies)
+    expected = [*shipped[1:7], ("fixed", "circle", 330.0, 640.0, shipped[7][4]), ("fixed", "circle", 560.0, 150.0, 12.0)]
+    for _ in range(2):
+        step_rounds(runner, 1)
+        assert placed(runner) == expected  # where the operator left them, round after round
+    runner.apply(cmd.ResetRound(None))
+    assert placed(runner) == expected
+
+
+def test_without_keeping_the_next_round_has_the_scenarios_obstacles(config, tmp_path):
+    runner = make_runner(config, tmp_path, scenario="paper-8b")
+    shipped = placed(runner)
+    runner.apply(cmd.SetKeepObstacles(None, False))
+    runner.apply(cmd.AddObstacle(None, "fixed", 560.0, 150.0, 12.0))
+    assert len(placed(runner)) == len(shipped) + 1  # the drop is in this round
+    step_rounds(runner, 1)
+    assert placed(runner) == shipped and runner.build_snapshot().keep_obstacles is False
+
+
+def test_a_saved_floor_is_a_scenario_for_the_menu_and_every_command(config, tmp_path):
+    runner = make_runner(config, tmp_path, scenario="open")
+    runner.apply(cmd.AddObstacle(None, "removable", 500.0, 400.0, 20.0))
+    runner.apply(cmd.AddObstacle(None, "fixed", 300.0, 500.0, 15.0))
+    runner.apply(cmd.SaveFloor(None, "two-blocks.yaml"))
+    path = tmp_path / "kb" / "two-blocks.yaml"
+    assert runner.replies[-1].ok and str(path) in runner.replies[-1].text
+    saved = load_scenario(str(path))
+    assert saved.name == "two-blocks" and "open" in saved.description
+    assert [(o.kind, o.x, o.y, o.extent) for o in saved.obstacles] == [("removable", 500.0, 400.0, 20.0), ("fixed", 300.0, 500.0, 15.0)]
+    menu = runner.build_snapshot().scenarios
+    assert menu[-1] == str(path)
+    runner.apply(cmd.SetScenario(None, str(path), menu))
+    assert runner.scenario_name == str(path) and [o[:2] for o in placed(runner)] == [("removable", "square"), ("fixed", "circle")]
+    with pytest.raises(cmd.BadCommand):
+        cmd.SaveFloor(None, "../outside.yaml")

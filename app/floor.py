@@ -1,0 +1,57 @@
+"""The floor the console's rounds are built from: the scenario with what the operator did to
+it (obstacles dropped, removed, moved), so that an obstacle-injection experiment keeps its
+obstacles from round to round, and can be saved as a scenario file of its own.
+
+Only the operator's changes count: where the robots have pushed a removable block, and the
+blocks that appear at random, belong to one round.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import yaml
+
+from pushlab.core.schema import to_plain
+from pushlab.core.world import CIRCLE
+from pushlab.robots.scenario import ObstacleEntry, Scenario
+
+
+class Floor:
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario  # what the next round is built from
+        self._placed: dict[int, ObstacleEntry] = {}  # this round's obstacles as placed, by world id
+
+    def round_started(self) -> None:
+        """A round was built from ``scenario``: its obstacles have the world ids 0, 1, ..."""
+        self._placed = dict(enumerate(self.scenario.obstacles))
+
+    def added(self, obstacle_id: int, kind: str, shape: str, x: float, y: float, size: float) -> None:
+        extent = {"radius": size} if shape == CIRCLE else {"size": size}
+        self._placed[obstacle_id] = ObstacleEntry(kind=kind, shape=shape, x=x, y=y, **extent)
+
+    def removed(self, obstacle_id: int) -> None:
+        self._placed.pop(obstacle_id, None)
+
+    def moved(self, obstacle_id: int, x: float, y: float) -> None:
+        if obstacle_id in self._placed:
+            self._placed[obstacle_id] = dataclasses.replace(self._placed[obstacle_id], x=x, y=y)
+
+    def now(self) -> Scenario:
+        """The scenario with this round's obstacles as the operator left them."""
+        return dataclasses.replace(self.scenario, obstacles=tuple(self._placed.values()))
+
+    def yaml_text(self, name: str, origin: str) -> str:
+        """``now()`` as a scenario file named ``name``, saying it was made from ``origin``."""
+        floor = self.now()
+        plain = _without_none(to_plain(dataclasses.replace(floor, name=name)))
+        plain["description"] = f"Saved from the console: {origin} with {len(floor.obstacles)} obstacles."
+        return f"# {name}: the console's floor, saved from {origin}\n" + yaml.safe_dump(plain, default_flow_style=None, sort_keys=False)
+
+
+def _without_none(value):
+    if isinstance(value, dict):
+        return {k: _without_none(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list):
+        return [_without_none(v) for v in value]
+    return value
