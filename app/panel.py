@@ -22,6 +22,7 @@ import viser
 from pushlab.app import commands as cmd
 from pushlab.app.access import Access, TokenRefused
 from pushlab.app.obstacle_tool import TOOL_MODES, ObstacleTool
+from pushlab.app.export import rounds_csv, send_scene_png
 from pushlab.app.rate import Rate
 from pushlab.app.snapshot import Snapshot
 from pushlab.core.qlearning import ALGORITHMS
@@ -29,6 +30,8 @@ from pushlab.core.qlearning import ALGORITHMS
 FASTEST = "as fast as possible"
 KEEP_OBSTACLES = "keep dropped obstacles in the next rounds"
 SAVE_FLOOR = "Save this floor as a scenario"
+EXPORT_ROUNDS = "Rounds (CSV)"
+EXPORT_SCENE = "Scene (PNG)"
 COMMANDS_PER_S = 30.0  # per browser: more than a hand on a slider sends
 COMMAND_BURST = 60
 NOTICES_PER_S = 0.5  # refusals shown to a browser that keeps provoking them
@@ -128,6 +131,9 @@ class ControlPanel:
             self.floor_name = gui.add_text("scenario file", "floor.yaml", hint="a file name in the console's knowledge folder")
             self.save_floor = gui.add_button(SAVE_FLOOR)
             self.save_floor.on_click(_from_browser(lambda _: self._send(lambda: cmd.SaveFloor(self.id, self.floor_name.value))))
+        with gui.add_folder("Export", order=5, expand_by_default=False):
+            self.export = gui.add_button_group("", (EXPORT_ROUNDS, EXPORT_SCENE))
+            self.export.on_click(_from_browser(lambda e: self._on_export(e.target.value)))
         self.inputs = [
             self.run_buttons, self.fastest, self.speed, self.mode, self.algorithm, self.scenario, self.seed, self.apply_seed,
             self.rl_probability, self.epsilon, self.mu, self.tau, self.kb_name, self.kb_buttons,
@@ -210,6 +216,14 @@ class ControlPanel:
         elif which == "Load":
             self._send(lambda: cmd.LoadKnowledge(self.id, self.kb_name.value))
 
+    def _on_export(self, which: str) -> None:
+        if not self._commands.allow():  # read-only, so watchers too; but not as often as one likes
+            self._refuse("Too fast", f"At most {COMMANDS_PER_S:g} requests a second.")
+        elif which == EXPORT_ROUNDS:
+            self.client.send_file_download("rounds.csv", rounds_csv(self._snapshot), save_immediately=True)
+        elif which == EXPORT_SCENE:
+            send_scene_png(self.client, lambda reason: self._refuse("No picture", reason))
+
     def _set_size(self) -> None:
         try:
             self.tool.size = cmd.number("size", self.size.value, 4, self.size.max)
@@ -237,6 +251,7 @@ class ControlPanel:
     def sync(self, snap: Snapshot) -> None:
         """Show settings another operator (or a loaded knowledge base) changed; a value this
         browser is editing is left alone until the lab's value changes."""
+        self._snapshot = snap
         shown = {
             "fastest": snap.steps_per_s is None,
             "speed": snap.steps_per_s,

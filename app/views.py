@@ -12,6 +12,7 @@ import numpy as np
 import viser
 
 from pushlab.app.heatmaps import ga_image, q_image, visited_image
+from pushlab.app.legend import legend_markdown
 from pushlab.app.snapshot import Snapshot
 from pushlab.core.arbitration import GA, RL
 
@@ -33,6 +34,8 @@ class LearningViews:
         gui = server.gui
         self.status = gui.add_markdown("", order=order)
         tabs = gui.add_tab_group(order=order + 1)
+        with tabs.add_tab("Legend"):
+            self.legend = gui.add_markdown(legend_markdown())
         with tabs.add_tab("Q tables"):
             self.arbitration = gui.add_markdown("")
             self.q_caption = gui.add_markdown("")

@@ -268,3 +268,31 @@ def test_a_dropped_obstacle_stays_in_the_next_round_and_the_floor_saves_as_a_sce
     wait_for(saved.is_file, "the scenario file")
     assert len(load_scenario(str(saved)).obstacles) == 1
     wait_for(lambda: str(saved) in console.panels[next(iter(console.panels))].scenario.options, "the floor in the scenario menu")
+
+
+def test_the_legend_and_the_exports(browser, contexts, console):
+    page = open_page(browser, contexts, console)
+    assert page.get_by_text("What you see").count() > 0 and page.get_by_text("a removable block: a robot can sweep it away").count() > 0
+    step_until_round(console, 1)
+    page.get_by_text("Export", exact=True).click()
+    with page.expect_download(timeout=DEADLINE * 1000) as download:
+        page.get_by_role("button", name="Rounds (CSV)").click()
+    lines = Path(download.value.path()).read_text().splitlines()
+    assert download.value.suggested_filename == "rounds.csv"
+    assert lines[0] == "round,steps,total_reward,reward_per_step,started_untrained"
+    assert [int(line.split(",")[1]) for line in lines[1:]] == console.runner.round_steps[: len(lines) - 1] and len(lines) >= 2
+    with page.expect_download(timeout=DEADLINE * 1000) as download:
+        page.get_by_role("button", name="Scene (PNG)").click()
+    image = cv2.imread(download.value.path(), cv2.IMREAD_COLOR)
+    assert download.value.suggested_filename == "scene.png" and image.shape[:2] == (VIEW["height"], VIEW["width"])
+    green = np.all(np.abs(image[..., ::-1].astype(int) - np.array(BOX)) < 60, axis=-1)
+    assert green.sum() > 200  # the box is in the picture
+
+
+def step_until_round(console: Console, rounds: int) -> None:
+    """Run the lab at full speed until ``rounds`` rounds have finished, then pause it."""
+    console.runner.submit(cmd.SetSpeed(None, None))
+    console.runner.submit(cmd.Run(None))
+    wait_for(lambda: console.runner.snapshot().round >= rounds, f"{rounds} finished rounds")
+    console.runner.submit(cmd.Pause(None))
+    wait_for(lambda: not console.runner.snapshot().running, "the runner paused")
