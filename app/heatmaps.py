@@ -33,13 +33,13 @@ def _cells(rgb: np.ndarray, cell: int) -> np.ndarray:
     return np.repeat(np.repeat(rgb, cell, axis=0), cell, axis=1)
 
 
-def _frame(image: np.ndarray, row: int, col: int, cell: int, top: int = 0) -> None:
-    y, x = top + row * cell, col * cell
+def _frame(image: np.ndarray, row: int, col: int, cell: int, top: int = 0, left: int = 0) -> None:
+    y, x = top + row * cell, left + col * cell
     cv2.rectangle(image, (x, y), (x + cell - 1, y + cell - 1), MARK, 2)
 
 
-def _caption(image: np.ndarray, text: str, y: int) -> None:
-    cv2.putText(image, text, (2, y), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (20, 20, 20), 1, cv2.LINE_AA)
+def _caption(image: np.ndarray, text: str, y: int, x: int = 2, rgb=(20, 20, 20)) -> None:
+    cv2.putText(image, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, 0.4, rgb, 1, cv2.LINE_AA)
 
 
 def q_image(values: np.ndarray, chosen: tuple[int, ...], probabilities: np.ndarray, *, cell: int = 10) -> np.ndarray:
@@ -81,15 +81,22 @@ def visited_image(grid: np.ndarray, current: tuple[int, int] | None, *, cell: in
     return image
 
 
+GA_TOP, GA_LEFT, GA_MARKER = 14, 22, 4  # px: individual numbers above, generation numbers left, the sweep's bar
+
+
 def ga_image(history: np.ndarray, winner: int, *, cell: int = 24) -> np.ndarray:
-    """Fitness of each individual (columns; 0 is the sweep individual) per generation (rows,
-    first at the top), on one scale for the whole search; the winner is framed in the last
-    generation and the sweep column is marked with a bar above."""
+    """Fitness of each individual (columns, numbered above; 0, "S", is the sweep individual,
+    marked with a red bar) per generation (rows, numbered on the left from 1, the first at the
+    top), on one scale for the whole search; the winner is framed in the last generation."""
     history = np.asarray(history, dtype=float)
-    marker = 4
+    top = GA_TOP + GA_MARKER
     body = _cells(colour(history), cell)
-    image = np.full((body.shape[0] + marker, body.shape[1], 3), BACKGROUND, np.uint8)
-    image[marker:] = body
-    image[:marker, :cell] = MARK
-    _frame(image, history.shape[0] - 1, winner, cell, top=marker)
+    image = np.full((top + body.shape[0], GA_LEFT + body.shape[1], 3), BACKGROUND, np.uint8)
+    image[top:, GA_LEFT:] = body
+    image[GA_TOP:top, GA_LEFT : GA_LEFT + cell] = MARK
+    for col in range(history.shape[1]):
+        _caption(image, "S" if col == 0 else str(col), GA_TOP - 3, GA_LEFT + col * cell + cell // 2 - 4, MARK if col == 0 else (20, 20, 20))
+    for row in range(history.shape[0]):
+        _caption(image, str(row + 1), top + row * cell + cell // 2 + 4)
+    _frame(image, history.shape[0] - 1, winner, cell, top=top, left=GA_LEFT)
     return image

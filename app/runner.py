@@ -177,7 +177,7 @@ class LabRunner:
             ga = lab.learning.decision.ga
             if ga is not None:
                 winner = int(np.argmax(ga.history[-1]))
-                self._last_ga = GAView(lab.learning.decision.step, ga.history, winner, ga.sweep)
+                self._last_ga = GAView(self.round, len(lab.learning.records), ga.history, winner, ga.sweep)
         self._trail.append(lab.sim.world.box_pose()[:2])
         if lab.done:
             records = lab.learning.records

@@ -42,7 +42,8 @@ class QView:
 
 @dataclass(frozen=True)
 class GAView:
-    step: int  # the step the search ran for
+    round: int
+    step: int  # the step of that round the search ran for, as the scene counts them
     history: np.ndarray  # generations x population fitness; column 0 is the sweep individual
     winner: int
     sweep: bool

@@ -86,15 +86,18 @@ class LearningViews:
             f"{int(snap.visited.sum())} states visited; rows: goal direction bin, columns: occupied sectors (0-{snap.visited.shape[1] - 1})"
         )
         self.visited.image = visited_image(snap.visited, snap.current_cell)
-        if snap.ga is not None and snap.ga.step != self._ga_step:
+        if snap.ga is not None and (snap.ga.round, snap.ga.step) != self._ga_step:
             ga = snap.ga
             self.ga.image = ga_image(ga.history, ga.winner)
             outcome = "the sweep" if ga.sweep else f"individual {ga.winner}"
+            generations, population = ga.history.shape
             self.ga_caption.content = (
-                f"Last GA search: step {ga.step}, {ga.history.shape[0]} generations, winner {outcome} "
-                f"(fitness {ga.history[-1, ga.winner]:.2f}); column 0 (red bar) is the sweep individual"
+                f"Last GA search: round {ga.round} · step {ga.step}; {generations} generation{'s' if generations > 1 else ''} "
+                f"(rows, first at the top) of {population} individuals (columns; S, red bar: the sweep); "
+                f"winner {outcome}, framed (fitness {ga.history[-1, ga.winner]:.2f}; fitness from "
+                f"{ga.history.min():.2f}, dark, to {ga.history.max():.2f}, yellow)"
             )
-            self._ga_step = ga.step
+            self._ga_step = (ga.round, ga.step)
         elif snap.ga is None:
             self.ga_caption.content = "The GA has not won a step yet."
         self.rounds_caption.content = _rounds_caption(snap)

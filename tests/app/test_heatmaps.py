@@ -4,20 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from pushlab.app.heatmaps import LUT, MARK, NO_VALUE, colour, ga_image, q_image, visited_image
+from pushlab.app.heatmaps import GA_LEFT, GA_MARKER, GA_TOP, LUT, MARK, NO_VALUE, colour, ga_image, q_image, visited_image
 
 CELL = 10
 GAP, CAPTION = 4, 14  # q_image's layout below the Q cells
 
 
-def cell_rgb(image, row, col, cell, top=0):
+def cell_rgb(image, row, col, cell, top=0, left=0):
     """The colour at the centre of a cell (away from any frame)."""
-    return tuple(image[top + row * cell + cell // 2, col * cell + cell // 2])
+    return tuple(image[top + row * cell + cell // 2, left + col * cell + cell // 2])
 
 
-def framed(image, row, col, cell, top=0) -> bool:
+def framed(image, row, col, cell, top=0, left=0) -> bool:
     """Is the cell's border drawn in the mark colour (all four sides)?"""
-    y, x = top + row * cell, col * cell
+    y, x = top + row * cell, left + col * cell
     sides = [image[y, x : x + cell], image[y + cell - 1, x : x + cell], image[y : y + cell, x], image[y : y + cell, x + cell - 1]]
     return all((side == MARK).all() for side in sides)
 
@@ -87,10 +87,13 @@ def test_visited_image_log_scale_zero_is_no_value_current_framed():
 
 def test_ga_image_marks_sweep_column_and_winner():
     history = np.array([[10.0, 0.2, 0.4], [10.0, 0.5, 0.7]])  # 2 generations, 3 individuals
-    marker, cell = 4, 12
+    cell, top, left = 12, GA_TOP + GA_MARKER, GA_LEFT
     image = ga_image(history, 2, cell=cell)
-    assert image.shape == (marker + 2 * cell, 3 * cell, 3)
-    assert (image[:marker, :cell] == MARK).all() and (image[:marker, cell:] == 255).all()
-    assert framed(image, 1, 2, cell, top=marker) and not framed(image, 0, 2, cell, top=marker)
-    assert cell_rgb(image, 0, 0, cell, top=marker) == tuple(LUT[255])  # one scale for the whole search
-    assert cell_rgb(image, 0, 1, cell, top=marker) == tuple(LUT[0])
+    assert image.shape == (top + 2 * cell, left + 3 * cell, 3)
+    bar = image[GA_TOP:top, left:]
+    assert (bar[:, :cell] == MARK).all() and (bar[:, cell:] == 255).all()
+    assert framed(image, 1, 2, cell, top, left) and not framed(image, 0, 2, cell, top, left)
+    assert cell_rgb(image, 0, 0, cell, top, left) == tuple(LUT[255])  # one scale for the whole search
+    assert cell_rgb(image, 0, 1, cell, top, left) == tuple(LUT[0])
+    labels = image[:GA_TOP, left:] != 255, image[top:, :left] != 255
+    assert all(area.any() for area in labels)  # the axes are numbered
