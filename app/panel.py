@@ -91,6 +91,8 @@ class ControlPanel:
             self.speed.on_update(_from_browser(lambda _: self._send_speed()))
             self.mode = gui.add_dropdown("mode", cmd.MODES, initial_value=snapshot.mode)
             self.mode.on_update(_from_browser(lambda _: self._send(lambda: cmd.SetMode(self.id, self.mode.value))))
+        # Folded at first, as are the folders below: at 1280 x 800 the learning views stay in sight.
+        with gui.add_folder("Setup", order=1.5, expand_by_default=False):
             self.algorithm = gui.add_dropdown("algorithm", ALGORITHMS, initial_value=snapshot.algorithm)
             self.algorithm.on_update(_from_browser(lambda _: self._send(lambda: cmd.SetAlgorithm(self.id, self.algorithm.value))))
             self.scenario = gui.add_dropdown("scenario", scenarios, initial_value=snapshot.scenario)
@@ -112,7 +114,7 @@ class ControlPanel:
             self.kb_name = gui.add_text("file", knowledge_name, hint="a file name in the console's knowledge folder")
             self.kb_buttons = gui.add_button_group("", ("Save", "Load"))
             self.kb_buttons.on_click(_from_browser(lambda e: self._on_kb_button(e.target.value)))
-        with gui.add_folder("Obstacles", order=4):
+        with gui.add_folder("Obstacles", order=4, expand_by_default=False):
             gui.add_markdown("Click the floor to drop an obstacle (shift-click: a fixed post); click one to remove it.")
             self.tool_mode = gui.add_dropdown("click does", TOOL_MODES, initial_value=self.tool.mode)
             self.tool_mode.on_update(_from_browser(lambda _: setattr(self.tool, "mode", self.tool_mode.value)))

@@ -201,6 +201,7 @@ def test_viewer_without_the_token_cannot_change_anything(browser, contexts, tmp_
         unlock = page.get_by_role("button", name="Unlock controls")
         unlock.wait_for(timeout=DEADLINE * 1000)
         assert not run.is_visible()  # a watcher has no run buttons
+        page.get_by_text("Setup", exact=True).click()
         seed_button = page.get_by_role("button", name="Restart with this seed")
         assert seed_button.is_disabled()
         page.mouse.click(*to_screen(console, *FREE_SPOT))
@@ -263,6 +264,7 @@ def test_a_dropped_obstacle_stays_in_the_next_round_and_the_floor_saves_as_a_sce
     (kept,) = console.runner.lab.sim.world.obstacles()  # the new round's world: the block is in it
     assert kept.kind == "removable" and math.dist((kept.x, kept.y), (x, y)) < 8.0
     wait_for(lambda: colour_near(page, sx, sy, REMOVABLE_BLOCK), "the block drawn in the new round")
+    page.get_by_text("Obstacles", exact=True).click()
     page.get_by_role("button", name="Save this floor as a scenario").click()
     saved = tmp_path / "knowledge" / "floor.yaml"
     wait_for(saved.is_file, "the scenario file")
@@ -296,3 +298,18 @@ def step_until_round(console: Console, rounds: int) -> None:
     wait_for(lambda: console.runner.snapshot().round >= rounds, f"{rounds} finished rounds")
     console.runner.submit(cmd.Pause(None))
     wait_for(lambda: not console.runner.snapshot().running, "the runner paused")
+
+
+def test_the_learning_views_are_in_sight_at_1280_by_800(browser, contexts, console):
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    contexts.append(context)
+    page = context.new_page()
+    page.goto(console.url)
+    tab = page.get_by_role("tab", name="Q tables")
+    tab.wait_for(timeout=DEADLINE * 1000)
+    tab.click()
+    image = page.get_by_text("Q in state").first
+    image.wait_for(timeout=DEADLINE * 1000)
+    box = image.bounding_box()
+    assert box is not None and box["y"] + box["height"] < 800 - 150, box  # with room for the tables below it
+    assert page.get_by_role("button", name="Run", exact=True).bounding_box()["y"] < 200  # the controls too
