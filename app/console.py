@@ -97,7 +97,7 @@ class Console:
             raise PortTaken(f"port {port} on {host} is taken (is another console running? choose one with --port)")
         self.port = self.server.get_port()
         self._block_share_url()
-        self.server.gui.configure_theme(show_share_button=False, control_width="large", brand_color=(40, 90, 220))
+        self.server.gui.configure_theme(show_share_button=False, show_logo=False, control_width="large", brand_color=(40, 90, 220))
         self.server.scene.set_up_direction("+y")
         self._fitted: dict[int, tuple] = {}
         self._fits: dict[int, object] = {}
