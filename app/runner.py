@@ -260,94 +260,60 @@ class LabRunner:
         self._dirty = True
 
     def _apply(self, c: cmd.Command) -> str | None:
-        world = self.lab.sim.world
-        if isinstance(c, cmd.Run):
-            self.running = True
-        elif isinstance(c, cmd.Pause):
-            self.running = False
-        elif isinstance(c, cmd.SingleStep):
-            self.running = False
-            self._pending_steps += 1
-        elif isinstance(c, cmd.ResetRound):
-            self._carry_floor()
-            self._start_round(self._next_learner(self.lab.maker.learner))
-            return f"round {self.round} restarted"
-        elif isinstance(c, cmd.SetSpeed):
-            self.steps_per_s = c.steps_per_s
-        elif isinstance(c, cmd.SetMode):
-            if c.mode == cmd.EVALUATE and self.knowledge is None:
-                self.knowledge = copy.deepcopy(self.lab.maker.learner)
-            self.mode = c.mode
-            return "evaluate: every round starts from the knowledge base" if c.mode == cmd.EVALUATE else "train: learning goes on across rounds"
-        elif isinstance(c, cmd.SetAlgorithm):
-            self.algorithm = c.algorithm
-            self._carry_floor()
-            self._restart()
-            return f"{c.algorithm}: empty tables, round 0"
-        elif isinstance(c, cmd.SetScenario):
-            self.scenario = load_scenario(c.scenario)
-            self.floor.scenario = self.scenario
-            self.scenario_name = c.scenario
-            self.random_blocks = self.scenario.dynamic.removable_rate_per_1000_steps > 0
-            self._restart()
-            return f"scenario {c.scenario}: empty tables, round 0"
-        elif isinstance(c, cmd.SetSeed):
-            self.seed = c.seed
-            self._carry_floor()
-            self._restart()
-            return f"seed {c.seed}: empty tables, round 0"
-        elif isinstance(c, cmd.SetParameters):
-            self._set_parameters(c)
-        elif isinstance(c, cmd.SaveKnowledge):
-            path = self.knowledge_dir / c.name
-            self.knowledge_dir.mkdir(parents=True, exist_ok=True)
-            save_knowledge(path, self.lab.maker.learner, self.config.state)
-            return f"saved {path}"
-        elif isinstance(c, cmd.LoadKnowledge):
-            path = self.knowledge_dir / c.name
-            if not path.is_file():
-                raise KnowledgeError(f"no knowledge base {path}")
-            self.knowledge = self._load_learner(path)
-            self.mode = cmd.EVALUATE
-            self._start_round(self._next_learner(None))
-            return f"loaded {path}; evaluate mode"
-        elif isinstance(c, cmd.AddObstacle):
-            shape = CIRCLE if c.kind == FIXED else SQUARE
-            oid = world.add_obstacle(c.kind, shape, c.x, c.y, c.size)
-            self.floor.added(oid, c.kind, shape, c.x, c.y, c.size)
-            return f"{c.kind} obstacle {oid} at ({c.x:.0f}, {c.y:.0f})"
-        elif isinstance(c, cmd.RemoveObstacle):
-            world.remove_obstacle(c.obstacle_id)
-            self.floor.removed(c.obstacle_id)
-            return f"obstacle {c.obstacle_id} removed"
-        elif isinstance(c, cmd.MoveObstacle):
-            world.move_obstacle(c.obstacle_id, c.x, c.y)
-            self.floor.moved(c.obstacle_id, c.x, c.y)
-            return f"obstacle {c.obstacle_id} moved to ({c.x:.0f}, {c.y:.0f})"
-        elif isinstance(c, cmd.SetKeepObstacles):
-            self.keep_obstacles = c.on
-            return "the next rounds keep the obstacles as they are" if c.on else "the next rounds start from the scenario's obstacles"
-        elif isinstance(c, cmd.SaveFloor):
-            return self._save_floor(c.name)
-        elif isinstance(c, cmd.SetRandomBlocks):
-            self.random_blocks = c.on
-            world.scenario = self._live_scenario(world.scenario)
-            return "random blocks " + ("on" if c.on else "off")
-        else:
+        """Carry out ``c`` by its handler; what to tell the browser, or None."""
+        handler = getattr(self, f"_on_{type(c).__name__}", None)
+        if handler is None:
             raise ValueError(f"unknown command {type(c).__name__}")
-        return None
+        return handler(c)
 
-    def _save_floor(self, name: str) -> str:
-        """The floor as a scenario file in the knowledge folder, checked by reading it back, and
-        offered in the scenario menu from then on."""
-        path = self.knowledge_dir / name
-        self.knowledge_dir.mkdir(parents=True, exist_ok=True)
-        write_atomically({path: self.floor.yaml_text(path.stem, self.scenario_name).encode()})
-        load_scenario(str(path))
-        self.scenarios = tuple(dict.fromkeys([*self.scenarios, str(path)]))
-        return f"saved {path}: a scenario for the menu here and for every command (--scenario {path})"
+    # One handler per command, named _on_<command class>: a new control is a command class in
+    # commands.py and a handler here.
 
-    def _set_parameters(self, c: cmd.SetParameters) -> None:
+    def _on_Run(self, c: cmd.Run) -> None:
+        self.running = True
+
+    def _on_Pause(self, c: cmd.Pause) -> None:
+        self.running = False
+
+    def _on_SingleStep(self, c: cmd.SingleStep) -> None:
+        self.running = False
+        self._pending_steps += 1
+
+    def _on_ResetRound(self, c: cmd.ResetRound) -> str:
+        self._carry_floor()
+        self._start_round(self._next_learner(self.lab.maker.learner))
+        return f"round {self.round} restarted"
+
+    def _on_SetSpeed(self, c: cmd.SetSpeed) -> None:
+        self.steps_per_s = c.steps_per_s
+
+    def _on_SetMode(self, c: cmd.SetMode) -> str:
+        if c.mode == cmd.EVALUATE and self.knowledge is None:
+            self.knowledge = copy.deepcopy(self.lab.maker.learner)
+        self.mode = c.mode
+        return "evaluate: every round starts from the knowledge base" if c.mode == cmd.EVALUATE else "train: learning goes on across rounds"
+
+    def _on_SetAlgorithm(self, c: cmd.SetAlgorithm) -> str:
+        self.algorithm = c.algorithm
+        self._carry_floor()
+        self._restart()
+        return f"{c.algorithm}: empty tables, round 0"
+
+    def _on_SetScenario(self, c: cmd.SetScenario) -> str:
+        self.scenario = load_scenario(c.scenario)
+        self.floor.scenario = self.scenario
+        self.scenario_name = c.scenario
+        self.random_blocks = self.scenario.dynamic.removable_rate_per_1000_steps > 0
+        self._restart()
+        return f"scenario {c.scenario}: empty tables, round 0"
+
+    def _on_SetSeed(self, c: cmd.SetSeed) -> str:
+        self.seed = c.seed
+        self._carry_floor()
+        self._restart()
+        return f"seed {c.seed}: empty tables, round 0"
+
+    def _on_SetParameters(self, c: cmd.SetParameters) -> None:
         learning, arbitration = self.config.learning, self.config.arbitration
         if c.epsilon is not None or c.mu is not None:
             learning = dataclasses.replace(
@@ -361,6 +327,57 @@ class LabRunner:
         maker.arbitrator.rl_probability = arbitration.rl_probability
         if c.tau is not None:
             maker.learner.tau = c.tau
+
+    def _on_SaveKnowledge(self, c: cmd.SaveKnowledge) -> str:
+        path = self.knowledge_dir / c.name
+        self.knowledge_dir.mkdir(parents=True, exist_ok=True)
+        save_knowledge(path, self.lab.maker.learner, self.config.state)
+        return f"saved {path}"
+
+    def _on_LoadKnowledge(self, c: cmd.LoadKnowledge) -> str:
+        path = self.knowledge_dir / c.name
+        if not path.is_file():
+            raise KnowledgeError(f"no knowledge base {path}")
+        self.knowledge = self._load_learner(path)
+        self.mode = cmd.EVALUATE
+        self._start_round(self._next_learner(None))
+        return f"loaded {path}; evaluate mode"
+
+    def _on_AddObstacle(self, c: cmd.AddObstacle) -> str:
+        shape = CIRCLE if c.kind == FIXED else SQUARE
+        oid = self.lab.sim.world.add_obstacle(c.kind, shape, c.x, c.y, c.size)
+        self.floor.added(oid, c.kind, shape, c.x, c.y, c.size)
+        return f"{c.kind} obstacle {oid} at ({c.x:.0f}, {c.y:.0f})"
+
+    def _on_RemoveObstacle(self, c: cmd.RemoveObstacle) -> str:
+        self.lab.sim.world.remove_obstacle(c.obstacle_id)
+        self.floor.removed(c.obstacle_id)
+        return f"obstacle {c.obstacle_id} removed"
+
+    def _on_MoveObstacle(self, c: cmd.MoveObstacle) -> str:
+        self.lab.sim.world.move_obstacle(c.obstacle_id, c.x, c.y)
+        self.floor.moved(c.obstacle_id, c.x, c.y)
+        return f"obstacle {c.obstacle_id} moved to ({c.x:.0f}, {c.y:.0f})"
+
+    def _on_SetRandomBlocks(self, c: cmd.SetRandomBlocks) -> str:
+        self.random_blocks = c.on
+        world = self.lab.sim.world
+        world.scenario = self._live_scenario(world.scenario)
+        return "random blocks " + ("on" if c.on else "off")
+
+    def _on_SetKeepObstacles(self, c: cmd.SetKeepObstacles) -> str:
+        self.keep_obstacles = c.on
+        return "the next rounds keep the obstacles as they are" if c.on else "the next rounds start from the scenario's obstacles"
+
+    def _on_SaveFloor(self, c: cmd.SaveFloor) -> str:
+        """The floor as a scenario file in the knowledge folder, checked by reading it back, and
+        offered in the scenario menu from then on."""
+        path = self.knowledge_dir / c.name
+        self.knowledge_dir.mkdir(parents=True, exist_ok=True)
+        write_atomically({path: self.floor.yaml_text(path.stem, self.scenario_name).encode()})
+        load_scenario(str(path))
+        self.scenarios = tuple(dict.fromkeys([*self.scenarios, str(path)]))
+        return f"saved {path}: a scenario for the menu here and for every command (--scenario {path})"
 
     def _load_learner(self, path: str | Path) -> QLearner:
         """A learner holding the knowledge base at ``path``, checked against this lab's setup."""

@@ -520,3 +520,9 @@ def test_a_saved_floor_is_a_scenario_for_the_menu_and_every_command(config, tmp_
     assert runner.scenario_name == str(path) and [o[:2] for o in placed(runner)] == [("removable", "square"), ("fixed", "circle")]
     with pytest.raises(cmd.BadCommand):
         cmd.SaveFloor(None, "../outside.yaml")
+
+
+def test_every_command_has_its_handler():
+    commands = [c for c in vars(cmd).values() if isinstance(c, type) and issubclass(c, cmd.Command) and c is not cmd.Command]
+    assert len(commands) >= 18
+    assert [c.__name__ for c in commands if not callable(getattr(LabRunner, f"_on_{c.__name__}", None))] == []
