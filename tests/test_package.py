@@ -4,6 +4,7 @@ new virtual environment, and run from another directory."""
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -20,8 +21,15 @@ ROOT = Path(__file__).resolve().parents[1]
 def installed(tmp_path_factory) -> tuple[Path, Path]:
     """(the wheel, the bin folder of a new environment holding it and nothing else of PushLab)."""
     where = tmp_path_factory.mktemp("wheel")
+    # Built from a copy of the tracked files: setuptools writes its build/ folder into the source.
+    tracked = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-z"], capture_output=True, check=True).stdout.decode().split("\0")
+    source = where / "source"
+    for name in filter(None, tracked):
+        if (ROOT / name).is_file():
+            (source / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / name, source / name)
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "--no-build-isolation", "-q", "-w", str(where)],
+        [sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "--no-build-isolation", "-q", "-w", str(where)],
         check=True, capture_output=True, timeout=300,
     )  # fmt: skip
     (wheel,) = where.glob("pushlab-*.whl")

@@ -1,1 +1,0 @@
-"""The configs, scenarios and vision profiles PushLab ships, as package data (``pushlab.assets``)."""
