@@ -18,9 +18,9 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 
-from pushlab.app.access import MIN_TOKEN, needs_token, new_token
-from pushlab.app.addresses import allowed_host, allowed_origin
-from pushlab.app.commands import MAX_SEED
+from pushlab.app.console.access import MIN_TOKEN, needs_token, new_token
+from pushlab.app.console.addresses import allowed_host, allowed_origin
+from pushlab.app.console.commands import MAX_SEED
 from pushlab.app.config import load_app_config
 from pushlab.app.jobs import BACKENDS
 from pushlab.app.progress import Progress
@@ -65,8 +65,8 @@ def _serve(args: argparse.Namespace) -> int:
         raise InputError("--token: only needed with a --host other than loopback (on 127.0.0.1 everyone here operates)")
     if token is not None and len(token) < MIN_TOKEN:
         raise InputError(f"--token: must be at least {MIN_TOKEN} characters, got {len(token)} (leave it out for a new random one)")
-    from pushlab.app.console import Console
-    from pushlab.app.runner import LabRunner
+    from pushlab.app.console.server import Console
+    from pushlab.app.console.runner import LabRunner
     from pushlab.app.vision_loop import world_source
 
     runner = LabRunner(

@@ -40,9 +40,9 @@ import msgspec
 import viser
 from viser import _messages
 
-from pushlab.app import commands as cmd
-from pushlab.app.console import Console
-from pushlab.app.runner import LabRunner
+from pushlab.app.console import commands as cmd
+from pushlab.app.console.server import Console
+from pushlab.app.console.runner import LabRunner
 from pushlab.robots.config import DEFAULT_CONFIG, load_lab_config
 from pushlab.robots.scenario import known_scenarios, load_scenario
 

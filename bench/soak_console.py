@@ -41,9 +41,9 @@ import msgspec
 from viser import _messages
 
 from bench_console import SUBPROTOCOL, Readers, camera_message, measure, stalled_client, wait_until
-from pushlab.app import commands as cmd
-from pushlab.app.console import Console
-from pushlab.app.runner import LabRunner
+from pushlab.app.console import commands as cmd
+from pushlab.app.console.server import Console
+from pushlab.app.console.runner import LabRunner
 from pushlab.robots.config import DEFAULT_CONFIG, load_lab_config
 from pushlab.robots.scenario import known_scenarios, load_scenario
 
@@ -193,7 +193,7 @@ class Operator:
 
     def _click(self) -> None:
         """A click at the corner, as the page sends it: a ray straight down onto the floor."""
-        from pushlab.app.scene import SCALE
+        from pushlab.app.console.scene import SCALE
 
         x, y = CORNER[0] * SCALE, CORNER[1] * SCALE
         click = _messages.ScenePointerMessage("click", (x, y, 5.0), (0.0, 0.0, -1.0), ((0.5, 0.5),), None)

@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from pushlab.app.access import FIRST_DELAY, LOCKOUT, MAX_DELAY, Access, TokenRefused, delay, needs_token, new_token
+from pushlab.app.console.access import FIRST_DELAY, LOCKOUT, MAX_DELAY, Access, TokenRefused, delay, needs_token, new_token
 
 
 @pytest.mark.parametrize("host", ["127.0.0.1", "localhost", "::1"])

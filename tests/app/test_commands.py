@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from pushlab.app import commands as cmd
+from pushlab.app.console import commands as cmd
 
 BAD_NUMBERS = [math.nan, math.inf, -math.inf, "1", None, True, False, [1.0], {"x": 1}]
 BAD_WHOLE = [math.nan, math.inf, 1.5, "3", None, True, -1]

@@ -17,10 +17,10 @@ import cv2
 import numpy as np
 import pytest
 
-from pushlab.app import commands as cmd
-from pushlab.app.console import CAMERA_FOV, Console, top_down_view
-from pushlab.app.runner import LabRunner
-from pushlab.app.scene import BOX, REMOVABLE_BLOCK, SCALE
+from pushlab.app.console import commands as cmd
+from pushlab.app.console.server import CAMERA_FOV, Console, top_down_view
+from pushlab.app.console.runner import LabRunner
+from pushlab.app.console.scene import BOX, REMOVABLE_BLOCK, SCALE
 from pushlab.robots.config import load_lab_config
 from pushlab.robots.scenario import known_scenarios, load_scenario
 

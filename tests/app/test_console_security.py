@@ -29,9 +29,9 @@ from viser import _messages
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from pushlab.app import access, origin_guard, panel
-from pushlab.app.console import Console
-from pushlab.app.runner import LabRunner
+from pushlab.app.console import access, origin_guard, panel
+from pushlab.app.console.server import Console
+from pushlab.app.console.runner import LabRunner
 from pushlab.robots.config import load_lab_config
 from pushlab.robots.scenario import known_scenarios, load_scenario
 

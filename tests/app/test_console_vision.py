@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 
 from pushlab.app.config import load_app_config
-from pushlab.app.runner import LabRunner
+from pushlab.app.console.runner import LabRunner
 from pushlab.app.vision_loop import world_source
 from pushlab.core.config import ASSETS
 from pushlab.robots.scenario import known_scenarios, load_scenario

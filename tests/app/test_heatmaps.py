@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pushlab.app.heatmaps import GA_LEFT, GA_MARKER, GA_TOP, LUT, MARK, NO_VALUE, colour, ga_image, q_image, visited_image
+from pushlab.app.console.heatmaps import GA_LEFT, GA_MARKER, GA_TOP, LUT, MARK, NO_VALUE, colour, ga_image, q_image, visited_image
 
 CELL = 10
 GAP, CAPTION = 4, 14  # q_image's layout below the Q cells

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from pushlab.app import commands as cmd
-from pushlab.app.obstacle_tool import DROP, HIT_MARGIN, MOVE, ObstacleTool, obstacle_at
+from pushlab.app.console import commands as cmd
+from pushlab.app.console.obstacle_tool import DROP, HIT_MARGIN, MOVE, ObstacleTool, obstacle_at
 from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Obstacle
 
 POST = Obstacle(0, FIXED, CIRCLE, 100.0, 100.0, 20.0)  # radius 20

@@ -9,8 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from pushlab.app import commands as cmd
-from pushlab.app.runner import LabRunner
+from pushlab.app.console import commands as cmd
+from pushlab.app.console.runner import LabRunner
 from pushlab.core.arbitration import GA, RL
 from pushlab.core.knowledge import save_knowledge
 from pushlab.robots.rounds import run_rounds, train_rounds

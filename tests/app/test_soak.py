@@ -13,7 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from pushlab.app import origin_guard
+from pushlab.app.console import origin_guard
 
 SOAK = Path(__file__).resolve().parents[2] / "bench" / "soak_console.py"
 

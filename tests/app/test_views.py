@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import viser
 
-from pushlab.app import commands as cmd
-from pushlab.app.views import MOVING_AVERAGE, LearningViews, rounds_series
+from pushlab.app.console import commands as cmd
+from pushlab.app.console.views import MOVING_AVERAGE, LearningViews, rounds_series
 from tests.app.test_runner import config, make_runner, step_rounds  # noqa: F401 - config is a fixture
 
 __all__ = ["config"]

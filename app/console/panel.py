@@ -19,12 +19,12 @@ from collections.abc import Callable
 
 import viser
 
-from pushlab.app import commands as cmd
-from pushlab.app.access import Access, TokenRefused
-from pushlab.app.obstacle_tool import TOOL_MODES, ObstacleTool
-from pushlab.app.export import rounds_csv, send_scene_png
-from pushlab.app.rate import Rate
-from pushlab.app.snapshot import Snapshot
+from pushlab.app.console import commands as cmd
+from pushlab.app.console.access import Access, TokenRefused
+from pushlab.app.console.obstacle_tool import TOOL_MODES, ObstacleTool
+from pushlab.app.console.export import rounds_csv, send_scene_png
+from pushlab.app.console.rate import Rate
+from pushlab.app.console.snapshot import Snapshot
 from pushlab.core.qlearning import ALGORITHMS
 
 FASTEST = "as fast as possible"

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pushlab.app import commands as cmd
+from pushlab.app.console import commands as cmd
 from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, Obstacle
 
 DROP, MOVE = "drop / remove", "move"

@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 import viser
 
-from pushlab.app.heatmaps import ga_image, q_image, visited_image
-from pushlab.app.legend import legend_markdown
-from pushlab.app.snapshot import Snapshot
+from pushlab.app.console.heatmaps import ga_image, q_image, visited_image
+from pushlab.app.console.legend import legend_markdown
+from pushlab.app.console.snapshot import Snapshot
 from pushlab.core.arbitration import GA, RL
 
 BLANK = np.full((10, 10, 3), 255, np.uint8)

@@ -25,12 +25,12 @@ import numpy as np
 import viser
 from viser import _messages
 
-from pushlab.app.access import Access
-from pushlab.app.origin_guard import Guard, guarded
-from pushlab.app.panel import ControlPanel
-from pushlab.app.runner import LabRunner
-from pushlab.app.scene import SCALE, LabScene, floor_point
-from pushlab.app.views import LearningViews
+from pushlab.app.console.access import Access
+from pushlab.app.console.origin_guard import Guard, guarded
+from pushlab.app.console.panel import ControlPanel
+from pushlab.app.console.runner import LabRunner
+from pushlab.app.console.scene import SCALE, LabScene, floor_point
+from pushlab.app.console.views import LearningViews
 
 SCENE_HZ = 30.0
 # viser encodes every message once per browser: the scene's rate falls as browsers join, so that

@@ -27,9 +27,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pushlab.app import commands as cmd
-from pushlab.app.floor import Floor
-from pushlab.app.snapshot import GAView, MessageLine, QView, RobotState, Snapshot
+from pushlab.app.console import commands as cmd
+from pushlab.app.console.floor import Floor
+from pushlab.app.console.snapshot import GAView, MessageLine, QView, RobotState, Snapshot
 from pushlab.app.vision_loop import camera_frame
 from pushlab.core.files import write_atomically
 from pushlab.core.knowledge import KnowledgeError, load_knowledge, save_knowledge

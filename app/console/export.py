@@ -8,7 +8,7 @@ import threading
 import cv2
 import viser
 
-from pushlab.app.snapshot import Snapshot
+from pushlab.app.console.snapshot import Snapshot
 from pushlab.core.files import csv_bytes
 
 RENDER_TIMEOUT = 30.0  # s: software WebGL is slow, but a frame comes well within this

@@ -22,8 +22,8 @@ import math
 import numpy as np
 import viser
 
-from pushlab.app.runner import TRAIL_POINTS
-from pushlab.app.snapshot import Snapshot
+from pushlab.app.console.runner import TRAIL_POINTS
+from pushlab.app.console.snapshot import Snapshot
 from pushlab.core.world import CIRCLE, FIXED, Obstacle
 from pushlab.robots.scenario import ROBOT_RADIUS
 
