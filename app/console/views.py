@@ -72,7 +72,9 @@ class LearningViews:
             + (f"  \ncamera: {snap.vision}" if snap.vision is not None else "")
         )
         self.q_caption.content = (
-            f"Q in state {snap.state} (red frame: the actions chosen; {len(snap.actions)} actions: pushes at angle/force, then sweep, hold)"
+            f"Q in state {snap.state}: {state_in_words(snap)}. Red frame: the actions chosen; {len(snap.actions)} actions: "
+            "pushes at angle/force, then sweep, hold. Dark grey: cannot be chosen (in robot 2's table: "
+            "excluded, robot 1 took that spot)"
         )
         for handle, view in zip(self.q_images, snap.q):
             handle.image = q_image(view.values, view.chosen, view.probabilities)
@@ -83,7 +85,8 @@ class LearningViews:
         winner = {RL: "RL", GA: "GA", None: "nobody yet"}[snap.mechanism]
         self.arbitration.content = f"This step: **{winner}** wins · so far RL {snap.counts.get(RL, 0)}, GA {snap.counts.get(GA, 0)}"
         self.visited_caption.content = (
-            f"{int(snap.visited.sum())} states visited; rows: goal direction bin, columns: occupied sectors (0-{snap.visited.shape[1] - 1})"
+            f"{int(snap.visited.sum())} states visited; rows: the goal's direction bin (0 at the top), columns: how many "
+            f"sectors hold an obstacle (0-{snap.visited.shape[1] - 1}, left to right); framed: the state now"
         )
         self.visited.image = visited_image(snap.visited, snap.current_cell)
         if snap.ga is not None and (snap.ga.round, snap.ga.step) != self._ga_step:
@@ -130,6 +133,19 @@ def rounds_series(steps, untrained) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     learned_from = untrained.any() and not untrained.all()
     reference = np.full(len(steps), steps[untrained].mean() if learned_from else np.nan)
     return rounds, steps, moving, reference
+
+
+def state_in_words(snap: Snapshot) -> str:
+    """The state as a student reads it: where the goal is seen from the box, which sectors
+    around it hold an obstacle."""
+    n_theta = snap.visited.shape[0]
+    if snap.current_cell is None:
+        return "not observed yet"
+    theta_bin = snap.current_cell[0]
+    occupied = [k for k, bit in enumerate(snap.sectors) if bit]
+    goal = f"goal at about {theta_bin * 360 / n_theta:.0f} deg from the box's long axis (bin {theta_bin} of {n_theta})"
+    near = f"obstacles in sector{'s' if len(occupied) > 1 else ''} {', '.join(map(str, occupied))}" if occupied else "no obstacle near"
+    return f"{goal}, {near} (of {len(snap.sectors)})"
 
 
 def _rounds_caption(snap: Snapshot) -> str:

@@ -12,7 +12,7 @@ import pytest
 import viser
 
 from pushlab.app.console import commands as cmd
-from pushlab.app.console.views import MOVING_AVERAGE, LearningViews, rounds_series
+from pushlab.app.console.views import MOVING_AVERAGE, LearningViews, rounds_series, state_in_words
 from tests.app.test_runner import config, make_runner, step_rounds  # noqa: F401 - config is a fixture
 
 __all__ = ["config"]
@@ -67,3 +67,15 @@ def test_the_rounds_tab_counts_rounds_not_time(config, tmp_path, server):  # noq
     runner.apply(cmd.SetSeed(None, 11))  # a new run: history cleared
     views.update(runner.build_snapshot())
     assert views.rounds_caption.content.startswith("No round finished yet")
+
+
+def test_the_state_is_described_in_words(config, tmp_path, server):  # noqa: F811
+    runner = make_runner(config, tmp_path, scenario="paper-8b")
+    runner.apply(cmd.AddObstacle(None, "fixed", 240.0, 190.0, 10.0))  # a post off the box's top-right corner
+    snap = runner.build_snapshot()
+    LearningViews(server).update(snap)
+    occupied = [k for k, bit in enumerate(snap.sectors) if bit]
+    n_theta = snap.visited.shape[0]
+    words = state_in_words(snap)
+    assert occupied and f"sector{'s' if len(occupied) > 1 else ''} {', '.join(map(str, occupied))} (of {len(snap.sectors)})" in words
+    assert f"(bin {snap.current_cell[0]} of {n_theta})" in words
