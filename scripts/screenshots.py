@@ -1,0 +1,69 @@
+"""Screenshots of the console at 1280 x 800, one per tab, into docs/ (shown in the README).
+
+    .venv/bin/python scripts/screenshots.py [--rounds N] [--out docs]
+
+Starts a console on paper-8b with the shipped config, runs N rounds as fast as possible,
+drops a block ahead of the box, pauses, and photographs each tab in Debian's chromium.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import time
+from pathlib import Path
+
+from playwright.sync_api import sync_playwright
+
+from pushlab.app.console import commands as cmd
+from pushlab.app.console.runner import LabRunner
+from pushlab.app.console.server import Console
+from pushlab.robots.config import DEFAULT_CONFIG, load_lab_config
+from pushlab.robots.scenario import known_scenarios, load_scenario
+
+TABS = ("Legend", "Q tables", "GA", "Rounds", "Agents")
+FLAGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--out", default="docs")
+    args = parser.parse_args()
+    out = Path(args.out)
+    runner = LabRunner(
+        load_lab_config(DEFAULT_CONFIG), load_scenario("paper-8b"), scenario_name="paper-8b", scenarios=tuple(known_scenarios()),
+        seed=0, knowledge_dir=Path("/tmp/pushlab-screenshots"),
+    )  # fmt: skip
+    with contextlib.redirect_stdout(io.StringIO()):
+        console = Console(runner, host="127.0.0.1", port=0)
+    console.start()
+    try:
+        runner.submit(cmd.SetSpeed(None, None))
+        runner.submit(cmd.Run(None))
+        while runner.round < args.rounds:
+            time.sleep(0.5)
+        runner.submit(cmd.AddObstacle(None, "removable", 330.0, 250.0, 25.0))
+        time.sleep(3.0)  # a few steps with the block in view
+        runner.submit(cmd.Pause(None))
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=FLAGS, headless=True)
+            page = browser.new_page(viewport={"width": 1280, "height": 800})
+            page.goto(console.url)
+            for tab in TABS:
+                page.get_by_role("tab", name=tab).click(timeout=90_000)
+                time.sleep(4.0)  # software WebGL draws a few frames a second
+                name = out / f"console-{tab.lower().replace(' ', '-')}.png"
+                page.screenshot(path=str(name))
+                print(name)
+            browser.close()
+    finally:
+        console.stop()
+
+
+if __name__ == "__main__":
+    main()
