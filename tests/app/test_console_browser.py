@@ -234,7 +234,7 @@ def test_share_url_cannot_be_requested(console):
 
 def test_rounds_tab_counts_rounds_and_the_fields_show_the_values_in_force(browser, contexts, console):
     page = open_page(browser, contexts, console)
-    page.get_by_text("Rounds", exact=True).click()
+    page.get_by_role("tab", name="Rounds").click()
     wait_for(lambda: page.get_by_text("No round finished yet").count() > 0, "the Rounds tab saying no round has finished")
     console.runner.submit(cmd.SetSpeed(None, None))
     console.runner.submit(cmd.Run(None))

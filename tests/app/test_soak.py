@@ -28,7 +28,6 @@ def test_two_minutes_under_load():
     assert operator["max_s"] < 5.0, operator  # the aim is 0.5 s on a quiet machine
     watcher = soak["watcher"]
     assert watcher["presses"] > 10 * origin_guard.MESSAGE_BURST and watcher["commands_that_reached_the_lab"] == 0, watcher
-    assert soak["stalled_browser_still_connected"]
     assert soak["reading_browsers_bytes_per_s"] > 10_000
     assert len(soak["steps_per_s"]["loaded"]) == 2 and min(soak["steps_per_s"]["loaded"]) > 0  # the lab kept stepping
     assert soak["rss_mb"]["growth_after_first_minute_percent"] < 10.0, soak["rss_mb"]
