@@ -71,6 +71,7 @@ class ObstacleEntry:
     y: float
     radius: float | None = bounded(gt=0, default=None, doc="circles")
     size: float | None = bounded(gt=0, default=None, doc="squares: the side")
+    id: int | None = bounded(ge=0, le=1_000_000, default=None, doc="its id in the world; by default the next free one")
 
     def validate(self) -> None:
         if self.shape == CIRCLE:
@@ -131,6 +132,10 @@ class Scenario:
         for i, name in enumerate(names):
             if name in names[:i]:
                 raise ConfigError(f"robots[{i}].name", f"must be unique, got {name!r} twice")
+        ids = [o.id for o in self.obstacles]
+        for i, oid in enumerate(ids):
+            if oid is not None and oid in ids[:i]:
+                raise ConfigError(f"obstacles[{i}].id", f"must be unique, got {oid} twice")
         w, h = self.arena.width, self.arena.height
         box = self.box_polygon()
         if not inside(box, w, h):

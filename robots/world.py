@@ -143,7 +143,7 @@ class SimWorld:
         self.space.iterations = physics.iterations
         self.space.damping = physics.space_damping
         self._obstacles: dict[int, _ObstacleBody] = {}
-        self._next_id = 0
+        self._next_id = max((o.id for o in scenario.obstacles if o.id is not None), default=-1) + 1
         self.time = 0.0  # simulated seconds: the clock a camera on this world stamps its frames with
         self.frames = 0  # physics frames run so far
         self._add_walls()
@@ -156,8 +156,9 @@ class SimWorld:
         self.box_state = self.box_pose()
         self._check_rail(scenario)
         self.robots = [self._add_robot(i, r) for i, r in enumerate(scenario.robots)]
-        for o in scenario.obstacles:
-            self._create_obstacle(o.kind, o.shape, o.x, o.y, o.extent)
+        # The world ids of the scenario's obstacles, in its order: the ids it names, the next free
+        # ones for the others.
+        self.scenario_obstacle_ids = [self._create_obstacle(o.kind, o.shape, o.x, o.y, o.extent, o.id) for o in scenario.obstacles]
         self._place_random_posts()
 
     # -- construction -------------------------------------------------------------------
@@ -252,9 +253,10 @@ class SimWorld:
                 self._create_obstacle(FIXED, CIRCLE, x, y, r)
                 placed += 1
 
-    def _create_obstacle(self, kind: str, shape_name: str, x: float, y: float, size: float) -> int:
-        oid = self._next_id
-        self._next_id += 1
+    def _create_obstacle(self, kind: str, shape_name: str, x: float, y: float, size: float, oid: int | None = None) -> int:
+        if oid is None:
+            oid = self._next_id
+            self._next_id += 1
         if kind == FIXED:
             body = pymunk.Body(body_type=pymunk.Body.STATIC)
             body.position = (x, y)

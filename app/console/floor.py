@@ -22,13 +22,15 @@ class Floor:
         self.scenario = scenario  # what the next round is built from
         self._placed: dict[int, ObstacleEntry] = {}  # this round's obstacles as placed, by world id
 
-    def round_started(self) -> None:
-        """A round was built from ``scenario``: its obstacles have the world ids 0, 1, ..."""
-        self._placed = dict(enumerate(self.scenario.obstacles))
+    def round_started(self, ids: list[int]) -> None:
+        """A round was built from ``scenario``; ``ids`` are its obstacles' world ids. The next
+        rounds keep them (``now()`` names them), so that a command naming an obstacle still
+        finds it after a restart."""
+        self._placed = {oid: dataclasses.replace(o, id=oid) for oid, o in zip(ids, self.scenario.obstacles)}
 
     def added(self, obstacle_id: int, kind: str, shape: str, x: float, y: float, size: float) -> None:
         extent = {"radius": size} if shape == CIRCLE else {"size": size}
-        self._placed[obstacle_id] = ObstacleEntry(kind=kind, shape=shape, x=x, y=y, **extent)
+        self._placed[obstacle_id] = ObstacleEntry(kind=kind, shape=shape, x=x, y=y, **extent, id=obstacle_id)
 
     def removed(self, obstacle_id: int) -> None:
         self._placed.pop(obstacle_id, None)
@@ -43,8 +45,9 @@ class Floor:
 
     def yaml_text(self, name: str, origin: str) -> str:
         """``now()`` as a scenario file named ``name``, saying it was made from ``origin``."""
-        floor = self.now()
-        plain = _without_none(to_plain(dataclasses.replace(floor, name=name)))
+        floor = self.now()  # saved without the ids: a scenario of its own numbers from 0
+        floor = dataclasses.replace(floor, name=name, obstacles=tuple(dataclasses.replace(o, id=None) for o in floor.obstacles))
+        plain = _without_none(to_plain(floor))
         plain["description"] = f"Saved from the console: {origin} with {len(floor.obstacles)} obstacles."
         return f"# {name}: the console's floor, saved from {origin}\n" + yaml.safe_dump(plain, default_flow_style=None, sort_keys=False)
 

@@ -207,11 +207,11 @@ class LabRunner:
         self.floor.scenario = self.floor.now() if self.keep_obstacles else self.scenario
 
     def _start_round(self, learned: QLearner | None) -> None:
-        self.floor.round_started()
         self.lab = Lab(
             self.config, self._live_scenario(self.floor.scenario), round_seed(self.seed, self.round), algorithm=self.algorithm,
             learned=learned, world_source=self.world_source,
         )  # fmt: skip
+        self.floor.round_started(self.lab.sim.world.scenario_obstacle_ids)
         self._action_names = _action_names(self.lab.maker.actions)
         self._starts_untrained = learned is None
         self._trail.clear()

@@ -494,6 +494,22 @@ def test_the_operators_obstacles_stay_in_the_next_rounds(config, tmp_path):
     assert placed(runner) == expected
 
 
+def test_a_kept_obstacle_keeps_its_id_so_a_command_naming_it_finds_it_after_a_restart(config, tmp_path):
+    runner = make_runner(config, tmp_path, scenario="paper-8b")
+    ids = [o.id for o in runner.lab.sim.world.obstacles()]
+    runner.apply(cmd.RemoveObstacle(None, ids[0]))
+    runner.apply(cmd.AddObstacle(None, "removable", 925.0, 30.0, 20.0))
+    dropped = max(o.id for o in runner.lab.sim.world.obstacles())
+    assert dropped == max(ids) + 1
+    runner.apply(cmd.SetSeed(None, 3))  # a restart: round 0 is built from the floor as left
+    step_rounds(runner, 1)
+    assert [o.id for o in runner.lab.sim.world.obstacles()] == [*ids[1:], dropped]
+    runner.apply(cmd.RemoveObstacle(None, dropped))
+    assert runner.replies[-1].ok, runner.replies[-1].text
+    runner.apply(cmd.AddObstacle(None, "removable", 925.0, 30.0, 20.0))
+    assert max(o.id for o in runner.lab.sim.world.obstacles()) == dropped + 1  # ids are not reused
+
+
 def test_without_keeping_the_next_round_has_the_scenarios_obstacles(config, tmp_path):
     runner = make_runner(config, tmp_path, scenario="paper-8b")
     shipped = placed(runner)

@@ -168,6 +168,7 @@ ERRORS = [
     ("box outside the arena", "paper-8a", lambda d: _set(d, ["box", "x"], 40), r"box: must lie inside the arena"),
     ("goal outside the arena", "paper-8a", lambda d: _set(d, ["goal", "x"], 1000), r"goal: must lie inside the arena.*"),
     ("duplicate robot names", "paper-8a", lambda d: _set(d, ["robots", 1, "name"], "r1"), r"robots\[1\]\.name: must be unique, got 'r1' twice"),
+    ("duplicate obstacle ids", "paper-8b", lambda d: _set(_set(d, ["obstacles", 0, "id"], 4), ["obstacles", 2, "id"], 4), r"obstacles\[2\]\.id: must be unique, got 4 twice"),
     ("bad robot name", "paper-8a", lambda d: _set(d, ["robots", 1, "name"], "r 2"), r"robots\[1\]\.name: .*'r 2'"),
     ("no robots", "paper-8a", lambda d: _set(d, ["robots"], []), r"robots: must have at least 1 entries, got 0"),
     ("arm without reach", "testbed", lambda d: _drop(d, ["robots", 0, "reach"]), r"robots\[0\]\.reach: missing required key.*"),
