@@ -51,13 +51,18 @@ def _scenarios(args: argparse.Namespace) -> int:
     width = max(map(len, names))
     for name in names:
         print(f"{name:{width}s}  {load_scenario(name).description}")
+    from pushlab.core.knowledge import known_knowledge_bases
+
+    print("\nready-trained knowledge bases (--kb NAME), trained under the shipped paper.yaml:")
+    for name in known_knowledge_bases():
+        print(f"  {name}")
     return 0
 
 
 def _serve(args: argparse.Namespace) -> int:
     config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
-    _knowledge_file(args.kb)
+    knowledge = _knowledge_file(args.kb)
     token = None
     if needs_token(args.host):
         token = args.token or new_token()
@@ -65,15 +70,18 @@ def _serve(args: argparse.Namespace) -> int:
         raise InputError("--token: only needed with a --host other than loopback (on 127.0.0.1 everyone here operates)")
     if token is not None and len(token) < MIN_TOKEN:
         raise InputError(f"--token: must be at least {MIN_TOKEN} characters, got {len(token)} (leave it out for a new random one)")
+    if args.compare and args.algorithm is not None:
+        raise InputError("--algorithm: compare mode runs sequential and single side by side; leave it out with --compare")
+    from pushlab.app.console.compare import PairedRunner
     from pushlab.app.console.server import Console
     from pushlab.app.console.runner import LabRunner
     from pushlab.app.vision_loop import world_source
 
-    runner = LabRunner(
-        config, scenario, scenario_name=args.scenario, scenarios=tuple(dict.fromkeys([*known_scenarios(), args.scenario])),
-        seed=args.seed, algorithm=args.algorithm, knowledge=args.kb, knowledge_dir=Path(args.knowledge_dir),
-        world_source=world_source(config),
-    )  # fmt: skip
+    options = {
+        "scenario_name": args.scenario, "scenarios": tuple(dict.fromkeys([*known_scenarios(), args.scenario])), "seed": args.seed,
+        "knowledge": knowledge, "knowledge_dir": Path(args.knowledge_dir), "world_source": world_source(config),
+    }  # fmt: skip
+    runner = PairedRunner(config, scenario, **options) if args.compare else LabRunner(config, scenario, algorithm=args.algorithm, **options)
     try:
         console = Console(
             runner, host=args.host, port=args.port, token=token, allow_hosts=tuple(args.allow_host), allow_origins=tuple(args.allow_origin)
@@ -84,7 +92,8 @@ def _serve(args: argparse.Namespace) -> int:
         console.start()
         if token is not None:
             print(f"operator token: {token}  (browsers without it can only watch)", flush=True)
-        print(f"PushLab console: {console.url}  ({args.scenario}, {runner.algorithm}, {runner.mode}, seed {args.seed}; Ctrl-C stops)", flush=True)
+        labs = "sequential and single side by side" if args.compare else runner.algorithm
+        print(f"PushLab console: {console.url}  ({args.scenario}, {labs}, {runner.mode}, seed {args.seed}; Ctrl-C stops)", flush=True)
         threading.Event().wait()
     except KeyboardInterrupt:
         print("console stopped", file=sys.stderr)
@@ -113,14 +122,21 @@ def _create(folder: Path) -> None:
         raise InputError(f"--out {folder}: cannot be created ({err.strerror})") from None
 
 
-def _knowledge_file(path: str | None) -> str | None:
-    """``path`` if it names a regular file (no folder, pipe or device), else the reason."""
-    if path is not None:
-        try:
-            open_regular(path).close()
-        except FileError as err:
-            raise InputError(f"--kb {err}") from None
-    return path
+def _knowledge_file(name_or_path: str | None) -> str | None:
+    """The file ``--kb`` names, a shipped knowledge base by name or a path, if it is a regular
+    file (no folder, pipe or device), else the reason."""
+    from pushlab.core.knowledge import knowledge_path, known_knowledge_bases
+
+    if name_or_path is None:
+        return None
+    path = knowledge_path(name_or_path)
+    if not path.exists() and not path.suffix:
+        raise InputError(f"--kb {name_or_path}: no such file, nor a shipped knowledge base ({', '.join(known_knowledge_bases())})")
+    try:
+        open_regular(path).close()
+    except FileError as err:
+        raise InputError(f"--kb {err}") from None
+    return str(path)
 
 
 def _round_progress(label: str, rounds: int) -> tuple[Progress, Callable[[RoundResult], None]]:
@@ -191,7 +207,8 @@ def _train(args: argparse.Namespace) -> int:
     finally:
         progress.close()
         # Interrupted, the tables hold the finished rounds and what the last one had learned.
-        knowledge = {KNOWLEDGE_FILE: knowledge_content(learned[0], config.state)} if learned else {}
+        made = what_ran["provenance"]
+        knowledge = {KNOWLEDGE_FILE: knowledge_content(learned[0], config.state, made)} if learned else {}
         _finish(out, results, args.rounds, what_ran, knowledge)
     print(f"knowledge base in {out / KNOWLEDGE_FILE}")
     return 0
@@ -360,16 +377,23 @@ def build_parser() -> argparse.ArgumentParser:
     check.set_defaults(run=_check_config)
 
     scenarios = commands.add_parser(
-        "scenarios", parents=[common], help="list the shipped scenarios, one line each", epilog=_examples("pushlab scenarios")
+        "scenarios", parents=[common], help="list the shipped scenarios, one line each, and the ready-trained knowledge bases", epilog=_examples("pushlab scenarios")
     )
     scenarios.set_defaults(run=_scenarios)
 
     serve = commands.add_parser(
         "serve", parents=[common], help="start the browser lab console",
-        epilog=_examples("pushlab serve --scenario paper-8a", "pushlab serve --kb runs/trained/knowledge.npz --port 8090"),
+        epilog=_examples(
+            "pushlab serve --scenario paper-8a", "pushlab serve --kb paper-8b-sequential",
+            "pushlab serve --compare --kb paper-8b-sequential", "pushlab serve --kb runs/trained/knowledge.npz --port 8090",
+        ),  # fmt: skip
     )  # fmt: skip
     serve.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE", help="scenario to start with")
-    serve.add_argument("--kb", metavar="FILE", help="knowledge base to start from, in evaluate mode (default: empty tables, in train mode)")
+    serve.add_argument(
+        "--kb", metavar="FILE|NAME",
+        help="knowledge base to start from, in evaluate mode: a file, or a shipped one by name (pushlab scenarios lists them) "
+        "(default: empty tables, in train mode)",
+    )  # fmt: skip
     serve.add_argument("--host", default="127.0.0.1", help="address to listen on; another than loopback opens the lab network and needs a token")
     serve.add_argument("--port", type=_port, default=8080, help="port to listen on (0: any free one)")
     serve.add_argument(
@@ -385,6 +409,10 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     serve.add_argument("--seed", type=_console_seed, default=0, metavar="S", help="seed of the first round")
     serve.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
+    serve.add_argument(
+        "--compare", action="store_true",
+        help="compare mode: a sequential and a single lab side by side on the same scenario and seed, stepped together",
+    )  # fmt: skip
     serve.add_argument("--knowledge-dir", default="knowledge", metavar="DIR", help="where the console saves and loads knowledge bases")
     serve.set_defaults(run=_serve)
 
@@ -402,7 +430,7 @@ def build_parser() -> argparse.ArgumentParser:
             "pushlab run --scenario paper-8b --rounds 20 --kb runs/trained/knowledge.npz --out runs/evaluated",
         ),
     )  # fmt: skip
-    run.add_argument("--kb", metavar="FILE", help="knowledge base every round starts from (default: empty tables)")
+    run.add_argument("--kb", metavar="FILE|NAME", help="knowledge base every round starts from: a file, or a shipped one by name (default: empty tables)")
     run.add_argument("--out", required=True, metavar="DIR", help="folder for rounds.csv and summary.json")
     run.add_argument("--force", action="store_true", help="overwrite results already in --out")
     run.set_defaults(run=_run)

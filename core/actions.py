@@ -16,6 +16,7 @@ import numpy as np
 from pushlab.core.schema import ConfigError, bounded
 
 SIDES = 4  # right (+x), top (+y), left, bottom: counter-clockwise from the box's x axis
+SIDE_NAMES = ("right", "top", "left", "bottom")
 
 
 @dataclass(frozen=True)
@@ -130,6 +131,21 @@ class ActionSet:
     def unconstrained(self, sweep_ok: bool) -> np.ndarray:
         """Actions one robot may take with no knowledge of the others (the `single` baseline)."""
         return self.available((), sweep_ok)
+
+    def names(self) -> tuple[str, ...]:
+        """Each action's short name, by index, as the console's axes read: a push's side of
+        the box, its point on that side (a fraction of the half-length, counter-clockwise;
+        "mid" at the centre), its force ("low"/"high" when there are two) and its beta when
+        there are several; then "sweep" and "hold"."""
+        fractions, forces = self.config.contact_fractions, self.config.forces
+        force_names = {forces[0]: "low", forces[1]: "high"} if len(forces) == 2 else {f: f"F{f:g}" for f in forces}
+        names = []
+        for p in self.pushes:
+            side, fraction = divmod(p.location, len(fractions))
+            point = "mid" if fractions[fraction] == 0 else f"{fractions[fraction]:+.2f}"
+            beta = f" {math.degrees(p.beta):+.0f}°" if len(self.config.betas_deg) > 1 else ""
+            names.append(f"{SIDE_NAMES[side]} {point} {force_names[p.force]}{beta}")
+        return (*names, "sweep", "hold")
 
     def nearest(self, alpha: float, beta: float, force: float, mask: np.ndarray) -> int:
         """The available push nearest to a continuous one: contact point first, then beta, then F.

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pushlab.core.config import ASSETS
 from pushlab.core.errors import InputError
 from pushlab.core.files import Content, FileError, open_regular, write_atomically
 from pushlab.core.qlearning import QLearner, QTable
@@ -39,6 +40,8 @@ from pushlab.core.state import StateConfig
 FORMAT = "pushlab-knowledge"
 VERSION = 1
 HEADER_KEYS = ("format", "version", "fingerprint", "meaning", "algorithm", "tau", "steps")
+OPTIONAL_HEADER_KEYS = ("provenance",)  # what made the file (``pushlab train`` records it)
+SHIPPED = ASSETS / "knowledge"  # the ready-trained demos, by name
 MAX_TAU = 1e6  # far above any sensible temperature (the paper's tau0 is 0.99)
 MAX_STEPS = 2**53  # step counts stay exact as doubles (JSON, browsers)
 MAX_HEADER_BYTES = 1 << 16  # the JSON header; a real one is under 1 kB
@@ -61,9 +64,23 @@ def fingerprint(described: dict) -> str:
     return hashlib.sha256(json.dumps(described, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def knowledge_content(learner: QLearner, state: StateConfig) -> Content:
+def known_knowledge_bases() -> list[str]:
+    """The names of the shipped, ready-trained knowledge bases."""
+    return sorted(p.stem for p in SHIPPED.glob("*.npz"))
+
+
+def knowledge_path(name_or_file: str | Path) -> Path:
+    """A shipped knowledge base by name (``paper-8b-sequential``) or a file path."""
+    path = Path(name_or_file)
+    if path.suffix == ".npz" or path.exists() or str(name_or_file) not in known_knowledge_bases():
+        return path
+    return SHIPPED / f"{name_or_file}.npz"
+
+
+def knowledge_content(learner: QLearner, state: StateConfig, provenance: dict | None = None) -> Content:
     """What writes the learner's tables, as they are now, as a knowledge base: for
-    ``write_atomically``, alone or beside other files."""
+    ``write_atomically``, alone or beside other files. ``provenance``: what made them,
+    recorded in the header."""
     described = meaning(learner, state)
     header = {
         "format": FORMAT,
@@ -73,6 +90,7 @@ def knowledge_content(learner: QLearner, state: StateConfig) -> Content:
         "algorithm": learner.algorithm,
         "tau": learner.tau,
         "steps": learner.steps,
+        **({"provenance": provenance} if provenance is not None else {}),
     }
     arrays = {"header": np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)}
     for i, table in enumerate(learner.tables):
@@ -88,14 +106,16 @@ def save_knowledge(path: str | Path, learner: QLearner, state: StateConfig) -> N
         raise KnowledgeError(str(err)) from None
 
 
-def load_knowledge(path: str | Path, learner: QLearner, state: StateConfig) -> None:
+def load_knowledge(path: str | Path, learner: QLearner, state: StateConfig) -> dict | None:
     """Replace the learner's tables and step count by those saved in ``path``; tau restarts at
-    tau0 or is restored from the file, as ``learning.tau_on_load`` says (docs/paper.md)."""
+    tau0 or is restored from the file, as ``learning.tau_on_load`` says (docs/paper.md).
+    The file's provenance, if it records one."""
     header, tables = _read(Path(path), learner, state)
     for table, (states, values) in zip(learner.tables, tables):
         table.load_arrays(states, values)
     learner.tau = float(header["tau"]) if learner.config.tau_on_load == "restore" else learner.config.tau0
     learner.steps = header["steps"]
+    return header.get("provenance")
 
 
 def describe_differences(saved: dict, current: dict, prefix: str = "") -> str:
@@ -210,8 +230,12 @@ def _check_header(path: Path, header, learner: QLearner, state: StateConfig) -> 
     version = header.get("version")
     if type(version) is not int or version != VERSION:
         raise KnowledgeError(f"{path}: format version {_shown(version)}, this PushLab reads version {VERSION}")
-    if sorted(header) != sorted(HEADER_KEYS):
-        raise KnowledgeError(f"{path}: invalid header (its keys must be {', '.join(HEADER_KEYS)})")
+    if not set(HEADER_KEYS) <= set(header) <= set(HEADER_KEYS + OPTIONAL_HEADER_KEYS):
+        raise KnowledgeError(
+            f"{path}: invalid header (its keys must be {', '.join(HEADER_KEYS)}, and may be {', '.join(OPTIONAL_HEADER_KEYS)})"
+        )
+    if not isinstance(header.get("provenance", {}), dict):
+        raise KnowledgeError(f"{path}: invalid header (provenance must be a mapping, got {_shown(header['provenance'])})")
     expected, saved = meaning(learner, state), header["meaning"]
     if header["fingerprint"] != fingerprint(expected) or saved != expected:
         if not isinstance(saved, dict):

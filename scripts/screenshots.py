@@ -56,6 +56,8 @@ def main() -> None:
             page.goto(console.url)
             for tab in TABS:
                 page.get_by_role("tab", name=tab).click(timeout=90_000)
+                if tab == "Q tables":  # plotly.js arrives once, then draws the tables
+                    page.wait_for_selector(".js-plotly-plot .xtick", timeout=90_000)
                 time.sleep(4.0)  # software WebGL draws a few frames a second
                 name = out / f"console-{tab.lower().replace(' ', '-')}.png"
                 page.screenshot(path=str(name))

@@ -52,7 +52,10 @@ def test_the_wheel_puts_one_name_into_site_packages(installed):
     names = zipfile.ZipFile(wheel).namelist()
     top = {name.split("/")[0] for name in names}
     assert {t for t in top if not t.endswith(".dist-info")} == {"pushlab"}
-    for shipped in ("pushlab/assets/configs/paper.yaml", "pushlab/assets/scenarios/paper-8b.yaml", "pushlab/assets/vision/default.yaml"):
+    for shipped in (
+        "pushlab/assets/configs/paper.yaml", "pushlab/assets/scenarios/paper-8b.yaml", "pushlab/assets/vision/default.yaml",
+        "pushlab/assets/knowledge/paper-8b-sequential.npz", "pushlab/assets/knowledge/paper-8b-single.npz",
+    ):  # fmt: skip
         assert shipped in names
     assert not any(name.startswith(("pushlab/tests/", "pushlab/bench/", "pushlab/scripts/")) for name in names)
 
@@ -72,7 +75,7 @@ def test_the_installed_cli_runs_from_another_folder(installed, tmp_path):
     version = pushlab(bin, tmp_path, "--version")
     assert (version.returncode, version.stdout) == (0, "pushlab 0.1.0\n")
     listed = pushlab(bin, tmp_path, "scenarios")
-    assert listed.returncode == 0 and [line.split()[0] for line in listed.stdout.splitlines()] == [
+    assert listed.returncode == 0 and [line.split()[0] for line in listed.stdout.split("\n\n")[0].splitlines()] == [
         "open", "paper-8a", "paper-8b", "random", "testbed",
     ]  # fmt: skip
     shipped = Path(subprocess.check_output([bin / "python", "-c", "import pushlab.robots.config as c; print(c.DEFAULT_CONFIG)"], text=True).strip())
@@ -85,3 +88,7 @@ def test_the_installed_cli_runs_from_another_folder(installed, tmp_path):
     assert summary["provenance"]["git_commit"] is None  # not a checkout
     scenario = summary["provenance"]["scenario"]
     assert Path(scenario["path"]).is_relative_to(bin.parent) and yaml.safe_load(Path(scenario["path"]).read_text())["name"] == "open"
+    demo = pushlab(bin, tmp_path, "run", "--scenario", "paper-8b", "--rounds", "1", "--kb", "paper-8b-sequential", "--out", "demo")
+    assert demo.returncode == 0, demo.stderr
+    evaluated = json.loads((tmp_path / "demo" / "summary.json").read_text())["provenance"]["knowledge"]
+    assert Path(evaluated["path"]).is_relative_to(bin.parent) and evaluated["path"].endswith("paper-8b-sequential.npz")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from pushlab.core.knowledge import known_knowledge_bases
 from pushlab.core.qlearning import ALGORITHMS
 from pushlab.core.world import FIXED, REMOVABLE
 
@@ -159,10 +160,13 @@ class SaveKnowledge(Command):
 
 @dataclass(frozen=True)
 class LoadKnowledge(Command):
+    """Load a ready-trained demo by name, or a file of the console's knowledge folder."""
+
     name: str
 
     def __post_init__(self):
-        knowledge_name(self.name)
+        if self.name not in known_knowledge_bases():
+            knowledge_name(self.name)
 
 
 @dataclass(frozen=True)

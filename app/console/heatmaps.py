@@ -1,7 +1,7 @@
-"""Small images of the learning state for the console: Q tables, visited states, GA fitness.
+"""Small images of the learning state for the console: visited states, GA fitness.
 
 Drawn with NumPy and OpenCV (a few hundred microseconds each), so the views can follow a
-running lab. Cells that cannot be chosen (Q = -inf) are dark grey; chosen cells are framed.
+running lab. Cells without a value are dark grey; the cell of now is framed.
 """
 
 from __future__ import annotations
@@ -40,34 +40,6 @@ def _frame(image: np.ndarray, row: int, col: int, cell: int, top: int = 0, left:
 
 def _caption(image: np.ndarray, text: str, y: int, x: int = 2, rgb=(20, 20, 20)) -> None:
     cv2.putText(image, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, 0.4, rgb, 1, cv2.LINE_AA)
-
-
-def q_image(values: np.ndarray, chosen: tuple[int, ...], probabilities: np.ndarray, *, cell: int = 10) -> np.ndarray:
-    """A robot's Q values in the current state and the Boltzmann distribution it drew from.
-
-    1-D values: one row of cells (its actions) above one of probabilities (white = 0, black =
-    1). 2-D values: rows are the first robot's action, columns this robot's; the probability
-    row below is the distribution given the first robot's choice.
-    """
-    grid = values if values.ndim == 2 else values[None, :]
-    n_rows, n_cols = grid.shape
-    gap, caption = 4, 14
-    q_px = _cells(colour(grid), cell)
-    p = np.clip(np.asarray(probabilities, dtype=float), 0.0, 1.0)
-    p_row = (255 - (p[None, :] * 255)).astype(np.uint8)
-    p_px = _cells(np.repeat(p_row[..., None], 3, axis=2), cell)
-    height = n_rows * cell + gap + cell + caption
-    image = np.full((height, n_cols * cell, 3), BACKGROUND, np.uint8)
-    image[: n_rows * cell] = q_px
-    image[n_rows * cell + gap : n_rows * cell + gap + cell] = p_px
-    if chosen:
-        row, col = (0, chosen[0]) if values.ndim == 1 else chosen
-        _frame(image, row, col, cell)
-        _frame(image, 0, col, cell, top=n_rows * cell + gap)
-    finite = values[np.isfinite(values)]
-    span = f"Q {finite.min():+.1f} .. {finite.max():+.1f}" if finite.size else "Q: not visited"
-    _caption(image, f"{span}; below: P(a)", height - 3)
-    return image
 
 
 def visited_image(grid: np.ndarray, current: tuple[int, int] | None, *, cell: int = 14) -> np.ndarray:

@@ -30,7 +30,8 @@ HOW_TO = (
     "**Click the floor** to drop a removable block (shift-click: a fixed post).",
     "**Click an obstacle** to remove it; set **click does** to `move` to move one.",
     "Watch **Rounds**: the rounds get shorter as the robots learn.",
-    "Set **mode** to `evaluate` to see what they have learned, without learning on.",
+    "Set **mode** to `evaluate` to see what they have learned, without learning on; in **Knowledge base**, "
+    "**Load and evaluate** a ready-trained demo to see trained robots at once.",
 )
 
 

@@ -30,6 +30,8 @@ from pushlab.core.qlearning import ALGORITHMS
 FASTEST = "as fast as possible"
 KEEP_OBSTACLES = "keep dropped obstacles in the next rounds"
 SAVE_FLOOR = "Save this floor as a scenario"
+KB_LOAD, KB_SAVE = "Load and evaluate", "Save the tables as they are"
+KB_MENU_HINT = "ready-trained demos (trained under the shipped paper.yaml), then the files saved in the knowledge folder"
 EXPORT_ROUNDS = "Rounds (CSV)"
 EXPORT_SCENE = "Scene (PNG)"
 COMMANDS_PER_S = 30.0  # per browser: more than a hand on a slider sends
@@ -111,9 +113,13 @@ class ControlPanel:
                 handle = getattr(self, name)
                 handle.on_update(_from_browser(lambda _, name=name, handle=handle: self._send_parameter(name, handle.value)))
         with gui.add_folder("Knowledge base", order=3, expand_by_default=False):
-            self.kb_name = gui.add_text("file", knowledge_name, hint="a file name in the console's knowledge folder")
-            self.kb_buttons = gui.add_button_group("", ("Save", "Load"))
-            self.kb_buttons.on_click(_from_browser(lambda e: self._on_kb_button(e.target.value)))
+            self.knowledge_bases = snapshot.knowledge_bases
+            self.kb_choice = gui.add_dropdown("knowledge base", self.knowledge_bases, hint=KB_MENU_HINT)
+            self.kb_load = gui.add_button(KB_LOAD)
+            self.kb_load.on_click(_from_browser(lambda _: self._send(lambda: cmd.LoadKnowledge(self.id, self.kb_choice.value))))
+            self.kb_name = gui.add_text("save as", knowledge_name, hint="a file name in the console's knowledge folder")
+            self.kb_save = gui.add_button(KB_SAVE)
+            self.kb_save.on_click(_from_browser(lambda _: self._send(lambda: cmd.SaveKnowledge(self.id, self.kb_name.value))))
         with gui.add_folder("Obstacles", order=4, expand_by_default=False):
             gui.add_markdown("Click the floor to drop an obstacle (shift-click: a fixed post); click one to remove it.")
             self.tool_mode = gui.add_dropdown("click does", TOOL_MODES, initial_value=self.tool.mode)
@@ -138,7 +144,7 @@ class ControlPanel:
             self.export.on_click(_from_browser(lambda e: self._on_export(e.target.value)))
         self.inputs = [
             self.run_buttons, self.fastest, self.speed, self.mode, self.algorithm, self.scenario, self.seed, self.apply_seed,
-            self.rl_probability, self.epsilon, self.mu, self.tau, self.kb_name, self.kb_buttons,
+            self.rl_probability, self.epsilon, self.mu, self.tau, self.kb_choice, self.kb_load, self.kb_name, self.kb_save,
             self.tool_mode, self.fixed_kind, self.size, self.random_blocks, self.keep_obstacles, self.floor_name, self.save_floor,
         ]  # fmt: skip
         self._lock_inputs(not access.may_operate(self.id))
@@ -212,12 +218,6 @@ class ControlPanel:
     def _send_speed(self) -> None:
         self._send(lambda: cmd.SetSpeed(self.id, None if self.fastest.value else self.speed.value))
 
-    def _on_kb_button(self, which: str) -> None:
-        if which == "Save":
-            self._send(lambda: cmd.SaveKnowledge(self.id, self.kb_name.value))
-        elif which == "Load":
-            self._send(lambda: cmd.LoadKnowledge(self.id, self.kb_name.value))
-
     def _on_export(self, which: str) -> None:
         if not self._commands.allow():  # read-only, so watchers too; but not as often as one likes
             self._refuse("Too fast", f"At most {COMMANDS_PER_S:g} requests a second.")
@@ -271,6 +271,9 @@ class ControlPanel:
         if snap.scenarios != self.scenarios:  # a floor saved here, by this browser or another
             self.scenarios = snap.scenarios
             self.scenario.options = snap.scenarios
+        if snap.knowledge_bases != self.knowledge_bases:  # tables saved here
+            self.knowledge_bases = snap.knowledge_bases
+            self.kb_choice.options = snap.knowledge_bases
         for name, value in shown.items():
             if self._shown.get(name, object()) != value:
                 self._shown[name] = value

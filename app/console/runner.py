@@ -32,8 +32,8 @@ from pushlab.app.console.floor import Floor
 from pushlab.app.console.snapshot import GAView, MessageLine, QView, RobotState, Snapshot
 from pushlab.app.vision_loop import camera_frame
 from pushlab.core.files import write_atomically
-from pushlab.core.knowledge import KnowledgeError, load_knowledge, save_knowledge
-from pushlab.core.qlearning import QLearner
+from pushlab.core.knowledge import KnowledgeError, knowledge_path, known_knowledge_bases, load_knowledge, save_knowledge
+from pushlab.core.qlearning import ALGORITHMS, QLearner
 from pushlab.core.sampling import boltzmann_probabilities
 from pushlab.core.schema import ConfigError
 from pushlab.core.world import CIRCLE, FIXED, SQUARE
@@ -71,9 +71,11 @@ class LabRunner:
         knowledge: str | Path | None = None,
         knowledge_dir: Path = Path("knowledge"),
         world_source: WorldSource | None = None,
+        algorithm_fixed: bool = False,
     ):
         """``knowledge``: a knowledge base to start from (the console then starts in evaluate
-        mode); ``knowledge_dir``: where operators save and load knowledge bases by name;
+        mode, under the algorithm whose tables it holds unless ``algorithm_fixed``);
+        ``knowledge_dir``: where operators save and load knowledge bases by name;
         ``world_source``: where the vision agent reads the world state (default: the simulator's
         ground truth; ``app.vision_loop.world_source`` puts the camera in the loop)."""
         self.world_source = world_source
@@ -83,6 +85,7 @@ class LabRunner:
         self.scenarios = scenarios
         self.seed = seed
         self.algorithm = algorithm or config.learning.algorithm
+        self.algorithm_fixed = algorithm_fixed
         self.knowledge_dir = knowledge_dir
         self.mode = cmd.TRAIN
         self.knowledge: QLearner | None = None  # what evaluate mode starts every round from
@@ -111,7 +114,8 @@ class LabRunner:
         self.floor = Floor(scenario)
         self.keep_obstacles = True  # the next rounds keep the obstacles as the operator left them
         if knowledge is not None:
-            self.knowledge = self._load_learner(knowledge)
+            self.knowledge, _ = self._load_learner(knowledge)
+            self.algorithm = self.knowledge.algorithm
             self.mode = cmd.EVALUATE
         self._start_round(self._next_learner(None))
         self._publish(force=True)
@@ -137,6 +141,10 @@ class LabRunner:
     def snapshot(self) -> Snapshot:
         with self._lock:
             return self._snapshot
+
+    def snapshots(self) -> tuple[Snapshot, ...]:
+        """The labs' snapshots: this one's (compare mode adds its partner's)."""
+        return (self.snapshot(),)
 
     def _loop(self) -> None:
         next_due = time.perf_counter()
@@ -212,7 +220,7 @@ class LabRunner:
             learned=learned, world_source=self.world_source,
         )  # fmt: skip
         self.floor.round_started(self.lab.sim.world.scenario_obstacle_ids)
-        self._action_names = _action_names(self.lab.maker.actions)
+        self._action_names = self.lab.maker.actions.names()
         self._starts_untrained = learned is None
         self._trail.clear()
         self._trail.append(self.lab.sim.world.box_pose()[:2])
@@ -227,7 +235,13 @@ class LabRunner:
         return dataclasses.replace(scenario, dynamic=dataclasses.replace(scenario.dynamic, removable_rate_per_1000_steps=rate))
 
     def _restart(self) -> None:
-        """A new run from round 0 with empty tables (new seed, algorithm or scenario): history cleared."""
+        """A new run from round 0 with empty tables (new seed, algorithm or scenario)."""
+        self._clear_history()
+        self.knowledge = None
+        self.mode = cmd.TRAIN
+        self._start_round(None)
+
+    def _clear_history(self) -> None:
         self.round = 0
         self.round_steps.clear()
         self.round_rewards.clear()
@@ -235,29 +249,30 @@ class LabRunner:
         self.visited.clear()
         self._visited_grid[:] = 0
         self._last_ga = None
-        self.knowledge = None
-        self.mode = cmd.TRAIN
-        self._start_round(None)
 
     # -- commands ----------------------------------------------------------------------------
 
-    def apply(self, command: cmd.Command) -> None:
-        """Carry out one command now (the runner's thread, or a test's). Whatever goes wrong is
-        a reply to who asked, and the run goes on: the runner's thread must outlive any command
-        (a Load of a huge file can raise MemoryError), or the simulation would end while the
-        page stays up."""
+    def apply(self, command: cmd.Command) -> Reply | None:
+        """Carry out one command now (the runner's thread, or a test's), and queue what to tell
+        who asked (also returned; None: nothing to tell). Whatever goes wrong is a reply, and
+        the run goes on: the runner's thread must outlive any command (a Load of a huge file
+        can raise MemoryError), or the simulation would end while the page stays up."""
+        reply = None
         try:
             text = self._apply(command)
         except (Refused, KnowledgeError, ConfigError, OSError, ValueError) as error:
-            self.replies.append(Reply(command.client, False, str(error)))
+            reply = Reply(command.client, False, str(error))
         except Exception as error:  # noqa: BLE001 - see above
             failure = f"{type(command).__name__} failed ({_error_text(error)}); the run goes on"
             log.warning("console: browser %s: %s", command.client, failure)
-            self.replies.append(Reply(command.client, False, failure))
+            reply = Reply(command.client, False, failure)
         else:
             if text:
-                self.replies.append(Reply(command.client, True, text))
+                reply = Reply(command.client, True, text)
+        if reply is not None:
+            self.replies.append(reply)
         self._dirty = True
+        return reply
 
     def _apply(self, c: cmd.Command) -> str | None:
         """Carry out ``c`` by its handler; what to tell the browser, or None."""
@@ -335,13 +350,18 @@ class LabRunner:
         return f"saved {path}"
 
     def _on_LoadKnowledge(self, c: cmd.LoadKnowledge) -> str:
-        path = self.knowledge_dir / c.name
+        shipped = c.name in known_knowledge_bases()
+        path = knowledge_path(c.name) if shipped else self.knowledge_dir / c.name
         if not path.is_file():
             raise KnowledgeError(f"no knowledge base {path}")
-        self.knowledge = self._load_learner(path)
+        self.knowledge, made = self._load_learner(path)
+        if self.knowledge.algorithm != self.algorithm:  # another algorithm's tables: a history of their own
+            self.algorithm = self.knowledge.algorithm
+            self._clear_history()
         self.mode = cmd.EVALUATE
         self._start_round(self._next_learner(None))
-        return f"loaded {path}; evaluate mode"
+        by = f", trained by `{made['command']}`" if made and isinstance(made.get("command"), str) else ""
+        return f"loaded {c.name if shipped else path} ({self.algorithm}{by}); evaluate mode"
 
     def _on_AddObstacle(self, c: cmd.AddObstacle) -> str:
         shape = CIRCLE if c.kind == FIXED else SQUARE
@@ -379,11 +399,24 @@ class LabRunner:
         self.scenarios = tuple(dict.fromkeys([*self.scenarios, str(path)]))
         return f"saved {path}: a scenario for the menu here and for every command (--scenario {path})"
 
-    def _load_learner(self, path: str | Path) -> QLearner:
-        """A learner holding the knowledge base at ``path``, checked against this lab's setup."""
-        lab = Lab(self.config, self.scenario, round_seed(self.seed, self.round), algorithm=self.algorithm)
-        load_knowledge(path, lab.maker.learner, self.config.state)
-        return lab.maker.learner
+    def _load_learner(self, path: str | Path) -> tuple[QLearner, dict | None]:
+        """A learner holding the knowledge base at ``path``, checked against this lab's setup,
+        under the algorithm whose tables the file holds (tried from the one running now), and
+        the file's provenance; refused with the reason it does not fit the running algorithm."""
+        refusals = []
+        for algorithm in [self.algorithm] if self.algorithm_fixed else dict.fromkeys([self.algorithm, *ALGORITHMS]):
+            lab = Lab(self.config, self.scenario, round_seed(self.seed, self.round), algorithm=algorithm)
+            try:
+                return lab.maker.learner, load_knowledge(path, lab.maker.learner, self.config.state)
+            except KnowledgeError as refusal:
+                refusals.append(refusal)
+        raise refusals[0]
+
+    def _knowledge_menu(self) -> tuple[str, ...]:
+        """What the console offers to load: the ready-trained demos, then the files in the
+        knowledge folder (a listing of one folder, cheap beside a snapshot)."""
+        saved = sorted(p.name for p in self.knowledge_dir.glob("*.npz")) if self.knowledge_dir.is_dir() else []
+        return (*known_knowledge_bases(), *saved)
 
     # -- snapshots ---------------------------------------------------------------------------------
 
@@ -451,6 +484,7 @@ class LabRunner:
             round_untrained=tuple(self.round_untrained),
             keep_obstacles=self.keep_obstacles,
             scenarios=self.scenarios,
+            knowledge_bases=self._knowledge_menu(),  # files copied in by hand are offered too
             agents=tuple(lab.bus.agents),
             messages=tuple(
                 MessageLine(m.seq, m.step, m.sender, m.recipient, m.kind, m.summary) for m in list(lab.bus.log)[-MESSAGES_SHOWN:]
@@ -493,33 +527,32 @@ def _detection_radius(box_size: tuple[float, float], state_cfg) -> float:
     return max(state_cfg.detection_range, half_diagonal)
 
 
-def _action_names(actions) -> tuple[str, ...]:
-    names = [f"{math.degrees(p.alpha):.0f}°/{p.force:g}" for p in actions.pushes]
-    return tuple(names + ["sweep", "hold"])
-
-
 def _q_views(learner: QLearner, state: int, joint: tuple[int, ...] | None, sweep_ok: bool) -> tuple[QView, ...]:
     """Each table's Q values in ``state``: robot 1 over a1; under `sequential` robot i over
     (a(i-1), ai) given the actions before; a team table over its last two robots' actions.
-    With the cell of the actions chosen and the Boltzmann distribution of the last choice."""
+    With the cell of the actions chosen and, row by row, the Boltzmann distribution the last
+    choice is drawn from given the row's action."""
     views = []
     for i, table in enumerate(learner.tables):
         block = np.array(table.get(state), dtype=float)
         if learner.algorithm == "team":
             block = _joint_array(learner, block)
         if block.ndim == 1:
-            values, row = block, block.copy()
+            values = block
             chosen = (joint[i],) if joint is not None else ()
         else:
             d = block.ndim
             before = joint[: d - 2] if joint is not None else (0,) * (d - 2)
             values = block[before]
             chosen = (joint[d - 2], joint[d - 1]) if joint is not None else ()
-            row = values[joint[d - 2]].copy() if joint is not None else values[0].copy()
+        rows = values.copy() if values.ndim == 2 else values[None, :].copy()
         if not sweep_ok:
-            row[learner.actions.sweep] = -np.inf
-        finite = np.isfinite(row).any()
-        probabilities = np.array(boltzmann_probabilities(row.tolist(), learner.tau)) if finite else np.zeros_like(row)
+            rows[:, learner.actions.sweep] = -np.inf
+        probabilities = np.zeros_like(rows)
+        for k, row in enumerate(rows):
+            if np.isfinite(row).any():
+                probabilities[k] = boltzmann_probabilities(row.tolist(), learner.tau)
+        probabilities = probabilities.reshape(values.shape)
         label = "team" if learner.algorithm == "team" else learner.robots[i].name
         views.append(QView(label, values, chosen, probabilities))
     return tuple(views)

@@ -11,6 +11,10 @@ Scene node names are a public convention that scripts and tests rely on:
 - ``/world/floor``, ``/world/walls``, ``/world/trail`` (the box's trail), ``/world/label``
   (round, step, reward).
 
+In compare mode (``pushlab serve --compare``) the second lab has the same nodes under
+``/compare`` (``/compare/world/box``, ...), its arena drawn to the right of the first; both
+labels then begin with their algorithm.
+
 The 2-D world (x right, y up) lies in the scene's x-y plane, scaled by ``SCALE``; the camera
 looks down the -z axis with +y up, so a click's ray meets the floor at z = 0.
 """
@@ -83,11 +87,16 @@ def _wedge(inner: float, outer: float, start: float, end: float, n: int = 6) -> 
 
 
 class LabScene:
-    """Keeps the scene in step with the latest snapshot (call ``update`` from one thread)."""
+    """Keeps the scene in step with the latest snapshot (call ``update`` from one thread).
 
-    def __init__(self, server: viser.ViserServer):
+    ``root``: the prefix of this lab's node names, empty for the console's lab; compare mode
+    draws its second lab under ``/compare``, a frame ``offset`` world units to the right."""
+
+    def __init__(self, server: viser.ViserServer, root: str = "", offset: float = 0.0, *, name_algorithm: bool = False):
         self.server = server
         self.scene = server.scene
+        self.root, self.offset = root, offset
+        self.name_algorithm = name_algorithm
         self._layout: tuple | None = None
         self._obstacles: dict[int, tuple[Obstacle, object]] = {}
         self._robots: dict[str, object] = {}
@@ -144,7 +153,7 @@ class LabScene:
         if newest != self._trail_shown:
             self.trail.points = _trail_segments(snap.trail)
             self._trail_shown = newest
-        self.label.text = f"round {snap.round} · step {snap.step} · reward {snap.last_reward:+.1f} (round {snap.round_reward:+.1f})"
+        self.label.text = (f"{snap.algorithm} · " if self.name_algorithm else "") + f"round {snap.round} · step {snap.step} · reward {snap.last_reward:+.1f} (round {snap.round_reward:+.1f})"
 
     def _build(self, snap: Snapshot) -> None:
         """The parts that change only with the scenario: floor, walls, goal, detection circle, robots."""
@@ -154,24 +163,26 @@ class LabScene:
             node[1].remove()
         self._obstacles.clear()
         w, h = snap.arena
-        scene.add_frame("/world", show_axes=False)
-        scene.add_box("/world/floor", **FLAT, color=FLOOR, dimensions=(w * SCALE, h * SCALE, 0.01), position=(w * SCALE / 2, h * SCALE / 2, -0.006))
+        if self.root:
+            scene.add_frame(self.root, show_axes=False, position=to_scene(self.offset, 0.0))
+        scene.add_frame(f"{self.root}/world", show_axes=False)
+        scene.add_box(f"{self.root}/world/floor", **FLAT, color=FLOOR, dimensions=(w * SCALE, h * SCALE, 0.01), position=(w * SCALE / 2, h * SCALE / 2, -0.006))
         corners = [to_scene(0, 0, 0.05), to_scene(w, 0, 0.05), to_scene(w, h, 0.05), to_scene(0, h, 0.05)]
         walls = np.array([[corners[i], corners[(i + 1) % 4]] for i in range(4)], dtype=np.float32)
-        scene.add_line_segments("/world/walls", points=walls, colors=WALL, thickness=4.0, thickness_units="screen")
+        scene.add_line_segments(f"{self.root}/world/walls", points=walls, colors=WALL, thickness=4.0, thickness_units="screen")
         gx, gy = snap.goal
-        scene.add_cylinder("/world/goal", **FLAT, radius=6 * SCALE, height=0.02, color=GOAL, position=to_scene(gx, gy, HEIGHT["goal"]))
-        scene.add_line_segments("/world/goal/ring", points=_circle(snap.goal_tolerance), colors=GOAL, thickness=3.0, thickness_units="screen")
+        scene.add_cylinder(f"{self.root}/world/goal", **FLAT, radius=6 * SCALE, height=0.02, color=GOAL, position=to_scene(gx, gy, HEIGHT["goal"]))
+        scene.add_line_segments(f"{self.root}/world/goal/ring", points=_circle(snap.goal_tolerance), colors=GOAL, thickness=3.0, thickness_units="screen")
         bw, bh = snap.box_size
-        self.box = scene.add_box("/world/box", **FLAT, color=BOX, dimensions=(bw * SCALE, bh * SCALE, HEIGHT["box"]))
+        self.box = scene.add_box(f"{self.root}/world/box", **FLAT, color=BOX, dimensions=(bw * SCALE, bh * SCALE, HEIGHT["box"]))
         inner, outer = 0.5 * math.hypot(bw, bh), snap.detection_radius
-        scene.add_line_segments("/world/box/detection", points=_circle(outer), colors=(150, 150, 150), thickness=1.0, thickness_units="screen")
+        scene.add_line_segments(f"{self.root}/world/box/detection", points=_circle(outer), colors=(150, 150, 150), thickness=1.0, thickness_units="screen")
         self._sectors = []
         n = len(snap.sectors)
         for k in range(n):
             vertices, faces = _wedge(inner, outer, 2 * math.pi * k / n, 2 * math.pi * (k + 1) / n)
             self._sectors.append(
-                scene.add_mesh_simple(f"/world/box/sectors/{k}", vertices, faces, **FLAT, color=SECTOR_LIT, opacity=0.35, side="double", visible=False)
+                scene.add_mesh_simple(f"{self.root}/world/box/sectors/{k}", vertices, faces, **FLAT, color=SECTOR_LIT, opacity=0.35, side="double", visible=False)
             )
         self._lit = (0,) * n
         for name in list(self._robots):
@@ -183,20 +194,20 @@ class LabScene:
         for robot in snap.robots:
             color = ROBOT.get(robot.kind, ROBOT["mobile"])
             self._robots[robot.name] = scene.add_cylinder(
-                f"/world/robots/{robot.name}", **FLAT, radius=ROBOT_RADIUS * 1.6 * SCALE, height=HEIGHT["robot"], color=color
+                f"{self.root}/world/robots/{robot.name}", **FLAT, radius=ROBOT_RADIUS * 1.6 * SCALE, height=HEIGHT["robot"], color=color
             )
-            scene.add_box(f"/world/robots/{robot.name}/heading", **FLAT, color=(255, 255, 255), dimensions=(6 * SCALE, 2 * SCALE, 0.02), position=(5 * SCALE, 0, HEIGHT["robot"] / 2))
+            scene.add_box(f"{self.root}/world/robots/{robot.name}/heading", **FLAT, color=(255, 255, 255), dimensions=(6 * SCALE, 2 * SCALE, 0.02), position=(5 * SCALE, 0, HEIGHT["robot"] / 2))
             if robot.base is not None:
                 self._arms[robot.name] = scene.add_line_segments(
-                    f"/world/arms/{robot.name}", points=np.zeros((1, 2, 3), np.float32), colors=color, thickness=5.0, thickness_units="screen"
+                    f"{self.root}/world/arms/{robot.name}", points=np.zeros((1, 2, 3), np.float32), colors=color, thickness=5.0, thickness_units="screen"
                 )
             self._forces[robot.name] = scene.add_arrows(
-                f"/world/forces/{robot.name}", points=np.zeros((1, 2, 3), np.float32), colors=FORCE,
+                f"{self.root}/world/forces/{robot.name}", points=np.zeros((1, 2, 3), np.float32), colors=FORCE,
                 shaft_radius=0.012, head_radius=0.03, head_length=0.06, visible=False,
             )
-        self.trail = scene.add_line_segments("/world/trail", points=_trail_segments(snap.trail), colors=TRAIL, thickness=2.0, thickness_units="screen")
+        self.trail = scene.add_line_segments(f"{self.root}/world/trail", points=_trail_segments(snap.trail), colors=TRAIL, thickness=2.0, thickness_units="screen")
         self._trail_shown = None
-        self.label = scene.add_label("/world/label", "", position=to_scene(w * 0.3, -10, 0.1), anchor="top-left", font_screen_scale=1.2)
+        self.label = scene.add_label(f"{self.root}/world/label", "", position=to_scene(w * 0.3, -10, 0.1), anchor="top-left", font_screen_scale=1.2)
 
     def _sync_obstacles(self, obstacles: tuple[Obstacle, ...]) -> None:
         seen = set()
@@ -219,7 +230,7 @@ class LabScene:
             self._obstacles.pop(oid)[1].remove()
 
     def _add_obstacle(self, o: Obstacle):
-        name, height = f"/world/obstacles/{o.id}", HEIGHT["obstacle"]
+        name, height = f"{self.root}/world/obstacles/{o.id}", HEIGHT["obstacle"]
         color = FIXED_POST if o.kind == FIXED else REMOVABLE_BLOCK
         position = to_scene(o.x, o.y, height / 2)
         if o.shape == CIRCLE:

@@ -42,17 +42,20 @@ CAMERA_FOV = 0.9  # rad, vertical
 TYPICAL_WINDOW = (1400, 850)  # px
 PANEL_WIDTH = 420  # px: the control panel floats over the right of the view
 MARGIN = 1.06  # the arena and a margin fill the free part of the view
+NOTICE_BAND = 110  # px kept clear at the top of the view: viser shows its notifications there
+COMPARE_GAP = 80.0  # world units between the two arenas of compare mode
 
 
 def top_down_view(arena: tuple[float, float], width_px: int, height_px: int) -> tuple[tuple, tuple]:
     """(look_at, position) of a camera looking straight down at the floor, with the arena and
-    the label under it filling the part of a width x height window left of the panel."""
+    the label under it filling the part of a width x height window left of the panel and
+    below the notifications' band."""
     w, h = arena
     free = width_px - PANEL_WIDTH if width_px > 2 * PANEL_WIDTH else width_px
-    px_per_unit = min(free / (MARGIN * w), height_px / (MARGIN * h + 40))
+    px_per_unit = min(free / (MARGIN * w), (height_px - NOTICE_BAND) / (MARGIN * h + 40))
     view_w, view_h = width_px / px_per_unit, height_px / px_per_unit  # world units the window shows
     centre_x = w / 2 - free / (2 * px_per_unit) + view_w / 2
-    centre_y = h / 2 - 15  # room for the label under the arena
+    centre_y = h / 2 - 15 + NOTICE_BAND / (2 * px_per_unit)  # room for the label under the arena, the band above
     distance = view_h * SCALE / 2 / math.tan(CAMERA_FOV / 2)
     return (centre_x * SCALE, centre_y * SCALE, 0.0), (centre_x * SCALE, centre_y * SCALE, distance)
 
@@ -101,9 +104,12 @@ class Console:
         self.server.scene.set_up_direction("+y")
         self._fitted: dict[int, tuple] = {}
         self._fits: dict[int, object] = {}
+        self.compare = len(runner.snapshots()) > 1  # two labs side by side (app/console/compare.py)
         self._place_camera(runner.snapshot().arena)
-        self.scene = LabScene(self.server)
-        self.views = LearningViews(self.server)
+        self.scenes = [LabScene(self.server, name_algorithm=self.compare)]
+        if self.compare:
+            self.scenes.append(LabScene(self.server, "/compare", self._compare_offset(), name_algorithm=True))
+        self.views = LearningViews(self.server, compare=self.compare)
         self.panels: dict[int, ControlPanel] = {}
         self._panels_lock = threading.Lock()
         self._stop = threading.Event()
@@ -129,11 +135,20 @@ class Console:
         (``_fit_camera``)."""
         camera = self.server.initial_camera
         camera.fov = CAMERA_FOV
-        look_at, position = top_down_view(arena, *TYPICAL_WINDOW)
+        self._arena = arena
+        look_at, position = top_down_view(self._extent(), *TYPICAL_WINDOW)
         camera.position, camera.look_at = position, look_at
         camera.up = (0.0, 1.0, 0.0)
         self._initial_pose = (position, look_at)
-        self._arena = arena
+
+    def _compare_offset(self) -> float:
+        """How far right of the first arena compare mode draws the second, in world units."""
+        return self._arena[0] + COMPARE_GAP
+
+    def _extent(self) -> tuple[float, float]:
+        """The floor the camera shows: the arena, or compare mode's two side by side."""
+        w, h = self._arena
+        return (w + self._compare_offset(), h) if self.compare else (w, h)
 
     def _fit_camera(self, client: viser.ClientHandle) -> None:
         """Keep the browser's camera fitted to its window while the user has not moved it: at
@@ -148,7 +163,7 @@ class Console:
         def refit(camera) -> None:
             if camera.image_width <= 0 or camera.image_height <= 0:
                 return
-            look_at, position = top_down_view(self._arena, camera.image_width, camera.image_height)
+            look_at, position = top_down_view(self._extent(), camera.image_width, camera.image_height)
             now = (camera.position, camera.look_at)
             if _same_pose(now, (position, look_at)):
                 return
@@ -168,6 +183,8 @@ class Console:
 
     def _arena_changed(self, arena: tuple[float, float]) -> None:
         self._place_camera(arena)
+        for scene in self.scenes[1:]:
+            scene.offset = self._compare_offset()  # drawn there when the new layout is built
         for client_id, fit in list(self._fits.items()):
             client = self.server.get_clients().get(client_id)
             if client is not None:
@@ -212,8 +229,13 @@ class Console:
         point = None
         with self._unreadable(event.client_id, "a click"):
             point = floor_point(event.ray_origin, event.ray_direction)
-        if panel is not None and point is not None:
-            panel.click(self.runner.snapshot(), *point, shift)
+        if panel is None or point is None:
+            return
+        snaps, (x, y) = self.runner.snapshots(), point
+        if self.compare and x > self._arena[0] + COMPARE_GAP / 2:  # on the second arena: in its own coordinates
+            panel.click(snaps[1], x - self._compare_offset(), y, shift)
+        else:
+            panel.click(snaps[0], x, y, shift)
 
     @contextlib.contextmanager
     def _unreadable(self, client_id: int, what: str):
@@ -243,26 +265,30 @@ class Console:
             self.server.stop()
 
     def _publish_loop(self) -> None:
-        scene_version = views_version = -1
+        scene_versions = views_versions = ()
         views_at = 0.0
         while not self._stop.is_set():
             started = time.perf_counter()
-            snap = self.runner.snapshot()
+            snaps = self.runner.snapshots()
+            snap = snaps[0]
             if snap.arena != self._arena:
                 self._arena_changed(snap.arena)
-            if snap.version != scene_version:
+            versions = tuple(s.version for s in snaps)
+            if versions != scene_versions:
                 with self.server.atomic():
-                    self.scene.update(snap)
-                scene_version = snap.version
-            if snap.version != views_version and started - views_at >= 1.0 / VIEWS_HZ:
+                    for scene, shown in zip(self.scenes, snaps):
+                        scene.update(shown)
+                scene_versions = versions
+            if versions != views_versions and started - views_at >= 1.0 / VIEWS_HZ:
                 with self.server.atomic():
-                    self.scene.update_slow(snap)
-                self.views.update(snap)
+                    for scene, shown in zip(self.scenes, snaps):
+                        scene.update_slow(shown)
+                self.views.update(*snaps)
                 with self._panels_lock:
                     panels = list(self.panels.values())
                 for panel in panels:
                     panel.sync(snap)
-                views_version, views_at = snap.version, started
+                views_versions, views_at = versions, started
             self._send_replies()
             self._stop.wait(max(0.0, 1.0 / self.scene_hz() - (time.perf_counter() - started)))
 

@@ -30,8 +30,9 @@ class QView:
     """Robot i's Q values in the current state, over its actions given its predecessors' choices.
 
     ``values`` is 1-D (robot 1, or any robot under ``single``) or 2-D (rows: the first robot's
-    action, columns: this robot's); -inf marks actions it cannot take. ``probabilities`` is the
-    Boltzmann distribution it drew from (its row, given the actions chosen before it).
+    action, columns: this robot's); -inf marks actions it cannot take. ``probabilities`` has
+    the shape of ``values``: the Boltzmann distribution over this robot's actions it draws
+    from, given the row's action (the chosen row is the one it drew from).
     """
 
     robot: str
@@ -104,6 +105,7 @@ class Snapshot:
     round_untrained: tuple[bool, ...]  # per finished round: it started from empty tables
     keep_obstacles: bool  # the next rounds keep the obstacles as the operator left them
     scenarios: tuple[str, ...]  # the scenario menu: shipped ones and floors saved here
+    knowledge_bases: tuple[str, ...]  # the knowledge-base menu: the ready-trained demos, then files saved here
     agents: tuple[str, ...]
     messages: tuple[MessageLine, ...]
     # vision in the loop: the camera frame with its detections drawn (RGB), and its status

@@ -11,8 +11,9 @@ from __future__ import annotations
 import numpy as np
 import viser
 
-from pushlab.app.console.heatmaps import ga_image, q_image, visited_image
+from pushlab.app.console.heatmaps import ga_image, visited_image
 from pushlab.app.console.legend import legend_markdown
+from pushlab.app.console.q_plots import q_figure_json
 from pushlab.app.console.snapshot import Snapshot
 from pushlab.core.arbitration import GA, RL
 
@@ -27,11 +28,40 @@ STEPS_SERIES = (
     {"label": f"mean of the last {MOVING_AVERAGE}", "stroke": "#111111", "width": 2},
     {"label": "untrained mean", "stroke": "#999999", "dash": [6, 4], "width": 2, "show": False},
 )
+REWARD_SERIES = ({"label": "round"}, {"label": "reward per step", "stroke": "#2a9d3a", "points": {"show": True, "size": 4}})
+COMPARE_COLOURS = ("#1f6fd1", "#d1491f")  # the first lab's, the second's
+
+
+def compare_series(algorithms: tuple[str, str], quantity: str, average: bool) -> tuple[dict, ...]:
+    """Compare mode's chart series: per lab its values (and their moving average), in its colour."""
+    series: list[dict] = [{"label": "round"}]
+    for name, colour in zip(algorithms, COMPARE_COLOURS):
+        series.append({"label": f"{name}: {quantity}", "stroke": colour, "points": {"show": True, "size": 3}, "width": 1})
+        if average:
+            series.append({"label": f"{name}: mean of the last {MOVING_AVERAGE}", "stroke": colour, "width": 3})
+    return tuple(series)
+
+
+EMPTY_FIGURE = '{"data":[],"layout":{}}'
+
+
+class PlotlyJson:
+    """A figure as viser's Plotly handle reads it: only its JSON (see ``q_plots``)."""
+
+    def __init__(self, text: str):
+        self.text = text
+
+    def to_json(self) -> str:
+        return self.text
 
 
 class LearningViews:
-    def __init__(self, server: viser.ViserServer, *, order: float = 100.0):
+    """``compare``: compare mode's two labs; the rounds charts overlay theirs, the other views
+    show the first lab."""
+
+    def __init__(self, server: viser.ViserServer, *, order: float = 100.0, compare: bool = False):
         gui = server.gui
+        self.compare = compare
         self.status = gui.add_markdown("", order=order)
         tabs = gui.add_tab_group(order=order + 1)
         with tabs.add_tab("Legend"):
@@ -39,7 +69,7 @@ class LearningViews:
         with tabs.add_tab("Q tables"):
             self.arbitration = gui.add_markdown("")
             self.q_caption = gui.add_markdown("")
-            self.q_images = [gui.add_image(BLANK, label="robot", format="png") for _ in range(4)]
+            self.q_plots = [gui.add_plotly(PlotlyJson(EMPTY_FIGURE), visible=False) for _ in range(4)]
             self.visited_caption = gui.add_markdown("")
             self.visited = gui.add_image(BLANK, label="visited states", format="png")
         with tabs.add_tab("GA"):
@@ -47,12 +77,16 @@ class LearningViews:
             self.ga = gui.add_image(BLANK, label="fitness", format="png")
         with tabs.add_tab("Rounds"):
             self.rounds_caption = gui.add_markdown("")
-            self.steps_chart = gui.add_uplot(
-                rounds_series((), ()), STEPS_SERIES, title="steps per round", scales=ROUND_SCALES, axes=ROUND_AXES, aspect=2.0
-            )
+            steps_series, reward_series = STEPS_SERIES, REWARD_SERIES
+            if compare:
+                from pushlab.app.console.compare import COMPARED
+
+                steps_series, reward_series = compare_series(COMPARED, "steps", True), compare_series(COMPARED, "reward per step", False)
+            empty = tuple(np.zeros(0) for _ in steps_series)
+            self.steps_chart = gui.add_uplot(empty, steps_series, title="steps per round", scales=ROUND_SCALES, axes=ROUND_AXES, aspect=2.0)
             self.reward_chart = gui.add_uplot(
-                (np.zeros(0), np.zeros(0)), ({"label": "round"}, {"label": "reward per step", "stroke": "#2a9d3a", "points": {"show": True, "size": 4}}),
-                title="reward per step", scales=ROUND_SCALES, axes=({"label": "round"}, {"label": "reward per step"}), aspect=2.0,
+                tuple(np.zeros(0) for _ in reward_series), reward_series, title="reward per step", scales=ROUND_SCALES,
+                axes=({"label": "round"}, {"label": "reward per step"}), aspect=2.0,
             )  # fmt: skip
         with tabs.add_tab("Agents"):
             self.agents = gui.add_markdown("")
@@ -62,7 +96,8 @@ class LearningViews:
         self._rounds_shown = -1
         self._ga_step = None
 
-    def update(self, snap: Snapshot) -> None:
+    def update(self, snap: Snapshot, twin: Snapshot | None = None) -> None:
+        """Show ``snap``; in compare mode ``twin`` is the second lab's."""
         pace = "as fast as possible" if snap.steps_per_s is None else f"at {snap.steps_per_s:g} steps a second"
         state = ("running " if snap.running else "paused; runs ") + pace
         self.status.content = (
@@ -70,17 +105,20 @@ class LearningViews:
             f"(this machine manages {snap.measured_steps_per_s:.0f} a second)  \n"
             f"round {snap.round}, step {snap.step}, reward {snap.last_reward:+.2f}, tau {snap.tau:.3f}"
             + (f"  \ncamera: {snap.vision}" if snap.vision is not None else "")
+            + (f"  \n**{twin.algorithm}** beside it: round {twin.round}, step {twin.step}, tau {twin.tau:.3f}" if twin is not None else "")
         )
         self.q_caption.content = (
-            f"Q in state {snap.state}: {state_in_words(snap)}. Red frame: the actions chosen; {len(snap.actions)} actions: "
-            "pushes at angle/force, then sweep, hold. Dark grey: cannot be chosen (in robot 2's table: "
-            "excluded, robot 1 took that spot)"
+            f"Q in state {snap.state}: {state_in_words(snap)}. {len(snap.actions)} actions: a push is named by its side "
+            "of the box, its point on that side and its force; then sweep and hold. Red frame: the actions chosen; "
+            "bars: the probabilities the robot drew from. Dark grey: cannot be chosen (in robot 2's table: excluded, "
+            "robot 1 took that spot). Hover a cell for its Q and P(a); the corner button enlarges a table."
         )
-        for handle, view in zip(self.q_images, snap.q):
-            handle.image = q_image(view.values, view.chosen, view.probabilities)
-            handle.label = f"{view.robot}: Q over " + ("its actions" if view.values.ndim == 1 else "(a1, a2)")
+        first = snap.q[0].robot
+        for handle, view in zip(self.q_plots, snap.q):
+            handle.figure = PlotlyJson(q_figure_json(view, snap.actions, first))
+            handle.aspect = 1.3 if view.values.ndim == 2 else 0.6
             handle.visible = True
-        for handle in self.q_images[len(snap.q):]:
+        for handle in self.q_plots[len(snap.q):]:
             handle.visible = False
         winner = {RL: "RL", GA: "GA", None: "nobody yet"}[snap.mechanism]
         self.arbitration.content = f"This step: **{winner}** wins · so far RL {snap.counts.get(RL, 0)}, GA {snap.counts.get(GA, 0)}"
@@ -103,21 +141,47 @@ class LearningViews:
             self._ga_step = (ga.round, ga.step)
         elif snap.ga is None:
             self.ga_caption.content = "The GA has not won a step yet."
-        self.rounds_caption.content = _rounds_caption(snap)
+        if twin is not None:
+            self.rounds_caption.content = _compare_caption(snap, twin)
+            self._compare_charts(snap, twin)
+        else:
+            self.rounds_caption.content = _rounds_caption(snap)
+            self._rounds_charts(snap)
+        self.agents.content = _agents_markdown(snap)
+        if snap.camera is not None:
+            self.camera.image = snap.camera
+            self.camera.visible = True
+            self.camera_caption.content = f"Vision in the loop: {snap.vision}"
+
+    def _rounds_charts(self, snap: Snapshot) -> None:
         if len(snap.round_steps) != self._rounds_shown:
             data = rounds_series(snap.round_steps, snap.round_untrained)
             reference = bool(data[3].size) and not np.isnan(data[3][0])
             if reference != self.steps_chart.series[3].get("show"):
                 self.steps_chart.series = (*STEPS_SERIES[:3], {**STEPS_SERIES[3], "show": reference})
             self.steps_chart.data = (*data[:3], np.nan_to_num(data[3], nan=0.0))
-            steps = np.maximum(np.array(snap.round_steps, dtype=float), 1.0)
-            self.reward_chart.data = (data[0], np.array(snap.round_rewards, dtype=float) / steps)
+            self.reward_chart.data = (data[0], reward_per_step(snap))
             self._rounds_shown = len(snap.round_steps)
-        self.agents.content = _agents_markdown(snap)
-        if snap.camera is not None:
-            self.camera.image = snap.camera
-            self.camera.visible = True
-            self.camera_caption.content = f"Vision in the loop: {snap.vision}"
+
+    def _compare_charts(self, snap: Snapshot, twin: Snapshot) -> None:
+        """Both labs' rounds over one x axis: the rounds both have finished (the faster lab's
+        later ones come as the other catches up)."""
+        n = min(len(snap.round_steps), len(twin.round_steps))
+        if n == self._rounds_shown:
+            return
+        steps, rewards = [], []
+        for lab in (snap, twin):
+            rounds, lab_steps, moving, _ = rounds_series(lab.round_steps[:n], lab.round_untrained[:n])
+            steps += [lab_steps, moving]
+            rewards.append(reward_per_step(lab)[:n])
+        self.steps_chart.data = (rounds, *steps)
+        self.reward_chart.data = (rounds, *rewards)
+        self._rounds_shown = n
+
+
+def reward_per_step(snap: Snapshot) -> np.ndarray:
+    """Each finished round's reward divided by its steps (eq. 2: a step's reward is the distance it gained)."""
+    return np.array(snap.round_rewards, dtype=float) / np.maximum(np.array(snap.round_steps, dtype=float), 1.0)
 
 
 def rounds_series(steps, untrained) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -156,6 +220,17 @@ def _rounds_caption(snap: Snapshot) -> str:
     untrained = [s for s, u in zip(snap.round_steps, snap.round_untrained) if u]
     reference = f"; untrained rounds: {np.mean(untrained):.0f} steps on average ({len(untrained)})" if untrained else ""
     return f"{len(snap.round_steps)} rounds finished; last {len(last)}: {np.mean(last):.0f} steps on average{reference}; {now}."
+
+
+def _compare_caption(snap: Snapshot, twin: Snapshot) -> str:
+    finished = min(len(snap.round_steps), len(twin.round_steps))
+    if not finished:
+        return f"Compare mode: no round finished by both labs yet ({snap.algorithm}: {len(snap.round_steps)}, {twin.algorithm}: {len(twin.round_steps)})."
+    means = ", ".join(f"{lab.algorithm} {np.mean(lab.round_steps[:finished]):.0f}" for lab in (snap, twin))
+    return (
+        f"Compare mode: the first {finished} rounds of each lab, same scenario and seed; steps per round on average: {means} "
+        f"(finished: {snap.algorithm} {len(snap.round_steps)}, {twin.algorithm} {len(twin.round_steps)})."
+    )
 
 
 def _agents_markdown(snap: Snapshot) -> str:

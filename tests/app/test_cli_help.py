@@ -79,8 +79,11 @@ def test_every_option_with_a_default_shows_it():
 def test_scenarios_lists_each_shipped_one_with_its_description():
     result = run("scenarios")
     assert result.returncode == 0 and result.stderr == ""
-    lines = result.stdout.splitlines()
+    scenarios, knowledge = result.stdout.split("\n\n")
+    lines = scenarios.splitlines()
     assert [line.split()[0] for line in lines] == known_scenarios() == ["open", "paper-8a", "paper-8b", "random", "testbed"]
     for line, name in zip(lines, known_scenarios()):
         description = load_scenario(name).description
         assert description and line.endswith(description) and "\n" not in description
+    heading, *names = knowledge.splitlines()
+    assert "--kb NAME" in heading and [n.strip() for n in names] == ["paper-8b-sequential", "paper-8b-single"]

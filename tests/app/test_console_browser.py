@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from pushlab.app.console import commands as cmd
+from pushlab.app.console.compare import PairedRunner
 from pushlab.app.console.server import CAMERA_FOV, Console, top_down_view
 from pushlab.app.console.runner import LabRunner
 from pushlab.app.console.scene import BOX, REMOVABLE_BLOCK, SCALE
@@ -47,8 +48,8 @@ def wait_for(predicate, what: str, timeout: float = DEADLINE, explain=None):
     raise AssertionError(f"timed out waiting for {what}" + (f": {explain()}" if explain else ""))
 
 
-def make_console(tmp_path: Path, token: str | None = None, host: str = "127.0.0.1") -> Console:
-    runner = LabRunner(
+def make_console(tmp_path: Path, token: str | None = None, host: str = "127.0.0.1", runner_class=LabRunner) -> Console:
+    runner = runner_class(
         load_lab_config(TINY), load_scenario("open"), scenario_name="open", scenarios=tuple(known_scenarios()),
         seed=0, knowledge_dir=tmp_path / "knowledge",
     )  # fmt: skip
@@ -108,7 +109,7 @@ def cameras(console: Console) -> str:
 
 def camera_fitted(console: Console, browsers: int) -> bool:
     """Every connected browser (``browsers`` of them) reports the top-down camera fitted to VIEW."""
-    look_at, position = top_down_view(console.runner.snapshot().arena, VIEW["width"], VIEW["height"])
+    look_at, position = top_down_view(console._extent(), VIEW["width"], VIEW["height"])
     clients = list(console.server.get_clients().values())
     if len(clients) < browsers:
         return False
@@ -121,7 +122,7 @@ def camera_fitted(console: Console, browsers: int) -> bool:
 def to_screen(console: Console, x: float, y: float) -> tuple[float, float]:
     """Where world point (x, y) appears in a page of size VIEW (the console fits each browser's
     top-down camera to its window)."""
-    look_at, position = top_down_view(console.runner.snapshot().arena, VIEW["width"], VIEW["height"])
+    look_at, position = top_down_view(console._extent(), VIEW["width"], VIEW["height"])
     cx, cy = look_at[0] / SCALE, look_at[1] / SCALE
     visible = 2 * position[2] * math.tan(CAMERA_FOV / 2) / SCALE  # world units across the view's height
     k = VIEW["height"] / visible
@@ -189,6 +190,11 @@ def test_refused_drops_show_the_reason_and_change_nothing(browser, contexts, con
     page.mouse.click(*left_of_arena)
     wait_for(lambda: page.get_by_text("outside the arena").count() > 0, "the reason shown")
     assert world.obstacles() == ()
+    # The notifications sit in a band above the arena, not over it.
+    arena_top = to_screen(console, 0.0, console.runner.snapshot().arena[1])[1]
+    notices = page.locator(".mantine-Notification-root")
+    assert notices.count() == 2
+    assert all(notices.nth(k).bounding_box()["y"] + notices.nth(k).bounding_box()["height"] <= arena_top for k in range(2)), arena_top
 
 
 def test_viewer_without_the_token_cannot_change_anything(browser, contexts, tmp_path):
@@ -289,6 +295,66 @@ def test_the_legend_and_the_exports(browser, contexts, console):
     assert download.value.suggested_filename == "scene.png" and image.shape[:2] == (VIEW["height"], VIEW["width"])
     green = np.all(np.abs(image[..., ::-1].astype(int) - np.array(BOX)) < 60, axis=-1)
     assert green.sum() > 200  # the box is in the picture
+
+
+def test_q_tables_name_their_actions_and_tell_q_and_p_on_hover(browser, contexts, console):
+    page = open_page(browser, contexts, console)
+    page.get_by_role("tab", name="Q tables").click()
+    for _ in range(3):
+        console.runner.submit(cmd.SingleStep(None))
+    wait_for(lambda: console.runner.snapshot().step >= 3, "three steps")
+    plots = page.locator(".js-plotly-plot")
+    wait_for(lambda: plots.count() == 2 and plots.nth(1).locator(".xtick").count() > 0, "robot 1's and robot 2's tables drawn")
+    names = console.runner.snapshot().actions
+    ticks = plots.nth(1).locator(".xtick text").all_text_contents()
+    assert ticks == list(names), ticks  # robot 2's columns: its actions, by name
+    assert plots.nth(1).locator(".ytick text").all_text_contents() == list(names)  # rows: robot 1's
+    assert plots.nth(0).locator(".colorbar").count() == 1 and plots.nth(1).locator(".colorbar").count() == 1
+    view = console.runner.snapshot().q[1]
+    row, column = view.chosen
+    heat = plots.nth(1).locator(".nsewdrag").first.bounding_box()  # the heatmap's plot area
+    cell_w, cell_h = heat["width"] / len(names), heat["height"] / len(names)
+    page.mouse.move(heat["x"] + (column + 0.5) * cell_w, heat["y"] + (row + 0.5) * cell_h)
+    hover = wait_for(lambda: page.locator(".hovertext").all_text_contents(), "the hover text")
+    text = " ".join(hover)
+    assert f"{names[row]}" in text and f"{names[column]}" in text and "Q = " in text, text
+    assert f"= {view.probabilities[row, column]:.3f}" in text, text
+
+
+def test_compare_mode_shows_two_labs_and_drops_in_both(browser, contexts, tmp_path):
+    console = make_console(tmp_path, runner_class=PairedRunner)
+    try:
+        page = open_page(browser, contexts, console)  # the first lab's box drawn
+        first, second = console.runner.snapshots()
+        offset = console._compare_offset()
+        bx, by, _ = second.box
+        wait_for(lambda: colour_near(page, *to_screen(console, bx + offset, by), BOX), "the second lab's box, right of the first")
+        for name in ("/world/box", "/compare/world/box", "/compare/world/robots/r1"):
+            assert name in console.server.scene._handle_from_node_name
+        x, y = FREE_SPOT
+        sx, sy = to_screen(console, x + offset, y)  # a click on the second arena
+        page.mouse.click(sx, sy)
+        labs = (console.runner, console.runner.partner)
+        wait_for(lambda: all(lab.lab.sim.world.obstacles() for lab in labs), "the block in both labs")
+        for lab in labs:
+            (block,) = lab.lab.sim.world.obstacles()
+            assert math.dist((block.x, block.y), (x, y)) < 8.0
+        for at in (to_screen(console, x, y), (sx, sy)):
+            wait_for(lambda at=at: colour_near(page, *at, REMOVABLE_BLOCK), "the block drawn in both arenas")
+        console.runner.submit(cmd.SetSpeed(None, None))
+        console.runner.submit(cmd.Run(None))
+        wait_for(lambda: min(snap.round for snap in console.runner.snapshots()) >= 1, "a round finished in both labs")
+        console.runner.submit(cmd.Pause(None))
+        page.get_by_role("tab", name="Rounds").click()
+        wait_for(lambda: page.get_by_text(re.compile(r"^Compare mode: the first \d+ rounds of each lab")).count() > 0, "the compared rounds")
+        chart = console.views.steps_chart
+        assert [s["label"] for s in chart.series[1:]] == [
+            "sequential: steps", "sequential: mean of the last 10", "single: steps", "single: mean of the last 10",
+        ]  # fmt: skip
+        n = len(chart.data[0])
+        assert n >= 1 and list(chart.data[1]) == console.runner.round_steps[:n] and list(chart.data[3]) == console.runner.partner.round_steps[:n]
+    finally:
+        console.stop()
 
 
 def step_until_round(console: Console, rounds: int) -> None:

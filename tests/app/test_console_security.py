@@ -391,8 +391,9 @@ def test_a_command_that_fails_unexpectedly_is_a_notification_and_the_run_goes_on
     (console.runner.knowledge_dir).mkdir(parents=True)
     (console.runner.knowledge_dir / "huge.npz").write_bytes(b"\0" * 64)
     client = Client(console)
-    client.set(client.panel.kb_name, "huge.npz")
-    client.set(client.panel.kb_buttons, "Load")
+    wait_for(lambda: "huge.npz" in client.panel.kb_choice.options, "the file offered in the menu")
+    client.set(client.panel.kb_choice, "huge.npz")
+    client.set(client.panel.kb_load, True)
     (refused,) = wait_for(lambda: client.answers("Refused"), "the failure told to the browser")
     assert refused[2] == "LoadKnowledge failed (MemoryError); the run goes on"
     assert f"console: browser {client.panel.id}: LoadKnowledge failed (MemoryError); the run goes on" in console_lines(caplog)

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from pushlab.app.console.heatmaps import GA_LEFT, GA_MARKER, GA_TOP, LUT, MARK, NO_VALUE, colour, ga_image, q_image, visited_image
+from pushlab.app.console.heatmaps import GA_LEFT, GA_MARKER, GA_TOP, LUT, MARK, NO_VALUE, colour, ga_image, visited_image
 
 CELL = 10
-GAP, CAPTION = 4, 14  # q_image's layout below the Q cells
 
 
 def cell_rgb(image, row, col, cell, top=0, left=0):
@@ -31,44 +30,6 @@ def test_colour_scales_over_the_finite_range():
     assert (flat == LUT[0]).all()
     assert (colour(np.full(3, -np.inf)) == NO_VALUE).all()
     assert (colour(np.array([np.nan, 0.0, 1.0]))[0] == NO_VALUE).all()
-
-
-def test_q_image_1d_layout_no_value_and_frames():
-    values = np.array([0.0, 1.0, -np.inf, 4.0, 2.0])
-    p = np.array([0.1, 0.2, 0.0, 0.6, 0.1])
-    image = q_image(values, (3,), p, cell=CELL)
-    assert image.shape == (CELL + GAP + CELL + CAPTION, 5 * CELL, 3) and image.dtype == np.uint8
-    assert cell_rgb(image, 0, 2, CELL) == tuple(NO_VALUE)
-    assert cell_rgb(image, 0, 3, CELL) == tuple(LUT[255]) and cell_rgb(image, 0, 0, CELL) == tuple(LUT[0])
-    assert framed(image, 0, 3, CELL)  # the chosen action...
-    assert framed(image, 0, 3, CELL, top=CELL + GAP)  # ...and its probability below
-    assert not any(framed(image, 0, c, CELL) for c in (0, 1, 2, 4))
-    # Probabilities as grey: white is 0, darker is more likely.
-    greys = [cell_rgb(image, 0, c, CELL, top=CELL + GAP)[0] for c in range(5)]
-    assert greys[2] == 255 and greys[1] < greys[0] and greys[0] > greys[3]
-    assert greys[1] == 255 - int(0.2 * 255)
-
-
-def test_q_image_2d_frames_the_pair_chosen():
-    values = np.arange(12, dtype=float).reshape(3, 4)
-    values[1, 1] = -np.inf  # the same contact point as the first robot: excluded
-    p = np.array([0.25, 0.0, 0.5, 0.25])
-    image = q_image(values, (2, 3), p, cell=CELL)
-    assert image.shape == (3 * CELL + GAP + CELL + CAPTION, 4 * CELL, 3)
-    assert cell_rgb(image, 1, 1, CELL) == tuple(NO_VALUE)
-    assert framed(image, 2, 3, CELL) and framed(image, 0, 3, CELL, top=3 * CELL + GAP)
-    assert not framed(image, 0, 3, CELL) and not framed(image, 2, 2, CELL)
-
-
-def test_q_image_nothing_chosen_nothing_framed():
-    image = q_image(np.zeros(4), (), np.full(4, 0.25), cell=CELL)
-    assert not (image[: CELL + GAP + CELL] == MARK).all(axis=2).any()
-
-
-def test_q_image_unvisited_state_all_no_value_except_zeros():
-    values = np.array([0.0, 0.0, -np.inf])
-    image = q_image(values, (0,), np.array([0.5, 0.5, 0.0]), cell=CELL)
-    assert cell_rgb(image, 0, 2, CELL) == tuple(NO_VALUE) and cell_rgb(image, 0, 1, CELL) == tuple(LUT[0])
 
 
 def test_visited_image_log_scale_zero_is_no_value_current_framed():

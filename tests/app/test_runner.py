@@ -307,21 +307,49 @@ def test_save_and_load_round_trip(config, tmp_path):
 
 
 def test_loading_a_missing_or_mismatched_base_changes_nothing(config, tmp_path):
-    team = make_runner(config, tmp_path, algorithm="team")
-    team.step()
-    team.step()
-    team.apply(cmd.SaveKnowledge(None, "team.npz"))
-    assert last_reply(team).ok
     runner = make_runner(config, tmp_path)
     step_rounds(runner, 1)
     runner.step()
     before, lab, steps = tables(runner.lab.maker.learner), runner.lab, len(runner.lab.learning.records)
-    for name, reason in (("team.npz", "another setup"), ("missing.npz", "no knowledge base")):
+    # The demos were trained under paper.yaml, these tests run tiny.yaml.
+    for name, reason in (("paper-8b-sequential", "another setup"), ("missing.npz", "no knowledge base")):
         runner.apply(cmd.LoadKnowledge(3, name))
         reply = last_reply(runner)
         assert not reply.ok and reply.client == 3 and reason in reply.text and name in reply.text
         assert runner.mode == cmd.TRAIN and runner.knowledge is None and runner.lab is lab
         assert same_tables(tables(runner.lab.maker.learner), before) and len(runner.lab.learning.records) == steps
+
+
+def test_another_algorithms_tables_load_under_their_algorithm(config, tmp_path):
+    team = make_runner(config, tmp_path, algorithm="team")
+    team.step()
+    team.apply(cmd.SaveKnowledge(None, "team.npz"))
+    saved = tables(team.lab.maker.learner)
+    runner = make_runner(config, tmp_path)
+    step_rounds(runner, 1)
+    runner.apply(cmd.LoadKnowledge(3, "team.npz"))
+    assert last_reply(runner).ok and "(team)" in last_reply(runner).text
+    assert (runner.algorithm, runner.mode, runner.round, runner.round_steps) == ("team", cmd.EVALUATE, 0, [])  # its own history
+    assert same_tables(tables(runner.lab.maker.learner), saved) and runner.build_snapshot().algorithm == "team"
+
+
+def test_the_knowledge_menu_offers_the_demos_then_the_files_here(config, tmp_path):
+    runner = make_runner(config, tmp_path)
+    assert runner.build_snapshot().knowledge_bases == ("paper-8b-sequential", "paper-8b-single")
+    runner.apply(cmd.SaveKnowledge(None, "mine.npz"))
+    (tmp_path / "kb" / "copied.npz").write_bytes((tmp_path / "kb" / "mine.npz").read_bytes())  # by hand
+    assert runner.build_snapshot().knowledge_bases == ("paper-8b-sequential", "paper-8b-single", "copied.npz", "mine.npz")
+
+
+@pytest.mark.parametrize("demo, algorithm", [("paper-8b-sequential", "sequential"), ("paper-8b-single", "single")])
+def test_a_ready_trained_demo_loads_as_its_algorithm_with_its_provenance(paper_config, tmp_path, demo, algorithm):
+    runner = make_runner(paper_config, tmp_path, scenario="paper-8b", algorithm="team")
+    runner.apply(cmd.LoadKnowledge(1, demo))
+    reply = last_reply(runner)
+    assert reply.ok, reply.text
+    assert f"({algorithm}, trained by `pushlab train --scenario paper-8b --rounds 1000 --algorithm {algorithm}" in reply.text
+    assert (runner.algorithm, runner.mode) == (algorithm, cmd.EVALUATE)
+    assert sum(len(t.blocks) for t in runner.knowledge.tables) > 100  # trained: many states have values
 
 
 def test_knowledge_base_given_at_start_means_evaluate(config, tmp_path):
@@ -457,12 +485,14 @@ def test_q_views(config, tmp_path, algorithm, shapes):
     assert [v.values.shape for v in snap.q] == shapes
     joint = runner.lab.learning.decision.joint
     for view in snap.q:
-        p = view.probabilities
-        assert p.shape == (N_ACTIONS,) and math.isclose(p.sum(), 1.0, abs_tol=1e-9) and (p >= 0).all()
-        assert len(view.chosen) == view.values.ndim
+        assert view.probabilities.shape == view.values.shape and len(view.chosen) == view.values.ndim
+        p = view.probabilities if view.values.ndim == 1 else view.probabilities[view.chosen[0]]  # the row drawn from
         row = view.values if view.values.ndim == 1 else view.values[view.chosen[0]]
+        assert math.isclose(p.sum(), 1.0, abs_tol=1e-9) and (p >= 0).all()
         assert (p[np.isneginf(row)] == 0).all()
         assert p[view.chosen[-1]] > 0  # the action taken could be drawn
+        for q_row, p_row in zip(np.atleast_2d(view.values), np.atleast_2d(view.probabilities)):  # every row: P given it
+            assert math.isclose(p_row.sum(), 1.0, abs_tol=1e-9) if np.isfinite(q_row).any() else not p_row.any()
     assert snap.q[0].chosen[-1] == joint[0 if algorithm != "team" else -1]
     if algorithm == "sequential":
         assert snap.q[1].chosen == (joint[0], joint[1])

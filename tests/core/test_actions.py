@@ -27,6 +27,19 @@ def test_default_set_has_24_pushes_at_12_points(actions):
     assert sorted(round(y, 2) for x, y in actions.contact_xy if x == 60.0) == [-26.67, 0.0, 26.67]
 
 
+def test_action_names_say_side_point_and_force(actions, paper_config):
+    names = actions.names()
+    assert len(names) == actions.size and len(set(names)) == actions.size
+    assert names[:3] == ("right -0.67 low", "right -0.67 high", "right mid low")
+    assert names[-2:] == ("sweep", "hold")
+    for k, p in enumerate(actions.pushes):  # the name's side is where the push's contact point is
+        x, y = actions.contact_xy[p.location]
+        side = "right" if x == 60.0 else "left" if x == -60.0 else "top" if y == 40.0 else "bottom"
+        assert names[k].split()[0] == side and names[k].endswith("low" if p.force == 30.0 else "high")
+    three = dataclasses.replace(paper_config.actions, forces=(20.0, 40.0, 60.0), betas_deg=(-30.0, 0.0))
+    assert ActionSet(three, 120.0, 80.0).names()[:2] == ("right -0.67 F20 -30°", "right -0.67 F40 -30°")
+
+
 def test_contact_point_lands_on_the_outline(actions):
     for push in actions.pushes:
         px, py, nx, ny = contact_point(push.alpha, 120.0, 80.0)

@@ -25,7 +25,10 @@ import yaml
 
 from pushlab.core.actions import ActionSet
 from pushlab.core.config import Config, parse_config
-from pushlab.core.knowledge import KnowledgeError, load_knowledge, save_knowledge
+from pushlab.core.files import write_atomically
+from pushlab.core.knowledge import (
+    SHIPPED, KnowledgeError, knowledge_content, knowledge_path, known_knowledge_bases, load_knowledge, save_knowledge,
+)
 from pushlab.core.qlearning import make_learner
 from pushlab.core.team import RobotSpec
 
@@ -465,12 +468,13 @@ STEPS_RULE = "invalid header (steps must be a whole number in [0, 2^53], got "
         ({"algorithm": "team"}, "invalid header (algorithm \"team\", its tables are sequential's)"),
         ({"version": True}, "format version true, this PushLab reads version 1"),
         ({"version": 1.0}, "format version 1.0, this PushLab reads version 1"),
-        ({"comment": "hi"}, "invalid header (its keys must be format, version, fingerprint, meaning, algorithm, tau, steps)"),
+        ({"comment": "hi"}, "invalid header (its keys must be format, version, fingerprint, meaning, algorithm, tau, steps, and may be provenance)"),
+        ({"provenance": "pushlab train"}, "invalid header (provenance must be a mapping, got \"pushlab train\")"),
     ],
     ids=[
         "tau-negative", "tau-zero", "tau-nan", "tau-inf", "tau-1e308", "tau-string", "tau-bool", "tau-list",
         "steps-negative", "steps-float", "steps-1e30", "steps-above-2^53", "steps-huge", "steps-bool", "steps-null", "steps-mapping",
-        "other-algorithm", "version-bool", "version-float", "unknown-key",
+        "other-algorithm", "version-bool", "version-float", "unknown-key", "provenance-not-a-mapping",
     ],
 )  # fmt: skip
 def test_every_header_field_is_checked(saved, tmp_path, changes, reason):
@@ -488,6 +492,24 @@ def test_counters_within_their_ranges_load(saved, tmp_path, tau, steps):
     learner = new_learner("sequential")
     load_knowledge(path, learner, TINY.state)
     assert (learner.tau, learner.steps) == (tau, steps) and type(learner.tau) is float
+
+
+def test_a_knowledge_base_carries_its_provenance(tmp_path):
+    learner = trained("sequential", script_seed=4)
+    made = {"command": "pushlab train --scenario paper-8b --rounds 3", "git_commit": "abc"}
+    path = tmp_path / "made.npz"
+    write_atomically({path: knowledge_content(learner, TINY.state, made)})
+    assert load_knowledge(path, new_learner("sequential"), TINY.state) == made
+    save_knowledge(tmp_path / "plain.npz", learner, TINY.state)
+    assert load_knowledge(tmp_path / "plain.npz", new_learner("sequential"), TINY.state) is None
+
+
+def test_shipped_knowledge_bases_are_found_by_name():
+    names = known_knowledge_bases()
+    assert {"paper-8b-sequential", "paper-8b-single"} <= set(names)
+    assert knowledge_path("paper-8b-single") == SHIPPED / "paper-8b-single.npz" and knowledge_path("paper-8b-single").is_file()
+    assert knowledge_path("runs/x/knowledge.npz") == Path("runs/x/knowledge.npz")  # a path stays a path
+    assert knowledge_path("no-such-demo") == Path("no-such-demo")  # and is refused as a file later
 
 
 def test_a_missing_header_field_is_refused(saved, tmp_path):

@@ -1,0 +1,86 @@
+"""Compare mode: sequential and single Q-learning side by side, on the same scenario and seed.
+
+One runner drives two labs from its thread: every step steps both, and every command an
+operator gives is carried out in the first lab and then, if it was accepted there, in the
+second, before the next step. So an obstacle dropped in one is dropped in both at the same
+step: the same count of steps since the start (their rounds end apart, sequential's being
+shorter, so it is not the same step of a round). A command the second lab refuses is told
+as such; random blocks, where the scenario has them, are each lab's own.
+
+Knowledge bases: loading a ready-trained demo loads its pair (``paper-8b-sequential`` into
+the sequential lab, ``paper-8b-single`` into the single one); a file of one algorithm is
+refused by the other lab. Saving writes one file per lab, ``<name>-<algorithm>.npz``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from pushlab.app.console import commands as cmd
+from pushlab.app.console.runner import LabRunner, Reply
+from pushlab.app.console.snapshot import Snapshot
+from pushlab.core.knowledge import SHIPPED, knowledge_path, known_knowledge_bases
+
+COMPARED = ("sequential", "single")
+
+
+class PairedRunner(LabRunner):
+    """The sequential lab's runner, carrying the single lab along as ``partner``."""
+
+    def __init__(self, config, scenario, *, knowledge: str | Path | None = None, **options):
+        first, second = COMPARED
+        their = None if knowledge is None else counterpart(knowledge, first, second)
+        # First: this runner's own start publishes both labs.
+        self.partner = LabRunner(config, scenario, algorithm=second, knowledge=their, algorithm_fixed=True, **options)
+        super().__init__(config, scenario, algorithm=first, knowledge=knowledge, algorithm_fixed=True, **options)
+
+    def snapshots(self) -> tuple[Snapshot, Snapshot]:
+        return self.snapshot(), self.partner.snapshot()
+
+    def step(self) -> None:
+        super().step()
+        self.partner.step()
+
+    def _publish(self, force: bool = False) -> None:
+        super()._publish(force)
+        self.partner._publish(force)
+
+    def apply(self, command: cmd.Command) -> Reply | None:
+        if isinstance(command, cmd.SetAlgorithm):
+            reply = Reply(command.client, False, f"compare mode runs {' and '.join(COMPARED)} side by side; restart without --compare for one lab")
+            self.replies.append(reply)
+            return reply
+        reply = super().apply(self._for(command, self.algorithm))
+        theirs = self._for(command, self.partner.algorithm)
+        if (reply is not None and not reply.ok) or theirs is None:
+            return reply
+        told = self.partner.apply(theirs)
+        self.partner.replies.clear()  # what the operator hears comes from here
+        if told is not None and not told.ok:
+            self.replies.append(Reply(command.client, False, f"the {self.partner.algorithm} lab refused: {told.text}"))
+        return reply
+
+    @staticmethod
+    def _for(command: cmd.Command, algorithm: str) -> cmd.Command | None:
+        """``command`` as the lab of ``algorithm`` carries it out (None: it does not)."""
+        if isinstance(command, cmd.LoadKnowledge):
+            return dataclasses.replace(command, name=counterpart(command.name, COMPARED[0], algorithm))
+        if isinstance(command, cmd.SaveKnowledge):
+            return dataclasses.replace(command, name=f"{Path(command.name).stem}-{algorithm}.npz")
+        if isinstance(command, cmd.SaveFloor) and algorithm != COMPARED[0]:
+            return None  # one floor: the operator's obstacles are the same in both
+        return command
+
+
+def counterpart(name_or_path: str | Path, algorithm: str, other: str) -> str:
+    """The ready-trained demo of ``other`` that pairs with ``name_or_path``, a demo of
+    ``algorithm`` (by name or as its shipped file); anything else is itself."""
+    path = Path(name_or_path)
+    shipped = str(name_or_path) in known_knowledge_bases() or (path.suffix == ".npz" and path.parent == SHIPPED)
+    stem = path.stem if path.suffix == ".npz" else str(name_or_path)
+    if shipped and stem.endswith(f"-{algorithm}"):
+        pair = stem[: -len(algorithm)] + other
+        if pair in known_knowledge_bases():
+            return str(knowledge_path(pair)) if path.suffix == ".npz" else pair
+    return str(name_or_path)

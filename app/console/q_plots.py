@@ -1,0 +1,106 @@
+"""A robot's Q table in the current state as a Plotly figure a student can read.
+
+Above, the Q values as a heatmap with named actions on the axes and a colour bar: one row
+for a table over the robot's own actions, or, under sequential learning, rows for the
+first robot's action and columns for this robot's. Cells that cannot be chosen are left out
+and show the dark background. Hovering a cell gives the actions, Q and P(a), the Boltzmann
+probability of this robot's action given the row. Below, as bars, the distribution the
+robot drew its action from. The actions chosen this step are framed in red.
+
+The figure is written as Plotly's JSON directly: building ``plotly.graph_objects`` figures
+validates every property and costs milliseconds the running lab would pay for.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+
+import numpy as np
+
+from pushlab.app.console.snapshot import QView
+
+EXCLUDED = "#3c3c3c"  # the background the left-out cells show
+MARK = "#ff2828"
+
+
+def q_figure_json(view: QView, names: Sequence[str], first: str) -> str:
+    """``view`` as Plotly JSON; ``names``: the actions' names by index; ``first``: the name of
+    the robot whose action the rows are (used when the table is 2-D)."""
+    two_d = view.values.ndim == 2
+    values = view.values if two_d else view.values[None, :]
+    p = view.probabilities if two_d else view.probabilities[None, :]
+    finite = np.isfinite(values)
+    z = np.where(finite, np.round(values, 3), np.nan)
+    rows = list(names) if two_d else [view.robot]
+    columns = list(names)
+    chosen = view.chosen
+    drawn_row = chosen[0] if two_d and chosen else 0
+    if two_d:
+        hover = f"{first}: %{{y}}<br>{view.robot}: %{{x}}<br>Q = %{{z:.3f}}<br>P({view.robot} takes it | {first}'s action) = %{{customdata:.3f}}<extra></extra>"
+    else:
+        hover = f"{view.robot}: %{{x}}<br>Q = %{{z:.3f}}<br>P(a) = %{{customdata:.3f}}<extra></extra>"
+    heatmap = {
+        "type": "heatmap",
+        "x": columns,
+        "y": rows,
+        "z": _plain(z),
+        "customdata": _plain(np.where(finite, np.round(p, 3), np.nan)),
+        "colorscale": "Viridis",
+        "colorbar": {"title": {"text": "Q", "side": "top"}, "thickness": 10, "len": 0.7 if two_d else 1.0, "y": 1.0, "yanchor": "top"},
+        "hoverongaps": False,
+        "hovertemplate": hover,
+        "xaxis": "x",
+        "yaxis": "y",
+    }
+    bars = {
+        "type": "bar",
+        "x": columns,
+        "y": _plain(np.round(p[drawn_row], 3)),
+        "marker": {"color": "#444444"},
+        "hovertemplate": "%{x}: P = %{y:.3f}<extra></extra>",
+        "xaxis": "x",
+        "yaxis": "y2",
+    }
+    shapes = []
+    if chosen:
+        column = chosen[-1]
+        shapes.append(_frame(column, drawn_row, "y"))
+        shapes.append({**_frame(column, 0, "y2"), "y0": 0.0, "y1": 1.0, "yref": "y2 domain"})
+    bars_title = f"P({view.robot}'s action | {first}: {names[drawn_row]})" if two_d and chosen else "P(a): drawn from"
+    layout = {
+        "title": {"text": f"{view.robot}: Q over " + (f"({first}'s action, its own)" if two_d else "its actions"), "font": {"size": 11}, "x": 0.02},
+        "margin": {"l": 88 if two_d else 40, "r": 8, "t": 24, "b": 82},
+        "plot_bgcolor": EXCLUDED,
+        "paper_bgcolor": "white",
+        "font": {"size": 9},
+        "showlegend": False,
+        "xaxis": {"type": "category", "tickangle": -90, "tickfont": {"size": 8}, "title": {"text": f"{view.robot}'s action", "standoff": 2}},
+        "yaxis": {
+            "type": "category",
+            "autorange": "reversed",
+            "domain": [0.3, 1.0] if two_d else [0.55, 1.0],
+            "tickfont": {"size": 8},
+            "title": {"text": f"{first}'s action" if two_d else "", "standoff": 2},
+            "showticklabels": two_d,
+        },
+        "yaxis2": {"domain": [0.0, 0.22 if two_d else 0.42], "range": [0.0, 1.0], "tickfont": {"size": 8}, "title": {"text": "P", "standoff": 2}},
+        "shapes": shapes,
+        "annotations": [
+            {"text": bars_title, "xref": "paper", "yref": "paper", "x": 0.0, "y": 0.23 if two_d else 0.44, "showarrow": False,
+             "xanchor": "left", "yanchor": "bottom", "font": {"size": 9}},
+        ],  # fmt: skip
+    }
+    return json.dumps({"data": [heatmap, bars], "layout": layout, "config": {"displayModeBar": False}}, separators=(",", ":"))
+
+
+def _frame(column: int, row: int, yref: str) -> dict:
+    return {
+        "type": "rect", "xref": "x", "yref": yref, "x0": column - 0.5, "x1": column + 0.5, "y0": row - 0.5, "y1": row + 0.5,
+        "line": {"color": MARK, "width": 2},
+    }  # fmt: skip
+
+
+def _plain(values: np.ndarray) -> list:
+    """NumPy values as JSON lists, NaN as null (Plotly's gap)."""
+    return [[None if np.isnan(v) else float(v) for v in row] for row in values] if values.ndim == 2 else [None if np.isnan(v) else float(v) for v in values]
