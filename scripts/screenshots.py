@@ -3,7 +3,8 @@
     .venv/bin/python scripts/screenshots.py [--rounds N] [--out docs]
 
 Starts a console on paper-8b with the shipped config, runs N rounds as fast as possible,
-drops a block ahead of the box, pauses, and photographs each tab in Debian's chromium.
+drops a block ahead of the box, pauses, and photographs each tab in Debian's chromium. Then
+compare mode from the ready-trained demos, after N rounds of the single lab, its Rounds tab.
 """
 
 from __future__ import annotations
@@ -17,8 +18,10 @@ from pathlib import Path
 from playwright.sync_api import sync_playwright
 
 from pushlab.app.console import commands as cmd
+from pushlab.app.console.compare import PairedRunner
 from pushlab.app.console.runner import LabRunner
 from pushlab.app.console.server import Console
+from pushlab.core.knowledge import knowledge_path
 from pushlab.robots.config import DEFAULT_CONFIG, load_lab_config
 from pushlab.robots.scenario import known_scenarios, load_scenario
 
@@ -27,6 +30,37 @@ FLAGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]  # fmt: skip
+BLOCK = (330.0, 250.0, 25.0)  # ahead of the box
+
+
+def photograph(runner: LabRunner, rounds: int, shots: dict[str, str]) -> None:
+    """Run ``runner`` in a console until its slowest lab has finished ``rounds`` rounds, drop
+    the block, pause, and save a picture of each tab of ``shots`` (tab: file)."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        console = Console(runner, host="127.0.0.1", port=0)
+    console.start()
+    try:
+        runner.submit(cmd.SetSpeed(None, None))
+        runner.submit(cmd.Run(None))
+        while min(snap.round for snap in runner.snapshots()) < rounds:
+            time.sleep(0.5)
+        runner.submit(cmd.AddObstacle(None, "removable", *BLOCK))
+        time.sleep(3.0)  # a few steps with the block in view
+        runner.submit(cmd.Pause(None))
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=FLAGS, headless=True)
+            page = browser.new_page(viewport={"width": 1280, "height": 800})
+            page.goto(console.url)
+            for tab, name in shots.items():
+                page.get_by_role("tab", name=tab).click(timeout=90_000)
+                if tab == "Q tables":  # plotly.js arrives once, then draws the tables
+                    page.wait_for_selector(".js-plotly-plot .xtick", timeout=90_000)
+                time.sleep(4.0)  # software WebGL draws a few frames a second
+                page.screenshot(path=name)
+                print(name)
+            browser.close()
+    finally:
+        console.stop()
 
 
 def main() -> None:
@@ -35,36 +69,11 @@ def main() -> None:
     parser.add_argument("--out", default="docs")
     args = parser.parse_args()
     out = Path(args.out)
-    runner = LabRunner(
-        load_lab_config(DEFAULT_CONFIG), load_scenario("paper-8b"), scenario_name="paper-8b", scenarios=tuple(known_scenarios()),
-        seed=0, knowledge_dir=Path("/tmp/pushlab-screenshots"),
-    )  # fmt: skip
-    with contextlib.redirect_stdout(io.StringIO()):
-        console = Console(runner, host="127.0.0.1", port=0)
-    console.start()
-    try:
-        runner.submit(cmd.SetSpeed(None, None))
-        runner.submit(cmd.Run(None))
-        while runner.round < args.rounds:
-            time.sleep(0.5)
-        runner.submit(cmd.AddObstacle(None, "removable", 330.0, 250.0, 25.0))
-        time.sleep(3.0)  # a few steps with the block in view
-        runner.submit(cmd.Pause(None))
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=FLAGS, headless=True)
-            page = browser.new_page(viewport={"width": 1280, "height": 800})
-            page.goto(console.url)
-            for tab in TABS:
-                page.get_by_role("tab", name=tab).click(timeout=90_000)
-                if tab == "Q tables":  # plotly.js arrives once, then draws the tables
-                    page.wait_for_selector(".js-plotly-plot .xtick", timeout=90_000)
-                time.sleep(4.0)  # software WebGL draws a few frames a second
-                name = out / f"console-{tab.lower().replace(' ', '-')}.png"
-                page.screenshot(path=str(name))
-                print(name)
-            browser.close()
-    finally:
-        console.stop()
+    config, scenario = load_lab_config(DEFAULT_CONFIG), load_scenario("paper-8b")
+    options = {"scenario_name": "paper-8b", "scenarios": tuple(known_scenarios()), "seed": 0, "knowledge_dir": Path("/tmp/pushlab-screenshots")}
+    photograph(LabRunner(config, scenario, **options), args.rounds, {tab: str(out / f"console-{tab.lower().replace(' ', '-')}.png") for tab in TABS})
+    compare = PairedRunner(config, scenario, knowledge=knowledge_path("paper-8b-sequential"), **options)
+    photograph(compare, args.rounds, {"Rounds": str(out / "console-compare.png")})
 
 
 if __name__ == "__main__":

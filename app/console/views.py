@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import viser
 
+from pushlab.app.console.compare import COMPARED
 from pushlab.app.console.heatmaps import ga_image, visited_image
 from pushlab.app.console.legend import legend_markdown
 from pushlab.app.console.q_plots import q_figure_json
@@ -61,7 +62,6 @@ class LearningViews:
 
     def __init__(self, server: viser.ViserServer, *, order: float = 100.0, compare: bool = False):
         gui = server.gui
-        self.compare = compare
         self.status = gui.add_markdown("", order=order)
         tabs = gui.add_tab_group(order=order + 1)
         with tabs.add_tab("Legend"):
@@ -79,8 +79,6 @@ class LearningViews:
             self.rounds_caption = gui.add_markdown("")
             steps_series, reward_series = STEPS_SERIES, REWARD_SERIES
             if compare:
-                from pushlab.app.console.compare import COMPARED
-
                 steps_series, reward_series = compare_series(COMPARED, "steps", True), compare_series(COMPARED, "reward per step", False)
             empty = tuple(np.zeros(0) for _ in steps_series)
             self.steps_chart = gui.add_uplot(empty, steps_series, title="steps per round", scales=ROUND_SCALES, axes=ROUND_AXES, aspect=2.0)
