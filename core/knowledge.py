@@ -25,6 +25,7 @@ import json
 import math
 import os
 import zipfile
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -95,7 +96,7 @@ def knowledge_content(learner: QLearner, state: StateConfig, provenance: dict | 
     arrays = {"header": np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)}
     for i, table in enumerate(learner.tables):
         arrays[f"table{i}_states"], arrays[f"table{i}_values"] = table.to_arrays()
-    return lambda f: np.savez(f, **arrays)
+    return lambda f: np.savez_compressed(f, **arrays)  # unvisited actions' zeros: a tenth of the size
 
 
 def save_knowledge(path: str | Path, learner: QLearner, state: StateConfig) -> None:
@@ -149,7 +150,7 @@ def _read(path: Path, learner: QLearner, state: StateConfig) -> tuple[dict, list
         raise KnowledgeError(str(err)) from None
     except KnowledgeError:
         raise
-    except (zipfile.BadZipFile, EOFError, KeyError, OSError, UnicodeDecodeError, json.JSONDecodeError):
+    except (zipfile.BadZipFile, zlib.error, EOFError, KeyError, OSError, UnicodeDecodeError, json.JSONDecodeError):
         raise KnowledgeError(f"{path}: corrupt or truncated knowledge base") from None
     except MemoryError:
         raise KnowledgeError(f"{path}: too large for the memory available") from None

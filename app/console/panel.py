@@ -31,6 +31,7 @@ FASTEST = "as fast as possible"
 KEEP_OBSTACLES = "keep dropped obstacles in the next rounds"
 SAVE_FLOOR = "Save this floor as a scenario"
 KB_LOAD, KB_SAVE = "Load and evaluate", "Save the tables as they are"
+NO_KNOWLEDGE_BASE = "(none yet)"
 KB_MENU_HINT = "ready-trained demos (trained under the shipped paper.yaml), then the files saved in the knowledge folder"
 EXPORT_ROUNDS = "Rounds (CSV)"
 EXPORT_SCENE = "Scene (PNG)"
@@ -75,6 +76,7 @@ class ControlPanel:
         self.scenarios = scenarios
         self.tool = ObstacleTool()
         self._shown: dict[str, object] = {}
+        self._notice = None  # the notification shown last
         self._commands = Rate(COMMANDS_PER_S, COMMAND_BURST)
         self._notices = Rate(NOTICES_PER_S, NOTICE_BURST)
         gui = client.gui
@@ -114,9 +116,9 @@ class ControlPanel:
                 handle.on_update(_from_browser(lambda _, name=name, handle=handle: self._send_parameter(name, handle.value)))
         with gui.add_folder("Knowledge base", order=3, expand_by_default=False):
             self.knowledge_bases = snapshot.knowledge_bases
-            self.kb_choice = gui.add_dropdown("knowledge base", self.knowledge_bases, hint=KB_MENU_HINT)
+            self.kb_choice = gui.add_dropdown("knowledge base", self.knowledge_bases or (NO_KNOWLEDGE_BASE,), hint=KB_MENU_HINT)
             self.kb_load = gui.add_button(KB_LOAD)
-            self.kb_load.on_click(_from_browser(lambda _: self._send(lambda: cmd.LoadKnowledge(self.id, self.kb_choice.value))))
+            self.kb_load.on_click(_from_browser(lambda _: self._load_knowledge()))
             self.kb_name = gui.add_text("save as", knowledge_name, hint="a file name in the console's knowledge folder")
             self.kb_save = gui.add_button(KB_SAVE)
             self.kb_save.on_click(_from_browser(lambda _: self._send(lambda: cmd.SaveKnowledge(self.id, self.kb_name.value))))
@@ -218,6 +220,12 @@ class ControlPanel:
     def _send_speed(self) -> None:
         self._send(lambda: cmd.SetSpeed(self.id, None if self.fastest.value else self.speed.value))
 
+    def _load_knowledge(self) -> None:
+        if self.kb_choice.value != NO_KNOWLEDGE_BASE:
+            self._send(lambda: cmd.LoadKnowledge(self.id, self.kb_choice.value))
+        elif self.allowed():
+            self._refuse("Refused", "No knowledge base to load yet: save the tables first.")
+
     def _on_export(self, which: str) -> None:
         if not self._commands.allow():  # read-only, so watchers too; but not as often as one likes
             self._refuse("Too fast", f"At most {COMMANDS_PER_S:g} requests a second.")
@@ -246,7 +254,11 @@ class ControlPanel:
             self.submit(command)
 
     def notify(self, title: str, body: str, *, ok: bool) -> None:
-        self.client.add_notification(title, body, auto_close_seconds=4.0 if ok else 8.0, color="green" if ok else "red")
+        """Tell this browser, in place of what it was last told: one notification at a time
+        fits the band above the arena (viser stacks them at the top left)."""
+        if self._notice is not None and not self._notice._impl.removed:
+            self._notice.remove()  # a message even when it has closed by itself: harmless
+        self._notice = self.client.add_notification(title, body, auto_close_seconds=4.0 if ok else 8.0, color="green" if ok else "red")
 
     # -- showing the lab's settings --------------------------------------------------------------------
 
@@ -273,7 +285,7 @@ class ControlPanel:
             self.scenario.options = snap.scenarios
         if snap.knowledge_bases != self.knowledge_bases:  # tables saved here
             self.knowledge_bases = snap.knowledge_bases
-            self.kb_choice.options = snap.knowledge_bases
+            self.kb_choice.options = snap.knowledge_bases or (NO_KNOWLEDGE_BASE,)
         for name, value in shown.items():
             if self._shown.get(name, object()) != value:
                 self._shown[name] = value

@@ -57,12 +57,13 @@ def q_figure_json(view: QView, names: Sequence[str], first: str) -> str:
         "type": "bar",
         "x": columns,
         "y": _plain(np.round(p[drawn_row], 3)),
-        "marker": {"color": "#444444"},
+        "marker": {"color": "#1f6fd1"},
         "hovertemplate": "%{x}: P = %{y:.3f}<extra></extra>",
         "xaxis": "x",
         "yaxis": "y2",
     }
-    shapes = []
+    # The bars' plot on white (the table's background is the dark of the left-out cells).
+    shapes = [{"type": "rect", "xref": "x domain", "yref": "y2 domain", "x0": 0, "x1": 1, "y0": 0, "y1": 1, "fillcolor": "white", "line": {"width": 0}, "layer": "below"}]
     if chosen:
         column = chosen[-1]
         shapes.append(_frame(column, drawn_row, "y"))
@@ -75,7 +76,8 @@ def q_figure_json(view: QView, names: Sequence[str], first: str) -> str:
         "paper_bgcolor": "white",
         "font": {"size": 9},
         "showlegend": False,
-        "xaxis": {"type": "category", "tickangle": -90, "tickfont": {"size": 8}, "title": {"text": f"{view.robot}'s action", "standoff": 2}},
+        # One column per action for both plots; the names under the bars, at the bottom.
+        "xaxis": {"type": "category", "anchor": "y2", "tickangle": -90, "tickfont": {"size": 8}, "title": {"text": f"{view.robot}'s action", "standoff": 2}},
         "yaxis": {
             "type": "category",
             "autorange": "reversed",

@@ -182,6 +182,9 @@ def test_click_drops_an_obstacle_that_physics_and_every_browser_see(browser, con
 def test_refused_drops_show_the_reason_and_change_nothing(browser, contexts, console):
     page = open_page(browser, contexts, console)
     wait_for(lambda: len(console.panels) == 1, "the browser connected")
+    software = page.locator(".mantine-Notification-root", has_text="Software WebGL")  # viser's, here only
+    if software.count():
+        software.get_by_role("button").click()
     world = console.runner.lab.sim.world
     bx, by, _ = console.runner.snapshot().box
     page.mouse.click(*to_screen(console, bx, by))
@@ -193,8 +196,9 @@ def test_refused_drops_show_the_reason_and_change_nothing(browser, contexts, con
     # The notifications sit in a band above the arena, not over it.
     arena_top = to_screen(console, 0.0, console.runner.snapshot().arena[1])[1]
     notices = page.locator(".mantine-Notification-root")
-    assert notices.count() == 2
-    assert all(notices.nth(k).bounding_box()["y"] + notices.nth(k).bounding_box()["height"] <= arena_top for k in range(2)), arena_top
+    wait_for(lambda: notices.count() == 1, "one notification: the last replaces the one before", explain=notices.all_text_contents)
+    box = notices.first.bounding_box()
+    assert "outside the arena" in notices.first.text_content() and box["y"] + box["height"] <= arena_top, (box, arena_top)
 
 
 def test_viewer_without_the_token_cannot_change_anything(browser, contexts, tmp_path):
@@ -302,21 +306,24 @@ def test_q_tables_name_their_actions_and_tell_q_and_p_on_hover(browser, contexts
     page.get_by_role("tab", name="Q tables").click()
     for _ in range(3):
         console.runner.submit(cmd.SingleStep(None))
-    wait_for(lambda: console.runner.snapshot().step >= 3, "three steps")
+    wait_for(lambda: console.runner.snapshot().step >= 2, "three steps (the third is recorded when the next begins)")
     plots = page.locator(".js-plotly-plot")
     wait_for(lambda: plots.count() == 2 and plots.nth(1).locator(".xtick").count() > 0, "robot 1's and robot 2's tables drawn")
     names = console.runner.snapshot().actions
     ticks = plots.nth(1).locator(".xtick text").all_text_contents()
     assert ticks == list(names), ticks  # robot 2's columns: its actions, by name
-    assert plots.nth(1).locator(".ytick text").all_text_contents() == list(names)  # rows: robot 1's
+    rows = plots.nth(1).locator(".ytick text").all_text_contents()
+    assert rows[::-1] == list(names), rows  # rows: robot 1's, the first at the top (drawn from the bottom up)
     assert plots.nth(0).locator(".colorbar").count() == 1 and plots.nth(1).locator(".colorbar").count() == 1
     view = console.runner.snapshot().q[1]
     row, column = view.chosen
+    plots.nth(1).scroll_into_view_if_needed()
     heat = plots.nth(1).locator(".nsewdrag").first.bounding_box()  # the heatmap's plot area
     cell_w, cell_h = heat["width"] / len(names), heat["height"] / len(names)
     page.mouse.move(heat["x"] + (column + 0.5) * cell_w, heat["y"] + (row + 0.5) * cell_h)
     hover = wait_for(lambda: page.locator(".hovertext").all_text_contents(), "the hover text")
     text = " ".join(hover)
+    page.screenshot(path="/tmp/hover.png")
     assert f"{names[row]}" in text and f"{names[column]}" in text and "Q = " in text, text
     assert f"= {view.probabilities[row, column]:.3f}" in text, text
 

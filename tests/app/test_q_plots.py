@@ -28,7 +28,7 @@ def test_one_robots_table_is_a_row_over_its_named_actions():
     assert "Q = %{z" in heatmap["hovertemplate"] and "P(a) = %{customdata" in heatmap["hovertemplate"]
     assert heatmap["colorbar"]["title"]["text"] == "Q" and heatmap["hoverongaps"] is False
     assert bars["x"] == list(NAMES) and bars["y"] == [0.2, 0.3, 0.0, 0.5, 0.0]
-    frames = layout["shapes"]
+    frames = layout["shapes"][1:]  # after the bars' white background
     assert [(f["x0"], f["x1"]) for f in frames] == [(2.5, 3.5)] * 2  # the chosen action, in the table and its bar
     assert (frames[0]["y0"], frames[0]["y1"], frames[0]["yref"]) == (-0.5, 0.5, "y")
     assert layout["xaxis"]["title"]["text"] == "r1's action"
@@ -46,14 +46,14 @@ def test_the_second_robots_table_has_the_first_robots_action_as_rows():
     assert heatmap["customdata"][2] == [0.1, 0.6, None, 0.2, 0.1] and heatmap["customdata"][0][1] == 0.25
     assert "r1: %{y}" in heatmap["hovertemplate"] and "r2: %{x}" in heatmap["hovertemplate"]
     assert bars["y"] == [0.1, 0.6, 0.0, 0.2, 0.1]  # the row robot 2 drew from: given robot 1's action
-    table, bar = layout["shapes"]
+    table, bar = layout["shapes"][1:]
     assert (table["x0"], table["y0"]) == (0.5, 1.5) and bar["yref"] == "y2 domain"
     assert "top mid low" in layout["annotations"][0]["text"] and layout["yaxis"]["title"]["text"] == "r1's action"
 
 
 def test_nothing_chosen_nothing_framed():
     layout, _, bars = figure(QView("r1", np.zeros(5), (), np.full(5, 0.2)))
-    assert layout["shapes"] == [] and bars["y"] == [0.2] * 5
+    assert [shape["fillcolor"] for shape in layout["shapes"]] == ["white"] and bars["y"] == [0.2] * 5
 
 
 def test_the_papers_second_table_stays_small_to_send():

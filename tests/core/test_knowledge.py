@@ -322,9 +322,9 @@ def test_flipped_byte_inside_a_table_is_refused(saved, tmp_path):
     raw = bytearray(good.read_bytes())
     with zipfile.ZipFile(good) as archive:
         info = archive.getinfo("table1_values.npy")
-    assert info.compress_type == zipfile.ZIP_STORED
+    assert info.compress_type == zipfile.ZIP_DEFLATED
     name_len, extra_len = struct.unpack("<HH", raw[info.header_offset + 26 : info.header_offset + 30])
-    raw[info.header_offset + 30 + name_len + extra_len + info.file_size // 2] ^= 0xFF
+    raw[info.header_offset + 30 + name_len + extra_len + info.compress_size // 2] ^= 0xFF
     path = tmp_path / "flipped.npz"
     path.write_bytes(bytes(raw))
     assert_refused(path, trained("sequential", script_seed=4), TINY.state, "corrupt or truncated knowledge base")
@@ -802,14 +802,14 @@ def test_a_signal_during_a_save_takes_effect_after_it(tmp_path, monkeypatch):
     path = tmp_path / "kb.npz"
     save_knowledge(path, trained("sequential", script_seed=1), TINY.state)
     newer = trained("sequential", script_seed=2)
-    real_savez = np.savez
+    real_savez = np.savez_compressed
 
     def savez_with_signal(file, **arrays):
         os.kill(os.getpid(), signal.SIGTERM)  # arrives while the archive is being written
         real_savez(file, **arrays)
 
     previous = signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(143))
-    monkeypatch.setattr("pushlab.core.knowledge.np.savez", savez_with_signal)
+    monkeypatch.setattr("pushlab.core.knowledge.np.savez_compressed", savez_with_signal)
     try:
         with pytest.raises(SystemExit) as exit_info:
             save_knowledge(path, newer, TINY.state)
@@ -884,7 +884,8 @@ def two_versions(tmp_path_factory):
     paths = folder / "a.npz", folder / "b.npz"
     save_knowledge(paths[0], a, TINY.state)
     save_knowledge(paths[1], b, TINY.state)
-    assert paths[0].stat().st_size > 3_000_000
+    with zipfile.ZipFile(paths[0]) as archive:  # deflated on disk; deflating 3 MB takes a save some ms
+        assert sum(info.file_size for info in archive.infolist()) > 3_000_000
     return {"config": config, "paths": paths, "snapshots": {a.steps: snapshot(a), b.steps: snapshot(b)}}
 
 
