@@ -883,10 +883,12 @@ def two_versions(tmp_path_factory):
     a, b = big_learner(4000, 1.0, 4000), big_learner(4000, -2.0, 4321)
     paths = folder / "a.npz", folder / "b.npz"
     save_knowledge(paths[0], a, TINY.state)
+    started = time.perf_counter()
     save_knowledge(paths[1], b, TINY.state)
+    save_s = time.perf_counter() - started  # how long the child's saves take, about
     with zipfile.ZipFile(paths[0]) as archive:  # deflated on disk; deflating 3 MB takes a save some ms
         assert sum(info.file_size for info in archive.infolist()) > 3_000_000
-    return {"config": config, "paths": paths, "snapshots": {a.steps: snapshot(a), b.steps: snapshot(b)}}
+    return {"config": config, "paths": paths, "snapshots": {a.steps: snapshot(a), b.steps: snapshot(b)}, "save_s": save_s}
 
 
 def start_child(tmp_path, mode, target, versions, iteration):
@@ -926,7 +928,8 @@ def test_sigkill_mid_save_leaves_a_complete_old_or_new_version(tmp_path, two_ver
         proc, _ = start_child(tmp_path, "loop", target, two_versions, iteration)
         # The previous child's leftovers are gone once this child has saved once.
         assert not any(p.exists() for p in left_behind)
-        time.sleep(delays.uniform(0.0, 0.06))  # a random moment to kill at, not a wait for state
+        # A random moment within the child's first few saves to kill at, not a wait for state.
+        time.sleep(delays.uniform(0.0, 4 * two_versions["save_s"]))
         proc.send_signal(signal.SIGKILL)
         assert proc.wait(timeout=30) == -signal.SIGKILL
         seen.add(version_on_disk(target, two_versions))
@@ -951,7 +954,7 @@ def test_sigterm_mid_save_leaves_no_temp_file(tmp_path, two_versions):
         while not temp_files(tmp_path, "kb.npz"):  # a save has begun
             assert time.monotonic() < deadline, "the child never started a save"
             time.sleep(0.0005)
-        time.sleep(delays.uniform(0.0, 0.004))  # a random moment within the save, not a wait for state
+        time.sleep(delays.uniform(0.0, 0.5 * two_versions["save_s"]))  # a random moment within the save, not a wait for state
         proc.send_signal(signal.SIGTERM)
         status = proc.wait(timeout=30)
         log = (tmp_path / f"child{iteration}.log").read_text()
