@@ -44,6 +44,12 @@ def compare_series(algorithms: tuple[str, str], quantity: str, average: bool) ->
 
 
 EMPTY_FIGURE = '{"data":[],"layout":{}}'
+Q_HELP = (
+    "A push is named by its side of the box, its point on that side and its force; then sweep and hold. "
+    "Red frame: the actions chosen; bars: the probabilities the robot drew from. Dark grey: cannot be chosen "
+    "(in robot 2's table: excluded, robot 1 took that spot). Hover a cell for its Q and P(a); the corner "
+    "button enlarges a table."
+)
 
 
 class PlotlyJson:
@@ -70,6 +76,7 @@ class LearningViews:
             self.arbitration = gui.add_markdown("")
             self.q_caption = gui.add_markdown("")
             self.q_plots = [gui.add_plotly(PlotlyJson(EMPTY_FIGURE), visible=False) for _ in range(4)]
+            self.q_help = gui.add_markdown(Q_HELP)
             self.visited_caption = gui.add_markdown("")
             self.visited = gui.add_image(BLANK, label="visited states", format="png")
         with tabs.add_tab("GA"):
@@ -105,12 +112,7 @@ class LearningViews:
             + (f"  \ncamera: {snap.vision}" if snap.vision is not None else "")
             + (f"  \n**{twin.algorithm}** beside it: round {twin.round}, step {twin.step}, tau {twin.tau:.3f}" if twin is not None else "")
         )
-        self.q_caption.content = (
-            f"Q in state {snap.state}: {state_in_words(snap)}. {len(snap.actions)} actions: a push is named by its side "
-            "of the box, its point on that side and its force; then sweep and hold. Red frame: the actions chosen; "
-            "bars: the probabilities the robot drew from. Dark grey: cannot be chosen (in robot 2's table: excluded, "
-            "robot 1 took that spot). Hover a cell for its Q and P(a); the corner button enlarges a table."
-        )
+        self.q_caption.content = f"Q in state {snap.state}: {state_in_words(snap)}."
         first = snap.q[0].robot
         for handle, view in zip(self.q_plots, snap.q):
             handle.figure = PlotlyJson(q_figure_json(view, snap.actions, first))

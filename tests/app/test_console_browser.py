@@ -386,6 +386,4 @@ def test_the_learning_views_are_in_sight_at_1280_by_800(browser, contexts, conso
     box = image.bounding_box()
     assert box is not None and box["y"] + box["height"] < 800 - 150, box  # with room for the tables below it
     assert page.get_by_role("button", name="Run", exact=True).bounding_box()["y"] < 200  # the controls too
-    corner = page.screenshot(clip={"x": 0, "y": 740, "width": 60, "height": 60})
-    pixels = cv2.imdecode(np.frombuffer(corner, np.uint8), cv2.IMREAD_COLOR)
-    assert pixels.min() > 200  # no 3-D axes logo on a floor plan
+    assert page.locator('a[title="About Viser"]').count() == 0  # no 3-D axes logo on a floor plan
