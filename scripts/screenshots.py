@@ -54,7 +54,7 @@ def photograph(runner: LabRunner, rounds: int, shots: dict[str, str]) -> None:
             for tab, name in shots.items():
                 page.get_by_role("tab", name=tab).click(timeout=90_000)
                 if tab == "Q tables":  # plotly.js arrives once, then draws the tables
-                    page.wait_for_selector(".js-plotly-plot .xtick", timeout=90_000)
+                    page.wait_for_selector(".js-plotly-plot .xtick text", state="attached", timeout=90_000)
                 time.sleep(4.0)  # software WebGL draws a few frames a second
                 page.screenshot(path=name)
                 print(name)

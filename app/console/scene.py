@@ -153,7 +153,9 @@ class LabScene:
         if newest != self._trail_shown:
             self.trail.points = _trail_segments(snap.trail)
             self._trail_shown = newest
-        self.label.text = (f"{snap.algorithm} · " if self.name_algorithm else "") + f"round {snap.round} · step {snap.step} · reward {snap.last_reward:+.1f} (round {snap.round_reward:+.1f})"
+        text = f"round {snap.round} · step {snap.step} · reward {snap.last_reward:+.1f}"
+        # Compare mode's labels name their lab, and leave out the round's reward to fit under it.
+        self.label.text = f"{snap.algorithm} · {text}" if self.name_algorithm else f"{text} (round {snap.round_reward:+.1f})"
 
     def _build(self, snap: Snapshot) -> None:
         """The parts that change only with the scenario: floor, walls, goal, detection circle, robots."""
