@@ -383,10 +383,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     serve = commands.add_parser(
         "serve", parents=[common], help="start the browser lab console",
-        epilog=_examples(
-            "pushlab serve --scenario paper-8a", "pushlab serve --kb paper-8b-sequential",
-            "pushlab serve --compare --kb paper-8b-sequential", "pushlab serve --kb runs/trained/knowledge.npz --port 8090",
-        ),  # fmt: skip
+        epilog=_examples("pushlab serve --kb paper-8b-sequential", "pushlab serve --compare --kb paper-8b-sequential"),
     )  # fmt: skip
     serve.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE", help="scenario to start with")
     serve.add_argument(

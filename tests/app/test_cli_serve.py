@@ -36,10 +36,27 @@ def test_bad_files_and_values(tmp_path):
 
 def test_a_knowledge_base_of_another_setup_is_refused(tmp_path):
     out = tmp_path / "trained"
+    result = run("train", "--config", str(TINY), "--scenario", "open", "--rounds", "1", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    line = assert_usage_error(run("serve", "--scenario", "open", "--kb", str(out / "knowledge.npz")))  # the shipped paper.yaml
+    assert "learned under another setup" in line and "actions.contact_fractions" in line
+
+
+def test_another_algorithms_knowledge_base_starts_under_its_algorithm(tmp_path):
+    out = tmp_path / "trained"
     result = run("train", "--config", str(TINY), "--scenario", "open", "--rounds", "1", "--algorithm", "team", "--out", str(out))
     assert result.returncode == 0, result.stderr
-    line = assert_usage_error(run("serve", "--config", str(TINY), "--scenario", "open", "--kb", str(out / "knowledge.npz")))
-    assert "algorithm" in line
+    code, output, err = serve_until_ready("serve", "--config", str(TINY), "--scenario", "open", "--kb", str(out / "knowledge.npz"))
+    assert code == 0, err
+    assert "(open, team, evaluate, seed 0" in output
+
+
+def test_compare_mode_starts_from_the_demo_pair():
+    code, output, err = serve_until_ready("serve", "--compare", "--kb", "paper-8b-sequential")
+    assert code == 0, err
+    assert "(paper-8b, sequential and single side by side, evaluate, seed 0" in output
+    line = assert_usage_error(run("serve", "--compare", "--algorithm", "team"))
+    assert "--algorithm: compare mode runs sequential and single side by side" in line
 
 
 def test_a_good_knowledge_base_starts_in_evaluate_mode(tmp_path):
