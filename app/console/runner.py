@@ -44,6 +44,7 @@ from pushlab.robots.world import Refused
 TRAIL_POINTS = 600
 MESSAGES_SHOWN = 14
 SNAPSHOT_INTERVAL = 1 / 30  # s: no view is refreshed more often than this
+MENU_CHECK_INTERVAL = 1.0  # s: how often an idle runner looks for knowledge bases copied into its folder
 RANDOM_BLOCK_RATE = 2.0  # per 1000 steps, when an operator turns random blocks on in a scenario without them
 
 log = logging.getLogger("pushlab.console")
@@ -100,6 +101,7 @@ class LabRunner:
         self._snapshot: Snapshot | None = None
         self._version = 0
         self._snapshot_at = 0.0
+        self._menu_checked_at = 0.0
         self._dirty = True
         self._step_times: deque[float] = deque(maxlen=50)
         self.round = 0
@@ -422,6 +424,9 @@ class LabRunner:
 
     def _publish(self, force: bool = False) -> None:
         now = time.perf_counter()
+        if not self._dirty and self._snapshot is not None and now - self._menu_checked_at >= MENU_CHECK_INTERVAL:
+            self._menu_checked_at = now  # a file copied into the knowledge folder while the lab is paused
+            self._dirty = self._knowledge_menu() != self._snapshot.knowledge_bases
         if not (self._dirty and (force or now - self._snapshot_at >= SNAPSHOT_INTERVAL)):
             return
         snap = self.build_snapshot()
