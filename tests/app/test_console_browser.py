@@ -285,7 +285,7 @@ def test_a_dropped_obstacle_stays_in_the_next_round_and_the_floor_saves_as_a_sce
 def test_the_legend_and_the_exports(browser, contexts, console):
     page = open_page(browser, contexts, console)
     assert page.get_by_text("What you see").count() > 0 and page.get_by_text("a removable block: a robot can sweep it away").count() > 0
-    page.get_by_text("Knowledge base", exact=True).click()  # its menu starts with the ready-trained demos
+    page.get_by_text("Knowledge base", exact=True).first.click()  # the folder (the legend names it too): its menu starts with the demos
     shown = lambda: page.evaluate("Array.from(document.querySelectorAll('input')).map(i => i.value)")  # noqa: E731
     wait_for(lambda: "paper-8b-sequential" in shown(), "the first demo in the knowledge-base menu", explain=shown)
     assert next(iter(console.panels.values())).kb_choice.options == ("paper-8b-sequential", "paper-8b-single")
