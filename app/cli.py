@@ -36,6 +36,7 @@ from pushlab.robots.scenario import known_scenarios, load_scenario, scenario_pat
 from pushlab.robots.world import raise_held, raise_when_safe
 
 KNOWLEDGE_FILE = "knowledge.npz"
+INJECTIONS_FILE = "injections.csv"
 
 EXIT_USAGE = 2
 
@@ -155,6 +156,7 @@ def _round_progress(label: str, rounds: int) -> tuple[Progress, Callable[[RoundR
 def _run(args: argparse.Namespace) -> int:
     from pushlab.app.vision_loop import world_source
     from pushlab.core.knowledge import fingerprint, meaning
+    from pushlab.robots.injection import InjectionLog
     from pushlab.robots.rounds import Lab, round_seed, run_rounds
 
     config = load_app_config(args.config, args.overrides)
@@ -165,6 +167,7 @@ def _run(args: argparse.Namespace) -> int:
     if knowledge is not None:  # a bad file fails here, before any output
         lab = Lab(config, scenario, round_seed(args.seed, 0), algorithm=args.algorithm, knowledge=knowledge)
         evaluated = {**file_record(knowledge), "fingerprint": fingerprint(meaning(lab.maker.learner, config.state))}
+    schedule, injections = _schedule(args, config, scenario), InjectionLog()
     what_ran = _what_ran(args, config, scenario, evaluated)
     _create(out)
     progress, on_round = _round_progress("run", args.rounds)
@@ -173,21 +176,24 @@ def _run(args: argparse.Namespace) -> int:
         run_rounds(
             config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, knowledge=knowledge,
             on_round=lambda r: (results.append(r), on_round(r)), world_source=world_source(config),
-        )
+            schedule=schedule, injections=injections,
+        )  # fmt: skip
     finally:
         progress.close()
-        _finish(out, results, args.rounds, what_ran)
+        _finish(out, results, args.rounds, what_ran, {INJECTIONS_FILE: injections.csv()})
     return 0
 
 
 def _train(args: argparse.Namespace) -> int:
     from pushlab.app.vision_loop import world_source
     from pushlab.core.knowledge import knowledge_content
+    from pushlab.robots.injection import InjectionLog
     from pushlab.robots.rounds import train_rounds
 
     config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
     out = _results_folder(args.out, args.force, KNOWLEDGE_FILE, "a knowledge base")
+    schedule, injections = _schedule(args, config, scenario), InjectionLog()
     what_ran = _what_ran(args, config, scenario)
     _create(out)
     progress, on_round = _round_progress("train", args.rounds)
@@ -202,16 +208,28 @@ def _train(args: argparse.Namespace) -> int:
     try:
         train_rounds(
             config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, on_round=finished,
-            world_source=world_source(config),
+            world_source=world_source(config), schedule=schedule, injections=injections,
         )
     finally:
         progress.close()
         # Interrupted, the tables hold the finished rounds and what the last one had learned.
         made = what_ran["provenance"]
         knowledge = {KNOWLEDGE_FILE: knowledge_content(learned[0], config.state, made)} if learned else {}
+        knowledge = {INJECTIONS_FILE: injections.csv(), **knowledge}  # the knowledge base last
         _finish(out, results, args.rounds, what_ran, knowledge)
     print(f"knowledge base in {out / KNOWLEDGE_FILE}")
     return 0
+
+
+def _schedule(args: argparse.Namespace, config, scenario):
+    """The ``--inject`` schedule, checked against this run before it starts (None: no file)."""
+    if args.inject is None:
+        return None
+    from pushlab.robots.injection import load_schedule
+
+    schedule = load_schedule(args.inject)
+    schedule.check(scenario, first=0, rounds=args.rounds, step_cap=config.rounds.step_cap, source=args.inject)
+    return schedule
 
 
 def _what_ran(args: argparse.Namespace, config, scenario, knowledge: dict | None = None) -> dict:
@@ -223,12 +241,13 @@ def _what_ran(args: argparse.Namespace, config, scenario, knowledge: dict | None
     }  # fmt: skip
 
 
-def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict, knowledge: dict[str, Content] | None = None) -> None:
-    """Write what finished (also when interrupted), with the ``knowledge`` base last, and say so."""
+def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict, files: dict[str, Content] | None = None) -> None:
+    """Write what finished (also when interrupted), then ``files`` (name -> content, the
+    knowledge base last), and say so."""
     if not results:
         return
     complete = len(results) == planned
-    summary = write_results(out, results, {**extra, "complete": complete}, knowledge)
+    summary = write_results(out, results, {**extra, "complete": complete}, files)
     print(
         f"{summary['rounds']} rounds on {extra['scenario']}{'' if complete else f' (interrupted, of {planned})'}: "
         f"success {summary['success_rate']:.0%}, steps mean {summary['steps']['mean']:.0f} "
@@ -419,6 +438,10 @@ def build_parser() -> argparse.ArgumentParser:
     rounds.add_argument("--rounds", type=_positive_int, default=1, metavar="N", help="how many rounds")
     rounds.add_argument("--seed", type=_seed, default=0, metavar="S", help="seed of the first round; round k uses a seed derived from it")
     rounds.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
+    rounds.add_argument(
+        "--inject", metavar="FILE", help="a schedule of obstacle injections (YAML, docs/injections.md) carried out while the rounds run "
+        "(default: none; random blocks and injections are logged in injections.csv either way)",
+    )  # fmt: skip
 
     run = commands.add_parser(
         "run", parents=[common, rounds], help="run independent rounds of box-pushing, headless",
@@ -428,7 +451,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )  # fmt: skip
     run.add_argument("--kb", metavar="FILE|NAME", help="knowledge base every round starts from: a file, or a shipped one by name (default: empty tables)")
-    run.add_argument("--out", required=True, metavar="DIR", help="folder for rounds.csv and summary.json")
+    run.add_argument("--out", required=True, metavar="DIR", help="folder for rounds.csv, summary.json and injections.csv")
     run.add_argument("--force", action="store_true", help="overwrite results already in --out")
     run.set_defaults(run=_run)
 
@@ -439,7 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
             "pushlab train --scenario paper-8b --rounds 200 --algorithm single --out runs/single",
         ),
     )  # fmt: skip
-    train.add_argument("--out", required=True, metavar="DIR", help=f"folder for {KNOWLEDGE_FILE}, rounds.csv and summary.json")
+    train.add_argument("--out", required=True, metavar="DIR", help=f"folder for {KNOWLEDGE_FILE}, rounds.csv, summary.json and injections.csv")
     train.add_argument("--force", action="store_true", help="overwrite a knowledge base already in --out")
     train.set_defaults(run=_train)
 

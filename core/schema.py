@@ -166,8 +166,11 @@ def _value(path: str, hint: Any, value: Any, meta: Mapping[str, Any]) -> Any:
             raise ConfigError(path, f"must have at least {min_len} entries, got {len(value)}")
         return tuple(_value(f"{path}[{i}]", item, v, meta) for i, v in enumerate(value))
     if origin in (typing.Union, types.UnionType):
-        (inner,) = [a for a in typing.get_args(hint) if a is not type(None)]
-        return _value(path, inner, value, meta)
+        inner = [a for a in typing.get_args(hint) if a is not type(None)]
+        if len(inner) == 2 and str in inner:  # e.g. int | str: a number in its bounds, or one of the choices
+            return _scalar(path, str if isinstance(value, str) else next(a for a in inner if a is not str), value, meta)
+        (only,) = inner
+        return _value(path, only, value, meta)
     return _scalar(path, hint, value, meta)
 
 

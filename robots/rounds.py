@@ -25,6 +25,7 @@ from pushlab.core.team import RobotSpec
 from pushlab.core.world import WorldView
 from pushlab.robots.agents import AssistantAgent, LearningAgent, PhysicalAgent, StepRecord, VisionAgent
 from pushlab.robots.bus import MessageBus
+from pushlab.robots.injection import InjectionLog, Injector, Schedule
 from pushlab.robots.scenario import Scenario
 from pushlab.robots.simulation import Simulation
 from pushlab.robots.world import SimWorld
@@ -93,11 +94,14 @@ class Lab:
         knowledge: str | Path | None = None,
         learned: QLearner | None = None,
         world_source: WorldSource | None = None,
+        injector: Injector | None = None,
     ):
         """``knowledge``: a knowledge-base file to start from; ``learned``: a learner (of the last
         round) whose tables, tau and step count this round takes over. Neither: empty tables.
         ``world_source``: what the vision agent reads the world state from, built from the
-        world (e.g. a camera on it); default: the simulator's ground truth."""
+        world (e.g. a camera on it); default: the simulator's ground truth. ``injector``: the
+        round's scheduled injections, and the log of them and of the random blocks."""
+        self.injector = injector
         self.config = config
         self.scenario = scenario
         world_seed, decision_seed, claims_seed = seed.spawn(3)
@@ -124,7 +128,9 @@ class Lab:
 
     def step(self) -> None:
         """Observe (the learning agent learns from the last step, then decides), execute, report."""
-        self.bus.step = self.learning.upcoming_step
+        step = self.bus.step = self.learning.upcoming_step
+        if self.injector is not None:
+            self.injector.before_step(self.sim.world, step)
         seen = self.vision.observe() is not None
         if self.learning.done:
             return
@@ -134,7 +140,9 @@ class Lab:
         for agent in self.physical:
             agent.report()
         if seen:
-            self.sim.maybe_drop_block()
+            block = self.sim.maybe_drop_block()
+            if block is not None and self.injector is not None:
+                self.injector.random_block(self.sim.world, self.learning.upcoming_step, block)
         else:
             self.held_periods += 1
 
@@ -169,12 +177,18 @@ def run_rounds(
     first: int = 0,
     on_round: Callable[[RoundResult], None] | None = None,
     world_source: WorldSource | None = None,
+    schedule: Schedule | None = None,
+    injections: InjectionLog | None = None,
 ) -> list[RoundResult]:
     """N independent rounds (``first`` .. ``first + rounds - 1``), each from the knowledge base
-    given (or empty tables), learning within it."""
+    given (or empty tables), learning within it; with the ``schedule``'s injections, logged
+    with the random blocks in ``injections``."""
     results = []
     for r in range(first, first + rounds):
-        lab = Lab(config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge, world_source=world_source)
+        lab = Lab(
+            config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge, world_source=world_source,
+            injector=Injector(schedule, r, injections),
+        )  # fmt: skip
         result = lab.run(r)
         results.append(result)
         if on_round is not None:
@@ -193,20 +207,23 @@ def train_rounds(
     first: int = 0,
     on_round: Callable[[RoundResult, QLearner], None] | None = None,
     world_source: WorldSource | None = None,
+    schedule: Schedule | None = None,
+    injections: InjectionLog | None = None,
 ) -> tuple[list[RoundResult], QLearner]:
     """Continuous learning (paper section 6): rounds ``first`` .. ``first + rounds - 1``, each starting
     from the tables, tau and step count the last one ended with (the first from ``knowledge``,
     or empty tables). Returns the rounds and the learner, to be saved.
 
     Round r draws from ``round_seed(seed, r)`` whichever chunk it runs in, so training in chunks
-    that hand the knowledge base on gives the same result as one long run.
+    that hand the knowledge base on gives the same result as one long run. ``schedule``,
+    ``injections``: as for ``run_rounds``.
     """
     results: list[RoundResult] = []
     learner = None
     for r in range(first, first + rounds):
         lab = Lab(
             config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge if learner is None else None, learned=learner,
-            world_source=world_source,
+            world_source=world_source, injector=Injector(schedule, r, injections),
         )
         results.append(lab.run(r))
         learner = lab.maker.learner

@@ -264,7 +264,7 @@ def npy_bytes(array: np.ndarray) -> bytes:
 
 # --- outputs: written together, atomically, with the user's umask ---------------------------
 
-OUTPUTS = ("knowledge.npz", "rounds.csv", "summary.json")
+OUTPUTS = ("injections.csv", "knowledge.npz", "rounds.csv", "summary.json")
 
 
 def train(config, out: Path, *extra: str, command=(sys.executable, "-m", "pushlab")) -> subprocess.CompletedProcess:

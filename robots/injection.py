@@ -1,0 +1,150 @@
+"""Obstacle injections: scheduled changes to the floor while rounds run, and their log.
+
+A schedule file (``--inject FILE``) is YAML with a list of events::
+
+    events:
+      - {round: 0, step: 50, action: add, kind: removable, shape: square, x: 400, y: 260, size: 30}
+      - {round: every, step: 200, action: move, id: 9, x: 600, y: 300}
+      - {round: 2, step: 10, action: remove, id: 4}
+
+Each event is carried out before the decision step it names (steps count from 0 in each
+round), through the world's live-change calls that the console's clicks use. The world
+may refuse one (a robot stands there, no obstacle has that id); that is logged with its
+reason and the round goes on. A schedule is checked whole before a run starts: an unknown
+action, an obstacle outside the arena, an event for a round or step that never comes is a
+one-line error.
+
+Every injection, from a schedule, the console or the random-block generator, is a row of
+the run's ``injections.csv``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pushlab.core.files import csv_bytes
+from pushlab.core.schema import ConfigError, bounded, build_from_yaml, read_text
+from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
+from pushlab.robots.scenario import Scenario, inside, outline
+from pushlab.robots.world import Refused, SimWorld
+
+ADD, REMOVE, MOVE = "add", "remove", "move"
+EVERY = "every"
+SCHEDULE, CONSOLE, RANDOM = "schedule", "console", "random"  # where an injection came from
+COLUMNS = ("round", "step", "time", "source", "action", "obstacle_id", "kind", "shape", "x", "y", "size", "accepted", "reason")
+
+
+@dataclass(frozen=True)
+class InjectionEvent:
+    round: int | str = bounded(ge=0, le=10**9, choices=(EVERY,), doc="the round, from 0, or every")
+    step: int = bounded(ge=0, le=10_000_000, doc="before this decision step of the round, from 0")
+    action: str = bounded(choices=(ADD, REMOVE, MOVE))
+    kind: str | None = bounded(choices=(FIXED, REMOVABLE), default=None, doc="add")
+    shape: str | None = bounded(choices=(CIRCLE, SQUARE), default=None, doc="add")
+    x: float | None = bounded(default=None, doc="add, move: the centre")
+    y: float | None = bounded(default=None, doc="add, move: the centre")
+    radius: float | None = bounded(gt=0, default=None, doc="add: a circle's")
+    size: float | None = bounded(gt=0, default=None, doc="add: a square's side")
+    id: int | None = bounded(ge=0, le=1_000_000, default=None, doc="remove, move: the obstacle's world id")
+
+    def validate(self) -> None:
+        needed = {ADD: ("kind", "shape", "x", "y"), REMOVE: ("id",), MOVE: ("id", "x", "y")}[self.action]
+        for name in needed:
+            if getattr(self, name) is None:
+                raise ConfigError(name, f"missing required key (a {self.action} names it)")
+        unused = {"kind", "shape", "x", "y", "radius", "size", "id"} - set(needed) - ({"radius", "size"} if self.action == ADD else set())
+        for name in sorted(unused):
+            if getattr(self, name) is not None:
+                raise ConfigError(name, f"not used by {self.action}")
+        if self.action == ADD:
+            extent, other = ("radius", "size") if self.shape == CIRCLE else ("size", "radius")
+            if getattr(self, extent) is None:
+                raise ConfigError(extent, f"missing required key (a {self.shape} needs its {extent})")
+            if getattr(self, other) is not None:
+                raise ConfigError(other, f"a {self.shape} has a {extent}, not a {other}")
+
+    @property
+    def extent(self) -> float | None:
+        return self.radius if self.shape == CIRCLE else self.size
+
+    def due(self, round_index: int, step: int) -> bool:
+        return step == self.step and self.round in (EVERY, round_index)
+
+
+@dataclass(frozen=True)
+class Schedule:
+    events: tuple[InjectionEvent, ...] = bounded(min_len=1)
+    description: str = bounded(default="", doc="one line: what the schedule does")
+
+    def check(self, scenario: Scenario, *, first: int, rounds: int, step_cap: int, source: str) -> None:
+        """Refuse what cannot happen in a run of rounds ``first`` .. ``first + rounds - 1`` on
+        ``scenario``: a round that never comes, a step beyond the cap, a place outside the arena."""
+        w, h = scenario.arena.width, scenario.arena.height
+        for i, e in enumerate(self.events):
+            where = f"events[{i}]"
+            if e.round != EVERY and not first <= e.round < first + rounds:
+                raise ConfigError(f"{where}.round", f"round {e.round} never comes: the run has rounds {first}-{first + rounds - 1}", source)
+            if e.step >= step_cap:
+                raise ConfigError(f"{where}.step", f"step {e.step} never comes: rounds end by step {step_cap - 1} (rounds.step_cap)", source)
+            if e.x is not None:
+                shape, size = (e.shape, e.extent) if e.action == ADD else (CIRCLE, 0.0)
+                if not inside(outline(shape, e.x, e.y, size), w, h):
+                    raise ConfigError(where, f"({e.x:g}, {e.y:g}) is outside the arena ({w:g} x {h:g})", source)
+
+
+def load_schedule(path: str | Path) -> Schedule:
+    """Read and validate a schedule; every problem is a one-line ``ConfigError``."""
+    return build_from_yaml(Schedule, read_text(path, "schedule"), str(path), "schedule")
+
+
+@dataclass
+class InjectionLog:
+    """The injections of a run, as ``injections.csv`` rows."""
+
+    rows: list[tuple] = field(default_factory=list)
+
+    def add(self, round_index: int, step: int, time: float, source: str, action: str, obstacle_id, kind, shape, x, y, size,
+            refusal: str | None = None) -> None:  # fmt: skip
+        shown = [None if v is None else round(float(v), 3) for v in (x, y, size)]
+        self.rows.append((round_index, step, round(time, 3), source, action, obstacle_id, kind, shape, *shown, int(refusal is None), refusal or ""))
+
+    def csv(self) -> bytes:
+        return csv_bytes([list(COLUMNS), *([("" if v is None else v) for v in row] for row in self.rows)])
+
+
+class Injector:
+    """Carries out one round's due events on its world, and logs them and the random blocks."""
+
+    def __init__(self, schedule: Schedule | None, round_index: int, log: InjectionLog | None):
+        self.events = [e for e in schedule.events if e.round in (EVERY, round_index)] if schedule is not None else []
+        self.round = round_index
+        self.log = log
+
+    def before_step(self, world: SimWorld, step: int) -> None:
+        for event in self.events:
+            if event.step == step:
+                self._apply(world, step, event)
+
+    def _apply(self, world: SimWorld, step: int, e: InjectionEvent) -> None:
+        oid, kind, shape, size, refusal = e.id, e.kind, e.shape, e.extent, None
+        try:
+            if e.action == ADD:
+                oid = world.add_obstacle(e.kind, e.shape, e.x, e.y, e.extent)
+            else:
+                known = {o.id: o for o in world.obstacles()}.get(e.id)
+                if known is not None:
+                    kind, shape, size = known.kind, known.shape, known.size
+                if e.action == REMOVE:
+                    world.remove_obstacle(e.id)
+                else:
+                    world.move_obstacle(e.id, e.x, e.y)
+        except Refused as why:
+            refusal = str(why)
+        if self.log is not None:
+            self.log.add(self.round, step, world.time, SCHEDULE, e.action, oid, kind, shape, e.x, e.y, size, refusal)
+
+    def random_block(self, world: SimWorld, step: int, oid: int) -> None:
+        if self.log is not None:
+            block = {o.id: o for o in world.obstacles()}[oid]
+            self.log.add(self.round, step, world.time, RANDOM, ADD, oid, block.kind, block.shape, block.x, block.y, block.size)
