@@ -91,10 +91,19 @@ def read_limited(path: str | Path, limit: int, what: str) -> bytes:
 
 
 def csv_bytes(rows: Iterable[Iterable]) -> bytes:
-    """``rows`` as the bytes of a CSV file, to be written with ``write_atomically``."""
+    """``rows`` as the bytes of a CSV file, to be written with ``write_atomically`` (None: an
+    empty cell)."""
     text = io.StringIO(newline="")
     csv.writer(text).writerows(rows)
     return text.getvalue().encode("utf-8")
+
+
+def append_csv_row(path: Path, columns: Iterable[str], row: Iterable) -> None:
+    """Append ``row`` to the CSV file ``path``, which is created with its header if new: a
+    record that grows as things happen (a crash loses at most the row being written)."""
+    new = not path.exists()
+    with open(path, "ab") as f:
+        f.write(csv_bytes(([list(columns)] if new else []) + [list(row)]))
 
 
 def write_atomically(files: Mapping[Path, Content]) -> None:

@@ -20,7 +20,8 @@ the run's ``injections.csv``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from pushlab.core.files import csv_bytes
@@ -98,19 +99,24 @@ def load_schedule(path: str | Path) -> Schedule:
     return build_from_yaml(Schedule, read_text(path, "schedule"), str(path), "schedule")
 
 
-@dataclass
 class InjectionLog:
-    """The injections of a run, as ``injections.csv`` rows."""
+    """The injections of a run, as ``injections.csv`` rows; each is also handed to ``sink``
+    as it happens, when given (the console's session record)."""
 
-    rows: list[tuple] = field(default_factory=list)
+    def __init__(self, sink: Callable[[tuple], None] | None = None):
+        self.rows: list[tuple] = []
+        self.sink = sink
 
     def add(self, round_index: int, step: int, time: float, source: str, action: str, obstacle_id, kind, shape, x, y, size,
             refusal: str | None = None) -> None:  # fmt: skip
         shown = [None if v is None else round(float(v), 3) for v in (x, y, size)]
-        self.rows.append((round_index, step, round(time, 3), source, action, obstacle_id, kind, shape, *shown, int(refusal is None), refusal or ""))
+        row = (round_index, step, round(time, 3), source, action, obstacle_id, kind, shape, *shown, int(refusal is None), refusal or "")
+        self.rows.append(row)
+        if self.sink is not None:
+            self.sink(row)
 
     def csv(self) -> bytes:
-        return csv_bytes([list(COLUMNS), *([("" if v is None else v) for v in row] for row in self.rows)])
+        return csv_bytes([list(COLUMNS), *self.rows])
 
 
 class Injector:

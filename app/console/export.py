@@ -14,12 +14,18 @@ from pushlab.core.files import csv_bytes
 RENDER_TIMEOUT = 30.0  # s: software WebGL is slow, but a frame comes well within this
 
 
+ROUND_COLUMNS = ("round", "steps", "total_reward", "reward_per_step", "started_untrained")
+
+
+def round_row(number: int, steps: int, reward: float, untrained: bool) -> list:
+    """A finished round as the rounds' CSV files have it (numbered from 1, as the Rounds tab)."""
+    return [number, steps, f"{reward:.6f}", f"{reward / max(steps, 1):.6f}", int(untrained)]
+
+
 def rounds_csv(snap: Snapshot) -> bytes:
-    """One row per finished round of this run, numbered from 1 as the Rounds tab shows them."""
-    rows = [["round", "steps", "total_reward", "reward_per_step", "started_untrained"]]
-    for i, (steps, reward, untrained) in enumerate(zip(snap.round_steps, snap.round_rewards, snap.round_untrained), start=1):
-        rows.append([i, steps, f"{reward:.6f}", f"{reward / max(steps, 1):.6f}", int(untrained)])
-    return csv_bytes(rows)
+    """One row per finished round of this run."""
+    rows = zip(snap.round_steps, snap.round_rewards, snap.round_untrained)
+    return csv_bytes([list(ROUND_COLUMNS), *(round_row(i, *row) for i, row in enumerate(rows, start=1))])
 
 
 def send_scene_png(client: viser.ClientHandle, on_failure) -> None:

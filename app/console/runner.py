@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 
 from pushlab.app.console import commands as cmd
+from pushlab.app.console.export import ROUND_COLUMNS, round_row
 from pushlab.app.console.floor import Floor
 from pushlab.app.console.snapshot import GAView, MessageLine, QView, RobotState, Snapshot
 from pushlab.app.vision_loop import camera_frame
@@ -37,6 +38,8 @@ from pushlab.core.qlearning import ALGORITHMS, QLearner
 from pushlab.core.sampling import boltzmann_probabilities
 from pushlab.core.schema import ConfigError
 from pushlab.core.world import CIRCLE, FIXED, SQUARE
+from pushlab.app.console.session import SessionRecord
+from pushlab.robots.injection import ADD, COLUMNS, CONSOLE, MOVE, REMOVE, InjectionLog, Injector
 from pushlab.robots.rounds import Lab, WorldSource, round_seed
 from pushlab.robots.scenario import Scenario, load_scenario
 from pushlab.robots.world import Refused
@@ -73,10 +76,13 @@ class LabRunner:
         knowledge_dir: Path = Path("knowledge"),
         world_source: WorldSource | None = None,
         algorithm_fixed: bool = False,
+        session: Path | None = None,
     ):
         """``knowledge``: a knowledge base to start from (the console then starts in evaluate
         mode, under the algorithm whose tables it holds unless ``algorithm_fixed``);
-        ``knowledge_dir``: where operators save and load knowledge bases by name;
+        ``knowledge_dir``: where operators save and load knowledge bases by name, and where
+        ``sessions/<start time>/`` records this session (``session``: another folder for it):
+        its rounds and injections, appended as they happen;
         ``world_source``: where the vision agent reads the world state (default: the simulator's
         ground truth; ``app.vision_loop.world_source`` puts the camera in the loop)."""
         self.world_source = world_source
@@ -88,6 +94,8 @@ class LabRunner:
         self.algorithm = algorithm or config.learning.algorithm
         self.algorithm_fixed = algorithm_fixed
         self.knowledge_dir = knowledge_dir
+        self.record = SessionRecord(knowledge_dir, session)
+        self.injections = InjectionLog(lambda row: self.record.append("injections.csv", COLUMNS, row))
         self.mode = cmd.TRAIN
         self.knowledge: QLearner | None = None  # what evaluate mode starts every round from
         self.running = False
@@ -194,6 +202,7 @@ class LabRunner:
             self.round_steps.append(len(records))
             self.round_rewards.append(float(sum(r.reward for r in records)))
             self.round_untrained.append(self._starts_untrained)
+            self.record.append("rounds.csv", ROUND_COLUMNS, round_row(len(self.round_steps), len(records), self.round_rewards[-1], self._starts_untrained))
             self._carry_floor()
             self.round += 1
             self._start_round(self._next_learner(lab.maker.learner))
@@ -219,7 +228,7 @@ class LabRunner:
     def _start_round(self, learned: QLearner | None) -> None:
         self.lab = Lab(
             self.config, self._live_scenario(self.floor.scenario), round_seed(self.seed, self.round), algorithm=self.algorithm,
-            learned=learned, world_source=self.world_source,
+            learned=learned, world_source=self.world_source, injector=Injector(None, self.round, self.injections),
         )  # fmt: skip
         self.floor.round_started(self.lab.sim.world.scenario_obstacle_ids)
         self._action_names = self.lab.maker.actions.names()
@@ -367,19 +376,34 @@ class LabRunner:
 
     def _on_AddObstacle(self, c: cmd.AddObstacle) -> str:
         shape = CIRCLE if c.kind == FIXED else SQUARE
-        oid = self.lab.sim.world.add_obstacle(c.kind, shape, c.x, c.y, c.size)
+        oid = self._injected(ADD, lambda world: world.add_obstacle(c.kind, shape, c.x, c.y, c.size), None, c.x, c.y, (c.kind, shape, c.size))
         self.floor.added(oid, c.kind, shape, c.x, c.y, c.size)
         return f"{c.kind} obstacle {oid} at ({c.x:.0f}, {c.y:.0f})"
 
     def _on_RemoveObstacle(self, c: cmd.RemoveObstacle) -> str:
-        self.lab.sim.world.remove_obstacle(c.obstacle_id)
+        self._injected(REMOVE, lambda world: world.remove_obstacle(c.obstacle_id), c.obstacle_id, None, None)
         self.floor.removed(c.obstacle_id)
         return f"obstacle {c.obstacle_id} removed"
 
     def _on_MoveObstacle(self, c: cmd.MoveObstacle) -> str:
-        self.lab.sim.world.move_obstacle(c.obstacle_id, c.x, c.y)
+        self._injected(MOVE, lambda world: world.move_obstacle(c.obstacle_id, c.x, c.y), c.obstacle_id, c.x, c.y)
         self.floor.moved(c.obstacle_id, c.x, c.y)
         return f"obstacle {c.obstacle_id} moved to ({c.x:.0f}, {c.y:.0f})"
+
+    def _injected(self, action: str, change, oid, x, y, what: tuple | None = None):
+        """An operator's change to the floor, ``change(world)``, logged as an injection whether
+        the world carries it out or refuses it (then ``Refused`` goes on to the operator)."""
+        world, step = self.lab.sim.world, self.lab.learning.upcoming_step
+        if what is None:  # the obstacle named: as it is before the change
+            known = {o.id: o for o in world.obstacles()}.get(oid)
+            what = (known.kind, known.shape, known.size) if known is not None else (None, None, None)
+        try:
+            done = change(world)
+        except Refused as why:
+            self.injections.add(self.round, step, world.time, CONSOLE, action, oid, *what[:2], x, y, what[2], str(why))
+            raise
+        self.injections.add(self.round, step, world.time, CONSOLE, action, oid if done is None else done, *what[:2], x, y, what[2])
+        return done
 
     def _on_SetRandomBlocks(self, c: cmd.SetRandomBlocks) -> str:
         self.random_blocks = c.on

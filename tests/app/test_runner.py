@@ -3,7 +3,9 @@ refusals change nothing, the thread runs, pauses and keeps its speed, snapshots 
 
 from __future__ import annotations
 
+import csv
 import math
+import re
 import time
 
 import numpy as np
@@ -377,7 +379,9 @@ def wait_for(runner: LabRunner, condition, timeout: float = 20.0):
 
 
 def done(snap) -> int:
-    return sum(snap.round_steps) + snap.step
+    """Decision steps made: the finished rounds', this round's recorded ones, and the one
+    decided but not yet recorded (a round's first step is recorded when its second begins)."""
+    return sum(snap.round_steps) + snap.step + (snap.mechanism is not None)
 
 
 @pytest.fixture
@@ -566,6 +570,27 @@ def test_a_saved_floor_is_a_scenario_for_the_menu_and_every_command(config, tmp_
     assert runner.scenario_name == str(path) and [o[:2] for o in placed(runner)] == [("removable", "square"), ("fixed", "circle")]
     with pytest.raises(cmd.BadCommand):
         cmd.SaveFloor(None, "../outside.yaml")
+
+
+def test_the_session_is_recorded_as_it_happens(config, tmp_path):
+    runner = make_runner(config, tmp_path, scenario="paper-8b")
+    assert not (tmp_path / "kb").exists()  # made at the first row
+    runner.step()
+    runner.apply(cmd.AddObstacle(3, "removable", 925.0, 30.0, 20.0))
+    runner.apply(cmd.MoveObstacle(3, 0, 2000.0, 30.0))  # refused: outside the arena
+    runner.apply(cmd.RemoveObstacle(3, 0))
+    (folder,) = (tmp_path / "kb" / "sessions").iterdir()
+    assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d-\d\d-\d\d", folder.name)
+    logged = list(csv.DictReader((folder / "injections.csv").open()))
+    assert [(r["round"], r["step"], r["source"], r["action"], r["obstacle_id"], r["kind"], r["accepted"]) for r in logged] == [
+        ("0", "1", "console", "add", "8", "removable", "1"),  # after the scenario's 0-7
+        ("0", "1", "console", "move", "0", "fixed", "0"),
+        ("0", "1", "console", "remove", "0", "fixed", "1"),
+    ]  # fmt: skip
+    assert logged[1]["reason"] == "outside the arena" and float(logged[0]["x"]) == 925.0
+    step_rounds(runner, 2)
+    rounds = list(csv.DictReader((folder / "rounds.csv").open()))
+    assert [int(r["steps"]) for r in rounds] == runner.round_steps and [r["round"] for r in rounds] == ["1", "2"]
 
 
 def test_every_command_has_its_handler():
