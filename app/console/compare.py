@@ -19,7 +19,7 @@ from pathlib import Path
 
 from pushlab.app.console import commands as cmd
 from pushlab.app.console.runner import LabRunner, Reply
-from pushlab.app.console.session import SessionRecord
+from pushlab.app.console.session import start_time
 from pushlab.app.console.snapshot import Snapshot
 from pushlab.core.knowledge import SHIPPED, knowledge_path, known_knowledge_bases
 
@@ -33,8 +33,8 @@ class PairedRunner(LabRunner):
         first, second = COMPARED
         their = None if knowledge is None else counterpart(knowledge, first, second)
         knowledge_dir = options.get("knowledge_dir", Path("knowledge"))
-        started = SessionRecord(knowledge_dir).started  # one record, with a folder per lab
-        records = {name: knowledge_dir / "sessions" / f"{started}-compare" / name for name in COMPARED}
+        session = knowledge_dir / "sessions" / f"{start_time()}-compare"  # one record, with a folder per lab
+        records = {name: session / name for name in COMPARED}
         # First: this runner's own start publishes both labs.
         self.partner = LabRunner(config, scenario, algorithm=second, knowledge=their, algorithm_fixed=True, session=records[second], **options)
         super().__init__(config, scenario, algorithm=first, knowledge=knowledge, algorithm_fixed=True, session=records[first], **options)

@@ -17,11 +17,16 @@ from pushlab.core.files import append_csv_row
 log = logging.getLogger("pushlab.console")
 
 
+def start_time() -> str:
+    """Now, as a session folder is named: ``2026-12-17T18-05-03``."""
+    return time.strftime("%Y-%m-%dT%H-%M-%S")
+
+
 class SessionRecord:
     def __init__(self, knowledge_dir: Path, folder: Path | None = None):
         """``folder``: where to record, instead of a new ``sessions/<start time>``."""
         self.knowledge_dir = knowledge_dir
-        self.started = time.strftime("%Y-%m-%dT%H-%M-%S")
+        self.started = start_time()
         self.folder = folder
         self._made = False
         self.broken = False  # could not be written: the record stopped

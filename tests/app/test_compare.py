@@ -55,6 +55,11 @@ def test_a_dropped_obstacle_is_in_both_labs_from_the_same_step(config, tmp_path)
     assert len(pair.lab.learning.records) == len(pair.partner.lab.learning.records) == 6  # the 7th ends when the 8th starts
     pair.apply(cmd.RemoveObstacle(4, 0))
     assert pair.lab.sim.world.obstacles() == () and pair.partner.lab.sim.world.obstacles() == ()
+    (session,) = (tmp_path / "kb" / "sessions").iterdir()  # one record, a folder per lab
+    assert session.name.endswith("-compare") and sorted(p.name for p in session.iterdir()) == ["sequential", "single"]
+    for lab in ("sequential", "single"):
+        lines = (session / lab / "injections.csv").read_text().splitlines()
+        assert [line.split(",")[4] for line in lines[1:]] == ["add", "remove"]
 
 
 def test_a_command_refused_by_the_first_lab_is_not_carried_out_in_the_second(config, tmp_path):
