@@ -167,7 +167,7 @@ def _run(args: argparse.Namespace) -> int:
     if knowledge is not None:  # a bad file fails here, before any output
         lab = Lab(config, scenario, round_seed(args.seed, 0), algorithm=args.algorithm, knowledge=knowledge)
         evaluated = {**file_record(knowledge), "fingerprint": fingerprint(meaning(lab.maker.learner, config.state))}
-    schedule, injections = _schedule(args, config, scenario), InjectionLog()
+    schedule, injections, recorder = _schedule(args, config, scenario), InjectionLog(), _recorder(args)
     what_ran = _what_ran(args, config, scenario, evaluated)
     _create(out)
     progress, on_round = _round_progress("run", args.rounds)
@@ -176,11 +176,11 @@ def _run(args: argparse.Namespace) -> int:
         run_rounds(
             config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, knowledge=knowledge,
             on_round=lambda r: (results.append(r), on_round(r)), world_source=world_source(config),
-            schedule=schedule, injections=injections,
+            schedule=schedule, injections=injections, recorder=recorder,
         )  # fmt: skip
     finally:
         progress.close()
-        _finish(out, results, args.rounds, what_ran, {INJECTIONS_FILE: injections.csv()})
+        _finish(out, results, args.rounds, what_ran, {INJECTIONS_FILE: injections.csv(), **_recording(args, recorder, what_ran, config, scenario, injections)})
     return 0
 
 
@@ -193,7 +193,7 @@ def _train(args: argparse.Namespace) -> int:
     config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
     out = _results_folder(args.out, args.force, KNOWLEDGE_FILE, "a knowledge base")
-    schedule, injections = _schedule(args, config, scenario), InjectionLog()
+    schedule, injections, recorder = _schedule(args, config, scenario), InjectionLog(), _recorder(args)
     what_ran = _what_ran(args, config, scenario)
     _create(out)
     progress, on_round = _round_progress("train", args.rounds)
@@ -208,14 +208,15 @@ def _train(args: argparse.Namespace) -> int:
     try:
         train_rounds(
             config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, on_round=finished,
-            world_source=world_source(config), schedule=schedule, injections=injections,
+            world_source=world_source(config), schedule=schedule, injections=injections, recorder=recorder,
         )
     finally:
         progress.close()
         # Interrupted, the tables hold the finished rounds and what the last one had learned.
         made = what_ran["provenance"]
         knowledge = {KNOWLEDGE_FILE: knowledge_content(learned[0], config.state, made)} if learned else {}
-        knowledge = {INJECTIONS_FILE: injections.csv(), **knowledge}  # the knowledge base last
+        recording = _recording(args, recorder, what_ran, config, scenario, injections)
+        knowledge = {INJECTIONS_FILE: injections.csv(), **recording, **knowledge}  # the knowledge base last
         _finish(out, results, args.rounds, what_ran, knowledge)
     print(f"knowledge base in {out / KNOWLEDGE_FILE}")
     return 0
@@ -230,6 +231,31 @@ def _schedule(args: argparse.Namespace, config, scenario):
     schedule = load_schedule(args.inject)
     schedule.check(scenario, first=0, rounds=args.rounds, step_cap=config.rounds.step_cap, source=args.inject)
     return schedule
+
+
+def _recorder(args: argparse.Namespace):
+    """A recorder for ``--record FILE`` (None without it), once FILE is known to be writable
+    where it is: a long run must not end in an error about its last file."""
+    if args.record is None:
+        return None
+    path = Path(args.record)
+    if path.is_dir():
+        raise InputError(f"--record {path}: is a folder, not a file")
+    if not path.resolve().parent.is_dir():
+        raise InputError(f"--record {path}: its folder {path.resolve().parent} does not exist")
+    from pushlab.robots.recording import Recorder
+
+    return Recorder()
+
+
+def _recording(args: argparse.Namespace, recorder, what_ran: dict, config, scenario, injections) -> dict:
+    """The ``--record`` file for ``_finish`` (an absolute path: it may lie outside --out)."""
+    if recorder is None:
+        return {}
+    from pushlab.core.schema import to_plain
+
+    header = {"what_ran": what_ran, "config": to_plain(config), "scenario": to_plain(scenario)}
+    return {Path(args.record).resolve(): recorder.content(header, injections)}
 
 
 def _what_ran(args: argparse.Namespace, config, scenario, knowledge: dict | None = None) -> dict:
@@ -438,6 +464,10 @@ def build_parser() -> argparse.ArgumentParser:
     rounds.add_argument("--rounds", type=_positive_int, default=1, metavar="N", help="how many rounds")
     rounds.add_argument("--seed", type=_seed, default=0, metavar="S", help="seed of the first round; round k uses a seed derived from it")
     rounds.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
+    rounds.add_argument(
+        "--record", metavar="FILE", help="also write every decision step to FILE (a recording, docs/injections.md#recordings) "
+        "(default: none)",
+    )  # fmt: skip
     rounds.add_argument(
         "--inject", metavar="FILE", help="a schedule of obstacle injections (YAML, docs/injections.md) carried out while the rounds run "
         "(default: none; random blocks and injections are logged in injections.csv either way)",

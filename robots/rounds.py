@@ -26,6 +26,7 @@ from pushlab.core.world import WorldView
 from pushlab.robots.agents import AssistantAgent, LearningAgent, PhysicalAgent, StepRecord, VisionAgent
 from pushlab.robots.bus import MessageBus
 from pushlab.robots.injection import InjectionLog, Injector, Schedule
+from pushlab.robots.recording import Recorder
 from pushlab.robots.scenario import Scenario
 from pushlab.robots.simulation import Simulation
 from pushlab.robots.world import SimWorld
@@ -95,13 +96,16 @@ class Lab:
         learned: QLearner | None = None,
         world_source: WorldSource | None = None,
         injector: Injector | None = None,
+        recorder: Recorder | None = None,
     ):
         """``knowledge``: a knowledge-base file to start from; ``learned``: a learner (of the last
         round) whose tables, tau and step count this round takes over. Neither: empty tables.
         ``world_source``: what the vision agent reads the world state from, built from the
         world (e.g. a camera on it); default: the simulator's ground truth. ``injector``: the
-        round's scheduled injections, and the log of them and of the random blocks."""
+        round's scheduled injections, and the log of them and of the random blocks; ``recorder``:
+        takes the robots' poses as each step ends."""
         self.injector = injector
+        self.recorder = recorder
         self.config = config
         self.scenario = scenario
         world_seed, decision_seed, claims_seed = seed.spawn(3)
@@ -137,6 +141,8 @@ class Lab:
         rounds = self.config.rounds
         # Without a current world state the robots hold for a period (time goes on, so frames can return).
         self.sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=rounds.approach == "placed")
+        if self.recorder is not None:
+            self.recorder.after_step(self.sim.world)
         for agent in self.physical:
             agent.report()
         if seen:
@@ -179,17 +185,20 @@ def run_rounds(
     world_source: WorldSource | None = None,
     schedule: Schedule | None = None,
     injections: InjectionLog | None = None,
+    recorder: Recorder | None = None,
 ) -> list[RoundResult]:
     """N independent rounds (``first`` .. ``first + rounds - 1``), each from the knowledge base
     given (or empty tables), learning within it; with the ``schedule``'s injections, logged
-    with the random blocks in ``injections``."""
+    with the random blocks in ``injections``; every step into ``recorder``."""
     results = []
     for r in range(first, first + rounds):
         lab = Lab(
             config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge, world_source=world_source,
-            injector=Injector(schedule, r, injections),
+            injector=Injector(schedule, r, injections), recorder=recorder,
         )  # fmt: skip
         result = lab.run(r)
+        if recorder is not None:
+            recorder.round_finished(result)
         results.append(result)
         if on_round is not None:
             on_round(result)
@@ -209,6 +218,7 @@ def train_rounds(
     world_source: WorldSource | None = None,
     schedule: Schedule | None = None,
     injections: InjectionLog | None = None,
+    recorder: Recorder | None = None,
 ) -> tuple[list[RoundResult], QLearner]:
     """Continuous learning (paper section 6): rounds ``first`` .. ``first + rounds - 1``, each starting
     from the tables, tau and step count the last one ended with (the first from ``knowledge``,
@@ -216,16 +226,18 @@ def train_rounds(
 
     Round r draws from ``round_seed(seed, r)`` whichever chunk it runs in, so training in chunks
     that hand the knowledge base on gives the same result as one long run. ``schedule``,
-    ``injections``: as for ``run_rounds``.
+    ``injections``, ``recorder``: as for ``run_rounds``.
     """
     results: list[RoundResult] = []
     learner = None
     for r in range(first, first + rounds):
         lab = Lab(
             config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge if learner is None else None, learned=learner,
-            world_source=world_source, injector=Injector(schedule, r, injections),
+            world_source=world_source, injector=Injector(schedule, r, injections), recorder=recorder,
         )
         results.append(lab.run(r))
+        if recorder is not None:
+            recorder.round_finished(results[-1])
         learner = lab.maker.learner
         if on_round is not None:
             on_round(results[-1], learner)

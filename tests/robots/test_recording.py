@@ -1,0 +1,84 @@
+"""Recordings: every decision step as the run made it, the same for the same seed, compact,
+and a foreign or damaged file refused in one line."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pushlab.core.files import write_atomically
+from pushlab.robots.injection import InjectionLog
+from pushlab.robots.recording import Recorder, RecordingError, load_recording
+from pushlab.robots.rounds import run_rounds, train_rounds
+from pushlab.robots.scenario import load_scenario
+from tests.app.test_cli import TINY, assert_usage_error, run
+from tests.robots.simtools import with_rounds
+
+
+@pytest.fixture(scope="module")
+def config(tiny_config):
+    return with_rounds(tiny_config, step_cap=40)
+
+
+def record(config, tmp_path, name, run=run_rounds):
+    recorder, log = Recorder(), InjectionLog()
+    results = run(config, load_scenario("paper-8b"), rounds=3, seed=4, injections=log, recorder=recorder)
+    results = results[0] if run is train_rounds else results
+    path = tmp_path / name
+    write_atomically({path: recorder.content({"note": "test"}, log)})
+    return results, load_recording(path)
+
+
+@pytest.mark.parametrize("run", [run_rounds, train_rounds], ids=["run", "train"])
+def test_a_recording_holds_every_step_as_the_run_made_it(config, tmp_path, run):
+    results, (header, steps, changes) = record(config, tmp_path, "a.npz", run)
+    records = [r for result in results for r in result.records]
+    assert header["format"] == "pushlab-recording" and header["note"] == "test"
+    assert len(steps["step"]) == len(records) == sum(r.steps for r in results)
+    assert list(steps["round"]) == [result.round for result in results for _ in result.records]
+    assert list(steps["step"]) == [r.step for r in records] and list(steps["state"]) == [r.state for r in records]
+    assert [tuple(a) for a in steps["actions"]] == [r.actions for r in records]
+    np.testing.assert_allclose(steps["box"], [r.box for r in records], rtol=1e-6, atol=1e-3)
+    np.testing.assert_allclose(steps["reward"], [r.reward for r in records], rtol=1e-5, atol=1e-4)
+    assert set(np.unique(steps["mechanism"])) <= {0, 1} and steps["robots"].shape == (len(records), 2, 3)
+    w, h = 950, 700
+    assert ((steps["robots"][..., 0] > 0) & (steps["robots"][..., 0] < w) & (steps["robots"][..., 1] > 0) & (steps["robots"][..., 1] < h)).all()
+    assert changes["rows"] == []
+
+
+def test_the_same_seed_records_the_same_steps(config, tmp_path):
+    _, (_, first, _) = record(config, tmp_path, "a.npz")
+    _, (_, second, _) = record(config, tmp_path, "b.npz")
+    for name in first:
+        np.testing.assert_array_equal(first[name], second[name])
+
+
+def test_a_recording_is_compact(config, tmp_path):
+    results, _ = record(config, tmp_path, "a.npz")
+    steps = sum(r.steps for r in results)
+    assert (tmp_path / "a.npz").stat().st_size / steps * 10_000 < 5_000_000  # per 10,000 steps
+
+
+def test_a_foreign_or_damaged_file_is_one_line(config, tmp_path):
+    record(config, tmp_path, "good.npz")
+    good = (tmp_path / "good.npz").read_bytes()
+    (tmp_path / "half.npz").write_bytes(good[: len(good) // 2])
+    np.savez(tmp_path / "other.npz", weights=np.zeros(3))
+    (tmp_path / "text.npz").write_text("hello")
+    for name, reason in (("half.npz", "corrupt or truncated recording"), ("other.npz", "not a PushLab recording"), ("text.npz", "corrupt or truncated recording")):
+        with pytest.raises(RecordingError) as refused:
+            load_recording(tmp_path / name)
+        assert str(refused.value) == f"{tmp_path / name}: {reason}"
+    with pytest.raises(RecordingError):
+        load_recording(tmp_path)  # a folder
+
+
+def test_the_cli_records_and_checks_where_before_the_run(tmp_path):
+    out, path = tmp_path / "out", tmp_path / "run.npz"
+    done = run("run", "--config", str(TINY), "--set", "rounds.step_cap=30", "--scenario", "open", "--rounds", "2", "--record", str(path), "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    header, steps, _ = load_recording(path)
+    assert header["what_ran"]["provenance"]["command"].endswith(f"--record {path} --out {out}")
+    assert header["scenario"]["name"] == "open" and header["config"]["rounds"]["step_cap"] == 30 and len(steps["step"]) > 0
+    line = assert_usage_error(run("run", "--config", str(TINY), "--scenario", "open", "--record", str(tmp_path / "no" / "r.npz"), "--out", str(tmp_path / "never")))
+    assert "--record" in line and "does not exist" in line and not (tmp_path / "never").exists()
