@@ -44,6 +44,12 @@ def test_a_recording_holds_every_step_as_the_run_made_it(config, tmp_path, run):
     w, h = 950, 700
     assert ((steps["robots"][..., 0] > 0) & (steps["robots"][..., 0] < w) & (steps["robots"][..., 1] > 0) & (steps["robots"][..., 1] < h)).all()
     assert changes["rows"] == []
+    start, obstacles = steps["obstacle_start"], steps["obstacles"]
+    assert len(start) == len(records) + 1 and (np.diff(start) == 8).all()  # paper-8b's eight, every step
+    first = obstacles[start[0] : start[1]]
+    shipped = load_scenario("paper-8b").obstacles
+    np.testing.assert_allclose(first[:, 3:5], [(o.x, o.y) for o in shipped], atol=0.5)  # at the first step: where the scenario puts them
+    assert list(first[:, 1]) == [float(o.kind == "removable") for o in shipped]
 
 
 def test_the_same_seed_records_the_same_steps(config, tmp_path):
