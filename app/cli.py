@@ -180,7 +180,7 @@ def _run(args: argparse.Namespace) -> int:
         )  # fmt: skip
     finally:
         progress.close()
-        _finish(out, results, args.rounds, what_ran, {INJECTIONS_FILE: injections.csv(), **_recording(args, recorder, what_ran, config, scenario, injections)})
+        _finish(out, results, args.rounds, what_ran, _logs(args, injections, recorder, what_ran, config, scenario))
     return 0
 
 
@@ -215,8 +215,7 @@ def _train(args: argparse.Namespace) -> int:
         # Interrupted, the tables hold the finished rounds and what the last one had learned.
         made = what_ran["provenance"]
         knowledge = {KNOWLEDGE_FILE: knowledge_content(learned[0], config.state, made)} if learned else {}
-        recording = _recording(args, recorder, what_ran, config, scenario, injections)
-        knowledge = {INJECTIONS_FILE: injections.csv(), **recording, **knowledge}  # the knowledge base last
+        knowledge = {**_logs(args, injections, recorder, what_ran, config, scenario), **knowledge}  # the knowledge base last
         _finish(out, results, args.rounds, what_ran, knowledge)
     print(f"knowledge base in {out / KNOWLEDGE_FILE}")
     return 0
@@ -248,14 +247,16 @@ def _recorder(args: argparse.Namespace):
     return Recorder()
 
 
-def _recording(args: argparse.Namespace, recorder, what_ran: dict, config, scenario, injections) -> dict:
-    """The ``--record`` file for ``_finish`` (an absolute path: it may lie outside --out)."""
-    if recorder is None:
-        return {}
-    from pushlab.core.schema import to_plain
+def _logs(args: argparse.Namespace, injections, recorder, what_ran: dict, config, scenario) -> dict:
+    """What ``run`` and ``train`` write besides the results, for ``_finish``: the injection
+    log and the ``--record`` file (by its absolute path: it may lie outside --out)."""
+    files = {INJECTIONS_FILE: injections.csv()}
+    if recorder is not None:
+        from pushlab.core.schema import to_plain
 
-    header = {"what_ran": what_ran, "config": to_plain(config), "scenario": to_plain(scenario)}
-    return {Path(args.record).resolve(): recorder.content(header, injections)}
+        header = {"what_ran": what_ran, "config": to_plain(config), "scenario": to_plain(scenario)}
+        files[Path(args.record).resolve()] = recorder.content(header, injections)
+    return files
 
 
 def _what_ran(args: argparse.Namespace, config, scenario, knowledge: dict | None = None) -> dict:

@@ -20,6 +20,7 @@ other files, as ``pushlab train`` writes it with its results.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -65,9 +66,10 @@ def fingerprint(described: dict) -> str:
     return hashlib.sha256(json.dumps(described, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def known_knowledge_bases() -> list[str]:
-    """The names of the shipped, ready-trained knowledge bases."""
-    return sorted(p.stem for p in SHIPPED.glob("*.npz"))
+@functools.cache
+def known_knowledge_bases() -> tuple[str, ...]:
+    """The names of the shipped, ready-trained knowledge bases (they come with the package)."""
+    return tuple(sorted(p.stem for p in SHIPPED.glob("*.npz")))
 
 
 def knowledge_path(name_or_file: str | Path) -> Path:

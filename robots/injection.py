@@ -20,6 +20,7 @@ the run's ``injections.csv``.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -69,9 +70,6 @@ class InjectionEvent:
     def extent(self) -> float | None:
         return self.radius if self.shape == CIRCLE else self.size
 
-    def due(self, round_index: int, step: int) -> bool:
-        return step == self.step and self.round in (EVERY, round_index)
-
 
 @dataclass(frozen=True)
 class Schedule:
@@ -119,6 +117,30 @@ class InjectionLog:
         return csv_bytes([list(COLUMNS), *self.rows])
 
 
+def change_floor(world: SimWorld, log: InjectionLog | None, where: tuple[int, int], source: str, action: str, *,
+                 oid: int | None = None, kind=None, shape=None, x=None, y=None, size=None) -> int | None:  # fmt: skip
+    """Carry out one change to the floor through the world's live-change calls and log it at
+    ``where`` (round, step): the obstacle's id, or ``Refused``, logged with its reason first."""
+    if action != ADD:  # the obstacle named, as it is before the change
+        known = next((o for o in world.obstacles() if o.id == oid), None)
+        if known is not None:
+            kind, shape, size = known.kind, known.shape, known.size
+    try:
+        if action == ADD:
+            oid = world.add_obstacle(kind, shape, x, y, size)
+        elif action == REMOVE:
+            world.remove_obstacle(oid)
+        else:
+            world.move_obstacle(oid, x, y)
+    except Refused as why:
+        if log is not None:
+            log.add(*where, world.time, source, action, oid, kind, shape, x, y, size, str(why))
+        raise
+    if log is not None:
+        log.add(*where, world.time, source, action, oid, kind, shape, x, y, size)
+    return oid
+
+
 class Injector:
     """Carries out one round's due events on its world, and logs them and the random blocks."""
 
@@ -128,29 +150,17 @@ class Injector:
         self.log = log
 
     def before_step(self, world: SimWorld, step: int) -> None:
-        for event in self.events:
-            if event.step == step:
-                self._apply(world, step, event)
-
-    def _apply(self, world: SimWorld, step: int, e: InjectionEvent) -> None:
-        oid, kind, shape, size, refusal = e.id, e.kind, e.shape, e.extent, None
-        try:
-            if e.action == ADD:
-                oid = world.add_obstacle(e.kind, e.shape, e.x, e.y, e.extent)
-            else:
-                known = {o.id: o for o in world.obstacles()}.get(e.id)
-                if known is not None:
-                    kind, shape, size = known.kind, known.shape, known.size
-                if e.action == REMOVE:
-                    world.remove_obstacle(e.id)
-                else:
-                    world.move_obstacle(e.id, e.x, e.y)
-        except Refused as why:
-            refusal = str(why)
-        if self.log is not None:
-            self.log.add(self.round, step, world.time, SCHEDULE, e.action, oid, kind, shape, e.x, e.y, size, refusal)
+        for e in self.events:
+            if e.step == step:
+                with contextlib.suppress(Refused):  # logged; the round goes on
+                    change_floor(world, self.log, (self.round, step), SCHEDULE, e.action, oid=e.id, kind=e.kind, shape=e.shape, x=e.x, y=e.y, size=e.extent)
 
     def random_block(self, world: SimWorld, step: int, oid: int) -> None:
         if self.log is not None:
-            block = {o.id: o for o in world.obstacles()}[oid]
+            block = next(o for o in world.obstacles() if o.id == oid)
             self.log.add(self.round, step, world.time, RANDOM, ADD, oid, block.kind, block.shape, block.x, block.y, block.size)
+
+
+def round_injector(schedule: Schedule | None, round_index: int, log: InjectionLog | None) -> Injector | None:
+    """Round ``round_index``'s injector; None when there is nothing to inject nor to log."""
+    return None if schedule is None and log is None else Injector(schedule, round_index, log)

@@ -25,7 +25,7 @@ from pushlab.core.team import RobotSpec
 from pushlab.core.world import WorldView
 from pushlab.robots.agents import AssistantAgent, LearningAgent, PhysicalAgent, StepRecord, VisionAgent
 from pushlab.robots.bus import MessageBus
-from pushlab.robots.injection import InjectionLog, Injector, Schedule
+from pushlab.robots.injection import InjectionLog, Injector, Schedule, round_injector
 from pushlab.robots.recording import Recorder
 from pushlab.robots.scenario import Scenario
 from pushlab.robots.simulation import Simulation
@@ -194,7 +194,7 @@ def run_rounds(
     for r in range(first, first + rounds):
         lab = Lab(
             config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge, world_source=world_source,
-            injector=Injector(schedule, r, injections), recorder=recorder,
+            injector=round_injector(schedule, r, injections), recorder=recorder,
         )  # fmt: skip
         result = lab.run(r)
         if recorder is not None:
@@ -233,7 +233,7 @@ def train_rounds(
     for r in range(first, first + rounds):
         lab = Lab(
             config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge if learner is None else None, learned=learner,
-            world_source=world_source, injector=Injector(schedule, r, injections), recorder=recorder,
+            world_source=world_source, injector=round_injector(schedule, r, injections), recorder=recorder,
         )
         results.append(lab.run(r))
         if recorder is not None:

@@ -30,6 +30,7 @@ import numpy as np
 from pushlab.app.console import commands as cmd
 from pushlab.app.console.export import ROUND_COLUMNS, round_row
 from pushlab.app.console.floor import Floor
+from pushlab.app.console.session import SessionRecord
 from pushlab.app.console.snapshot import GAView, MessageLine, QView, RobotState, Snapshot
 from pushlab.app.vision_loop import camera_frame
 from pushlab.core.files import write_atomically
@@ -38,8 +39,7 @@ from pushlab.core.qlearning import ALGORITHMS, QLearner
 from pushlab.core.sampling import boltzmann_probabilities
 from pushlab.core.schema import ConfigError
 from pushlab.core.world import CIRCLE, FIXED, SQUARE
-from pushlab.app.console.session import SessionRecord
-from pushlab.robots.injection import ADD, COLUMNS, CONSOLE, MOVE, REMOVE, InjectionLog, Injector
+from pushlab.robots.injection import ADD, COLUMNS, CONSOLE, MOVE, REMOVE, InjectionLog, Injector, change_floor
 from pushlab.robots.rounds import Lab, WorldSource, round_seed
 from pushlab.robots.scenario import Scenario, load_scenario
 from pushlab.robots.world import Refused
@@ -47,7 +47,7 @@ from pushlab.robots.world import Refused
 TRAIL_POINTS = 600
 MESSAGES_SHOWN = 14
 SNAPSHOT_INTERVAL = 1 / 30  # s: no view is refreshed more often than this
-MENU_CHECK_INTERVAL = 1.0  # s: how often an idle runner looks for knowledge bases copied into its folder
+MENU_CHECK_INTERVAL = 1.0  # s: how often the runner looks for knowledge bases copied into its folder
 RANDOM_BLOCK_RATE = 2.0  # per 1000 steps, when an operator turns random blocks on in a scenario without them
 
 log = logging.getLogger("pushlab.console")
@@ -110,6 +110,8 @@ class LabRunner:
         self._version = 0
         self._snapshot_at = 0.0
         self._menu_checked_at = 0.0
+        self.knowledge_bases: tuple[str, ...] = ()
+        self._refresh_menu()
         self._dirty = True
         self._step_times: deque[float] = deque(maxlen=50)
         self.round = 0
@@ -358,6 +360,7 @@ class LabRunner:
         path = self.knowledge_dir / c.name
         self.knowledge_dir.mkdir(parents=True, exist_ok=True)
         save_knowledge(path, self.lab.maker.learner, self.config.state)
+        self._refresh_menu()
         return f"saved {path}"
 
     def _on_LoadKnowledge(self, c: cmd.LoadKnowledge) -> str:
@@ -376,34 +379,25 @@ class LabRunner:
 
     def _on_AddObstacle(self, c: cmd.AddObstacle) -> str:
         shape = CIRCLE if c.kind == FIXED else SQUARE
-        oid = self._injected(ADD, lambda world: world.add_obstacle(c.kind, shape, c.x, c.y, c.size), None, c.x, c.y, (c.kind, shape, c.size))
+        oid = self._change_floor(ADD, kind=c.kind, shape=shape, x=c.x, y=c.y, size=c.size)
         self.floor.added(oid, c.kind, shape, c.x, c.y, c.size)
         return f"{c.kind} obstacle {oid} at ({c.x:.0f}, {c.y:.0f})"
 
     def _on_RemoveObstacle(self, c: cmd.RemoveObstacle) -> str:
-        self._injected(REMOVE, lambda world: world.remove_obstacle(c.obstacle_id), c.obstacle_id, None, None)
+        self._change_floor(REMOVE, oid=c.obstacle_id)
         self.floor.removed(c.obstacle_id)
         return f"obstacle {c.obstacle_id} removed"
 
     def _on_MoveObstacle(self, c: cmd.MoveObstacle) -> str:
-        self._injected(MOVE, lambda world: world.move_obstacle(c.obstacle_id, c.x, c.y), c.obstacle_id, c.x, c.y)
+        self._change_floor(MOVE, oid=c.obstacle_id, x=c.x, y=c.y)
         self.floor.moved(c.obstacle_id, c.x, c.y)
         return f"obstacle {c.obstacle_id} moved to ({c.x:.0f}, {c.y:.0f})"
 
-    def _injected(self, action: str, change, oid, x, y, what: tuple | None = None):
-        """An operator's change to the floor, ``change(world)``, logged as an injection whether
-        the world carries it out or refuses it (then ``Refused`` goes on to the operator)."""
-        world, step = self.lab.sim.world, self.lab.learning.upcoming_step
-        if what is None:  # the obstacle named: as it is before the change
-            known = {o.id: o for o in world.obstacles()}.get(oid)
-            what = (known.kind, known.shape, known.size) if known is not None else (None, None, None)
-        try:
-            done = change(world)
-        except Refused as why:
-            self.injections.add(self.round, step, world.time, CONSOLE, action, oid, *what[:2], x, y, what[2], str(why))
-            raise
-        self.injections.add(self.round, step, world.time, CONSOLE, action, oid if done is None else done, *what[:2], x, y, what[2])
-        return done
+    def _change_floor(self, action: str, **obstacle) -> int | None:
+        """An operator's change to the floor, logged as an injection whether the world carries
+        it out or refuses it (``Refused`` then goes on to the operator)."""
+        where = (self.round, self.lab.learning.upcoming_step)
+        return change_floor(self.lab.sim.world, self.injections, where, CONSOLE, action, **obstacle)
 
     def _on_SetRandomBlocks(self, c: cmd.SetRandomBlocks) -> str:
         self.random_blocks = c.on
@@ -438,19 +432,21 @@ class LabRunner:
                 refusals.append(refusal)
         raise refusals[0]
 
-    def _knowledge_menu(self) -> tuple[str, ...]:
+    def _refresh_menu(self) -> None:
         """What the console offers to load: the ready-trained demos, then the files in the
-        knowledge folder (a listing of one folder, cheap beside a snapshot)."""
+        knowledge folder, those saved here and those copied in by hand."""
         saved = sorted(p.name for p in self.knowledge_dir.glob("*.npz")) if self.knowledge_dir.is_dir() else []
-        return (*known_knowledge_bases(), *saved)
+        menu = (*known_knowledge_bases(), *saved)
+        if menu != self.knowledge_bases:
+            self.knowledge_bases, self._dirty = menu, True
 
     # -- snapshots ---------------------------------------------------------------------------------
 
     def _publish(self, force: bool = False) -> None:
         now = time.perf_counter()
-        if not self._dirty and self._snapshot is not None and now - self._menu_checked_at >= MENU_CHECK_INTERVAL:
-            self._menu_checked_at = now  # a file copied into the knowledge folder while the lab is paused
-            self._dirty = self._knowledge_menu() != self._snapshot.knowledge_bases
+        if now - self._menu_checked_at >= MENU_CHECK_INTERVAL:
+            self._menu_checked_at = now  # a file saved or copied into the knowledge folder, also while paused
+            self._refresh_menu()
         if not (self._dirty and (force or now - self._snapshot_at >= SNAPSHOT_INTERVAL)):
             return
         snap = self.build_snapshot()
@@ -513,7 +509,7 @@ class LabRunner:
             round_untrained=tuple(self.round_untrained),
             keep_obstacles=self.keep_obstacles,
             scenarios=self.scenarios,
-            knowledge_bases=self._knowledge_menu(),  # files copied in by hand are offered too
+            knowledge_bases=self.knowledge_bases,
             agents=tuple(lab.bus.agents),
             messages=tuple(
                 MessageLine(m.seq, m.step, m.sender, m.recipient, m.kind, m.summary) for m in list(lab.bus.log)[-MESSAGES_SHOWN:]

@@ -339,8 +339,13 @@ def test_the_knowledge_menu_offers_the_demos_then_the_files_here(config, tmp_pat
     runner = make_runner(config, tmp_path)
     assert runner.build_snapshot().knowledge_bases == ("paper-8b-sequential", "paper-8b-single")
     runner.apply(cmd.SaveKnowledge(None, "mine.npz"))
-    (tmp_path / "kb" / "copied.npz").write_bytes((tmp_path / "kb" / "mine.npz").read_bytes())  # by hand
-    assert runner.build_snapshot().knowledge_bases == ("paper-8b-sequential", "paper-8b-single", "copied.npz", "mine.npz")
+    assert runner.build_snapshot().knowledge_bases == ("paper-8b-sequential", "paper-8b-single", "mine.npz")  # at once
+    (tmp_path / "kb" / "copied.npz").write_bytes((tmp_path / "kb" / "mine.npz").read_bytes())  # by hand, while paused
+    runner.start()
+    try:
+        wait_for(runner, lambda s: s.knowledge_bases == ("paper-8b-sequential", "paper-8b-single", "copied.npz", "mine.npz"), timeout=5.0)
+    finally:
+        runner.stop()
 
 
 @pytest.mark.parametrize("demo, algorithm", [("paper-8b-sequential", "sequential"), ("paper-8b-single", "single")])
