@@ -9,6 +9,7 @@ Q(s, a1 .. an) over the non-conflicting joint actions. Entries start at 0.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,6 +66,12 @@ class QTable:
         # state -> [max without sweep, max with sweep], None once stale: the max over a block
         # is needed every step and changes only when an update lowers the current maximum.
         self._best: dict[int, list[float | None]] = {}
+        self.on_set: Callable[[int, tuple[int, ...], float], None] | None = None  # told every write (recordings)
+
+    def __getstate__(self) -> dict:
+        """Copies (a knowledge base kept aside, a pickled learner) are not watched by whoever
+        watched the original."""
+        return {**self.__dict__, "on_set": None}
 
     def get(self, state: int) -> np.ndarray:
         """The block of ``state``; the (read-only) template if it was never visited."""
@@ -104,6 +111,8 @@ class QTable:
             self._best[state] = [None, None]
         old = float(block[entry])
         block[entry] = value
+        if self.on_set is not None:
+            self.on_set(state, entry, value)
         marks = self.updated.get(state)
         if marks is None:
             marks = self.updated[state] = np.zeros(self.shape, dtype=bool)

@@ -1,25 +1,36 @@
 """Recordings: every decision step of a run, compactly, for replay and analysis.
 
-``--record FILE`` on ``run`` and ``train`` writes one, a deflated NumPy ``.npz`` read without
-pickle: a JSON ``header`` (format, version, what ran: the config, the scenario, the robots,
-the provenance) and one array per quantity, one row per decision step of every round in
-order:
+``--record FILE`` on ``run`` and ``train``, and the console's Record button, write one: a
+deflated NumPy ``.npz`` read without pickle. It holds a JSON ``header`` (format, version,
+what ran: the config, the scenario, the provenance) and one array per quantity, one row per
+recorded decision step, rounds in order:
 
 - ``round``, ``step``: the round and the step within it, from 0;
-- ``state``: the state index the learner saw; ``actions``: each robot's action (what was
-  executed); ``mechanism``: 0 RL, 1 GA; ``reward``; ``tau``: the temperature it drew at;
+- ``state``: the state index the learner saw; ``removable``: 1 if a removable block was in
+  the box's path then (the sweep could be chosen); ``chosen``: each robot's action as chosen;
+  ``actions``: as executed (a blocked robot held); ``mechanism``: 0 RL, 1 GA; ``reward``;
+  ``tau``: the temperature it drew at;
 - ``box``: x, y, angle after the step; ``robots``: each robot's x, y, heading after it;
   ``forces``: each robot's mean push on the box over the step;
 - ``obstacles``: every obstacle as each step ends (id, kind: 0 fixed 1 removable, shape: 0
   circle 1 square, x, y, angle, size), the rows of step k being
   ``obstacle_start[k]:obstacle_start[k + 1]`` (the robots push removable blocks about);
-- ``changes``: the obstacle injections of the run, as ``injections.csv`` has them (JSON).
+- ``changes``: the obstacle injections of the run, as ``injections.csv`` has them (JSON);
+- the Q tables as the robots chose from them, for the replay's learning views, as a history:
+  the recording is cut into segments (a round, or the part of one recorded), each starting
+  from empty tables, from the tables the segment before ended with (continuous learning), or
+  from tables stored once as a base (a knowledge base); then every write to the tables.
+  ``segment_first_row``, ``segment_base`` (-1 empty, -2 continued, k: base k, whose tables
+  are ``base<k>_<table>_states`` / ``_values`` as in a knowledge base) and per write
+  ``q_segment``, ``q_row`` (written before that row's decision), ``q_table``, ``q_state``,
+  ``q_entry`` (the entry's flat index in the state's block), ``q_value``.
 
-A 10,000-step recording of two robots takes well under 1 MB.
+A 10,000-step recording of two robots takes about 1 MB (docs/injections.md#recordings).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import zipfile
 from pathlib import Path
@@ -32,8 +43,10 @@ from pushlab.core.world import FIXED, SQUARE
 from pushlab.core.files import Content, FileError, open_regular
 from pushlab.robots.injection import COLUMNS, InjectionLog
 
-FORMAT, VERSION = "pushlab-recording", 1
-PER_STEP = ("round", "step", "state", "actions", "mechanism", "reward", "tau", "box", "robots", "forces")
+FORMAT, VERSION = "pushlab-recording", 2
+PER_STEP = ("round", "step", "state", "removable", "chosen", "actions", "mechanism", "reward", "tau", "box", "robots", "forces")
+Q_WRITES = ("q_segment", "q_row", "q_table", "q_state", "q_entry", "q_value")
+EMPTY, CONTINUED = -1, -2  # a segment's start, when not a stored base
 
 
 class RecordingError(InputError):
@@ -41,26 +54,89 @@ class RecordingError(InputError):
 
 
 class Recorder:
-    """Collects the steps of a run's rounds: the robots' poses as each step ends, the rest from
-    each finished round's step records."""
+    """Collects the steps of a run's rounds as they happen: ``after_step`` after each step is
+    executed, ``round_finished`` with the round's step records once they are all learned from.
+    ``attach`` starts a recording in the middle of a round (the console's Record button)."""
 
     def __init__(self):
-        self._poses: list[tuple[list, list]] = []  # this round's, per step: robots, obstacles
+        self._pending: dict[int, tuple] = {}  # this round's steps, by step: decision and poses
         self._rows: dict[str, list] = {name: [] for name in PER_STEP}
         self._obstacles: list[tuple] = []
         self._obstacle_start = [0]
+        self._lab = None
+        self._tables: list | None = None  # the learner's tables the last segment wrote to
+        self._segments: list[tuple[int, int]] = []  # first row, base
+        self._bases: list[tuple[str, list]] = []  # digest, the tables' arrays
+        self._writes: dict[str, list] = {name: [] for name in Q_WRITES}
 
-    def after_step(self, world) -> None:
+    @property
+    def steps(self) -> int:
+        """Steps recorded so far, the round running included."""
+        return len(self._rows["step"]) + len(self._pending)
+
+    def attach(self, lab) -> None:
+        """Record ``lab``'s steps from its next one on, its tables as they are now."""
+        if lab is not self._lab:
+            self._lab = lab
+            tables = lab.maker.learner.tables
+            if tables is self._tables:
+                base = CONTINUED
+            elif not any(len(t) for t in tables):
+                base = EMPTY
+            else:
+                base = self._base(tables)
+            self._segments.append((self.steps, base))
+            for i, table in enumerate(tables):
+                table.on_set = lambda state, entry, value, i=i, table=table: self._written(i, table, state, entry, value)
+            self._tables = tables
+
+    def detach(self) -> None:
+        """Stop watching the tables (the recording ends)."""
+        for table in self._tables or ():
+            table.on_set = None
+
+    def _base(self, tables) -> int:
+        """The index of a stored base holding ``tables``' values (stored now if new)."""
+        arrays = [t.to_arrays() for t in tables]
+        digest = hashlib.sha256(b"".join(a.tobytes() for pair in arrays for a in pair)).hexdigest()
+        for k, (known, _) in enumerate(self._bases):
+            if known == digest:
+                return k
+        self._bases.append((digest, arrays))
+        return len(self._bases) - 1
+
+    def _written(self, i: int, table, state: int, entry: tuple[int, ...], value: float) -> None:
+        w = self._writes
+        w["q_segment"].append(len(self._segments) - 1)
+        w["q_row"].append(self.steps)  # the step executing next sees it
+        w["q_table"].append(i)
+        w["q_state"].append(state)
+        w["q_entry"].append(int(np.ravel_multi_index(entry, table.shape)))
+        w["q_value"].append(value)
+
+    def after_step(self, lab) -> None:
+        """The step ``lab`` has just executed: its decision and everything's pose as it ends."""
+        self.attach(lab)
+        world, decision = lab.sim.world, lab.learning.decision
+        if decision is None:
+            return
         robots = [(*robot.position, robot.body.angle) for robot in world.robots]
         obstacles = [(o.id, int(o.kind != FIXED), int(o.shape == SQUARE), o.x, o.y, o.angle, o.size) for o in world.obstacles()]
-        self._poses.append((robots, obstacles))
+        self._pending[len(lab.learning.records)] = (decision, robots, obstacles)
 
-    def round_finished(self, result) -> None:
-        rows, poses = self._rows, self._poses
-        for record, (robots, obstacles) in zip(result.records, poses):
-            rows["round"].append(result.round)
-            rows["step"].append(record.step)
+    def round_finished(self, round_index: int, records) -> None:
+        """The round's step records (or those of the part of it learned from, when a recording
+        stops): the rows of the steps recorded."""
+        rows = self._rows
+        for step, record in enumerate(records):
+            if step not in self._pending:
+                continue  # before the recording began
+            decision, robots, obstacles = self._pending[step]
+            rows["round"].append(round_index)
+            rows["step"].append(step)
             rows["state"].append(record.state)
+            rows["removable"].append(int(decision.observation.removable_in_path))
+            rows["chosen"].append(decision.joint)
             rows["actions"].append(record.actions)
             rows["mechanism"].append(int(record.mechanism == GA))
             rows["reward"].append(record.reward)
@@ -70,14 +146,28 @@ class Recorder:
             rows["forces"].append(record.forces)
             self._obstacles += obstacles
             self._obstacle_start.append(len(self._obstacles))
-        self._poses = []
+        self._pending = {}
 
     def content(self, header: dict, changes: InjectionLog) -> Content:
         """What writes the recording, for ``write_atomically``."""
-        dtypes = {"round": np.int32, "step": np.int32, "state": np.int64, "actions": np.int16, "mechanism": np.uint8}
-        arrays = {name: np.array(values, dtype=dtypes.get(name, np.float32)) for name, values in self._rows.items()}
+        dtypes = {
+            "round": np.int32, "step": np.int32, "state": np.int64, "removable": np.uint8, "chosen": np.int16, "actions": np.int16,
+            "mechanism": np.uint8, "q_segment": np.int32, "q_row": np.int64, "q_table": np.uint8, "q_state": np.int64,
+            "q_entry": np.int32, "q_value": np.float64,
+        }  # fmt: skip
+        robots = len(self._lab.sim.drivers) if self._lab is not None else 0
+        shapes = {"chosen": (-1, robots), "actions": (-1, robots), "box": (-1, 3), "robots": (-1, robots, 3), "forces": (-1, robots)}
+        arrays = {
+            name: np.array(values, dtype=dtypes.get(name, np.float32)).reshape(shapes.get(name, -1))
+            for name, values in {**self._rows, **self._writes}.items()
+        }  # fmt: skip
         arrays["obstacles"] = np.array(self._obstacles, dtype=np.float32).reshape(-1, 7)
         arrays["obstacle_start"] = np.array(self._obstacle_start, dtype=np.int64)
+        segments = np.array(self._segments, dtype=np.int64).reshape(-1, 2)
+        arrays["segment_first_row"], arrays["segment_base"] = segments[:, 0], segments[:, 1]
+        for k, (_, tables) in enumerate(self._bases):
+            for i, (states, values) in enumerate(tables):
+                arrays[f"base{k}_{i}_states"], arrays[f"base{k}_{i}_values"] = states, values
         full = {"format": FORMAT, "version": VERSION, **header}
         arrays["header"] = np.frombuffer(json.dumps(full).encode(), dtype=np.uint8)
         arrays["changes"] = np.frombuffer(json.dumps({"columns": list(COLUMNS), "rows": changes.rows}).encode(), dtype=np.uint8)
@@ -85,21 +175,23 @@ class Recorder:
 
 
 def load_recording(path: str | Path) -> tuple[dict, dict[str, np.ndarray], dict]:
-    """The header, the arrays (the per-step ones, ``obstacles`` and ``obstacle_start``) and
-    the obstacle changes of the recording at ``path``;
+    """The header, the arrays (all those the module's docstring names, by name) and the
+    obstacle changes of the recording at ``path``;
     a file that is not one, or is damaged, is a one-line ``RecordingError``."""
     try:
         with open_regular(path) as f, np.load(f, allow_pickle=False) as archive:
             names = set(archive.files)
-            if not {"header", "changes", "obstacles", "obstacle_start", *PER_STEP} <= names:
+            if not {"header", "changes"} <= names:
                 raise RecordingError(f"{path}: not a PushLab recording")
             header = json.loads(archive["header"].tobytes().decode())
             if not isinstance(header, dict) or header.get("format") != FORMAT:
                 raise RecordingError(f"{path}: not a PushLab recording")
             if header.get("version") != VERSION:
                 raise RecordingError(f"{path}: recording version {header.get('version')!r}, this PushLab reads version {VERSION}")
-            arrays = {name: archive[name] for name in PER_STEP}
-            obstacles, start = archive["obstacles"], archive["obstacle_start"]
+            needed = {*PER_STEP, *Q_WRITES, "obstacles", "obstacle_start", "segment_first_row", "segment_base"}
+            if not needed <= names:
+                raise RecordingError(f"{path}: corrupt recording (it lacks {', '.join(sorted(needed - names))})")
+            arrays = {name: archive[name] for name in names - {"header", "changes"}}
             changes = json.loads(archive["changes"].tobytes().decode())
     except RecordingError:
         raise
@@ -107,7 +199,54 @@ def load_recording(path: str | Path) -> tuple[dict, dict[str, np.ndarray], dict]
         raise RecordingError(str(err)) from None
     except (zipfile.BadZipFile, EOFError, OSError, ValueError, UnicodeDecodeError):
         raise RecordingError(f"{path}: corrupt or truncated recording") from None
-    n = len(arrays["step"])
-    if len({len(a) for a in arrays.values()}) != 1 or len(start) != n + 1 or start[-1] != len(obstacles) or (np.diff(start) < 0).any():
+    if not _fits(arrays):
         raise RecordingError(f"{path}: corrupt recording (its arrays do not fit together)")
-    return header, {**arrays, "obstacles": obstacles, "obstacle_start": start}, changes
+    return header, arrays, changes
+
+
+def _fits(a: dict[str, np.ndarray]) -> bool:
+    """Do the arrays of a recording agree in length and reference only what is there?"""
+    n, start, segments, bases = len(a["step"]), a["obstacle_start"], a["segment_base"], a["segment_base"][a["segment_base"] >= 0]
+    return (
+        len({len(a[name]) for name in PER_STEP}) == 1
+        and len(start) == n + 1 and start[-1] == len(a["obstacles"]) and not (np.diff(start) < 0).any()
+        and len({len(a[name]) for name in Q_WRITES}) == 1
+        and len(a["segment_first_row"]) == len(segments) and (n == 0 or (len(segments) and a["segment_first_row"][0] == 0))
+        and not (np.diff(a["segment_first_row"]) < 0).any()
+        and (len(segments) == 0 or segments[0] != CONTINUED)
+        and all(f"base{k}_0_states" in a for k in np.unique(bases).tolist())
+        and ((a["q_segment"] >= 0) & (a["q_segment"] < len(segments))).all()
+    )  # fmt: skip
+
+
+class QHistory:
+    """The Q tables of a recording as they were at any recorded step, rebuilt from the
+    segments' starts and the writes; ``learner``: one of the recorded setup (the blocks'
+    shapes and the entries that cannot be chosen)."""
+
+    def __init__(self, arrays: dict[str, np.ndarray], learner):
+        self.arrays = arrays
+        self.templates = [table.template for table in learner.tables]
+        self.first_rows = arrays["segment_first_row"]
+        self.bases = arrays["segment_base"]
+
+    def block(self, table: int, state: int, row: int) -> np.ndarray:
+        """Table ``table``'s block of ``state`` as the decision of ``row`` saw it."""
+        a = self.arrays
+        segment = int(np.searchsorted(self.first_rows, row, side="right")) - 1
+        first = segment
+        while first > 0 and self.bases[first] == CONTINUED:
+            first -= 1
+        block = np.array(self.templates[table], dtype=float)
+        base = int(self.bases[first]) if segment >= 0 else EMPTY
+        if base >= 0:
+            states = a[f"base{base}_{table}_states"]
+            k = np.flatnonzero(states == state)
+            if len(k):
+                block = np.array(a[f"base{base}_{table}_values"][k[0]], dtype=float)
+        mine = (a["q_table"] == table) & (a["q_state"] == state) & (a["q_row"] <= row) & (a["q_segment"] >= first) & (a["q_segment"] <= segment)
+        entries, values = a["q_entry"][mine], a["q_value"][mine]
+        if len(entries):
+            latest, last = np.unique(entries[::-1], return_index=True)  # the last write to each entry counts
+            block.flat[latest] = values[::-1][last]
+        return block

@@ -103,7 +103,7 @@ class Lab:
         ``world_source``: what the vision agent reads the world state from, built from the
         world (e.g. a camera on it); default: the simulator's ground truth. ``injector``: the
         round's scheduled injections, and the log of them and of the random blocks; ``recorder``:
-        takes the robots' poses as each step ends."""
+        is told of each step as it ends."""
         self.injector = injector
         self.recorder = recorder
         self.config = config
@@ -142,7 +142,7 @@ class Lab:
         # Without a current world state the robots hold for a period (time goes on, so frames can return).
         self.sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=rounds.approach == "placed")
         if self.recorder is not None:
-            self.recorder.after_step(self.sim.world)
+            self.recorder.after_step(self)
         for agent in self.physical:
             agent.report()
         if seen:
@@ -198,7 +198,7 @@ def run_rounds(
         )  # fmt: skip
         result = lab.run(r)
         if recorder is not None:
-            recorder.round_finished(result)
+            recorder.round_finished(r, result.records)
         results.append(result)
         if on_round is not None:
             on_round(result)
@@ -237,7 +237,7 @@ def train_rounds(
         )
         results.append(lab.run(r))
         if recorder is not None:
-            recorder.round_finished(results[-1])
+            recorder.round_finished(r, results[-1].records)
         learner = lab.maker.learner
         if on_round is not None:
             on_round(results[-1], learner)

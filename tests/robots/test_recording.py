@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from pushlab.core.files import write_atomically
+from pushlab.core.knowledge import save_knowledge
 from pushlab.robots.injection import InjectionLog
-from pushlab.robots.recording import Recorder, RecordingError, load_recording
-from pushlab.robots.rounds import run_rounds, train_rounds
+from pushlab.robots.recording import QHistory, Recorder, RecordingError, load_recording
+from pushlab.robots.rounds import Lab, round_seed, run_rounds, train_rounds
 from pushlab.robots.scenario import load_scenario
 from tests.app.test_cli import TINY, assert_usage_error, run
 from tests.robots.simtools import with_rounds
@@ -36,7 +37,7 @@ def test_a_recording_holds_every_step_as_the_run_made_it(config, tmp_path, run):
     assert header["format"] == "pushlab-recording" and header["note"] == "test"
     assert len(steps["step"]) == len(records) == sum(r.steps for r in results)
     assert list(steps["round"]) == [result.round for result in results for _ in result.records]
-    assert list(steps["step"]) == [r.step for r in records] and list(steps["state"]) == [r.state for r in records]
+    assert list(steps["step"]) == [k for result in results for k in range(result.steps)] and list(steps["state"]) == [r.state for r in records]
     assert [tuple(a) for a in steps["actions"]] == [r.actions for r in records]
     np.testing.assert_allclose(steps["box"], [r.box for r in records], rtol=1e-6, atol=1e-3)
     np.testing.assert_allclose(steps["reward"], [r.reward for r in records], rtol=1e-5, atol=1e-4)
@@ -88,3 +89,58 @@ def test_the_cli_records_and_checks_where_before_the_run(tmp_path):
     assert header["scenario"]["name"] == "open" and header["config"]["rounds"]["step_cap"] == 30 and len(steps["step"]) > 0
     line = assert_usage_error(run("run", "--config", str(TINY), "--scenario", "open", "--record", str(tmp_path / "no" / "r.npz"), "--out", str(tmp_path / "never")))
     assert "--record" in line and "does not exist" in line and not (tmp_path / "never").exists()
+
+
+def _tables_as_chosen_from(config, recorder, rounds, *, knowledge=None, attach_at=0):
+    """Step train-like rounds by hand, recording; per recorded step, each table's block of the
+    state its decision saw, as it was then (learning from a step happens as the next begins)."""
+    scenario, seen, learner = load_scenario("paper-8b"), [], None
+    for r in range(rounds):
+        lab = Lab(config, scenario, round_seed(4, r), knowledge=knowledge if learner is None else None, learned=learner)
+        while not lab.done:
+            if r == 0 and attach_at and len(lab.learning.records) == attach_at - 1 and lab.learning.decision is not None:
+                recorder.attach(lab)  # from the next step on, as the console's Record button does
+            lab.step()
+            if lab.done or (r == 0 and len(lab.learning.records) < attach_at):
+                continue
+            state = lab.learning.decision.observation.index
+            seen.append((state, [t.get(state).copy() for t in lab.maker.learner.tables]))
+            recorder.after_step(lab)
+        recorder.round_finished(r, lab.learning.records)
+        learner = lab.maker.learner
+    return seen, learner
+
+
+@pytest.mark.parametrize("attach_at", [0, 12], ids=["from-the-start", "mid-round"])
+def test_the_tables_are_rebuilt_as_each_decision_saw_them(config, tmp_path, attach_at):
+    recorder = Recorder()
+    seen, learner = _tables_as_chosen_from(config, recorder, 3, attach_at=attach_at)
+    path = tmp_path / "q.npz"
+    write_atomically({path: recorder.content({}, InjectionLog())})
+    _, arrays, _ = load_recording(path)
+    assert len(arrays["step"]) == len(seen) and arrays["step"][0] == attach_at
+    history = QHistory(arrays, learner)
+    for row, (state, blocks) in enumerate(seen):
+        assert int(arrays["state"][row]) == state
+        for i, block in enumerate(blocks):
+            np.testing.assert_array_equal(history.block(i, state, row), block)
+    assert list(arrays["segment_base"]) == ([-1, -2, -2] if attach_at == 0 else [0, -2, -2])  # continued learning
+    for i, table in enumerate(learner.tables):  # after the last write
+        for state, block in table.blocks.items():
+            np.testing.assert_array_equal(history.block(i, state, len(seen)), block)
+
+
+def test_rounds_from_a_knowledge_base_store_it_once(config, tmp_path):
+    _, learner = train_rounds(config, load_scenario("paper-8b"), rounds=2, seed=1)
+    kb = tmp_path / "kb.npz"
+    save_knowledge(kb, learner, config.state)
+    recorder = Recorder()
+    results = run_rounds(config, load_scenario("paper-8b"), rounds=3, seed=4, knowledge=kb, recorder=recorder)
+    write_atomically({tmp_path / "r.npz": recorder.content({}, InjectionLog())})
+    _, arrays, _ = load_recording(tmp_path / "r.npz")
+    assert list(arrays["segment_base"]) == [0, 0, 0] and "base1_0_states" not in arrays
+    history = QHistory(arrays, learner)
+    for first in np.cumsum([0] + [r.steps for r in results[:-1]]).tolist():  # each round's first decision sees the file's tables
+        state = int(arrays["state"][first])
+        for i, table in enumerate(learner.tables):
+            np.testing.assert_array_equal(history.block(i, state, first), table.get(state))
