@@ -221,6 +221,16 @@ class SetKeepObstacles(Command):
 
 
 @dataclass(frozen=True)
+class SetRecording(Command):
+    """Record the lab's steps from the next one on, or stop and save the recording."""
+
+    on: bool
+
+    def __post_init__(self):
+        switch("recording", self.on)
+
+
+@dataclass(frozen=True)
 class SaveFloor(Command):
     """Save the floor as it is (the scenario with the operator's obstacles) as a scenario file."""
 

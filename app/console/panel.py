@@ -33,6 +33,8 @@ SAVE_FLOOR = "Save this floor as a scenario"
 KB_LOAD, KB_SAVE = "Load and evaluate", "Save the tables as they are"
 NO_KNOWLEDGE_BASE = "(none yet)"
 KB_MENU_HINT = "ready-trained demos (trained under the shipped paper.yaml), then the files saved in the knowledge folder"
+RECORD, STOP_RECORDING = "Record", "Stop recording"
+RECORD_HINT = "record every step from now on (scene, actions, Q tables) into this session's folder, for pushlab replay"
 EXPORT_ROUNDS = "Rounds (CSV)"
 EXPORT_SCENE = "Scene (PNG)"
 COMMANDS_PER_S = 30.0  # per browser: more than a hand on a slider sends
@@ -95,6 +97,9 @@ class ControlPanel:
             self.speed.on_update(_from_browser(lambda _: self._send_speed()))
             self.mode = gui.add_dropdown("mode", cmd.MODES, initial_value=snapshot.mode)
             self.mode.on_update(_from_browser(lambda _: self._send(lambda: cmd.SetMode(self.id, self.mode.value))))
+            self.record = gui.add_button(RECORD, hint=RECORD_HINT, icon=viser.Icon.PLAYER_RECORD)
+            self.record.on_click(_from_browser(lambda _: self._send(lambda: cmd.SetRecording(self.id, self._snapshot.recording is None))))
+            self.recording_saved = gui.add_markdown("")
         # Folded at first, as are the folders below: at 1280 x 800 the learning views stay in sight.
         with gui.add_folder("Setup", order=1.5, expand_by_default=False):
             self.algorithm = gui.add_dropdown("algorithm", ALGORITHMS, initial_value=snapshot.algorithm)
@@ -145,7 +150,7 @@ class ControlPanel:
             self.export = gui.add_button_group("", (EXPORT_ROUNDS, EXPORT_SCENE))
             self.export.on_click(_from_browser(lambda e: self._on_export(e.target.value)))
         self.inputs = [
-            self.run_buttons, self.fastest, self.speed, self.mode, self.algorithm, self.scenario, self.seed, self.apply_seed,
+            self.run_buttons, self.fastest, self.speed, self.mode, self.record, self.algorithm, self.scenario, self.seed, self.apply_seed,
             self.rl_probability, self.epsilon, self.mu, self.tau, self.kb_choice, self.kb_load, self.kb_name, self.kb_save,
             self.tool_mode, self.fixed_kind, self.size, self.random_blocks, self.keep_obstacles, self.floor_name, self.save_floor,
         ]  # fmt: skip
@@ -292,3 +297,10 @@ class ControlPanel:
                 if value is not None:
                     getattr(self, name).value = value
         self.speed.disabled = self._locked or snap.steps_per_s is None
+        label = RECORD if snap.recording is None else f"{STOP_RECORDING} ({snap.recording:,} steps)"
+        if self.record.label != label:
+            self.record.label = label
+            self.record.color = None if snap.recording is None else "red"
+        saved = f"Last recording: `{snap.recording_saved}`" if snap.recording_saved else ""
+        if self.recording_saved.content != saved:
+            self.recording_saved.content = saved

@@ -30,14 +30,14 @@ import numpy as np
 from pushlab.app.console import commands as cmd
 from pushlab.app.console.export import ROUND_COLUMNS, round_row
 from pushlab.app.console.floor import Floor
-from pushlab.app.console.session import SessionRecord
+from pushlab.app.console.session import MAX_RECORDED_STEPS, SessionRecord, SessionRecording, start_time
 from pushlab.app.console.snapshot import GAView, MessageLine, QView, RobotState, Snapshot
 from pushlab.app.vision_loop import camera_frame
 from pushlab.core.files import write_atomically
 from pushlab.core.knowledge import KnowledgeError, knowledge_path, known_knowledge_bases, load_knowledge, save_knowledge
 from pushlab.core.qlearning import ALGORITHMS, QLearner
 from pushlab.core.sampling import boltzmann_probabilities
-from pushlab.core.schema import ConfigError
+from pushlab.core.schema import ConfigError, to_plain
 from pushlab.core.world import CIRCLE, FIXED, SQUARE
 from pushlab.robots.injection import ADD, COLUMNS, CONSOLE, MOVE, REMOVE, InjectionLog, Injector, change_floor
 from pushlab.robots.rounds import Lab, WorldSource, round_seed
@@ -95,6 +95,8 @@ class LabRunner:
         self.algorithm_fixed = algorithm_fixed
         self.knowledge_dir = knowledge_dir
         self.record = SessionRecord(knowledge_dir, session)
+        self.recording: SessionRecording | None = None  # the operator's, while Record is on
+        self.recording_saved: str | None = None  # what the last one was saved as
         self.injections = InjectionLog(lambda row: self.record.append("injections.csv", COLUMNS, row))
         self.mode = cmd.TRAIN
         self.knowledge: QLearner | None = None  # what evaluate mode starts every round from
@@ -142,6 +144,8 @@ class LabRunner:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=10)
+        if self.recording is not None and (self._thread is None or not self._thread.is_alive()):
+            log.warning("console: %s", self._end_recording())
 
     def submit(self, command: cmd.Command) -> None:
         """Queue a command (already checked by its constructor); never blocks a caller."""
@@ -208,6 +212,8 @@ class LabRunner:
             self._carry_floor()
             self.round += 1
             self._start_round(self._next_learner(lab.maker.learner))
+        if self.recording is not None and self.recording.steps >= MAX_RECORDED_STEPS:
+            self.replies.append(Reply(None, True, f"{MAX_RECORDED_STEPS:,} steps recorded, the most a recording holds: {self._end_recording()}"))
         self._step_times.append(time.perf_counter() - started)
         self._dirty = True
 
@@ -232,6 +238,8 @@ class LabRunner:
             self.config, self._live_scenario(self.floor.scenario), round_seed(self.seed, self.round), algorithm=self.algorithm,
             learned=learned, world_source=self.world_source, injector=Injector(None, self.round, self.injections),
         )  # fmt: skip
+        if self.recording is not None:
+            self.recording.lab_replaced(self.lab, self.round)
         self.floor.round_started(self.lab.sim.world.scenario_obstacle_ids)
         self._action_names = self.lab.maker.actions.names()
         self._starts_untrained = learned is None
@@ -247,12 +255,15 @@ class LabRunner:
             rate = 0.0
         return dataclasses.replace(scenario, dynamic=dataclasses.replace(scenario.dynamic, removable_rate_per_1000_steps=rate))
 
-    def _restart(self) -> None:
-        """A new run from round 0 with empty tables (new seed, algorithm or scenario)."""
+    def _restart(self) -> str:
+        """A new run from round 0 with empty tables (new seed, algorithm or scenario); a
+        recording running ends there, saved: what to tell of it."""
+        saved = f"; {self._end_recording()}" if self.recording is not None else ""
         self._clear_history()
         self.knowledge = None
         self.mode = cmd.TRAIN
         self._start_round(None)
+        return saved
 
     def _clear_history(self) -> None:
         self.round = 0
@@ -324,22 +335,19 @@ class LabRunner:
     def _on_SetAlgorithm(self, c: cmd.SetAlgorithm) -> str:
         self.algorithm = c.algorithm
         self._carry_floor()
-        self._restart()
-        return f"{c.algorithm}: empty tables, round 0"
+        return f"{c.algorithm}: empty tables, round 0{self._restart()}"
 
     def _on_SetScenario(self, c: cmd.SetScenario) -> str:
         self.scenario = load_scenario(c.scenario)
         self.floor.scenario = self.scenario
         self.scenario_name = c.scenario
         self.random_blocks = self.scenario.dynamic.removable_rate_per_1000_steps > 0
-        self._restart()
-        return f"scenario {c.scenario}: empty tables, round 0"
+        return f"scenario {c.scenario}: empty tables, round 0{self._restart()}"
 
     def _on_SetSeed(self, c: cmd.SetSeed) -> str:
         self.seed = c.seed
         self._carry_floor()
-        self._restart()
-        return f"seed {c.seed}: empty tables, round 0"
+        return f"seed {c.seed}: empty tables, round 0{self._restart()}"
 
     def _on_SetParameters(self, c: cmd.SetParameters) -> None:
         learning, arbitration = self.config.learning, self.config.arbitration
@@ -369,13 +377,15 @@ class LabRunner:
         if not path.is_file():
             raise KnowledgeError(f"no knowledge base {path}")
         self.knowledge, made = self._load_learner(path)
-        if self.knowledge.algorithm != self.algorithm:  # another algorithm's tables: a history of their own
+        saved = ""
+        if self.knowledge.algorithm != self.algorithm:  # another algorithm's tables: a history (and recording) of their own
+            saved = f"; {self._end_recording()}" if self.recording is not None else ""
             self.algorithm = self.knowledge.algorithm
             self._clear_history()
         self.mode = cmd.EVALUATE
         self._start_round(self._next_learner(None))
         by = f", trained by `{made['command']}`" if made and isinstance(made.get("command"), str) else ""
-        return f"loaded {c.name if shipped else path} ({self.algorithm}{by}); evaluate mode"
+        return f"loaded {c.name if shipped else path} ({self.algorithm}{by}); evaluate mode{saved}"
 
     def _on_AddObstacle(self, c: cmd.AddObstacle) -> str:
         shape = CIRCLE if c.kind == FIXED else SQUARE
@@ -418,6 +428,35 @@ class LabRunner:
         load_scenario(str(path))
         self.scenarios = tuple(dict.fromkeys([*self.scenarios, str(path)]))
         return f"saved {path}: a scenario for the menu here and for every command (--scenario {path})"
+
+    def _on_SetRecording(self, c: cmd.SetRecording) -> str:
+        if not c.on:
+            if self.recording is None:
+                return "not recording"
+            return self._save_recording()
+        if self.recording is not None:
+            return f"already recording ({self.recording.steps:,} steps so far)"
+        what_ran = {"source": "console", "started": start_time(), "scenario": self.scenario_name, "algorithm": self.algorithm, "seed": self.seed}
+        header = {"what_ran": what_ran, "config": to_plain(self.config), "scenario": to_plain(self.lab.scenario)}
+        self.recording = SessionRecording(self.lab, self.round, header, len(self.injections.rows))
+        return "recording from the next step on; Stop recording saves it in this session's folder"
+
+    def _save_recording(self) -> str:
+        """End the recording and write it into the session's folder; what to tell of it.
+        A folder that cannot take it is an ``OSError`` for the operator, and the recording is lost."""
+        recording, self.recording = self.recording, None
+        content = recording.content(self.injections)
+        path = self.record.new_file("recording", ".npz")
+        write_atomically({path: content})
+        self.recording_saved = f"{path} ({recording.steps:,} steps)"
+        return f"recording saved: {self.recording_saved}; pushlab replay {path} shows it"
+
+    def _end_recording(self) -> str:
+        """``_save_recording``, or what kept it from being saved."""
+        try:
+            return self._save_recording()
+        except OSError as err:
+            return f"the recording could not be saved ({err.strerror or err}) and is lost"
 
     def _load_learner(self, path: str | Path) -> tuple[QLearner, dict | None]:
         """A learner holding the knowledge base at ``path``, checked against this lab's setup,
@@ -508,6 +547,8 @@ class LabRunner:
             round_rewards=tuple(self.round_rewards),
             round_untrained=tuple(self.round_untrained),
             keep_obstacles=self.keep_obstacles,
+            recording=None if self.recording is None else self.recording.steps,
+            recording_saved=self.recording_saved,
             scenarios=self.scenarios,
             knowledge_bases=self.knowledge_bases,
             agents=tuple(lab.bus.agents),

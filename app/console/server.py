@@ -300,7 +300,8 @@ class Console:
     def _send_replies(self) -> None:
         while self.runner.replies:
             reply = self.runner.replies.popleft()
-            with self._panels_lock:
-                panel = self.panels.get(reply.client)
-            if panel is not None:
-                panel.notify("Done" if reply.ok else "Refused", reply.text, ok=reply.ok)
+            with self._panels_lock:  # a reply to nobody in particular (the lab's own news) goes to everyone
+                panels = list(self.panels.values()) if reply.client is None else [self.panels.get(reply.client)]
+            for panel in panels:
+                if panel is not None:
+                    panel.notify("Done" if reply.ok else "Refused", reply.text, ok=reply.ok)

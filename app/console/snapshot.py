@@ -104,6 +104,8 @@ class Snapshot:
     round_rewards: tuple[float, ...]
     round_untrained: tuple[bool, ...]  # per finished round: it started from empty tables
     keep_obstacles: bool  # the next rounds keep the obstacles as the operator left them
+    recording: int | None  # steps recorded so far, while Record is on
+    recording_saved: str | None  # where the last recording went, and its steps
     scenarios: tuple[str, ...]  # the scenario menu: shipped ones and floors saved here
     knowledge_bases: tuple[str, ...]  # the knowledge-base menu: the ready-trained demos, then files saved here
     agents: tuple[str, ...]
