@@ -11,7 +11,7 @@ recorded decision step, rounds in order:
   ``actions``: as executed (a blocked robot held); ``mechanism``: 0 RL, 1 GA; ``reward``;
   ``tau``: the temperature it drew at;
 - ``box``: x, y, angle after the step; ``robots``: each robot's x, y, heading after it;
-  ``forces``: each robot's mean push on the box over the step;
+  ``forces``: each robot's mean push on the box over the step (x, y);
 - ``obstacles``: every obstacle as each step ends (id, kind: 0 fixed 1 removable, shape: 0
   circle 1 square, x, y, angle, size), the rows of step k being
   ``obstacle_start[k]:obstacle_start[k + 1]`` (the robots push removable blocks about);
@@ -121,8 +121,9 @@ class Recorder:
         if decision is None:
             return
         robots = [(*robot.position, robot.body.angle) for robot in world.robots]
+        forces = [driver.feedback().mean_force_on_box for driver in lab.sim.drivers]
         obstacles = [(o.id, int(o.kind != FIXED), int(o.shape == SQUARE), o.x, o.y, o.angle, o.size) for o in world.obstacles()]
-        self._pending[len(lab.learning.records)] = (decision, robots, obstacles)
+        self._pending[len(lab.learning.records)] = (decision, robots, forces, obstacles)
 
     def round_finished(self, round_index: int, records) -> None:
         """The round's step records (or those of the part of it learned from, when a recording
@@ -131,7 +132,7 @@ class Recorder:
         for step, record in enumerate(records):
             if step not in self._pending:
                 continue  # before the recording began
-            decision, robots, obstacles = self._pending[step]
+            decision, robots, forces, obstacles = self._pending[step]
             rows["round"].append(round_index)
             rows["step"].append(step)
             rows["state"].append(record.state)
@@ -143,7 +144,7 @@ class Recorder:
             rows["tau"].append(record.tau)
             rows["box"].append(record.box)
             rows["robots"].append(robots)
-            rows["forces"].append(record.forces)
+            rows["forces"].append(forces)
             self._obstacles += obstacles
             self._obstacle_start.append(len(self._obstacles))
         self._pending = {}
@@ -156,7 +157,7 @@ class Recorder:
             "q_entry": np.int32, "q_value": np.float64,
         }  # fmt: skip
         robots = len(self._lab.sim.drivers) if self._lab is not None else 0
-        shapes = {"chosen": (-1, robots), "actions": (-1, robots), "box": (-1, 3), "robots": (-1, robots, 3), "forces": (-1, robots)}
+        shapes = {"chosen": (-1, robots), "actions": (-1, robots), "box": (-1, 3), "robots": (-1, robots, 3), "forces": (-1, robots, 2)}
         arrays = {
             name: np.array(values, dtype=dtypes.get(name, np.float32)).reshape(shapes.get(name, -1))
             for name, values in {**self._rows, **self._writes}.items()

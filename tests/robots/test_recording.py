@@ -41,6 +41,7 @@ def test_a_recording_holds_every_step_as_the_run_made_it(config, tmp_path, run):
     assert [tuple(a) for a in steps["actions"]] == [r.actions for r in records]
     np.testing.assert_allclose(steps["box"], [r.box for r in records], rtol=1e-6, atol=1e-3)
     np.testing.assert_allclose(steps["reward"], [r.reward for r in records], rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(np.hypot(steps["forces"][..., 0], steps["forces"][..., 1]), [r.forces for r in records], rtol=1e-4, atol=1e-3)
     assert set(np.unique(steps["mechanism"])) <= {0, 1} and steps["robots"].shape == (len(records), 2, 3)
     w, h = 950, 700
     assert ((steps["robots"][..., 0] > 0) & (steps["robots"][..., 0] < w) & (steps["robots"][..., 1] > 0) & (steps["robots"][..., 1] < h)).all()
