@@ -64,17 +64,10 @@ def _serve(args: argparse.Namespace) -> int:
     config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
     knowledge = _knowledge_file(args.kb)
-    token = None
-    if needs_token(args.host):
-        token = args.token or new_token()
-    elif args.token is not None:
-        raise InputError("--token: only needed with a --host other than loopback (on 127.0.0.1 everyone here operates)")
-    if token is not None and len(token) < MIN_TOKEN:
-        raise InputError(f"--token: must be at least {MIN_TOKEN} characters, got {len(token)} (leave it out for a new random one)")
+    token = _console_token(args)
     if args.compare and args.algorithm is not None:
         raise InputError("--algorithm: compare mode runs sequential and single side by side; leave it out with --compare")
     from pushlab.app.console.compare import PairedRunner
-    from pushlab.app.console.server import Console
     from pushlab.app.console.runner import LabRunner
     from pushlab.app.vision_loop import world_source
 
@@ -83,18 +76,38 @@ def _serve(args: argparse.Namespace) -> int:
         "knowledge": knowledge, "knowledge_dir": Path(args.knowledge_dir), "world_source": world_source(config),
     }  # fmt: skip
     runner = PairedRunner(config, scenario, **options) if args.compare else LabRunner(config, scenario, algorithm=args.algorithm, **options)
+    labs = "sequential and single side by side" if args.compare else runner.algorithm
+    return _run_console(args, runner, token, f"{args.scenario}, {labs}, {runner.mode}, seed {args.seed}")
+
+
+def _console_token(args: argparse.Namespace) -> str | None:
+    """The operator token a console on ``--host`` needs (None on loopback: everyone there operates)."""
+    token = None
+    if needs_token(args.host):
+        token = args.token or new_token()
+    elif args.token is not None:
+        raise InputError("--token: only needed with a --host other than loopback (on 127.0.0.1 everyone here operates)")
+    if token is not None and len(token) < MIN_TOKEN:
+        raise InputError(f"--token: must be at least {MIN_TOKEN} characters, got {len(token)} (leave it out for a new random one)")
+    return token
+
+
+def _run_console(args: argparse.Namespace, runner, token: str | None, what: str, **console_options) -> int:
+    """Serve ``runner`` in the console until Ctrl-C."""
+    from pushlab.app.console.server import Console
+
     try:
         console = Console(
-            runner, host=args.host, port=args.port, token=token, allow_hosts=tuple(args.allow_host), allow_origins=tuple(args.allow_origin)
-        )
+            runner, host=args.host, port=args.port, token=token, allow_hosts=tuple(args.allow_host), allow_origins=tuple(args.allow_origin),
+            **console_options,
+        )  # fmt: skip
     except OSError as error:  # the port is taken, or the host cannot be bound
         raise InputError(f"--host {args.host} --port {args.port}: {error}") from None
     try:
         console.start()
         if token is not None:
             print(f"operator token: {token}  (browsers without it can only watch)", flush=True)
-        labs = "sequential and single side by side" if args.compare else runner.algorithm
-        print(f"PushLab console: {console.url}  ({args.scenario}, {labs}, {runner.mode}, seed {args.seed}; Ctrl-C stops)", flush=True)
+        print(f"PushLab console: {console.url}  ({what}; Ctrl-C stops)", flush=True)
         threading.Event().wait()
     except KeyboardInterrupt:
         print("console stopped", file=sys.stderr)
@@ -103,6 +116,16 @@ def _serve(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         console.stop()
     return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from pushlab.app.console.replay import Recording, ReplayRunner, replay_panel
+
+    token = _console_token(args)
+    recording = Recording(args.file)
+    runner = ReplayRunner(recording)
+    what = f"replay of {args.file}: {recording.rows:,} steps in {len(recording.round_first)} rounds on {recording.scenario.name}, {recording.algorithm}"
+    return _run_console(args, runner, token, what, make_panel=replay_panel)
 
 
 def _results_folder(out: str, force: bool, marker: str, what: str) -> Path:
@@ -403,6 +426,23 @@ def _config_options(top_level: bool) -> argparse.ArgumentParser:
     return holder
 
 
+def _add_console_options(parser: argparse.ArgumentParser) -> None:
+    """Where a console listens and who may reach and operate it (serve, replay)."""
+    parser.add_argument("--host", default="127.0.0.1", help="address to listen on; another than loopback opens the lab network and needs a token")
+    parser.add_argument("--port", type=_port, default=8080, help="port to listen on (0: any free one)")
+    parser.add_argument(
+        "--token", help=f"operator token for --host other than loopback, at least {MIN_TOKEN} characters (default: a new one, printed)"
+    )
+    parser.add_argument(
+        "--allow-host", action="append", default=[], type=allowed_host, metavar="NAME",
+        help="another name browsers may reach the console by (repeatable; default: localhost, 127.0.0.1, [::1] and --host)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--allow-origin", action="append", default=[], type=allowed_origin, metavar="ORIGIN",
+        help="another site whose pages may use the console, e.g. http://lab-pc:3000 (repeatable; default: the console's own only)",
+    )  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     # --config and --set are accepted before and after the command (see _config_options).
     common = _config_options(top_level=False)
@@ -437,19 +477,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="knowledge base to start from, in evaluate mode: a file, or a shipped one by name (pushlab scenarios lists them) "
         "(default: empty tables, in train mode)",
     )  # fmt: skip
-    serve.add_argument("--host", default="127.0.0.1", help="address to listen on; another than loopback opens the lab network and needs a token")
-    serve.add_argument("--port", type=_port, default=8080, help="port to listen on (0: any free one)")
-    serve.add_argument(
-        "--token", help=f"operator token for --host other than loopback, at least {MIN_TOKEN} characters (default: a new one, printed)"
-    )
-    serve.add_argument(
-        "--allow-host", action="append", default=[], type=allowed_host, metavar="NAME",
-        help="another name browsers may reach the console by (repeatable; default: localhost, 127.0.0.1, [::1] and --host)",
-    )  # fmt: skip
-    serve.add_argument(
-        "--allow-origin", action="append", default=[], type=allowed_origin, metavar="ORIGIN",
-        help="another site whose pages may use the console, e.g. http://lab-pc:3000 (repeatable; default: the console's own only)",
-    )  # fmt: skip
+    _add_console_options(serve)
     serve.add_argument("--seed", type=_console_seed, default=0, metavar="S", help="seed of the first round")
     serve.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
     serve.add_argument(
@@ -529,6 +557,14 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seconds", type=_seconds, default=10.0, help="time spent on each measurement")
     bench.add_argument("--seed", type=_seed, default=0, metavar="S", help="seed of the rounds measured")
     bench.set_defaults(run=_bench)
+
+    replay = commands.add_parser(
+        "replay", parents=[common], help="play a recording back in the browser console, read-only",
+        epilog=_examples("pushlab replay runs/first/recording.npz", "pushlab replay knowledge/sessions/2026-12-17T18-05-03/recording-1.npz --port 8081"),
+    )  # fmt: skip
+    replay.add_argument("file", metavar="FILE", help="a recording: pushlab run/train --record FILE, or the console's Record button")
+    _add_console_options(replay)
+    replay.set_defaults(run=_replay)
 
     add_vision_commands(commands, _examples)
     return parser

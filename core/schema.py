@@ -208,9 +208,10 @@ def build(cls: type[T], data: Any, path: str = "") -> T:
 
 
 def to_plain(obj: Any) -> Any:
-    """A dataclass tree as plain dicts, lists and scalars (the YAML shape)."""
+    """A dataclass tree as plain dicts, lists and scalars (the YAML shape, which ``build``
+    reads back: a field that is None is left out, as a file leaves it out for its default)."""
     if dataclasses.is_dataclass(obj):
-        return {f.name: to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        return {f.name: to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if getattr(obj, f.name) is not None}
     if isinstance(obj, tuple):
         return [to_plain(v) for v in obj]
     return obj

@@ -88,6 +88,34 @@ class SingleStep(Command):
 
 
 @dataclass(frozen=True)
+class StepBack(Command):
+    """A replay: one step back."""
+
+
+@dataclass(frozen=True)
+class Seek(Command):
+    """A replay: show the recording's row ``row`` (from 0, over all its rounds)."""
+
+    row: int
+
+    def __post_init__(self):
+        object.__setattr__(self, "row", integer("step", self.row, 0, 10**9))
+
+
+@dataclass(frozen=True)
+class SeekRound(Command):
+    """A replay: show the first step of the recording's round ``round`` (from 0, as recorded)."""
+
+    round: int
+
+    def __post_init__(self):
+        object.__setattr__(self, "round", integer("round", self.round, 0, 10**9))
+
+
+REPLAY_ONLY = (StepBack, Seek, SeekRound)  # what only a replay does
+
+
+@dataclass(frozen=True)
 class ResetRound(Command):
     """The current round again from the scenario's start, keeping what has been learned."""
 

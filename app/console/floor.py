@@ -47,14 +47,6 @@ class Floor:
         """``now()`` as a scenario file named ``name``, saying it was made from ``origin``."""
         floor = self.now()  # saved without the ids: a scenario of its own numbers from 0
         floor = dataclasses.replace(floor, name=name, obstacles=tuple(dataclasses.replace(o, id=None) for o in floor.obstacles))
-        plain = _without_none(to_plain(floor))
+        plain = to_plain(floor)
         plain["description"] = f"Saved from the console: {origin} with {len(floor.obstacles)} obstacles."
         return f"# {name}: the console's floor, saved from {origin}\n" + yaml.safe_dump(plain, default_flow_style=None, sort_keys=False)
-
-
-def _without_none(value):
-    if isinstance(value, dict):
-        return {k: _without_none(v) for k, v in value.items() if v is not None}
-    if isinstance(value, list):
-        return [_without_none(v) for v in value]
-    return value

@@ -43,7 +43,7 @@ NOTICES_PER_S = 0.5  # refusals shown to a browser that keeps provoking them
 NOTICE_BURST = 3
 
 
-def _from_browser(react: Callable[[object], None]):
+def from_browser(react: Callable[[object], None]):
     """``react`` as a viser callback: a coroutine function, which viser runs at once on its event
     loop (a plain function waits in its thread pool, behind every other browser's callbacks), and
     only for what a browser sent (``sync`` setting a value calls the callbacks too, and is no
@@ -56,31 +56,23 @@ def _from_browser(react: Callable[[object], None]):
     return callback
 
 
-class ControlPanel:
-    def __init__(
-        self,
-        client: viser.ClientHandle,
-        *,
-        submit: Callable[[cmd.Command], None],
-        access: Access,
-        scenarios: tuple[str, ...],
-        snapshot: Snapshot,
-        max_obstacle_size: float,
-        knowledge_name: str = "knowledge.npz",
-        address: str | None = None,
-    ):
+class BrowserPanel:
+    """What every browser's panel has: the operator token (when the console asks for one),
+    the commands it sends, checked, within their rate, and the notifications it shows."""
+
+    def __init__(self, client: viser.ClientHandle, *, submit: Callable[[cmd.Command], None], access: Access, address: str | None = None):
         """``address``: the browser's IP address (wrong tokens are counted per address too)."""
         self.client = client
         self.id = client.client_id
         self.address = address
         self.submit = submit
         self.access = access
-        self.scenarios = scenarios
-        self.tool = ObstacleTool()
-        self._shown: dict[str, object] = {}
         self._notice = None  # the notification shown last
         self._commands = Rate(COMMANDS_PER_S, COMMAND_BURST)
         self._notices = Rate(NOTICES_PER_S, NOTICE_BURST)
+        self._locked = False
+        self._shown: dict[str, object] = {}  # the lab's values as this browser shows them
+        self.inputs: list = []  # what a watcher cannot use
         gui = client.gui
         if access.token is not None:
             with gui.add_folder("Operator", order=0):
@@ -88,74 +80,6 @@ class ControlPanel:
                 self.unlock = gui.add_button("Unlock controls")
                 self.unlock.on_click(self._unlock)
                 self.who = gui.add_markdown("Watching: enter the operator token to control the run.")
-        with gui.add_folder("Run", order=1):
-            self.run_buttons = gui.add_button_group("", ("Run", "Pause", "Step", "Reset round"))
-            self.run_buttons.on_click(_from_browser(lambda e: self._on_run_button(e.target.value)))
-            self.fastest = gui.add_checkbox(FASTEST, snapshot.steps_per_s is None)
-            self.speed = gui.add_slider("steps/s", min=1, max=200, step=1, initial_value=snapshot.steps_per_s or 10)
-            self.fastest.on_update(_from_browser(lambda _: self._send_speed()))
-            self.speed.on_update(_from_browser(lambda _: self._send_speed()))
-            self.mode = gui.add_dropdown("mode", cmd.MODES, initial_value=snapshot.mode)
-            self.mode.on_update(_from_browser(lambda _: self._send(lambda: cmd.SetMode(self.id, self.mode.value))))
-            self.record = gui.add_button(RECORD, hint=RECORD_HINT, icon=viser.Icon.PLAYER_RECORD)
-            self.record.on_click(_from_browser(lambda _: self._send(lambda: cmd.SetRecording(self.id, self._snapshot.recording is None))))
-            self.recording_saved = gui.add_markdown("")
-        # Folded at first, as are the folders below: at 1280 x 800 the learning views stay in sight.
-        with gui.add_folder("Setup", order=1.5, expand_by_default=False):
-            self.algorithm = gui.add_dropdown("algorithm", ALGORITHMS, initial_value=snapshot.algorithm)
-            self.algorithm.on_update(_from_browser(lambda _: self._send(lambda: cmd.SetAlgorithm(self.id, self.algorithm.value))))
-            self.scenario = gui.add_dropdown("scenario", scenarios, initial_value=snapshot.scenario)
-            self.scenario.on_update(
-                _from_browser(lambda _: self._send(lambda: cmd.SetScenario(self.id, self.scenario.value, self.scenarios)))
-            )
-            self.seed = gui.add_number("seed", snapshot.seed, min=0, max=cmd.MAX_SEED, step=1)
-            self.apply_seed = gui.add_button("Restart with this seed")
-            self.apply_seed.on_click(_from_browser(lambda _: self._send(lambda: cmd.SetSeed(self.id, self.seed.value))))
-        with gui.add_folder("Parameters", order=2, expand_by_default=False):
-            self.rl_probability = gui.add_slider("P(RL wins)", min=0, max=1, step=0.05, initial_value=snapshot.rl_probability)
-            self.epsilon = gui.add_slider("epsilon (learning rate)", min=0.05, max=1, step=0.05, initial_value=snapshot.epsilon)
-            self.mu = gui.add_slider("mu (discount)", min=0, max=0.99, step=0.01, initial_value=snapshot.mu)
-            self.tau = gui.add_number("tau (temperature)", round(snapshot.tau, 3), min=0.001, max=100, step=0.001)
-            for name in ("rl_probability", "epsilon", "mu", "tau"):
-                handle = getattr(self, name)
-                handle.on_update(_from_browser(lambda _, name=name, handle=handle: self._send_parameter(name, handle.value)))
-        with gui.add_folder("Knowledge base", order=3, expand_by_default=False):
-            self.knowledge_bases = snapshot.knowledge_bases
-            self.kb_choice = gui.add_dropdown("knowledge base", self.knowledge_bases or (NO_KNOWLEDGE_BASE,), hint=KB_MENU_HINT)
-            self.kb_load = gui.add_button(KB_LOAD)
-            self.kb_load.on_click(_from_browser(lambda _: self._load_knowledge()))
-            self.kb_name = gui.add_text("save as", knowledge_name, hint="a file name in the console's knowledge folder")
-            self.kb_save = gui.add_button(KB_SAVE)
-            self.kb_save.on_click(_from_browser(lambda _: self._send(lambda: cmd.SaveKnowledge(self.id, self.kb_name.value))))
-        with gui.add_folder("Obstacles", order=4, expand_by_default=False):
-            gui.add_markdown("Click the floor to drop an obstacle (shift-click: a fixed post); click one to remove it.")
-            self.tool_mode = gui.add_dropdown("click does", TOOL_MODES, initial_value=self.tool.mode)
-            self.tool_mode.on_update(_from_browser(lambda _: setattr(self.tool, "mode", self.tool_mode.value)))
-            self.fixed_kind = gui.add_checkbox("fixed post (else removable block)", False)
-            self.fixed_kind.on_update(_from_browser(lambda _: setattr(self.tool, "fixed", bool(self.fixed_kind.value))))
-            self.size = gui.add_number("size (post radius / block side)", self.tool.size, min=4, max=max_obstacle_size, step=1)
-            self.size.on_update(_from_browser(lambda _: self._set_size()))
-            self.random_blocks = gui.add_checkbox("random removable blocks", snapshot.random_blocks)
-            self.random_blocks.on_update(
-                _from_browser(lambda _: self._send(lambda: cmd.SetRandomBlocks(self.id, self.random_blocks.value)))
-            )
-            self.keep_obstacles = gui.add_checkbox(KEEP_OBSTACLES, snapshot.keep_obstacles)
-            self.keep_obstacles.on_update(
-                _from_browser(lambda _: self._send(lambda: cmd.SetKeepObstacles(self.id, self.keep_obstacles.value)))
-            )
-            self.floor_name = gui.add_text("scenario file", "floor.yaml", hint="a file name in the console's knowledge folder")
-            self.save_floor = gui.add_button(SAVE_FLOOR)
-            self.save_floor.on_click(_from_browser(lambda _: self._send(lambda: cmd.SaveFloor(self.id, self.floor_name.value))))
-        with gui.add_folder("Export", order=5, expand_by_default=False):
-            self.export = gui.add_button_group("", (EXPORT_ROUNDS, EXPORT_SCENE))
-            self.export.on_click(_from_browser(lambda e: self._on_export(e.target.value)))
-        self.inputs = [
-            self.run_buttons, self.fastest, self.speed, self.mode, self.record, self.algorithm, self.scenario, self.seed, self.apply_seed,
-            self.rl_probability, self.epsilon, self.mu, self.tau, self.kb_choice, self.kb_load, self.kb_name, self.kb_save,
-            self.tool_mode, self.fixed_kind, self.size, self.random_blocks, self.keep_obstacles, self.floor_name, self.save_floor,
-        ]  # fmt: skip
-        self._lock_inputs(not access.may_operate(self.id))
-        self.sync(snapshot)
 
     # -- operator rights ---------------------------------------------------------------------------
 
@@ -184,7 +108,6 @@ class ControlPanel:
                 handle.visible = not locked  # button groups cannot be disabled: a watcher does not see them
             else:
                 handle.disabled = locked
-        self.speed.disabled = locked or bool(self.fastest.value)  # no pace to set while it runs as fast as it can
 
     def allowed(self) -> bool:
         """May this browser send a command now: it operates, and it is within its rate."""
@@ -214,6 +137,120 @@ class ControlPanel:
             return
         self.submit(command)
 
+    def add_export(self) -> None:
+        """The Export folder: the rounds as CSV and the scene as a picture, for everyone (read-only)."""
+        with self.client.gui.add_folder("Export", order=5, expand_by_default=False):
+            self.export = self.client.gui.add_button_group("", (EXPORT_ROUNDS, EXPORT_SCENE))
+            self.export.on_click(from_browser(lambda e: self._on_export(e.target.value)))
+
+    def _on_export(self, which: str) -> None:
+        if not self._commands.allow():  # read-only, so watchers too; but not as often as one likes
+            self._refuse("Too fast", f"At most {COMMANDS_PER_S:g} requests a second.")
+        elif which == EXPORT_ROUNDS:
+            self.client.send_file_download("rounds.csv", rounds_csv(self._snapshot), save_immediately=True)
+        elif which == EXPORT_SCENE:
+            send_scene_png(self.client, lambda reason: self._refuse("No picture", reason))
+
+    def notify(self, title: str, body: str, *, ok: bool) -> None:
+        """Tell this browser, in place of what it was last told: one notification at a time
+        fits the band above the arena (viser stacks them at the top left)."""
+        if self._notice is not None and not self._notice._impl.removed:
+            self._notice.remove()  # a message even when it has closed by itself: harmless
+        self._notice = self.client.add_notification(title, body, auto_close_seconds=4.0 if ok else 8.0, color="green" if ok else "red")
+
+
+class ControlPanel(BrowserPanel):
+    """The live lab's panel."""
+
+    def __init__(
+        self,
+        client: viser.ClientHandle,
+        *,
+        submit: Callable[[cmd.Command], None],
+        access: Access,
+        scenarios: tuple[str, ...],
+        snapshot: Snapshot,
+        max_obstacle_size: float,
+        knowledge_name: str = "knowledge.npz",
+        address: str | None = None,
+    ):
+        super().__init__(client, submit=submit, access=access, address=address)
+        self.scenarios = scenarios
+        self.tool = ObstacleTool()
+        gui = client.gui
+        with gui.add_folder("Run", order=1):
+            self.run_buttons = gui.add_button_group("", ("Run", "Pause", "Step", "Reset round"))
+            self.run_buttons.on_click(from_browser(lambda e: self._on_run_button(e.target.value)))
+            self.fastest = gui.add_checkbox(FASTEST, snapshot.steps_per_s is None)
+            self.speed = gui.add_slider("steps/s", min=1, max=200, step=1, initial_value=snapshot.steps_per_s or 10)
+            self.fastest.on_update(from_browser(lambda _: self._send_speed()))
+            self.speed.on_update(from_browser(lambda _: self._send_speed()))
+            self.mode = gui.add_dropdown("mode", cmd.MODES, initial_value=snapshot.mode)
+            self.mode.on_update(from_browser(lambda _: self._send(lambda: cmd.SetMode(self.id, self.mode.value))))
+            self.record = gui.add_button(RECORD, hint=RECORD_HINT, icon=viser.Icon.PLAYER_RECORD)
+            self.record.on_click(from_browser(lambda _: self._send(lambda: cmd.SetRecording(self.id, self._snapshot.recording is None))))
+            self.recording_saved = gui.add_markdown("")
+        # Folded at first, as are the folders below: at 1280 x 800 the learning views stay in sight.
+        with gui.add_folder("Setup", order=1.5, expand_by_default=False):
+            self.algorithm = gui.add_dropdown("algorithm", ALGORITHMS, initial_value=snapshot.algorithm)
+            self.algorithm.on_update(from_browser(lambda _: self._send(lambda: cmd.SetAlgorithm(self.id, self.algorithm.value))))
+            self.scenario = gui.add_dropdown("scenario", scenarios, initial_value=snapshot.scenario)
+            self.scenario.on_update(
+                from_browser(lambda _: self._send(lambda: cmd.SetScenario(self.id, self.scenario.value, self.scenarios)))
+            )
+            self.seed = gui.add_number("seed", snapshot.seed, min=0, max=cmd.MAX_SEED, step=1)
+            self.apply_seed = gui.add_button("Restart with this seed")
+            self.apply_seed.on_click(from_browser(lambda _: self._send(lambda: cmd.SetSeed(self.id, self.seed.value))))
+        with gui.add_folder("Parameters", order=2, expand_by_default=False):
+            self.rl_probability = gui.add_slider("P(RL wins)", min=0, max=1, step=0.05, initial_value=snapshot.rl_probability)
+            self.epsilon = gui.add_slider("epsilon (learning rate)", min=0.05, max=1, step=0.05, initial_value=snapshot.epsilon)
+            self.mu = gui.add_slider("mu (discount)", min=0, max=0.99, step=0.01, initial_value=snapshot.mu)
+            self.tau = gui.add_number("tau (temperature)", round(snapshot.tau, 3), min=0.001, max=100, step=0.001)
+            for name in ("rl_probability", "epsilon", "mu", "tau"):
+                handle = getattr(self, name)
+                handle.on_update(from_browser(lambda _, name=name, handle=handle: self._send_parameter(name, handle.value)))
+        with gui.add_folder("Knowledge base", order=3, expand_by_default=False):
+            self.knowledge_bases = snapshot.knowledge_bases
+            self.kb_choice = gui.add_dropdown("knowledge base", self.knowledge_bases or (NO_KNOWLEDGE_BASE,), hint=KB_MENU_HINT)
+            self.kb_load = gui.add_button(KB_LOAD)
+            self.kb_load.on_click(from_browser(lambda _: self._load_knowledge()))
+            self.kb_name = gui.add_text("save as", knowledge_name, hint="a file name in the console's knowledge folder")
+            self.kb_save = gui.add_button(KB_SAVE)
+            self.kb_save.on_click(from_browser(lambda _: self._send(lambda: cmd.SaveKnowledge(self.id, self.kb_name.value))))
+        with gui.add_folder("Obstacles", order=4, expand_by_default=False):
+            gui.add_markdown("Click the floor to drop an obstacle (shift-click: a fixed post); click one to remove it.")
+            self.tool_mode = gui.add_dropdown("click does", TOOL_MODES, initial_value=self.tool.mode)
+            self.tool_mode.on_update(from_browser(lambda _: setattr(self.tool, "mode", self.tool_mode.value)))
+            self.fixed_kind = gui.add_checkbox("fixed post (else removable block)", False)
+            self.fixed_kind.on_update(from_browser(lambda _: setattr(self.tool, "fixed", bool(self.fixed_kind.value))))
+            self.size = gui.add_number("size (post radius / block side)", self.tool.size, min=4, max=max_obstacle_size, step=1)
+            self.size.on_update(from_browser(lambda _: self._set_size()))
+            self.random_blocks = gui.add_checkbox("random removable blocks", snapshot.random_blocks)
+            self.random_blocks.on_update(
+                from_browser(lambda _: self._send(lambda: cmd.SetRandomBlocks(self.id, self.random_blocks.value)))
+            )
+            self.keep_obstacles = gui.add_checkbox(KEEP_OBSTACLES, snapshot.keep_obstacles)
+            self.keep_obstacles.on_update(
+                from_browser(lambda _: self._send(lambda: cmd.SetKeepObstacles(self.id, self.keep_obstacles.value)))
+            )
+            self.floor_name = gui.add_text("scenario file", "floor.yaml", hint="a file name in the console's knowledge folder")
+            self.save_floor = gui.add_button(SAVE_FLOOR)
+            self.save_floor.on_click(from_browser(lambda _: self._send(lambda: cmd.SaveFloor(self.id, self.floor_name.value))))
+        self.add_export()
+        self.inputs = [
+            self.run_buttons, self.fastest, self.speed, self.mode, self.record, self.algorithm, self.scenario, self.seed, self.apply_seed,
+            self.rl_probability, self.epsilon, self.mu, self.tau, self.kb_choice, self.kb_load, self.kb_name, self.kb_save,
+            self.tool_mode, self.fixed_kind, self.size, self.random_blocks, self.keep_obstacles, self.floor_name, self.save_floor,
+        ]  # fmt: skip
+        self._lock_inputs(not access.may_operate(self.id))
+        self.sync(snapshot)
+
+    # -- sending commands ---------------------------------------------------------------------------
+
+    def _lock_inputs(self, locked: bool) -> None:
+        super()._lock_inputs(locked)
+        self.speed.disabled = locked or bool(self.fastest.value)  # no pace to set while it runs as fast as it can
+
     def _on_run_button(self, which: str) -> None:
         kinds = {"Run": cmd.Run, "Pause": cmd.Pause, "Step": cmd.SingleStep, "Reset round": cmd.ResetRound}
         if which in kinds:
@@ -230,14 +267,6 @@ class ControlPanel:
             self._send(lambda: cmd.LoadKnowledge(self.id, self.kb_choice.value))
         elif self.allowed():
             self._refuse("Refused", "No knowledge base to load yet: save the tables first.")
-
-    def _on_export(self, which: str) -> None:
-        if not self._commands.allow():  # read-only, so watchers too; but not as often as one likes
-            self._refuse("Too fast", f"At most {COMMANDS_PER_S:g} requests a second.")
-        elif which == EXPORT_ROUNDS:
-            self.client.send_file_download("rounds.csv", rounds_csv(self._snapshot), save_immediately=True)
-        elif which == EXPORT_SCENE:
-            send_scene_png(self.client, lambda reason: self._refuse("No picture", reason))
 
     def _set_size(self) -> None:
         try:
@@ -257,13 +286,6 @@ class ControlPanel:
             self.notify("Obstacles", note, ok=True)
         if command is not None:
             self.submit(command)
-
-    def notify(self, title: str, body: str, *, ok: bool) -> None:
-        """Tell this browser, in place of what it was last told: one notification at a time
-        fits the band above the arena (viser stacks them at the top left)."""
-        if self._notice is not None and not self._notice._impl.removed:
-            self._notice.remove()  # a message even when it has closed by itself: harmless
-        self._notice = self.client.add_notification(title, body, auto_close_seconds=4.0 if ok else 8.0, color="green" if ok else "red")
 
     # -- showing the lab's settings --------------------------------------------------------------------
 

@@ -530,7 +530,7 @@ class LabRunner:
             box_size=world.box_size,
             goal=world.goal,
             goal_tolerance=world.scenario.goal.tolerance,
-            detection_radius=_detection_radius(world.box_size, state_cfg),
+            detection_radius=detection_radius(world.box_size, state_cfg),
             robots=tuple(robots),
             obstacles=world.obstacles(),
             trail=np.array(self._trail, dtype=float).reshape(-1, 2),
@@ -538,7 +538,10 @@ class LabRunner:
             state=obs.index,
             mechanism=decision.mechanism if decision is not None else None,
             actions=self._action_names,
-            q=_q_views(learner, obs.index, decision.joint if decision is not None else None, learner.sweep_ok(obs.removable_in_path)),
+            q=q_views(
+                learner, [t.get(obs.index) for t in learner.tables], learner.tau, decision.joint if decision is not None else None,
+                learner.sweep_ok(obs.removable_in_path),
+            ),
             visited=self._visited_grid.copy(),
             current_cell=(obs.theta_bin, bin(obs.code).count("1")),
             ga=self._last_ga,
@@ -584,7 +587,7 @@ def _vision_status(lab: Lab) -> str | None:
     return f"{status}: {reason}" if reason else status
 
 
-def _detection_radius(box_size: tuple[float, float], state_cfg) -> float:
+def detection_radius(box_size: tuple[float, float], state_cfg) -> float:
     """The detection circle drawn around the box: the range is counted from the outline (our
     reading) or from the centre (the literal one); drawn from the half-diagonal out."""
     half_diagonal = 0.5 * math.hypot(*box_size)
@@ -593,14 +596,14 @@ def _detection_radius(box_size: tuple[float, float], state_cfg) -> float:
     return max(state_cfg.detection_range, half_diagonal)
 
 
-def _q_views(learner: QLearner, state: int, joint: tuple[int, ...] | None, sweep_ok: bool) -> tuple[QView, ...]:
-    """Each table's Q values in ``state``: robot 1 over a1; under `sequential` robot i over
-    (a(i-1), ai) given the actions before; a team table over its last two robots' actions.
-    With the cell of the actions chosen and, row by row, the Boltzmann distribution the last
-    choice is drawn from given the row's action."""
+def q_views(learner: QLearner, blocks: list[np.ndarray], tau: float, joint: tuple[int, ...] | None, sweep_ok: bool) -> tuple[QView, ...]:
+    """Each table's Q values in a state, from its ``blocks`` there (``QTable.get``): robot 1
+    over a1; under `sequential` robot i over (a(i-1), ai) given the actions before; a team
+    table over its last two robots' actions. With the cell of the actions chosen and, row by
+    row, the Boltzmann distribution at ``tau`` the last choice is drawn from given the row's action."""
     views = []
-    for i, table in enumerate(learner.tables):
-        block = np.array(table.get(state), dtype=float)
+    for i, block in enumerate(blocks):
+        block = np.array(block, dtype=float)
         if learner.algorithm == "team":
             block = _joint_array(learner, block)
         if block.ndim == 1:
@@ -617,7 +620,7 @@ def _q_views(learner: QLearner, state: int, joint: tuple[int, ...] | None, sweep
         probabilities = np.zeros_like(rows)
         for k, row in enumerate(rows):
             if np.isfinite(row).any():
-                probabilities[k] = boltzmann_probabilities(row.tolist(), learner.tau)
+                probabilities[k] = boltzmann_probabilities(row.tolist(), tau)
         probabilities = probabilities.reshape(values.shape)
         label = "team" if learner.algorithm == "team" else learner.robots[i].name
         views.append(QView(label, values, chosen, probabilities))

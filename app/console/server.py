@@ -20,6 +20,7 @@ import math
 import socket
 import threading
 import time
+from collections.abc import Callable
 
 import numpy as np
 import viser
@@ -27,7 +28,7 @@ from viser import _messages
 
 from pushlab.app.console.access import Access
 from pushlab.app.console.origin_guard import Guard, guarded
-from pushlab.app.console.panel import ControlPanel
+from pushlab.app.console.panel import BrowserPanel, ControlPanel
 from pushlab.app.console.runner import LabRunner
 from pushlab.app.console.scene import SCALE, LabScene, floor_point
 from pushlab.app.console.views import LearningViews
@@ -80,14 +81,29 @@ def _check_free(host: str, port: int) -> None:
             raise OSError(f"cannot listen on {host}:{port}: {error.strerror}") from None
 
 
+# Builds a browser's panel: (console, client, its address) -> the panel.
+PanelMaker = Callable[["Console", viser.ClientHandle, "str | None"], BrowserPanel]
+
+
+def control_panel(console: Console, client: viser.ClientHandle, address: str | None) -> ControlPanel:
+    """The live lab's panel."""
+    runner = console.runner
+    return ControlPanel(
+        client, submit=runner.submit, access=console.access, scenarios=runner.scenarios, snapshot=runner.snapshot(),
+        max_obstacle_size=runner.config.physics.max_obstacle_size, address=address,
+    )  # fmt: skip
+
+
 class Console:
     def __init__(
         self, runner: LabRunner, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
-        allow_hosts: tuple[str, ...] = (), allow_origins: tuple[str, ...] = (),
+        allow_hosts: tuple[str, ...] = (), allow_origins: tuple[str, ...] = (), make_panel: PanelMaker = control_panel,
     ):  # fmt: skip
         """``allow_hosts``, ``allow_origins``: more names browsers may reach the console by, and
-        more origins whose pages may use it (``origin_guard``)."""
+        more origins whose pages may use it (``origin_guard``); ``runner``: a ``LabRunner``, or
+        what stands in for one (a replay's), with the panel ``make_panel`` builds for it."""
         self.runner = runner
+        self.make_panel = make_panel
         self.host = host
         self.access = Access(token)
         self.guard = Guard(host, allow_hosts, allow_origins)
@@ -193,11 +209,7 @@ class Console:
     # -- browsers ------------------------------------------------------------------------------
 
     def _connect(self, client: viser.ClientHandle) -> None:
-        snap = self.runner.snapshot()
-        panel = ControlPanel(
-            client, submit=self.runner.submit, access=self.access, scenarios=self.runner.scenarios, snapshot=snap,
-            max_obstacle_size=self.runner.config.physics.max_obstacle_size, address=self._address(client),
-        )  # fmt: skip
+        panel = self.make_panel(self, client, self._address(client))
         with self._panels_lock:
             self.panels[client.client_id] = panel
         self._fit_camera(client)

@@ -113,3 +113,6 @@ class Snapshot:
     # vision in the loop: the camera frame with its detections drawn (RGB), and its status
     camera: np.ndarray | None = None
     vision: str | None = None
+    # a replay, instead of a running lab: the recording and where it is (e.g. "run.npz, step 5 of 1,234"), the row shown
+    replay: str | None = None
+    replay_row: int | None = None

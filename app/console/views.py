@@ -105,9 +105,12 @@ class LearningViews:
         """Show ``snap``; in compare mode ``twin`` is the second lab's."""
         pace = "as fast as possible" if snap.steps_per_s is None else f"at {snap.steps_per_s:g} steps a second"
         state = ("running " if snap.running else "paused; runs ") + pace
+        if snap.replay is not None:
+            head = f"**replay** of {snap.replay} · **{snap.scenario}** · {snap.algorithm} · {state.replace('running', 'playing').replace('runs', 'plays')}"
+        else:
+            head = f"**{snap.scenario}** · {snap.algorithm} · {snap.mode} · seed {snap.seed} · {state} (this machine manages {snap.measured_steps_per_s:.0f} a second)"
         self.status.content = (
-            f"**{snap.scenario}** · {snap.algorithm} · {snap.mode} · seed {snap.seed} · {state} "
-            f"(this machine manages {snap.measured_steps_per_s:.0f} a second)  \n"
+            f"{head}  \n"
             f"round {snap.round}, step {snap.step}, reward {snap.last_reward:+.2f}, tau {snap.tau:.3f}"
             + (f"  \ncamera: {snap.vision}" if snap.vision is not None else "")
             + (f"  \n**{twin.algorithm}** beside it: round {twin.round}, step {twin.step}, tau {twin.tau:.3f}" if twin is not None else "")
@@ -140,7 +143,10 @@ class LearningViews:
             )
             self._ga_step = (ga.round, ga.step)
         elif snap.ga is None:
-            self.ga_caption.content = "The GA has not won a step yet."
+            self.ga_caption.content = (
+                "A recording keeps who won each step (the Q tables tab says), not the GA's populations."
+                if snap.replay is not None else "The GA has not won a step yet."
+            )  # fmt: skip
         if twin is not None:
             self.rounds_caption.content = _compare_caption(snap, twin)
             self._compare_charts(snap, twin)

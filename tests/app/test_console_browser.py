@@ -391,3 +391,59 @@ def test_the_learning_views_are_in_sight_at_1280_by_800(browser, contexts, conso
     assert box is not None and box["y"] + box["height"] < 800 - 150, box  # with room for the tables below it
     assert page.get_by_role("button", name="Run", exact=True).bounding_box()["y"] < 200  # the controls too
     assert page.locator('a[title="About Viser"]').count() == 0  # no 3-D axes logo on a floor plan
+
+
+def test_the_record_button_records_until_it_is_pressed_again(browser, contexts, console):
+    page = open_page(browser, contexts, console)
+    page.get_by_role("button", name="Record", exact=True).click()
+    wait_for(lambda: console.runner.recording is not None, "recording on")
+    console.runner.submit(cmd.Run(None))
+    stop = page.get_by_role("button", name=re.compile(r"Stop recording \(\d+ steps\)"))
+    wait_for(lambda: stop.count() > 0 and console.runner.snapshot().recording >= 5, "the button counting the steps recorded")
+    stop.click()
+    wait_for(lambda: console.runner.recording is None, "recording off")
+    saved = console.runner.recording_saved.split(" (")[0]
+    assert Path(saved).is_file() and Path(saved).name == "recording-1.npz"
+    wait_for(lambda: page.get_by_text("Last recording:").count() > 0, "where it went, shown")
+
+
+def test_a_replay_plays_steps_seeks_and_stays_read_only(browser, contexts, tmp_path):
+    from pushlab.app.console.replay import Recording, ReplayRunner, replay_panel
+    from pushlab.core.files import write_atomically
+    from pushlab.robots.injection import InjectionLog
+    from pushlab.robots.recording import Recorder
+    from pushlab.robots.rounds import run_rounds
+
+    recorder, path = Recorder(), tmp_path / "r.npz"
+    run_rounds(load_lab_config(TINY), load_scenario("open"), rounds=2, seed=0, recorder=recorder)
+    write_atomically({path: recorder.content({"what_ran": {"algorithm": "sequential"}, "config": _plain(TINY), "scenario": _plain("open")}, InjectionLog())})
+    console = Console(ReplayRunner(Recording(path)), port=0, make_panel=replay_panel)
+    console.start()
+    try:
+        page = open_page(browser, contexts, console)  # the box where the first step left it
+        page.get_by_role("button", name="Step", exact=True).click()
+        wait_for(lambda: page.get_by_text("(step 1 of 0-").count() > 0, "the status at the next step")
+        page.get_by_role("button", name="Play").click()
+        wait_for(lambda: console.runner.snapshot().replay_row >= 5, "steps played")
+        page.get_by_role("button", name="Pause").click()
+        wait_for(lambda: not console.runner.snapshot().running, "paused")
+        boxes = console.runner.recording.arrays["box"]
+        far = int(np.argmax(np.hypot(boxes[:, 0] - boxes[0, 0], boxes[:, 1] - boxes[0, 1])))
+        console.runner.submit(cmd.Seek(None, far))
+        bx, by = float(boxes[far][0]), float(boxes[far][1])
+        assert math.dist(boxes[far][:2], boxes[0][:2]) > 40
+        wait_for(lambda: colour_near(page, *to_screen(console, bx, by), BOX), "the box drawn where that step left it")
+        page.mouse.click(*to_screen(console, *FREE_SPOT))
+        wait_for(lambda: page.get_by_text("A replay shows the floor as it was recorded").count() > 0, "the click refused")
+        page.get_by_role("tab", name="Q tables").click()
+        wait_for(lambda: page.locator(".js-plotly-plot").count() >= 2, "the two robots' Q tables")
+    finally:
+        console.stop()
+
+
+def _plain(config_or_scenario) -> dict:
+    """A recording header's config (a config file) or scenario (by name), as plain data."""
+    from pushlab.app.config import load_app_config
+    from pushlab.core.schema import to_plain
+
+    return to_plain(load_app_config(config_or_scenario) if isinstance(config_or_scenario, Path) else load_scenario(config_or_scenario))

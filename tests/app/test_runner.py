@@ -601,4 +601,5 @@ def test_the_session_is_recorded_as_it_happens(config, tmp_path):
 def test_every_command_has_its_handler():
     commands = [c for c in vars(cmd).values() if isinstance(c, type) and issubclass(c, cmd.Command) and c is not cmd.Command]
     assert len(commands) >= 18
-    assert [c.__name__ for c in commands if not callable(getattr(LabRunner, f"_on_{c.__name__}", None))] == []
+    live = [c for c in commands if c not in cmd.REPLAY_ONLY]
+    assert [c.__name__ for c in live if not callable(getattr(LabRunner, f"_on_{c.__name__}", None))] == []

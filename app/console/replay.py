@@ -1,0 +1,268 @@
+"""`pushlab replay FILE`: a recording played back in the console, read-only.
+
+A ``ReplayRunner`` stands where the live console's ``LabRunner`` stands: it publishes
+``Snapshot``s, here built from the recording's rows instead of a running lab, so the scene
+and the learning views are the live console's. The Q tables are rebuilt as each decision
+saw them (``QHistory``); the GA's populations and the agents' messages are not recorded.
+
+One cursor, a row of the recording, is shared by every browser: an operator plays, pauses,
+steps, sets the speed or moves the slider, and everyone watching sees that step.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+
+from pushlab.app.config import AppConfig
+from pushlab.app.console import commands as cmd
+from pushlab.app.console.replay_panel import ReplayPanel
+from pushlab.app.console.runner import TRAIL_POINTS, Reply, detection_radius, q_views
+from pushlab.app.console.snapshot import RobotState, Snapshot
+from pushlab.core.arbitration import GA, RL
+from pushlab.core.qlearning import ALGORITHMS
+from pushlab.core.schema import ConfigError, build
+from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Obstacle
+from pushlab.robots.recording import EMPTY, QHistory, RecordingError, load_recording
+from pushlab.robots.rounds import Lab
+from pushlab.robots.scenario import Scenario
+
+SNAPSHOT_INTERVAL = 1 / 30  # s
+REPLAY = "replay"
+
+
+class Recording:
+    """A recording, loaded and checked whole, with what its snapshots are drawn from: the
+    setup it was made in (a lab built from its config and scenario, never stepped) and the
+    rounds it holds."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        header, self.arrays, self.changes = load_recording(path)
+        self.what_ran = header.get("what_ran") if isinstance(header.get("what_ran"), dict) else {}
+        try:
+            self.config = build(AppConfig, header.get("config"), "config")
+            self.scenario = build(Scenario, header.get("scenario"), "scenario")
+        except ConfigError as err:
+            raise RecordingError(f"{path}: its header: {err}") from None
+        seed = self.what_ran.get("seed")
+        self.seed = seed if isinstance(seed, int) else 0
+        self.algorithm = self.what_ran.get("algorithm", self.config.learning.algorithm)
+        if self.algorithm not in ALGORITHMS:
+            raise RecordingError(f"{path}: its header names no known algorithm ({str(self.algorithm)[:40]!r})")
+        self.lab = Lab(self.config, self.scenario, np.random.SeedSequence(0), algorithm=self.algorithm)
+        self.learner = self.lab.maker.learner
+        self._check()
+        self.q = QHistory(self.arrays, self.learner)
+        self.rows = len(self.arrays["step"])
+        self._index_rounds()
+        self._index_states()
+
+    def _check(self) -> None:
+        """Refuse a recording whose arrays do not fit its setup (a damaged or edited file)."""
+        a, robots = self.arrays, len(self.lab.sim.drivers)
+        tables = self.learner.tables
+        fits = (
+            len(a["step"]) > 0
+            and a["robots"].shape[1:] == (robots, 3) and a["forces"].shape[1:] == (robots, 2)
+            and a["chosen"].shape[1:] == (robots,) and ((a["chosen"] >= 0) & (a["chosen"] < self.learner.actions.size)).all()
+            and ((a["q_table"] < len(tables)).all())
+            and all((a["q_entry"][a["q_table"] == i] < t.template.size).all() for i, t in enumerate(tables))
+            and ((a["state"] >= 0) & (a["state"] < self.config.state.n_states)).all()
+        )  # fmt: skip
+        if not fits:
+            raise RecordingError(f"{self.path}: corrupt recording (it does not fit the setup its header describes)")
+
+    def _index_rounds(self) -> None:
+        """The recorded rounds: runs of rows of one round (a round restarted counts again)."""
+        a = self.arrays
+        starts = set(np.flatnonzero(np.diff(a["round"]) != 0) + 1) | set(a["segment_first_row"].tolist()) | {0}
+        self.round_first = np.array(sorted(r for r in starts if r < self.rows), dtype=np.int64)
+        self.round_last = np.append(self.round_first[1:] - 1, self.rows - 1)
+        rewards = np.concatenate(([0.0], np.cumsum(a["reward"], dtype=float)))
+        self.round_reward = rewards[self.round_last + 1] - rewards[self.round_first]
+        segment = np.searchsorted(a["segment_first_row"], self.round_first, side="right") - 1
+        self.round_untrained = a["segment_base"][segment] == EMPTY
+
+    def _index_states(self) -> None:
+        """Where each state was first seen, for the map of visited states."""
+        n = self.config.state.n_sectors
+        states, first = np.unique(self.arrays["state"], return_index=True)
+        codes = states % 2**n
+        self.first_seen = first
+        self.first_cell = np.stack([states // 2**n, [bin(int(c)).count("1") for c in codes]], axis=1)
+
+    def round_of(self, row: int) -> int:
+        """The index of the recorded round ``row`` is in."""
+        return int(np.searchsorted(self.round_first, row, side="right")) - 1
+
+    def snapshot(self, row: int, version: int, *, playing: bool, speed: float, pace: float) -> Snapshot:
+        """What the console shows at ``row``: the world as that step ended, the tables as its
+        decision saw them; ``pace``: the steps a second the replay keeps up."""
+        a, cfg, world = self.arrays, self.config, self.lab.sim.world
+        n_sectors = cfg.state.n_sectors
+        state = int(a["state"][row])
+        code, theta = state % 2**n_sectors, state // 2**n_sectors
+        k = self.round_of(row)
+        first = int(self.round_first[k])
+        robots = tuple(
+            RobotState(body.name, body.kind, float(x), float(y), float(h), body.base, (float(fx), float(fy)), REPLAY)
+            for body, (x, y, h), (fx, fy) in zip(world.robots, a["robots"][row], a["forces"][row])
+        )  # fmt: skip
+        start, end = a["obstacle_start"][row], a["obstacle_start"][row + 1]
+        obstacles = tuple(
+            Obstacle(int(oid), REMOVABLE if kind else FIXED, SQUARE if shape else CIRCLE, float(x), float(y), float(size), float(angle))
+            for oid, kind, shape, x, y, angle, size in a["obstacles"][start:end]
+        )  # fmt: skip
+        chosen = tuple(int(c) for c in a["chosen"][row])
+        blocks = [self.q.block(i, state, row) for i in range(len(self.learner.tables))]
+        sweep_ok = self.learner.sweep_ok(bool(a["removable"][row]))
+        mechanisms = a["mechanism"][: row + 1]
+        visited = np.zeros((cfg.state.n_theta, n_sectors + 1), dtype=int)
+        seen = self.first_cell[self.first_seen <= row]
+        np.add.at(visited, (seen[:, 0], seen[:, 1]), 1)
+        finished = slice(0, k)
+        return Snapshot(
+            version=version, scenario=self.scenario.name, algorithm=self.algorithm, mode=REPLAY,
+            seed=self.seed,
+            running=playing, steps_per_s=speed, measured_steps_per_s=pace, random_blocks=False,
+            rl_probability=cfg.arbitration.rl_probability, epsilon=cfg.learning.epsilon, mu=cfg.learning.mu,
+            tau=float(a["tau"][row]), round=int(a["round"][row]), step=int(a["step"][row]), last_reward=float(a["reward"][row]),
+            round_reward=float(a["reward"][first : row + 1].sum()),
+            arena=(world.width, world.height), box=tuple(float(v) for v in a["box"][row]), box_size=world.box_size, goal=world.goal,
+            goal_tolerance=self.scenario.goal.tolerance, detection_radius=detection_radius(world.box_size, cfg.state),
+            robots=robots, obstacles=obstacles, trail=np.asarray(a["box"][max(first, row + 1 - TRAIL_POINTS) : row + 1, :2], dtype=float),
+            sectors=tuple((code >> b) & 1 for b in range(n_sectors)), state=state, mechanism=GA if a["mechanism"][row] else RL,
+            actions=self.lab.maker.actions.names(), q=q_views(self.learner, blocks, float(a["tau"][row]), chosen, sweep_ok),
+            visited=visited, current_cell=(theta, bin(code).count("1")), ga=None,
+            counts={RL: int((mechanisms == 0).sum()), GA: int(mechanisms.sum())},
+            round_steps=tuple((self.round_last[finished] - self.round_first[finished] + 1).tolist()),
+            round_rewards=tuple(self.round_reward[finished].tolist()), round_untrained=tuple(self.round_untrained[finished].tolist()),
+            keep_obstacles=False, recording=None, recording_saved=None, scenarios=(), knowledge_bases=(),
+            agents=tuple(self.lab.bus.agents), messages=(), replay=f"{self.path.name} (step {row:,} of 0-{self.rows - 1:,}, over all its rounds)", replay_row=row,
+        )  # fmt: skip
+
+
+class ReplayRunner:
+    """Plays a recording: ``submit`` the playback commands, read ``snapshot()``."""
+
+    def __init__(self, recording: Recording):
+        self.recording = recording
+        self.config = recording.config
+        self.row = 0
+        self._position = 0.0  # where playing has got to, between rows
+        self.playing = False
+        self.steps_per_s: float = 10.0
+        self.replies: deque[Reply] = deque(maxlen=100)
+        self._commands: queue.Queue[cmd.Command] = queue.Queue(maxsize=1000)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self._version = 0
+        self._shown: tuple | None = None
+        self._played: deque[tuple[float, int]] = deque(maxlen=60)  # (time, row) while playing: the pace kept
+        self._publish()
+
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._loop, name="pushlab-replay", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=10)
+
+    def submit(self, command: cmd.Command) -> None:
+        try:
+            self._commands.put_nowait(command)
+        except queue.Full:
+            self.replies.append(Reply(command.client, False, "the replay is busy; try again"))
+
+    def snapshot(self) -> Snapshot:
+        with self._lock:
+            return self._snapshot
+
+    def snapshots(self) -> tuple[Snapshot, ...]:
+        return (self.snapshot(),)
+
+    def _loop(self) -> None:
+        last = time.perf_counter()
+        while not self._stop.is_set():
+            self._apply_commands()
+            now = time.perf_counter()
+            if self.playing:
+                self._position += (now - last) * self.steps_per_s
+                self.row = min(int(self._position), self.recording.rows - 1)
+                self._played.append((now, self.row))
+                if self.row == self.recording.rows - 1:
+                    self.playing = False  # the end: paused on the last step
+            last = now
+            self._publish()
+            self._stop.wait(SNAPSHOT_INTERVAL)
+
+    def _apply_commands(self) -> None:
+        while True:
+            try:
+                command = self._commands.get_nowait()
+            except queue.Empty:
+                return
+            self.apply(command)
+
+    def apply(self, c: cmd.Command) -> Reply | None:
+        """Carry out a playback command now; anything else is refused: a replay is read-only."""
+        reply = None
+        if isinstance(c, cmd.Run):
+            if self.row == self.recording.rows - 1:
+                self.row = 0  # played to the end: play again
+            self.playing = True
+            self._played.clear()
+        elif isinstance(c, cmd.Pause):
+            self.playing = False
+        elif isinstance(c, cmd.SingleStep):
+            self.playing = False
+            self.row = min(self.row + 1, self.recording.rows - 1)
+        elif isinstance(c, cmd.StepBack):
+            self.playing = False
+            self.row = max(self.row - 1, 0)
+        elif isinstance(c, cmd.SetSpeed):
+            self.steps_per_s = c.steps_per_s if c.steps_per_s is not None else cmd.MAX_STEPS_PER_S
+        elif isinstance(c, cmd.Seek):
+            self.row = min(c.row, self.recording.rows - 1)
+        elif isinstance(c, cmd.SeekRound):
+            self.row = int(self.recording.round_first[min(c.round, len(self.recording.round_first) - 1)])
+        else:
+            reply = Reply(c.client, False, "this is a replay: it shows the recording as it was and changes nothing")
+        if reply is not None:
+            self.replies.append(reply)
+        self._position = float(self.row)
+        self._publish()
+        return reply
+
+    def _publish(self) -> None:
+        shown = (self.row, self.playing, self.steps_per_s)
+        if shown == self._shown:
+            return
+        pace = 0.0
+        if self.playing and len(self._played) > 1:
+            (t0, r0), (t1, r1) = self._played[0], self._played[-1]
+            pace = (r1 - r0) / (t1 - t0) if t1 > t0 else 0.0
+        self._version += 1
+        snap = self.recording.snapshot(self.row, self._version, playing=self.playing, speed=self.steps_per_s, pace=pace)
+        with self._lock:
+            self._snapshot = snap
+        self._shown = shown
+
+
+def replay_panel(console, client, address: str | None):
+    """A browser's panel in a replay (``Console``'s ``make_panel``)."""
+    runner: ReplayRunner = console.runner
+    recording = runner.recording
+    return ReplayPanel(
+        client, submit=runner.submit, access=console.access, snapshot=runner.snapshot(), rows=recording.rows,
+        rounds=recording.round_of, round_count=len(recording.round_first), address=address,
+    )  # fmt: skip
