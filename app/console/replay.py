@@ -67,9 +67,10 @@ class Recording:
         """Refuse a recording whose arrays do not fit its setup (a damaged or edited file)."""
         a, robots = self.arrays, len(self.lab.sim.drivers)
         tables = self.learner.tables
+        if len(a["step"]) == 0:
+            raise RecordingError(f"{self.path}: the recording holds no steps")
         fits = (
-            len(a["step"]) > 0
-            and a["robots"].shape[1:] == (robots, 3) and a["forces"].shape[1:] == (robots, 2)
+            a["robots"].shape[1:] == (robots, 3) and a["forces"].shape[1:] == (robots, 2)
             and a["chosen"].shape[1:] == (robots,) and ((a["chosen"] >= 0) & (a["chosen"] < self.learner.actions.size)).all()
             and ((a["q_table"] < len(tables)).all())
             and all((a["q_entry"][a["q_table"] == i] < t.template.size).all() for i, t in enumerate(tables))

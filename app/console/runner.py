@@ -446,6 +446,8 @@ class LabRunner:
         A folder that cannot take it is an ``OSError`` for the operator, and the recording is lost."""
         recording, self.recording = self.recording, None
         content = recording.content(self.injections)
+        if recording.steps == 0:
+            return "the recording ended before a step was learned from: no file written"
         path = self.record.new_file("recording", ".npz")
         write_atomically({path: content})
         self.recording_saved = f"{path} ({recording.steps:,} steps)"

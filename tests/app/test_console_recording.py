@@ -61,6 +61,8 @@ def test_a_recording_holds_the_steps_from_record_to_stop_as_the_lab_made_them(co
             np.testing.assert_array_equal(history.block(i, state, row), block)
     assert [(r[3], r[4], r[6]) for r in changes["rows"]] == [("console", "add", "removable")]
     assert runner.apply(cmd.SetRecording(1, False)).text == "not recording"
+    runner.apply(cmd.SetRecording(1, True))
+    assert runner.apply(cmd.SetRecording(1, False)).text == "the recording ended before a step was learned from: no file written"
 
 
 def test_a_restart_or_the_console_stopping_saves_the_recording(config, tmp_path):
