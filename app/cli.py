@@ -237,14 +237,23 @@ def _recorder(args: argparse.Namespace):
     where it is: a long run must not end in an error about its last file."""
     if args.record is None:
         return None
-    path = Path(args.record)
-    if path.is_dir():
-        raise InputError(f"--record {path}: is a folder, not a file")
-    if not path.resolve().parent.is_dir():
-        raise InputError(f"--record {path}: its folder {path.resolve().parent} does not exist")
+    _output_file("--record", args.record)
     from pushlab.robots.recording import Recorder
 
     return Recorder()
+
+
+def _output_file(option: str, value: str, suffix: str | None = None) -> Path:
+    """The file ``option`` names, once it can be written where it is (a folder that exists,
+    not a folder itself, ending in ``suffix`` if given), checked before the work that fills it."""
+    path = Path(value)
+    if suffix is not None and path.suffix.lower() != suffix:
+        raise InputError(f"{option} {path}: must end in {suffix}")
+    if path.is_dir():
+        raise InputError(f"{option} {path}: is a folder, not a file")
+    if not path.resolve().parent.is_dir():
+        raise InputError(f"{option} {path}: its folder {path.resolve().parent} does not exist")
+    return path
 
 
 def _logs(args: argparse.Namespace, injections, recorder, what_ran: dict, config, scenario) -> dict:
@@ -336,6 +345,34 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _replay(args: argparse.Namespace) -> int:
+    if args.gif is None and args.mp4 is None:
+        return _replay_in_console(args)
+    gif = None if args.gif is None else _output_file("--gif", args.gif, ".gif")
+    mp4 = None if args.mp4 is None else _output_file("--mp4", args.mp4, ".mp4")
+    if gif is not None and mp4 is not None and gif.resolve() == mp4.resolve():
+        raise InputError(f"--gif and --mp4 name the same file, {gif}")
+    from pushlab.app.replay_video import Replay, write_videos
+
+    replay = Replay(args.file)
+    last_row = replay.steps - 1
+    first, last = args.first, last_row if args.last is None else args.last
+    for option, row in (("--from", first), ("--to", last)):
+        if row > last_row:
+            raise InputError(f"{option} {row}: {args.file} holds {replay.steps} steps, rows 0 to {last_row}")
+    if first > last:
+        raise InputError(f"--from {first} is after --to {last}")
+    frames = write_videos(replay, range(first, last + 1), args.fps, gif=gif, mp4=mp4)
+    files = " and ".join(str(path) for path in (gif, mp4) if path is not None)
+    print(f"{frames} frames at {args.fps:g} fps, rows {first} to {last} ({replay.where(first)} to {replay.where(last)}): {files}")
+    return 0
+
+
+def _replay_in_console(args: argparse.Namespace) -> int:
+    """``pushlab replay FILE`` without a file to write: the recording in the browser console."""
+    raise InputError("replay: give --gif OUT.gif or --mp4 OUT.mp4 (the console replay comes with a later version)")
+
+
 def _number(kind: type, low: float, high: float, rule: str):
     """An argparse type: a number of ``kind`` within [low, high], or a one-line error."""
 
@@ -356,6 +393,8 @@ _seed = _number(int, 0, 2**63 - 1, "in [0, 2^63)")
 _seconds = _number(float, 0.1, 3600, "in [0.1, 3600]")
 _scale = _number(float, 1e-4, 10.0, "in [0.0001, 10]")
 _port = _number(int, 0, 65535, "in [0, 65535] (0: any free port)")
+_step_row = _number(int, 0, 2**31 - 1, "at least 0")
+_fps = _number(float, 0.1, 50.0, "in [0.1, 50]")  # browsers show GIF delays under 0.02 s as 0.1 s
 _console_seed = _number(int, 0, MAX_SEED, "in [0, 2^53)")  # browsers hold numbers as doubles
 
 
@@ -529,6 +568,18 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seconds", type=_seconds, default=10.0, help="time spent on each measurement")
     bench.add_argument("--seed", type=_seed, default=0, metavar="S", help="seed of the rounds measured")
     bench.set_defaults(run=_bench)
+
+    replay = commands.add_parser(
+        "replay", help="render a recording (run or train --record) as a GIF or an MP4, one frame per decision step",
+        epilog=_examples("pushlab replay R.npz --gif first-steps.gif --to 199", "pushlab replay R.npz --mp4 round.mp4 --from 1500 --fps 25"),
+    )  # fmt: skip
+    replay.add_argument("file", metavar="FILE", help="a recording, as --record writes it")
+    replay.add_argument("--gif", metavar="OUT.gif", help="write a looping GIF to OUT.gif (default: none)")
+    replay.add_argument("--mp4", metavar="OUT.mp4", help="write an MP4 video to OUT.mp4 (default: none)")
+    replay.add_argument("--from", dest="first", type=_step_row, default=0, metavar="STEP", help="first step: a row of the recording, from 0 across all its rounds")
+    replay.add_argument("--to", dest="last", type=_step_row, metavar="STEP", help="last step, included (default: the recording's last)")
+    replay.add_argument("--fps", type=_fps, default=10.0, metavar="F", help="frames (decision steps) per second; a GIF keeps hundredths of a second")
+    replay.set_defaults(run=_replay)
 
     add_vision_commands(commands, _examples)
     return parser

@@ -216,6 +216,19 @@ def to_plain(obj: Any) -> Any:
     return obj
 
 
+def from_plain(cls: type[T], data: Any, path: str = "") -> T:
+    """``build`` from what ``to_plain`` made, where a None is a field left to its default."""
+    return build(cls, _without_nones(data), path)
+
+
+def _without_nones(data: Any) -> Any:
+    if isinstance(data, Mapping):
+        return {key: _without_nones(value) for key, value in data.items() if value is not None}
+    if isinstance(data, list):
+        return [_without_nones(value) for value in data]
+    return data
+
+
 def read_text(path: str | Path, what: str) -> str:
     """The UTF-8 text of a small input file (``core.files.read_limited``: a regular file of at
     most MAX_FILE_BYTES); every problem is a one-line ``ConfigError``."""

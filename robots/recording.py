@@ -28,7 +28,7 @@ import numpy as np
 
 from pushlab.core.arbitration import GA
 from pushlab.core.errors import InputError
-from pushlab.core.world import FIXED, SQUARE
+from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Obstacle
 from pushlab.core.files import Content, FileError, open_regular
 from pushlab.robots.injection import COLUMNS, InjectionLog
 
@@ -111,3 +111,12 @@ def load_recording(path: str | Path) -> tuple[dict, dict[str, np.ndarray], dict]
     if len({len(a) for a in arrays.values()}) != 1 or len(start) != n + 1 or start[-1] != len(obstacles) or (np.diff(start) < 0).any():
         raise RecordingError(f"{path}: corrupt recording (its arrays do not fit together)")
     return header, {**arrays, "obstacles": obstacles, "obstacle_start": start}, changes
+
+
+def obstacles_at(arrays: dict[str, np.ndarray], row: int) -> tuple[Obstacle, ...]:
+    """Every obstacle as step ``row`` of a loaded recording (``load_recording``'s arrays) ended."""
+    start, end = arrays["obstacle_start"][row : row + 2]
+    return tuple(
+        Obstacle(int(oid), REMOVABLE if kind else FIXED, SQUARE if shape else CIRCLE, float(x), float(y), float(size), float(angle))
+        for oid, kind, shape, x, y, angle, size in arrays["obstacles"][start:end]
+    )

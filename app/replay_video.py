@@ -1,0 +1,245 @@
+"""A recording as frames, written as a GIF or an MP4 for slides and reports (`pushlab replay`).
+
+Each frame is one recorded decision step: the scene as that step ended (the box, the robots
+as discs, every obstacle where it then was, from ``robots/recording.py``) rendered by the
+simulator's overhead camera with the recording's own vision profile, then, for an audience,
+the goal zone, the box's path through the round so far, the robots' names and a caption
+drawn on top. The camera itself is left as vision uses it; only its degradations are off
+(no noise, blur, uneven light or tilt): slides want the floor sharp and true, and without
+noise no random draw enters at all, so the same recording gives the same bytes.
+
+Both files are written from one pass over the frames into a scratch folder, then moved into
+place together (``core.files.write_atomically``): an error or Ctrl-C on the way leaves no file.
+The GIF is written a frame at a time, only the part that changed since the last frame, with
+one palette for the whole film (the marker colours and their blends), so memory stays that
+of one frame however long the recording.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import shutil
+import tempfile
+from collections.abc import Iterable
+from pathlib import Path
+from typing import BinaryIO
+
+import cv2
+import numpy as np
+from PIL import GifImagePlugin, Image
+
+from pushlab.app.config import AppConfig
+from pushlab.core.files import write_atomically
+from pushlab.core.schema import ConfigError, from_plain
+from pushlab.core.world import Box, WorldView
+from pushlab.robots.recording import RecordingError, load_recording, obstacles_at
+from pushlab.robots.scenario import ROBOT_RADIUS, Scenario
+from pushlab.vision.profile import load_profile
+from pushlab.vision.virtual_camera import Scene, VirtualCamera
+
+BANNER_BGR, TEXT_BGR = (45, 45, 45), (255, 255, 255)
+GOAL_BGR = (40, 40, 210)  # red: no marker class is red, so the goal never reads as a body
+PATH_BGR = NAME_BGR = (60, 60, 60)
+MECHANISMS = ("RL", "GA")  # the recording's mechanism codes
+BLEND_LEVELS = 6  # shades between any two of the film's colours, for the edges: 9 colours, 225 in all
+
+
+class Replay:
+    """The recording at ``path``, rebuilt through the project's own schemas: a damaged header
+    is a one-line error naming the dotted path at fault."""
+
+    def __init__(self, path: str | Path):
+        header, self.arrays, _ = load_recording(path)
+        self.source = str(path)
+        self.scenario = _rebuilt(Scenario, header, "scenario", path)
+        config = _rebuilt(AppConfig, header, "config", path)
+        try:
+            profile = load_profile(config.vision_profile)
+        except ConfigError as err:
+            raise RecordingError(f"{path}: the vision profile its config names: {err}") from None
+        self.markers = profile.markers
+        clean = dataclasses.replace(profile.virtual_camera, noise_sigma=0.0, blur_sigma=0.0, gain=1.0, gradient=0.0, tilt_deg=0.0)
+        # Scenes are handed to ``render`` one by one; the camera's live source, clock and noise
+        # stream are never read (no noise is drawn), but it takes them.
+        self.camera = VirtualCamera(lambda: self.scene(0), self.markers, clean, np.random.default_rng(0), clock=lambda: 0.0)
+        arena = self.scenario.arena
+        self._to_pixels = self.camera.calibration(arena.width, arena.height).to_pixels
+        self._check_arrays()
+
+    def _check_arrays(self) -> None:
+        a, n = self.arrays, self.steps
+        robots = len(self.scenario.robots)
+        if n == 0:
+            raise RecordingError(f"{self.source}: holds no steps")
+        shapes = {"box": (n, 3), "robots": (n, robots, 3), "mechanism": (n,)}
+        if any(a[name].shape != shape for name, shape in shapes.items()) or a["obstacles"].ndim != 2 or a["obstacles"].shape[1] != 7:
+            raise RecordingError(f"{self.source}: corrupt recording (its arrays do not fit its scenario of {robots} robots)")
+        if not all(np.isfinite(a[name]).all() for name in ("box", "robots", "obstacles")):
+            raise RecordingError(f"{self.source}: corrupt recording (a pose that is not a finite number)")
+
+    @property
+    def steps(self) -> int:
+        """How many decision steps (rows) the recording holds."""
+        return len(self.arrays["step"])
+
+    def where(self, row: int) -> str:
+        """Row ``row`` as an audience counts it: its round, and its step in that round from 0."""
+        return f"round {self.arrays['round'][row]} step {row - self._round_start(row)}"
+
+    def _round_start(self, row: int) -> int:
+        """The first row of the round ``row`` is in. (The recording's own ``step`` is the
+        learner's count, which goes on from a knowledge base's and from round to round in training.)"""
+        rounds = self.arrays["round"][: row + 1]
+        earlier = np.flatnonzero(rounds != rounds[row])
+        return int(earlier[-1]) + 1 if earlier.size else 0
+
+    def scene(self, row: int) -> Scene:
+        """What the camera sees as step ``row`` ended."""
+        s = self.scenario
+        x, y, angle = (float(v) for v in self.arrays["box"][row])
+        box = Box(x, y, angle, s.box.width, s.box.height)
+        view = WorldView(s.arena.width, s.arena.height, box, s.goal.x, s.goal.y, obstacles_at(self.arrays, row))
+        # Every robot kind is a disc of the one radius (robots/world.py); an arm's is its end effector.
+        return Scene(view, tuple((float(rx), float(ry), ROBOT_RADIUS) for rx, ry, _ in self.arrays["robots"][row]))
+
+    def frame(self, row: int) -> np.ndarray:
+        """Step ``row`` as the camera renders it, with the overlay for an audience (BGR)."""
+        image = self.camera.render(self.scene(row))
+        self._draw_overlay(image, row)
+        return image
+
+    def _draw_overlay(self, image: np.ndarray, row: int) -> None:
+        a, s = self.arrays, self.scenario
+        height, width = image.shape[:2]
+        thick = 1 + width // 800
+        font = 0.45 + 0.15 * width / 950
+        unit = float(np.linalg.norm(self._to_pixels([[1.0, 0.0]]) - self._to_pixels([[0.0, 0.0]])))
+        goal = self._to_pixels([[s.goal.x, s.goal.y]])[0]
+        cv2.circle(image, _px(goal), max(3, round(s.goal.tolerance * unit)), GOAL_BGR, thick + 1, cv2.LINE_AA)
+        cv2.drawMarker(image, _px(goal), GOAL_BGR, cv2.MARKER_CROSS, 4 * thick + 6, thick, cv2.LINE_AA)
+        _text(image, "goal", goal + (s.goal.tolerance * unit + 4, 5 * thick), GOAL_BGR, font, thick)
+        # The box centre's path from the round's first step to this one.
+        path = self._to_pixels(a["box"][self._round_start(row) : row + 1, :2].astype(float))
+        cv2.polylines(image, [np.round(path).astype(np.int32).reshape(-1, 1, 2)], False, PATH_BGR, thick, cv2.LINE_AA)
+        for entry, (x, y, _) in zip(s.robots, a["robots"][row]):
+            at = self._to_pixels([[float(x), float(y)]])[0]
+            _text(image, entry.name, at + ((ROBOT_RADIUS + 3) * unit, -(ROBOT_RADIUS + 3) * unit), NAME_BGR, 0.8 * font, thick)
+        caption = f"{s.name}   {self.where(row)}   strategy: {MECHANISMS[a['mechanism'][row]]}"
+        (w, h), base = cv2.getTextSize(caption, cv2.FONT_HERSHEY_SIMPLEX, font, thick)
+        cv2.rectangle(image, (0, 0), (w + 16, h + base + 12), BANNER_BGR, cv2.FILLED)
+        _text(image, caption, (8, h + 6), TEXT_BGR, font, thick)
+
+    def palette(self) -> list[tuple[int, int, int]]:
+        """The film's colours, RGB: the floor, the markers and the overlay's, and the shades
+        between any two of them (where a marker's edge covers part of a pixel)."""
+        m = self.markers
+        bgr = [m.floor_bgr, m.box.paint_bgr, m.robot.paint_bgr, m.fixed.paint_bgr, m.removable.paint_bgr, BANNER_BGR, TEXT_BGR, GOAL_BGR, PATH_BGR]
+        base = np.array(list(dict.fromkeys(tuple(c[::-1]) for c in bgr)), dtype=float)
+        shades = [a + (b - a) * k / (BLEND_LEVELS + 1) for a, b in itertools.combinations(base, 2) for k in range(1, BLEND_LEVELS + 1)]
+        colours = [tuple(int(round(v)) for v in c) for c in (*base, *shades)]
+        assert len(colours) <= 256, "a GIF holds 256 colours"
+        return colours
+
+
+def _rebuilt(cls: type, header: dict, key: str, path: str | Path):
+    if key not in header:
+        raise RecordingError(f"{path}: the recording's header has no {key}")
+    try:
+        return from_plain(cls, header[key])
+    except ConfigError as err:
+        raise err.in_file(f"{path} (its {key})") from None
+
+
+def _px(point) -> tuple[int, int]:
+    return (int(round(point[0])), int(round(point[1])))
+
+
+def _text(image: np.ndarray, text: str, at, colour, scale: float, thick: int) -> None:
+    cv2.putText(image, text, _px(at), cv2.FONT_HERSHEY_SIMPLEX, scale, colour, thick, cv2.LINE_AA)
+
+
+class _GifFile:
+    """A looping GIF written frame by frame: after the first, each frame holds only the
+    rectangle that changed (the rest shows through from the frame before)."""
+
+    def __init__(self, f: BinaryIO, palette: list[tuple[int, int, int]], fps: float):
+        self._f = f
+        self._palette = Image.new("P", (1, 1))
+        self._palette.putpalette([v for colour in palette for v in colour])
+        self._duration_ms = 10 * round(100 / fps)  # a GIF counts delays in hundredths of a second
+        self._previous: np.ndarray | None = None
+
+    def add(self, frame_bgr: np.ndarray) -> None:
+        image = Image.fromarray(np.ascontiguousarray(frame_bgr[..., ::-1])).quantize(palette=self._palette, dither=Image.Dither.NONE)
+        indices = np.asarray(image)
+        if self._previous is None:
+            # Pillow's own frame-by-frame writers (getheader, getdata): save_all would hold every frame.
+            header, _ = GifImagePlugin.getheader(image, info={"loop": 0, "duration": self._duration_ms})
+            self._f.write(b"".join(header))
+            offset = (0, 0)
+        else:
+            rows, cols = np.nonzero(indices != self._previous)
+            # A frame identical to the last still counts (one frame per step): its top-left pixel.
+            y0, y1, x0, x1 = (rows.min(), rows.max() + 1, cols.min(), cols.max() + 1) if rows.size else (0, 1, 0, 1)
+            offset = (int(x0), int(y0))
+            image = image.crop((int(x0), int(y0), int(x1), int(y1)))
+        self._f.write(b"".join(GifImagePlugin.getdata(image, offset, duration=self._duration_ms)))
+        self._previous = indices
+
+    def close(self) -> None:
+        self._f.write(b";")  # the GIF trailer
+        self._f.close()
+
+
+class _Mp4File:
+    """An MP4 (MPEG-4 part 2, ``mp4v``) written by OpenCV's VideoWriter."""
+
+    def __init__(self, path: Path, size: tuple[int, int], fps: float, target: Path):
+        self._writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, size)
+        if not self._writer.isOpened():
+            raise RecordingError(f"{target}: OpenCV cannot write an MP4 video here (its mp4v writer did not open)")
+
+    def add(self, frame_bgr: np.ndarray) -> None:
+        self._writer.write(frame_bgr)
+
+    def close(self) -> None:
+        self._writer.release()
+
+
+def write_videos(replay: Replay, rows: Iterable[int], fps: float, *, gif: Path | None = None, mp4: Path | None = None) -> int:
+    """Render ``rows`` of ``replay`` once, one frame each, into the GIF and/or the MP4 asked
+    for, at ``fps`` frames per second; the files appear complete, together, or not at all.
+    Returns the number of frames."""
+    targets = {path: kind for path, kind in ((gif, "gif"), (mp4, "mp4")) if path is not None}
+    width, height = replay.camera.config.width, replay.camera.config.height
+    with tempfile.TemporaryDirectory(prefix="pushlab-replay-") as scratch:
+        scratches = {target: Path(scratch) / f"film.{kind}" for target, kind in targets.items()}
+        films: list[_GifFile | _Mp4File] = []
+        frames = 0
+        try:
+            for target, kind in targets.items():
+                if kind == "gif":
+                    films.append(_GifFile(open(scratches[target], "wb"), replay.palette(), fps))
+                else:
+                    films.append(_Mp4File(scratches[target], (width, height), fps, target))
+            for row in rows:
+                frame = replay.frame(row)
+                for film in films:
+                    film.add(frame)
+                frames += 1
+        finally:
+            for film in films:
+                film.close()
+        write_atomically({target: _copy_of(path) for target, path in scratches.items()})
+    return frames
+
+
+def _copy_of(path: Path):
+    """What writes a copy of the file at ``path``, for ``write_atomically``."""
+
+    def write(f: BinaryIO) -> None:
+        with open(path, "rb") as source:
+            shutil.copyfileobj(source, f, 1 << 20)
+
+    return write
