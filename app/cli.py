@@ -350,8 +350,6 @@ def _replay(args: argparse.Namespace) -> int:
         return _replay_in_console(args)
     gif = None if args.gif is None else _output_file("--gif", args.gif, ".gif")
     mp4 = None if args.mp4 is None else _output_file("--mp4", args.mp4, ".mp4")
-    if gif is not None and mp4 is not None and gif.resolve() == mp4.resolve():
-        raise InputError(f"--gif and --mp4 name the same file, {gif}")
     from pushlab.app.replay_video import Replay, write_videos
 
     replay = Replay(args.file)

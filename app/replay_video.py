@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 import shutil
 import tempfile
 from collections.abc import Iterable
@@ -122,10 +123,16 @@ class Replay:
         # The box centre's path from the round's first step to this one.
         path = self._to_pixels(a["box"][self._round_start(row) : row + 1, :2].astype(float))
         cv2.polylines(image, [np.round(path).astype(np.int32).reshape(-1, 1, 2)], False, PATH_BGR, thick, cv2.LINE_AA)
+        box = self._to_pixels([a["box"][row, :2].astype(float)])[0]
         for entry, (x, y, _) in zip(s.robots, a["robots"][row]):
             at = self._to_pixels([[float(x), float(y)]])[0]
-            _text(image, entry.name, at + ((ROBOT_RADIUS + 3) * unit, -(ROBOT_RADIUS + 3) * unit), NAME_BGR, 0.8 * font, thick)
-        caption = f"{s.name}   {self.where(row)}   strategy: {MECHANISMS[a['mechanism'][row]]}"
+            # The name goes on the robot's side away from the box, so that it hides no marker.
+            (w, h), _ = cv2.getTextSize(entry.name, cv2.FONT_HERSHEY_SIMPLEX, 0.8 * font, thick)
+            away = (at - box) / max(float(np.linalg.norm(at - box)), 1e-9)
+            centre = at + away * (ROBOT_RADIUS * unit + 4 + 0.5 * max(w, h))
+            _text(image, entry.name, centre + (-0.5 * w, 0.5 * h), NAME_BGR, 0.8 * font, thick)
+        arrived = math.dist(a["box"][row, :2], (s.goal.x, s.goal.y)) <= s.goal.tolerance
+        caption = f"{s.name}   {self.where(row)}   strategy: {MECHANISMS[a['mechanism'][row]]}{'   at the goal' if arrived else ''}"
         (w, h), base = cv2.getTextSize(caption, cv2.FONT_HERSHEY_SIMPLEX, font, thick)
         cv2.rectangle(image, (0, 0), (w + 16, h + base + 12), BANNER_BGR, cv2.FILLED)
         _text(image, caption, (8, h + 6), TEXT_BGR, font, thick)

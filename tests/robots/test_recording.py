@@ -8,7 +8,7 @@ import pytest
 
 from pushlab.core.files import write_atomically
 from pushlab.robots.injection import InjectionLog
-from pushlab.robots.recording import Recorder, RecordingError, load_recording
+from pushlab.robots.recording import Recorder, RecordingError, load_recording, obstacles_at
 from pushlab.robots.rounds import run_rounds, train_rounds
 from pushlab.robots.scenario import load_scenario
 from tests.app.test_cli import TINY, assert_usage_error, run
@@ -50,6 +50,17 @@ def test_a_recording_holds_every_step_as_the_run_made_it(config, tmp_path, run):
     shipped = load_scenario("paper-8b").obstacles
     np.testing.assert_allclose(first[:, 3:5], [(o.x, o.y) for o in shipped], atol=0.5)  # at the first step: where the scenario puts them
     assert list(first[:, 1]) == [float(o.kind == "removable") for o in shipped]
+
+
+def test_obstacles_at_gives_back_each_steps_obstacles_as_the_world_had_them(config, tmp_path):
+    _, (_, steps, _) = record(config, tmp_path, "a.npz")
+    shipped = load_scenario("paper-8b").obstacles
+    first = obstacles_at(steps, 0)
+    assert [(o.kind, o.shape, o.size) for o in first] == [(o.kind, o.shape, o.extent) for o in shipped]
+    np.testing.assert_allclose([(o.x, o.y) for o in first], [(o.x, o.y) for o in shipped], atol=0.5)
+    last = len(steps["step"]) - 1
+    rows = steps["obstacles"][steps["obstacle_start"][last] : steps["obstacle_start"][last + 1]]
+    assert [(o.id, o.x, o.y, o.angle) for o in obstacles_at(steps, last)] == [(int(r[0]), float(r[3]), float(r[4]), float(r[5])) for r in rows]
 
 
 def test_the_same_seed_records_the_same_steps(config, tmp_path):
