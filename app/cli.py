@@ -367,7 +367,8 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _replay_in_console(args: argparse.Namespace) -> int:
-    """``pushlab replay FILE`` without a file to write: the recording in the browser console."""
+    """``pushlab replay FILE`` without a file to write: meant to serve the recording in the
+    browser console; until it does, it says what to give."""
     raise InputError("replay: give --gif OUT.gif or --mp4 OUT.mp4 (the console replay comes with a later version)")
 
 
@@ -576,7 +577,7 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--mp4", metavar="OUT.mp4", help="write an MP4 video to OUT.mp4 (default: none)")
     replay.add_argument("--from", dest="first", type=_step_row, default=0, metavar="STEP", help="first step: a row of the recording, from 0 across all its rounds")
     replay.add_argument("--to", dest="last", type=_step_row, metavar="STEP", help="last step, included (default: the recording's last)")
-    replay.add_argument("--fps", type=_fps, default=10.0, metavar="F", help="frames (decision steps) per second; a GIF keeps hundredths of a second")
+    replay.add_argument("--fps", type=_fps, default=10.0, metavar="F", help="frames (decision steps) per second; a GIF's delays are whole hundredths of a second")
     replay.set_defaults(run=_replay)
 
     add_vision_commands(commands, _examples)

@@ -31,6 +31,7 @@ import numpy as np
 from PIL import GifImagePlugin, Image
 
 from pushlab.app.config import AppConfig
+from pushlab.core.errors import InputError
 from pushlab.core.files import write_atomically
 from pushlab.core.schema import ConfigError, from_plain
 from pushlab.core.world import Box, WorldView
@@ -78,6 +79,8 @@ class Replay:
             raise RecordingError(f"{self.source}: corrupt recording (its arrays do not fit its scenario of {robots} robots)")
         if not all(np.isfinite(a[name]).all() for name in ("box", "robots", "obstacles")):
             raise RecordingError(f"{self.source}: corrupt recording (a pose that is not a finite number)")
+        if (a["mechanism"] >= len(MECHANISMS)).any():
+            raise RecordingError(f"{self.source}: corrupt recording (a mechanism code other than 0 RL, 1 GA)")
 
     @property
     def steps(self) -> int:
@@ -112,7 +115,7 @@ class Replay:
 
     def _draw_overlay(self, image: np.ndarray, row: int) -> None:
         a, s = self.arrays, self.scenario
-        height, width = image.shape[:2]
+        width = image.shape[1]
         thick = 1 + width // 800
         font = 0.45 + 0.15 * width / 950
         unit = float(np.linalg.norm(self._to_pixels([[1.0, 0.0]]) - self._to_pixels([[0.0, 0.0]])))
@@ -191,7 +194,8 @@ class _GifFile:
             y0, y1, x0, x1 = (rows.min(), rows.max() + 1, cols.min(), cols.max() + 1) if rows.size else (0, 1, 0, 1)
             offset = (int(x0), int(y0))
             image = image.crop((int(x0), int(y0), int(x1), int(y1)))
-        self._f.write(b"".join(GifImagePlugin.getdata(image, offset, duration=self._duration_ms)))
+        # Disposal 1: the frame stays, for the next one's rectangle to be drawn over.
+        self._f.write(b"".join(GifImagePlugin.getdata(image, offset, duration=self._duration_ms, disposal=1)))
         self._previous = indices
 
     def close(self) -> None:
@@ -205,7 +209,7 @@ class _Mp4File:
     def __init__(self, path: Path, size: tuple[int, int], fps: float, target: Path):
         self._writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, size)
         if not self._writer.isOpened():
-            raise RecordingError(f"{target}: OpenCV cannot write an MP4 video here (its mp4v writer did not open)")
+            raise InputError(f"{target}: OpenCV cannot write an MP4 video here (its mp4v writer did not open)")
 
     def add(self, frame_bgr: np.ndarray) -> None:
         self._writer.write(frame_bgr)
@@ -219,26 +223,32 @@ def write_videos(replay: Replay, rows: Iterable[int], fps: float, *, gif: Path |
     for, at ``fps`` frames per second; the files appear complete, together, or not at all.
     Returns the number of frames."""
     targets = {path: kind for path, kind in ((gif, "gif"), (mp4, "mp4")) if path is not None}
-    width, height = replay.camera.config.width, replay.camera.config.height
     with tempfile.TemporaryDirectory(prefix="pushlab-replay-") as scratch:
         scratches = {target: Path(scratch) / f"film.{kind}" for target, kind in targets.items()}
-        films: list[_GifFile | _Mp4File] = []
-        frames = 0
         try:
-            for target, kind in targets.items():
-                if kind == "gif":
-                    films.append(_GifFile(open(scratches[target], "wb"), replay.palette(), fps))
-                else:
-                    films.append(_Mp4File(scratches[target], (width, height), fps, target))
-            for row in rows:
-                frame = replay.frame(row)
-                for film in films:
-                    film.add(frame)
-                frames += 1
-        finally:
-            for film in films:
-                film.close()
+            frames = _render(replay, rows, fps, {scratches[target]: (kind, target) for target, kind in targets.items()})
+        except OSError as err:  # the scratch folder's disk, full or failing
+            raise InputError(f"cannot write the films in {scratch} ({err.strerror})") from None
         write_atomically({target: _copy_of(path) for target, path in scratches.items()})
+    return frames
+
+
+def _render(replay: Replay, rows: Iterable[int], fps: float, films: dict[Path, tuple[str, Path]]) -> int:
+    """Write ``rows`` into each scratch file of ``films`` (path -> kind, the target it is for)."""
+    size = (replay.camera.config.width, replay.camera.config.height)
+    opened: list[_GifFile | _Mp4File] = []
+    frames = 0
+    try:
+        for path, (kind, target) in films.items():
+            opened.append(_GifFile(open(path, "wb"), replay.palette(), fps) if kind == "gif" else _Mp4File(path, size, fps, target))
+        for row in rows:
+            frame = replay.frame(row)
+            for film in opened:
+                film.add(frame)
+            frames += 1
+    finally:
+        for film in opened:
+            film.close()
     return frames
 
 

@@ -3,6 +3,7 @@ has it, the same bytes every time, and bad input refused in one line with no fil
 
 from __future__ import annotations
 
+import errno
 import json
 from pathlib import Path
 
@@ -111,7 +112,7 @@ def test_the_same_recording_gives_the_same_bytes(recording, tmp_path):
 
 def test_the_camera_renders_the_recorded_scene_clean(recording):
     """Without degradations the camera's frame holds the box exactly where the recording has it
-    (the overlay is drawn on a copy the camera never sees), and two renders are the same."""
+    (the overlay is drawn on each frame after the camera made it), and two renders are the same."""
     replay = Replay(recording)
     scene = replay.scene(30)
     frame = replay.camera.render(scene)
@@ -229,7 +230,10 @@ def test_an_mp4_writer_that_cannot_open_leaves_neither_file(recording, tmp_path,
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_render_that_fails_half_way_leaves_no_file_and_no_scratch(recording, tmp_path, monkeypatch):
+@pytest.mark.parametrize(
+    ("failure", "raised"), [(KeyboardInterrupt(), KeyboardInterrupt), (OSError(errno.ENOSPC, "No space left on device"), InputError)], ids=["ctrl-c", "disk-full"]
+)
+def test_a_render_that_fails_half_way_leaves_no_file_and_no_scratch(recording, tmp_path, monkeypatch, failure, raised):
     scratch = tmp_path / "scratch"
     scratch.mkdir()
     monkeypatch.setattr("tempfile.tempdir", str(scratch))
@@ -238,10 +242,12 @@ def test_a_render_that_fails_half_way_leaves_no_file_and_no_scratch(recording, t
 
     def frame(row):
         if row == 7:
-            raise KeyboardInterrupt
+            raise failure
         return real(row)
 
     replay.frame = frame
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(raised) as caught:
         write_videos(replay, range(20), 10.0, gif=tmp_path / "o.gif", mp4=tmp_path / "o.mp4")
+    if raised is InputError:
+        assert str(caught.value).startswith(f"cannot write the films in {scratch}/") and str(caught.value).endswith("(No space left on device)")
     assert list(tmp_path.iterdir()) == [scratch] and list(scratch.iterdir()) == []
