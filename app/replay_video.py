@@ -3,8 +3,8 @@
 Each frame is one recorded decision step: the scene as that step ended (the box, the robots
 as discs, every obstacle where it then was, from ``robots/recording.py``) rendered by the
 simulator's overhead camera with the recording's own vision profile, then, for an audience,
-the goal zone, the box's path through the round so far, the robots' names and a caption
-drawn on top. The camera itself is left as vision uses it; only its degradations are off
+the goal zone, the box's path through the round so far, the robots' names (an arm's base
+and its line to the end effector too) and a caption drawn on top. The camera itself is left as vision uses it; only its degradations are off
 (no noise, blur, uneven light or tilt): slides want the floor sharp and true, and without
 noise no random draw enters at all, so the same recording gives the same bytes.
 
@@ -36,11 +36,11 @@ from pushlab.core.files import write_atomically
 from pushlab.core.schema import ConfigError, from_plain
 from pushlab.core.world import Box, WorldView
 from pushlab.robots.recording import RecordingError, load_recording, obstacles_at
-from pushlab.robots.scenario import ROBOT_RADIUS, Scenario
+from pushlab.robots.scenario import ARM, ROBOT_RADIUS, Scenario
 from pushlab.vision.profile import load_profile
 from pushlab.vision.virtual_camera import Scene, VirtualCamera
 
-BANNER_BGR, TEXT_BGR = (45, 45, 45), (255, 255, 255)
+BANNER_BGR, TEXT_BGR, BANNER_OPACITY = (45, 45, 45), (255, 255, 255), 5 / 7  # the palette's shades are sevenths
 GOAL_BGR = (40, 40, 210)  # red: no marker class is red, so the goal never reads as a body
 PATH_BGR = NAME_BGR = (60, 60, 60)
 MECHANISMS = ("RL", "GA")  # the recording's mechanism codes
@@ -129,6 +129,10 @@ class Replay:
         box = self._to_pixels([a["box"][row, :2].astype(float)])[0]
         for entry, (x, y, _) in zip(s.robots, a["robots"][row]):
             at = self._to_pixels([[float(x), float(y)]])[0]
+            if entry.kind == ARM:  # the camera sees the end effector; the base and the arm's line show what it is
+                base = self._to_pixels([[entry.x, entry.y]])[0]
+                cv2.line(image, _px(base), _px(at), PATH_BGR, thick, cv2.LINE_AA)
+                cv2.drawMarker(image, _px(base), PATH_BGR, cv2.MARKER_SQUARE, 4 * thick + 6, thick + 1, cv2.LINE_AA)
             # The name goes on the robot's side away from the box, so that it hides no marker.
             (w, h), _ = cv2.getTextSize(entry.name, cv2.FONT_HERSHEY_SIMPLEX, 0.8 * font, thick)
             away = (at - box) / max(float(np.linalg.norm(at - box)), 1e-9)
@@ -137,7 +141,9 @@ class Replay:
         arrived = math.dist(a["box"][row, :2], (s.goal.x, s.goal.y)) <= s.goal.tolerance
         caption = f"{s.name}   {self.where(row)}   strategy: {MECHANISMS[a['mechanism'][row]]}{'   at the goal' if arrived else ''}"
         (w, h), base = cv2.getTextSize(caption, cv2.FONT_HERSHEY_SIMPLEX, font, thick)
-        cv2.rectangle(image, (0, 0), (w + 16, h + base + 12), BANNER_BGR, cv2.FILLED)
+        # A see-through banner: what lies under the caption stays in view.
+        banner = image[: h + base + 12, : w + 16]
+        banner[:] = cv2.addWeighted(banner, 1 - BANNER_OPACITY, np.full_like(banner, BANNER_BGR), BANNER_OPACITY, 0.0)
         _text(image, caption, (8, h + 6), TEXT_BGR, font, thick)
 
     def palette(self) -> list[tuple[int, int, int]]:
