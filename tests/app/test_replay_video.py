@@ -110,6 +110,22 @@ def test_the_same_recording_gives_the_same_bytes(recording, tmp_path):
     assert len(gif_frames(tmp_path / "a.gif")) == len(mp4_frames(tmp_path / "a.mp4")) == STEPS
 
 
+def test_steps_are_counted_within_their_round(tmp_path):
+    """In training the recording's own step count goes on from round to round; the caption and
+    the summary count from 0 in each round."""
+    record = tmp_path / "T.npz"
+    result = run(
+        "train", "--config", str(TINY), "--scenario", "paper-8b", "--rounds", "2", "--set", "rounds.step_cap=15",
+        "--record", str(record), "--out", str(tmp_path / "out"),
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    _, arrays, _ = load_recording(record)
+    assert list(arrays["round"]) == [0] * 15 + [1] * 15 and arrays["step"][15] == 15
+    result = run("replay", str(record), "--gif", str(tmp_path / "t.gif"), "--from", "10", "--to", "20")
+    assert result.stdout == f"11 frames at 10 fps, rows 10 to 20 (round 0 step 10 to round 1 step 5): {tmp_path / 't.gif'}\n"
+    assert Replay(record).where(15) == "round 1 step 0"
+
+
 def test_the_camera_renders_the_recorded_scene_clean(recording):
     """Without degradations the camera's frame holds the box exactly where the recording has it
     (the overlay is drawn on each frame after the camera made it), and two renders are the same."""
