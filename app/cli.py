@@ -118,7 +118,8 @@ def _run_console(args: argparse.Namespace, runner, token: str | None, what: str,
     return 0
 
 
-def _replay(args: argparse.Namespace) -> int:
+def _replay_in_console(args: argparse.Namespace) -> int:
+    """``pushlab replay FILE`` without a file to write: the recording in the browser console."""
     from pushlab.app.console.replay import Recording, ReplayRunner, replay_panel
 
     token = _console_token(args)
@@ -260,14 +261,23 @@ def _recorder(args: argparse.Namespace):
     where it is: a long run must not end in an error about its last file."""
     if args.record is None:
         return None
-    path = Path(args.record)
-    if path.is_dir():
-        raise InputError(f"--record {path}: is a folder, not a file")
-    if not path.resolve().parent.is_dir():
-        raise InputError(f"--record {path}: its folder {path.resolve().parent} does not exist")
+    _output_file("--record", args.record)
     from pushlab.robots.recording import Recorder
 
     return Recorder()
+
+
+def _output_file(option: str, value: str, suffix: str | None = None) -> Path:
+    """The file ``option`` names, once it can be written where it is (a folder that exists,
+    not a folder itself, ending in ``suffix`` if given), checked before the work that fills it."""
+    path = Path(value)
+    if suffix is not None and path.suffix.lower() != suffix:
+        raise InputError(f"{option} {path}: must end in {suffix}")
+    if path.is_dir():
+        raise InputError(f"{option} {path}: is a folder, not a file")
+    if not path.resolve().parent.is_dir():
+        raise InputError(f"{option} {path}: its folder {path.resolve().parent} does not exist")
+    return path
 
 
 def _logs(args: argparse.Namespace, injections, recorder, what_ran: dict, config, scenario) -> dict:
@@ -359,6 +369,31 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _replay(args: argparse.Namespace) -> int:
+    if args.gif is None and args.mp4 is None:
+        given = [option for option, value in (("--from", args.first), ("--to", args.last), ("--fps", args.fps)) if value is not None]
+        if given:
+            raise InputError(f"{given[0]}: is for --gif and --mp4; the console replays the whole recording")
+        return _replay_in_console(args)
+    fps = 10.0 if args.fps is None else args.fps
+    gif = None if args.gif is None else _output_file("--gif", args.gif, ".gif")
+    mp4 = None if args.mp4 is None else _output_file("--mp4", args.mp4, ".mp4")
+    from pushlab.app.replay_video import Replay, write_videos
+
+    replay = Replay(args.file)
+    last_row = replay.rows - 1
+    first, last = args.first or 0, last_row if args.last is None else args.last
+    for option, row in (("--from", first), ("--to", last)):
+        if row > last_row:
+            raise InputError(f"{option} {row}: {args.file} holds {replay.rows} steps, rows 0 to {last_row}")
+    if first > last:
+        raise InputError(f"--from {first} is after --to {last}")
+    frames = write_videos(replay, range(first, last + 1), fps, gif=gif, mp4=mp4)
+    files = " and ".join(str(path) for path in (gif, mp4) if path is not None)
+    print(f"{frames} frames at {fps:g} fps, rows {first} to {last} ({replay.where(first)} to {replay.where(last)}): {files}")
+    return 0
+
+
 def _number(kind: type, low: float, high: float, rule: str):
     """An argparse type: a number of ``kind`` within [low, high], or a one-line error."""
 
@@ -379,6 +414,8 @@ _seed = _number(int, 0, 2**63 - 1, "in [0, 2^63)")
 _seconds = _number(float, 0.1, 3600, "in [0.1, 3600]")
 _scale = _number(float, 1e-4, 10.0, "in [0.0001, 10]")
 _port = _number(int, 0, 65535, "in [0, 65535] (0: any free port)")
+_step_row = _number(int, 0, 2**31 - 1, "at least 0")
+_fps = _number(float, 0.1, 50.0, "in [0.1, 50]")  # browsers show GIF delays under 0.02 s as 0.1 s
 _console_seed = _number(int, 0, MAX_SEED, "in [0, 2^53)")  # browsers hold numbers as doubles
 
 
@@ -559,10 +596,15 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(run=_bench)
 
     replay = commands.add_parser(
-        "replay", parents=[common], help="play a recording back in the browser console, read-only",
-        epilog=_examples("pushlab replay runs/first/recording.npz", "pushlab replay knowledge/sessions/2026-12-17T18-05-03/recording-1.npz --port 8081"),
+        "replay", help="play a recording back in the browser console, read-only, or render it as a GIF or an MP4",
+        epilog=_examples("pushlab replay runs/first/recording.npz", "pushlab replay R.npz --gif first-steps.gif --to 199 --mp4 same.mp4"),
     )  # fmt: skip
     replay.add_argument("file", metavar="FILE", help="a recording: pushlab run/train --record FILE, or the console's Record button")
+    replay.add_argument("--gif", metavar="OUT.gif", help="write a looping GIF to OUT.gif instead, one frame per decision step (default: none)")
+    replay.add_argument("--mp4", metavar="OUT.mp4", help="write an MP4 video to OUT.mp4 instead (default: none)")
+    replay.add_argument("--from", dest="first", type=_step_row, metavar="STEP", help="GIF, MP4: first step, a row of the recording, from 0 across all its rounds (default: 0)")
+    replay.add_argument("--to", dest="last", type=_step_row, metavar="STEP", help="GIF, MP4: last step, included (default: the recording's last)")
+    replay.add_argument("--fps", type=_fps, metavar="F", help="GIF, MP4: frames (decision steps) per second; a GIF's delays are whole hundredths of a second (default: 10)")
     _add_console_options(replay)
     replay.set_defaults(run=_replay)
 

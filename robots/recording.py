@@ -39,7 +39,7 @@ import numpy as np
 
 from pushlab.core.arbitration import GA
 from pushlab.core.errors import InputError
-from pushlab.core.world import FIXED, SQUARE
+from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Obstacle
 from pushlab.core.files import Content, FileError, open_regular
 from pushlab.robots.injection import COLUMNS, InjectionLog
 
@@ -218,6 +218,16 @@ def _fits(a: dict[str, np.ndarray]) -> bool:
         and all(f"base{k}_0_states" in a for k in np.unique(bases).tolist())
         and ((a["q_segment"] >= 0) & (a["q_segment"] < len(segments))).all()
     )  # fmt: skip
+
+
+
+def obstacles_at(arrays: dict[str, np.ndarray], row: int) -> tuple[Obstacle, ...]:
+    """Every obstacle as step ``row`` of a loaded recording (``load_recording``'s arrays) ended."""
+    start, end = arrays["obstacle_start"][row : row + 2]
+    return tuple(
+        Obstacle(int(oid), REMOVABLE if kind else FIXED, SQUARE if shape else CIRCLE, float(x), float(y), float(size), float(angle))
+        for oid, kind, shape, x, y, angle, size in arrays["obstacles"][start:end]
+    )
 
 
 class QHistory:

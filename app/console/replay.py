@@ -19,37 +19,27 @@ from pathlib import Path
 
 import numpy as np
 
-from pushlab.app.config import AppConfig
 from pushlab.app.console import commands as cmd
 from pushlab.app.console.replay_panel import ReplayPanel
 from pushlab.app.console.runner import TRAIL_POINTS, Reply, detection_radius, q_views
 from pushlab.app.console.snapshot import RobotState, Snapshot
+from pushlab.app.recorded import RecordedRun
 from pushlab.core.arbitration import GA, RL
 from pushlab.core.qlearning import ALGORITHMS
-from pushlab.core.schema import ConfigError, build
-from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Obstacle
-from pushlab.robots.recording import EMPTY, QHistory, RecordingError, load_recording
+from pushlab.robots.recording import EMPTY, QHistory, RecordingError, obstacles_at
 from pushlab.robots.rounds import Lab
-from pushlab.robots.scenario import Scenario
 
 SNAPSHOT_INTERVAL = 1 / 30  # s
 REPLAY = "replay"
 
 
-class Recording:
-    """A recording, loaded and checked whole, with what its snapshots are drawn from: the
-    setup it was made in (a lab built from its config and scenario, never stepped) and the
-    rounds it holds."""
+class Recording(RecordedRun):
+    """A recording as the console replays it, with what its snapshots are drawn from besides
+    the arrays: the setup it was made in (a lab built from its config and scenario, never
+    stepped) and the Q tables' history."""
 
     def __init__(self, path: str | Path):
-        self.path = Path(path)
-        header, self.arrays, self.changes = load_recording(path)
-        self.what_ran = header.get("what_ran") if isinstance(header.get("what_ran"), dict) else {}
-        try:
-            self.config = build(AppConfig, header.get("config"), "config")
-            self.scenario = build(Scenario, header.get("scenario"), "scenario")
-        except ConfigError as err:
-            raise RecordingError(f"{path}: its header: {err}") from None
+        super().__init__(path)
         seed = self.what_ran.get("seed")
         self.seed = seed if isinstance(seed, int) else 0
         self.algorithm = self.what_ran.get("algorithm", self.config.learning.algorithm)
@@ -57,50 +47,31 @@ class Recording:
             raise RecordingError(f"{path}: its header names no known algorithm ({str(self.algorithm)[:40]!r})")
         self.lab = Lab(self.config, self.scenario, np.random.SeedSequence(0), algorithm=self.algorithm)
         self.learner = self.lab.maker.learner
-        self._check()
+        self._check_tables()
         self.q = QHistory(self.arrays, self.learner)
-        self.rows = len(self.arrays["step"])
-        self._index_rounds()
+        rewards = np.concatenate(([0.0], np.cumsum(self.arrays["reward"], dtype=float)))
+        self.round_reward = rewards[self.round_last + 1] - rewards[self.round_first]
+        segment = np.searchsorted(self.arrays["segment_first_row"], self.round_first, side="right") - 1
+        self.round_untrained = self.arrays["segment_base"][segment] == EMPTY
         self._index_states()
 
-    def _check(self) -> None:
-        """Refuse a recording whose arrays do not fit its setup (a damaged or edited file)."""
-        a, robots = self.arrays, len(self.lab.sim.drivers)
-        tables = self.learner.tables
-        if len(a["step"]) == 0:
-            raise RecordingError(f"{self.path}: the recording holds no steps")
+    def _check_tables(self) -> None:
+        """Refuse actions and table writes that do not fit the recorded setup's tables."""
+        a, tables = self.arrays, self.learner.tables
         fits = (
-            a["robots"].shape[1:] == (robots, 3) and a["forces"].shape[1:] == (robots, 2)
-            and a["chosen"].shape[1:] == (robots,) and ((a["chosen"] >= 0) & (a["chosen"] < self.learner.actions.size)).all()
-            and ((a["q_table"] < len(tables)).all())
-            and all((a["q_entry"][a["q_table"] == i] < t.template.size).all() for i, t in enumerate(tables))
-            and ((a["state"] >= 0) & (a["state"] < self.config.state.n_states)).all()
+            ((a["chosen"] >= 0) & (a["chosen"] < self.learner.actions.size)).all()
+            and (a["q_table"] < len(tables)).all()
+            and all(((a["q_entry"][a["q_table"] == i] >= 0) & (a["q_entry"][a["q_table"] == i] < t.template.size)).all() for i, t in enumerate(tables))
         )  # fmt: skip
         if not fits:
-            raise RecordingError(f"{self.path}: corrupt recording (it does not fit the setup its header describes)")
-
-    def _index_rounds(self) -> None:
-        """The recorded rounds: runs of rows of one round (a round restarted counts again)."""
-        a = self.arrays
-        starts = set(np.flatnonzero(np.diff(a["round"]) != 0) + 1) | set(a["segment_first_row"].tolist()) | {0}
-        self.round_first = np.array(sorted(r for r in starts if r < self.rows), dtype=np.int64)
-        self.round_last = np.append(self.round_first[1:] - 1, self.rows - 1)
-        rewards = np.concatenate(([0.0], np.cumsum(a["reward"], dtype=float)))
-        self.round_reward = rewards[self.round_last + 1] - rewards[self.round_first]
-        segment = np.searchsorted(a["segment_first_row"], self.round_first, side="right") - 1
-        self.round_untrained = a["segment_base"][segment] == EMPTY
+            raise RecordingError(f"{self.path}: corrupt recording (its actions or tables do not fit the setup its header describes)")
 
     def _index_states(self) -> None:
         """Where each state was first seen, for the map of visited states."""
         n = self.config.state.n_sectors
         states, first = np.unique(self.arrays["state"], return_index=True)
-        codes = states % 2**n
         self.first_seen = first
-        self.first_cell = np.stack([states // 2**n, [bin(int(c)).count("1") for c in codes]], axis=1)
-
-    def round_of(self, row: int) -> int:
-        """The index of the recorded round ``row`` is in."""
-        return int(np.searchsorted(self.round_first, row, side="right")) - 1
+        self.first_cell = np.stack([states // 2**n, [bin(int(c)).count("1") for c in states % 2**n]], axis=1)
 
     def snapshot(self, row: int, version: int, *, playing: bool, speed: float, pace: float) -> Snapshot:
         """What the console shows at ``row``: the world as that step ended, the tables as its
@@ -114,11 +85,6 @@ class Recording:
         robots = tuple(
             RobotState(body.name, body.kind, float(x), float(y), float(h), body.base, (float(fx), float(fy)), REPLAY)
             for body, (x, y, h), (fx, fy) in zip(world.robots, a["robots"][row], a["forces"][row])
-        )  # fmt: skip
-        start, end = a["obstacle_start"][row], a["obstacle_start"][row + 1]
-        obstacles = tuple(
-            Obstacle(int(oid), REMOVABLE if kind else FIXED, SQUARE if shape else CIRCLE, float(x), float(y), float(size), float(angle))
-            for oid, kind, shape, x, y, angle, size in a["obstacles"][start:end]
         )  # fmt: skip
         chosen = tuple(int(c) for c in a["chosen"][row])
         blocks = [self.q.block(i, state, row) for i in range(len(self.learner.tables))]
@@ -137,7 +103,7 @@ class Recording:
             round_reward=float(a["reward"][first : row + 1].sum()),
             arena=(world.width, world.height), box=tuple(float(v) for v in a["box"][row]), box_size=world.box_size, goal=world.goal,
             goal_tolerance=self.scenario.goal.tolerance, detection_radius=detection_radius(world.box_size, cfg.state),
-            robots=robots, obstacles=obstacles, trail=np.asarray(a["box"][max(first, row + 1 - TRAIL_POINTS) : row + 1, :2], dtype=float),
+            robots=robots, obstacles=obstacles_at(a, row), trail=np.asarray(a["box"][max(first, row + 1 - TRAIL_POINTS) : row + 1, :2], dtype=float),
             sectors=tuple((code >> b) & 1 for b in range(n_sectors)), state=state, mechanism=GA if a["mechanism"][row] else RL,
             actions=self.lab.maker.actions.names(), q=q_views(self.learner, blocks, float(a["tau"][row]), chosen, sweep_ok),
             visited=visited, current_cell=(theta, bin(code).count("1")), ga=None,

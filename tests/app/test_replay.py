@@ -14,6 +14,7 @@ import pytest
 from pushlab.app.console import commands as cmd
 from pushlab.app.console.replay import Recording, ReplayRunner
 from pushlab.core.arbitration import GA, RL
+from pushlab.core.errors import InputError
 from pushlab.robots.recording import RecordingError
 from tests.app.test_cli import TINY, assert_usage_error, run
 
@@ -104,8 +105,8 @@ def test_what_is_not_a_recording_is_one_line(recorded, tmp_path):
     header = json.loads(arrays["header"].tobytes())
     header["config"]["learning"]["epsilon"] = 7
     np.savez(tmp_path / "edited.npz", **{**arrays, "header": np.frombuffer(json.dumps(header).encode(), np.uint8)})
-    with pytest.raises(RecordingError, match=r"edited.npz: its header: config.learning.epsilon: must be"):
+    with pytest.raises(InputError, match=r"edited.npz \(its config\): learning.epsilon: must be"):
         Recording(tmp_path / "edited.npz")
     np.savez(tmp_path / "cut.npz", **{**arrays, "robots": arrays["robots"][:, :1], "forces": arrays["forces"][:, :1]})
-    with pytest.raises(RecordingError, match="cut.npz: corrupt recording .it does not fit the setup its header describes"):
+    with pytest.raises(RecordingError, match=r"cut.npz: corrupt recording \(its arrays do not fit its scenario of 2 robots\)"):
         Recording(tmp_path / "cut.npz")
