@@ -155,19 +155,15 @@ def _round_progress(label: str, rounds: int) -> tuple[Progress, Callable[[RoundR
 
 def _run(args: argparse.Namespace) -> int:
     from pushlab.app.vision_loop import world_source
-    from pushlab.core.knowledge import fingerprint, meaning
     from pushlab.robots.injection import InjectionLog
-    from pushlab.robots.rounds import Lab, round_seed, run_rounds
+    from pushlab.robots.rounds import run_rounds
 
     config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
     out = _results_folder(args.out, args.force, "rounds.csv", "results")
     knowledge = _knowledge_file(args.kb)
-    evaluated = None
-    if knowledge is not None:  # a bad file fails here, before any output
-        lab = Lab(config, scenario, round_seed(args.seed, 0), algorithm=args.algorithm, knowledge=knowledge)
-        evaluated = {**file_record(knowledge), "fingerprint": fingerprint(meaning(lab.maker.learner, config.state))}
-    schedule, injections, recorder = _schedule(args, config, scenario), InjectionLog(), _recorder(args)
+    evaluated = _evaluated(config, scenario, knowledge, args.algorithm)
+    schedule, injections, recorder = _schedule(args.inject, args.rounds, config, scenario), InjectionLog(), _recorder(args)
     what_ran = _what_ran(args, config, scenario, evaluated)
     _create(out)
     progress, on_round = _round_progress("run", args.rounds)
@@ -193,7 +189,7 @@ def _train(args: argparse.Namespace) -> int:
     config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
     out = _results_folder(args.out, args.force, KNOWLEDGE_FILE, "a knowledge base")
-    schedule, injections, recorder = _schedule(args, config, scenario), InjectionLog(), _recorder(args)
+    schedule, injections, recorder = _schedule(args.inject, args.rounds, config, scenario), InjectionLog(), _recorder(args)
     what_ran = _what_ran(args, config, scenario)
     _create(out)
     progress, on_round = _round_progress("train", args.rounds)
@@ -221,15 +217,29 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _schedule(args: argparse.Namespace, config, scenario):
-    """The ``--inject`` schedule, checked against this run before it starts (None: no file)."""
-    if args.inject is None:
+def _schedule(name_or_file: str | None, rounds: int, config, scenario):
+    """The schedule of ``--inject`` or ``--schedule``, checked against rounds 0 .. ``rounds`` - 1
+    before they start (None: no file)."""
+    if name_or_file is None:
         return None
-    from pushlab.robots.injection import load_schedule
+    from pushlab.robots.injection import load_schedule, schedule_path
 
-    schedule = load_schedule(args.inject)
-    schedule.check(scenario, first=0, rounds=args.rounds, step_cap=config.rounds.step_cap, source=args.inject)
+    schedule = load_schedule(name_or_file)
+    schedule.check(scenario, first=0, rounds=rounds, step_cap=config.rounds.step_cap, source=str(schedule_path(name_or_file)))
     return schedule
+
+
+def _evaluated(config, scenario, knowledge: str | None, algorithm: str | None) -> dict | None:
+    """The provenance record of the knowledge base rounds start from (None: none), once it is
+    known to load into this setup's learner: a bad file, or one learned by another algorithm,
+    fails here, before any output."""
+    if knowledge is None:
+        return None
+    from pushlab.core.knowledge import fingerprint, meaning
+    from pushlab.robots.rounds import Lab, round_seed
+
+    lab = Lab(config, scenario, round_seed(0, 0), algorithm=algorithm, knowledge=knowledge)
+    return {**file_record(knowledge), "fingerprint": fingerprint(meaning(lab.maker.learner, config.state))}
 
 
 def _recorder(args: argparse.Namespace):
@@ -282,12 +292,17 @@ def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict, fi
     )
 
 
-def _experiment(args: argparse.Namespace) -> int:
-    from pushlab.app.experiment import MARKER, run_experiment
-
+def _experiment_config(args: argparse.Namespace):
     config = load_app_config(args.config, args.overrides)
     if config.vision.in_loop:
         raise InputError(f"{args.config}: vision.in_loop is for run and train; experiments read the simulator's ground truth")
+    return config
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    from pushlab.app.experiment import MARKER, run_experiment
+
+    config = _experiment_config(args)
     scenario = load_scenario(args.scenario)
     out = _results_folder(args.out, args.force, MARKER, "another experiment")
     if args.address and args.backend != "ray":
@@ -316,6 +331,47 @@ def _experiment(args: argparse.Namespace) -> int:
 
 def _ratio_text(ratio: dict | None) -> str:
     return "n/a" if ratio is None else f"{ratio['value']:.2f}"
+
+
+def _experiment_inject(args: argparse.Namespace) -> int:
+    from pushlab.app.adaptation import run_adaptation
+    from pushlab.app.experiment import MARKER
+    from pushlab.robots.injection import schedule_path
+
+    config = _experiment_config(args)
+    scenario = load_scenario(args.scenario)
+    out = _results_folder(args.out, args.force, MARKER, "another experiment")
+    schedule = _schedule(args.schedule, args.rounds, config, scenario)
+    knowledge = _knowledge_file(args.kb)
+    evaluated = _evaluated(config, scenario, knowledge, args.algorithm)
+    settings = {
+        "scenario": scenario.name,
+        "algorithm": args.algorithm or config.learning.algorithm,
+        "schedule": {**file_record(schedule_path(args.schedule)), "description": schedule.description},
+        "overrides": list(args.overrides),
+        "tau_on_load": config.learning.tau_on_load,
+        "provenance": provenance(args.argv, args.config, scenario_path(args.scenario), evaluated),
+    }
+    _create(out)
+    results = run_adaptation(
+        config, scenario, out, schedule=schedule, rounds=args.rounds, seeds=tuple(range(args.seeds)), knowledge=knowledge,
+        algorithm=args.algorithm, workers=args.workers, settings=settings,
+    )  # fmt: skip
+    extra = ", ".join(f"{name} {_extra_steps_text(found['overall'])}" for name, found in results["conditions"].items())
+    print(
+        f"inject experiment on {scenario.name}, {args.seeds} seed{'s' if args.seeds > 1 else ''} x {len(results['injected_rounds'])} "
+        f"rounds changed by the schedule: extra steps {extra}; {results['elapsed_s']:.0f} s; "
+        f"results in {out}/results.json, report in {out}/report.md"
+    )
+    return 0
+
+
+def _extra_steps_text(summary: dict) -> str:
+    extra = summary["extra_steps"]
+    if extra["mean"] is None:
+        return f"n/a ({summary['measured']} of {summary['pairs']} pairs measured)"
+    ci = "" if extra["ci95"] is None else f" (95 % CI {extra['ci95'][0]:+.0f} to {extra['ci95'][1]:+.0f})"
+    return f"{extra['mean']:+.0f}{ci} over {summary['measured']} pairs"
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -498,27 +554,56 @@ def build_parser() -> argparse.ArgumentParser:
     train.set_defaults(run=_train)
 
     experiment = commands.add_parser(
-        "experiment", parents=[common], help="run an experiment protocol (paper: sequential against single-agent Q-learning)",
+        "experiment", help="run an experiment protocol: paper (sequential against single-agent Q-learning) or inject (adaptation to an injection)",
+        epilog=_examples("pushlab experiment paper --scale 0.1 --seeds 2 --out runs/quick", "pushlab experiment inject --schedule passage-narrowed --out runs/inject"),
+    )  # fmt: skip
+    protocols = experiment.add_subparsers(dest="protocol", required=True, metavar="PROTOCOL")
+    paper = protocols.add_parser(
+        "paper", parents=[common], help="500 untrained, 1000 training, 500 trained rounds per algorithm and seed",
         epilog=_examples(
             "pushlab experiment paper --scale 0.1 --seeds 2 --out runs/quick",
             "pushlab experiment paper --ablation rl-only --workers 2 --out runs/paper",
         ),
     )  # fmt: skip
-    experiment.add_argument("protocol", choices=("paper",), help="paper: 500 untrained, 1000 training, 500 trained rounds")
-    experiment.add_argument("--out", required=True, metavar="DIR", help="folder for results.json, figures and report.md")
-    experiment.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE", help="a shipped scenario or a file")
-    experiment.add_argument("--scale", type=_scale, default=1.0, metavar="F", help="every round count times F (0.1: a quick look)")
-    experiment.add_argument("--seeds", type=_positive_int, default=5, metavar="N", help="seeds 0 .. N-1")
-    experiment.add_argument("--workers", type=_positive_int, metavar="W", help="parallel jobs (default: 2; ray: the cluster's CPUs)")
-    experiment.add_argument("--backend", choices=BACKENDS, default="local", help="local processes or a Ray cluster")
-    experiment.add_argument("--address", metavar="ADDR", help="Ray cluster to join (default: start a local Ray)")
-    experiment.add_argument("--team", action="store_true", help="also run team Q-learning")
-    experiment.add_argument(
+    paper.add_argument("--out", required=True, metavar="DIR", help="folder for results.json, figures and report.md")
+    paper.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE", help="a shipped scenario or a file")
+    paper.add_argument("--scale", type=_scale, default=1.0, metavar="F", help="every round count times F (0.1: a quick look)")
+    paper.add_argument("--seeds", type=_positive_int, default=5, metavar="N", help="seeds 0 .. N-1")
+    paper.add_argument("--workers", type=_positive_int, metavar="W", help="parallel jobs (default: 2; ray: the cluster's CPUs)")
+    paper.add_argument("--backend", choices=BACKENDS, default="local", help="local processes or a Ray cluster")
+    paper.add_argument("--address", metavar="ADDR", help="Ray cluster to join (default: start a local Ray)")
+    paper.add_argument("--team", action="store_true", help="also run team Q-learning")
+    paper.add_argument(
         "--ablation", choices=tuple(ABLATIONS),
         help="also run every algorithm again with a part taken out (rl-only: the GA never executes; default: none)",
     )  # fmt: skip
-    experiment.add_argument("--force", action="store_true", help="overwrite an experiment already in --out")
-    experiment.set_defaults(run=_experiment)
+    paper.add_argument("--force", action="store_true", help="overwrite an experiment already in --out")
+    paper.set_defaults(run=_experiment)
+
+    inject = protocols.add_parser(
+        "inject", parents=[common], help="adaptation: every round without and with a schedule of injections, untrained and (with --kb) trained",
+        epilog=_examples(
+            "pushlab experiment inject --schedule passage-narrowed --out runs/inject",
+            "pushlab experiment inject --schedule passage-narrowed --kb paper-8b-sequential --rounds 10 --seeds 2 --out runs/adapt",
+        ),
+    )  # fmt: skip
+    inject.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE", help="a shipped scenario or a file")
+    inject.add_argument(
+        "--schedule", required=True, metavar="NAME|FILE",
+        help="the injections (YAML, docs/injections.md), a file or a shipped one by name (passage-narrowed, for paper-8b); "
+        "a round's injection step is the step of its first event",
+    )  # fmt: skip
+    inject.add_argument(
+        "--kb", metavar="FILE|NAME",
+        help="also run trained rounds, each from this knowledge base: a file, or a shipped one by name (default: untrained rounds only)",
+    )  # fmt: skip
+    inject.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
+    inject.add_argument("--rounds", type=_positive_int, default=20, metavar="N", help="rounds 0 .. N-1 per seed and condition, each run twice")
+    inject.add_argument("--seeds", type=_positive_int, default=3, metavar="K", help="seeds 0 .. K-1")
+    inject.add_argument("--workers", type=_positive_int, default=2, metavar="W", help="parallel jobs (local processes)")
+    inject.add_argument("--out", required=True, metavar="DIR", help="folder for results.json, the figure, report.md and the rounds")
+    inject.add_argument("--force", action="store_true", help="overwrite an experiment already in --out")
+    inject.set_defaults(run=_experiment_inject)
 
     bench = commands.add_parser(
         "bench", parents=[common], help="measure decision steps and physics frames per second",
@@ -538,10 +623,40 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line, with ``overrides``: the --set given before the command, then after it;
     and ``argv``, as given, for the provenance of what the command writes."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        parser.error(_unrecognized(parser, args, unknown))
     args.overrides = [*args.overrides, *vars(args).pop(OVERRIDES_AFTER, [])]
     args.argv = argv
     return args
+
+
+def _unrecognized(parser: argparse.ArgumentParser, args: argparse.Namespace, unknown: list[str]) -> str:
+    """What is wrong with the arguments no parser took: an option of another experiment
+    protocol is named as such."""
+    if args.command == "experiment":
+        owners = _protocol_options(parser)
+        for option in (u.split("=", 1)[0] for u in unknown):
+            if option in owners and args.protocol not in owners[option]:
+                return f"experiment {args.protocol}: {option} is an option of experiment {' and '.join(owners[option])} only"
+    return f"unrecognized arguments: {' '.join(unknown)}"
+
+
+def _protocol_options(parser: argparse.ArgumentParser) -> dict[str, list[str]]:
+    """Option string -> the experiment protocols that take it."""
+    found: dict[str, list[str]] = {}
+    experiment = _subcommands(parser)["experiment"]
+    for protocol, sub in _subcommands(experiment).items():
+        for action in sub._actions:
+            for option in action.option_strings:
+                found.setdefault(option, []).append(protocol)
+    return found
+
+
+def _subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    (action,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(action.choices)
 
 
 def main(argv: list[str] | None = None) -> int:

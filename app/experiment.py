@@ -59,10 +59,21 @@ def run_experiment(
         for algorithm in algorithms:
             for seed in seeds:
                 seed_folder(out, variant, algorithm, seed).mkdir(parents=True, exist_ok=True)
-    progress = Progress("experiment", plan.total_rounds)
+    try:
+        run_jobs(plan, runner, "experiment")
+    finally:
+        write_outputs(out, plan, settings, time.perf_counter() - started)
+    return json.loads((out / MARKER).read_text())
+
+
+def run_jobs(plan, runner, label: str) -> None:
+    """Run every job of ``plan`` on the backend ``runner`` (``make_backend``) under a progress
+    line, then close it; interrupted or failed, stop it at once (what finished stays in the
+    plan) and raise on."""
+    progress = Progress(label, plan.total_rounds)
     done = RoundsDone()
 
-    def job_finished(result: JobResult) -> None:
+    def job_finished(result) -> None:
         if done.job_finished(result):
             progress.update(done.rounds, done.steps)
 
@@ -78,13 +89,11 @@ def run_experiment(
         raise
     finally:
         progress.close()
-        write_outputs(out, plan, settings, time.perf_counter() - started)
-    return json.loads((out / MARKER).read_text())
 
 
 class RoundsDone:
-    """Rounds and steps done so far: all of each finished job's, and those the running jobs
-    have reported. The results are what counts: a lost report is made up for by its job's
+    """Rounds and steps done so far: all of each finished job's (a result's ``steps`` holds
+    one entry per round), and those the running jobs have reported. The results are what counts: a lost report is made up for by its job's
     result, a late one (after the result) is not counted again."""
 
     def __init__(self):

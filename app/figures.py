@@ -4,6 +4,7 @@
 (``steps``, ``reward``, ``success``); ``ablations`` maps an ablation's name to its own
 ``runs``. A figure whose data are missing is not drawn.
 Figures are built on ``matplotlib.figure.Figure`` directly: no pyplot, no global state.
+``adaptation_figure`` draws `pushlab experiment inject`'s figure.
 """
 
 from __future__ import annotations
@@ -194,3 +195,39 @@ def _reward_per_step(seed: dict) -> np.ndarray:
 def _moving_average(rows: np.ndarray, window: int) -> np.ndarray:
     """Mean over each run of ``window`` consecutive rounds, along the last axis (full windows only)."""
     return np.lib.stride_tricks.sliding_window_view(rows, window, axis=-1).mean(axis=-1)
+
+
+# -- adaptation to an injection (`pushlab experiment inject`) ---------------------------------------
+
+ARM_COLORS = {"without": "tab:blue", "with": "tab:red"}
+
+
+def adaptation_figure(windows: dict[str, dict[str, np.ndarray]], before: int) -> Figure:
+    """Distance to the goal around the injection step, one panel per condition: per arm
+    (without, with the schedule) the mean over the rounds and the band between their quartiles.
+
+    ``windows``: condition -> arm -> one row per round of distances from ``before`` steps
+    before the injection step on (NaN before a round began; a round that ended keeps its last
+    distance)."""
+    figure = Figure(figsize=(FIGURE_SIZE_IN[0] * (1 + 0.6 * (len(windows) - 1)), FIGURE_SIZE_IN[1]), dpi=DPI, layout="constrained")
+    panels = figure.subplots(1, len(windows), sharey=True, squeeze=False)[0]
+    figure.suptitle("Distance of the box to the goal around the injection\n(line: mean over the rounds, band: 25 %–75 % of them)",
+                    fontsize="medium")  # fmt: skip
+    for axes, (condition, arms) in zip(panels, windows.items()):
+        for arm, rows in arms.items():
+            seen = ~np.isnan(rows).all(axis=0) if rows.size else np.zeros(rows.shape[1], dtype=bool)
+            if not seen.any():
+                continue
+            steps = np.arange(rows.shape[1])[seen] - before
+            shown = rows[:, seen]
+            color = ARM_COLORS[arm]
+            low, high = np.nanpercentile(shown, [25, 75], axis=0)
+            axes.fill_between(steps, low, high, color=color, alpha=0.2, linewidth=0)
+            axes.plot(steps, np.nanmean(shown, axis=0), color=color, label=f"{arm} the injection ({rows.shape[0]} rounds)")
+        axes.axvline(0, color="black", linestyle="--", linewidth=1, label="injection step")
+        axes.set_title(condition, fontsize="medium")
+        axes.set_xlabel("decision steps from the injection step")
+        axes.grid(True, alpha=0.3)
+        axes.legend(fontsize="small")
+    panels[0].set_ylabel("distance of the box centre to the goal (units)")
+    return figure

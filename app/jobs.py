@@ -2,8 +2,10 @@
 
 Both keep at most one job per worker in flight and pick the next ready job themselves,
 training chunks first (they form the long chain), so the order in which jobs are handed out
-follows the plan, not a queue. Jobs are pure functions of their description: the backend
-and the worker count never change a result.
+follows the plan, not a queue. A job is any description with ``run(config, scenario,
+on_round)`` and a ``phase`` (the paper experiment's ``Job``, the adaptation experiment's
+``AdaptationJob``); jobs are pure functions of their description: the backend and the
+worker count never change a result.
 
 While a job runs, its worker reports each round it finishes, so progress can be shown per
 round. Both backends deliver a job's reports before its result.
@@ -20,7 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from pushlab.core.errors import InputError
-from pushlab.robots.experiment import TRAINING, Job, JobResult, Plan, run_job
+from pushlab.robots.experiment import TRAINING, Job, JobResult, Plan
 
 BACKENDS = ("local", "ray")
 
@@ -75,7 +77,7 @@ def _start_worker(config, scenario, to_parent) -> None:
 
 def _run_in_worker(job: Job) -> None:
     config, scenario, to_parent = _worker_setup
-    to_parent.put(run_job(config, scenario, job, on_round=lambda steps: to_parent.put(RoundDone(job, steps))))
+    to_parent.put(job.run(config, scenario, on_round=lambda steps: to_parent.put(RoundDone(job, steps))))
 
 
 class LocalBackend:
@@ -195,7 +197,7 @@ def _run_as_ray_task(setup: tuple, reports, job: Job) -> JobResult:
         # Sent without waiting for the actor: a round never waits on progress.
         last[:] = [reports.add.remote(RoundDone(job, steps))]
 
-    result = run_job(config, scenario, job, on_round=report)
+    result = job.run(config, scenario, on_round=report)
     # The actor runs one caller's calls in order: once the last report is in, all are, so the
     # driver, which takes the reports after it sees the result, takes them in order before it.
     ray.get(last)

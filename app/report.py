@@ -5,6 +5,8 @@ a summary of steps per round and diagnostics, the two ratios the paper's claims 
 the same for each ablation. Any value may be null (one seed gives no interval, a missing
 phase gives no ratio): it prints as "n/a". A ratio is never shown without its 95 % interval,
 and with fewer than ``CONCLUSIVE_SEEDS`` seeds the report says the comparison is not conclusive.
+
+``adaptation_markdown`` writes the report of `pushlab experiment inject` the same way.
 """
 
 from __future__ import annotations
@@ -252,3 +254,92 @@ def _duration(seconds: float | None) -> str:
     if seconds is None:
         return MISSING
     return f"{seconds:.0f} s" + (f" ({seconds / 60:.1f} min)" if seconds >= 60 else "")
+
+
+# -- adaptation to an injection (`pushlab experiment inject`) ---------------------------------------
+
+
+def adaptation_markdown(results: dict, figure: str) -> bytes:
+    """``report.md`` of the adaptation experiment from its ``results`` (results.json), with
+    ``figure`` (a file name beside it)."""
+    conditions = results.get("conditions") or {}
+    sections = [
+        _adaptation_header(results),
+        _adaptation_table("## Without and with the injection", {name: found.get("overall") or {} for name, found in conditions.items()}),
+        _adaptation_legend(),
+        _adaptation_table(
+            "## Per seed",
+            {f"{name}, seed {seed}": summary for name, found in conditions.items() for seed, summary in (found.get("per_seed") or {}).items()},
+        ),
+        f"## Figure\n\n![Distance of the box to the goal around the injection, without and with it]({figure})",
+    ]
+    return ("\n\n".join(sections) + "\n").encode("utf-8")
+
+
+def _adaptation_header(results: dict) -> str:
+    schedule = results.get("schedule") or {}
+    provenance = results.get("provenance") or {}
+    knowledge = (provenance.get("knowledge") or {}).get("path")
+    lines = [
+        f"# PushLab adaptation report: {results.get('scenario', MISSING)}",
+        "",
+        f"- Command: `{provenance.get('command', MISSING)}`",
+        f"- Scenario: {results.get('scenario', MISSING)}; algorithm: {results.get('algorithm', MISSING)}",
+        f"- Schedule: `{schedule.get('path', MISSING)}` ({schedule.get('description') or 'no description'})",
+        f"- Rounds per seed: {_number(results.get('rounds'), '{:.0f}')}, of them changed by the schedule: "
+        f"{len(results.get('injected_rounds') or [])}; seeds: {', '.join(str(s) for s in results.get('seeds', [])) or MISSING}",
+        f"- Trained rounds reload: {f'`{knowledge}`' if knowledge else 'none (untrained only)'}",
+        f"- Config overrides: {', '.join(f'`{o}`' for o in results.get('overrides') or []) or 'none'}",
+        f"- Elapsed: {_duration(results.get('elapsed_s'))}",
+    ]
+    if results.get("complete") is False:
+        lines += ["", "> **Interrupted:** the experiment did not finish; the numbers below cover only the rounds that ran."]
+    return "\n".join(lines)
+
+
+def _adaptation_table(heading: str, summaries: dict[str, dict]) -> str:
+    """One column per condition (or condition and seed), one row per measure."""
+
+    def arms(key: str, pattern: str) -> Callable[[dict], str]:
+        return lambda s: " / ".join(_number(_lookup(s, key, arm), pattern) for arm in ("without", "with"))
+
+    def recovery(arm: str) -> Callable[[dict], str]:
+        def cell(s: dict) -> str:
+            found = _lookup(s, "recovery", arm) or {}
+            return f"{_steps(found.get('mean'))} (median {_steps(found.get('median'))}), never: {found.get('never', MISSING)}"
+
+        return cell
+
+    def after(key: str) -> Callable[[dict], str]:
+        return lambda s: " / ".join(_number(_lookup(s, "after_injection", arm, key), "{:.1%}") for arm in ("without", "with"))
+
+    rows = [
+        ("pairs measured (of all; ended before the injection; refused)",
+         lambda s: f"{s.get('measured', MISSING)} (of {s.get('pairs', MISSING)}; {s.get('ended_before_injection', MISSING)}; {s.get('refused', MISSING)})"),
+        ("extra steps, mean (95 % CI over seeds)",
+         lambda s: _with_interval((s.get("extra_steps") or {}).get("mean"), (s.get("extra_steps") or {}).get("ci95"), "{:+.0f}".format)),
+        ("steps per round, without / with", arms("steps", "{:.0f}")),
+        ("success rate, without / with", arms("success_rate", "{:.0%}")),
+        ("recovery steps with the injection, mean (median), never", recovery("with")),
+        ("the same from that step without it", recovery("without")),
+        ("GA share after the injection step, without / with", after("ga_share")),
+        ("sweep share after the injection step, without / with", after("sweep_share")),
+    ]  # fmt: skip
+    names = list(summaries)
+    lines = [heading, "", "| measure | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
+    lines += [f"| {what} | " + " | ".join(cell(summaries[name]) for name in names) + " |" for what, cell in rows]
+    return "\n".join(lines)
+
+
+def _adaptation_legend() -> str:
+    return "\n".join([
+        "- *extra steps*: steps of a round with the injection minus steps of the same round (same random streams) without it; "
+        "the mean of the per-seed means, with the 95 % interval over them (none from one seed).",
+        "- *recovery*: decision steps from the injection step until the box's distance to the goal falls below its value at "
+        "that step; without the injection, measured from the same step (how fast the box gains ground anyway). "
+        "*never*: not by the round's end.",
+        "- A pair is *measured* when the injection took place: the round lasted past the injection step and the world "
+        "accepted the step's event. The other columns count measured pairs only.",
+        "- *GA share*, *sweep share*: share of the decision steps from the injection step on that the GA won, "
+        "and in which a robot swept, pooled over the rounds.",
+    ])  # fmt: skip

@@ -54,7 +54,7 @@ class Strategy(NamedTuple):
 class StepRecord(NamedTuple):
     """One decision step, as a round's log keeps it."""
 
-    step: int
+    step: int  # of the round, from 0
     state: int
     actions: tuple[int, ...]  # credited: what was executed (a blocked robot held)
     mechanism: str
@@ -108,6 +108,9 @@ class LearningAgent:
         self.success = False
         self.decision: Decision | None = None
         self._last_view: WorldView | None = None
+        # The learner's step count goes on across rounds (a knowledge base or the last round
+        # hands it on); steps of this round count from 0, as schedules and records name them.
+        self._first_step = maker.step
         names = tuple(robot.name for robot in maker.robots)
         self._index = {name: i for i, name in enumerate(names)}
         self._forces = [(0.0, 0.0)] * len(names)  # each robot's last reported mean push on the box
@@ -117,8 +120,8 @@ class LearningAgent:
 
     @property
     def upcoming_step(self) -> int:
-        """The step the next decision will belong to (the last one is still to be learned from)."""
-        return self.maker.step + (self.decision is not None)
+        """The step of this round the next decision will belong to (the last one is still to be learned from)."""
+        return self.maker.step - self._first_step + (self.decision is not None)
 
     def receive(self, message: Message) -> None:
         kind = message.kind
@@ -160,7 +163,7 @@ class LearningAgent:
         still = math.hypot(b.x - a.x, b.y - a.y) < STILL and abs(b.angle - a.angle) < STILL
         self.records.append(
             StepRecord(
-                decision.step, decision.observation.index, credited, decision.mechanism, r, (b.x, b.y, b.angle), forces,
+                decision.step - self._first_step, decision.observation.index, credited, decision.mechanism, r, (b.x, b.y, b.angle), forces,
                 tau, self.maker.actions.same_spot(decision.joint), sum(blocked), still,
             )
         )  # fmt: skip

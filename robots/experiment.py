@@ -95,6 +95,10 @@ class Job:
     def key(self) -> tuple[str, str, int, str]:
         return (self.variant, self.algorithm, self.seed, self.phase)
 
+    def run(self, config, scenario: Scenario, on_round: Callable[[int], None] | None = None) -> JobResult:
+        """What a backend calls: ``run_job``."""
+        return run_job(config, scenario, self, on_round)
+
 
 @dataclass(frozen=True)
 class JobResult:

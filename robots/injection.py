@@ -25,6 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from pushlab.core.config import ASSETS
 from pushlab.core.files import csv_bytes
 from pushlab.core.schema import ConfigError, bounded, build_from_yaml, read_text
 from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
@@ -34,6 +35,7 @@ from pushlab.robots.world import Refused, SimWorld
 ADD, REMOVE, MOVE = "add", "remove", "move"
 EVERY = "every"
 SCHEDULE, CONSOLE, RANDOM = "schedule", "console", "random"  # where an injection came from
+SCHEDULES = ASSETS / "schedules"  # the shipped schedules, by name
 COLUMNS = ("round", "step", "time", "source", "action", "obstacle_id", "kind", "shape", "x", "y", "size", "accepted", "reason")
 
 
@@ -91,9 +93,31 @@ class Schedule:
                 if not inside(outline(shape, e.x, e.y, size), w, h):
                     raise ConfigError(where, f"({e.x:g}, {e.y:g}) is outside the arena ({w:g} x {h:g})", source)
 
+    def first_step(self, round_index: int) -> int | None:
+        """The step of round ``round_index``'s first event (``every`` events count in every
+        round); None when the schedule leaves the round alone."""
+        steps = [e.step for e in self.events if e.round in (EVERY, round_index)]
+        return min(steps) if steps else None
 
-def load_schedule(path: str | Path) -> Schedule:
-    """Read and validate a schedule; every problem is a one-line ``ConfigError``."""
+
+def schedule_path(name_or_file: str | Path) -> Path:
+    """A shipped schedule by name (``passage-narrowed``) or a file path."""
+    path = Path(name_or_file)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        return path
+    return SCHEDULES / f"{name_or_file}.yaml"
+
+
+def known_schedules() -> list[str]:
+    return sorted(p.stem for p in SCHEDULES.glob("*.yaml"))
+
+
+def load_schedule(name_or_file: str | Path) -> Schedule:
+    """Read and validate a schedule, a shipped one by name or a file; every problem is a
+    one-line ``ConfigError``."""
+    path = schedule_path(name_or_file)
+    if not path.exists() and path.parent == SCHEDULES:
+        raise ConfigError("", f"unknown schedule {str(name_or_file)!r} (shipped: {', '.join(known_schedules())})")
     return build_from_yaml(Schedule, read_text(path, "schedule"), str(path), "schedule")
 
 
@@ -115,6 +139,10 @@ class InjectionLog:
 
     def csv(self) -> bytes:
         return csv_bytes([list(COLUMNS), *self.rows])
+
+    def carried_out(self, round_index: int, step: int, source: str = SCHEDULE) -> bool:
+        """Did the world accept an injection from ``source`` before ``step`` of ``round_index``?"""
+        return any(row[:2] == (round_index, step) and row[3] == source and row[-2] == 1 for row in self.rows)
 
 
 def change_floor(world: SimWorld, log: InjectionLog | None, where: tuple[int, int], source: str, action: str, *,
