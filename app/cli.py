@@ -336,6 +336,7 @@ def _ratio_text(ratio: dict | None) -> str:
 def _experiment_inject(args: argparse.Namespace) -> int:
     from pushlab.app.adaptation import run_adaptation
     from pushlab.app.experiment import MARKER
+    from pushlab.app.report import extra_steps_text
     from pushlab.robots.injection import schedule_path
 
     config = _experiment_config(args)
@@ -357,7 +358,10 @@ def _experiment_inject(args: argparse.Namespace) -> int:
         config, scenario, out, schedule=schedule, rounds=args.rounds, seeds=tuple(range(args.seeds)), knowledge=knowledge,
         algorithm=args.algorithm, workers=args.workers, settings=settings,
     )  # fmt: skip
-    extra = ", ".join(f"{name} {_extra_steps_text(found['overall'])}" for name, found in results["conditions"].items())
+    extra = ", ".join(
+        f"{name} {extra_steps_text(found['overall']['extra_steps'])} over {found['overall']['measured']} pairs"
+        for name, found in results["conditions"].items()
+    )
     print(
         f"inject experiment on {scenario.name}, {args.seeds} seed{'s' if args.seeds > 1 else ''} x {len(results['injected_rounds'])} "
         f"rounds changed by the schedule: extra steps {extra}; {results['elapsed_s']:.0f} s; "
@@ -366,12 +370,6 @@ def _experiment_inject(args: argparse.Namespace) -> int:
     return 0
 
 
-def _extra_steps_text(summary: dict) -> str:
-    extra = summary["extra_steps"]
-    if extra["mean"] is None:
-        return f"n/a ({summary['measured']} of {summary['pairs']} pairs measured)"
-    ci = "" if extra["ci95"] is None else f" (95 % CI {extra['ci95'][0]:+.0f} to {extra['ci95'][1]:+.0f})"
-    return f"{extra['mean']:+.0f}{ci} over {summary['measured']} pairs"
 
 
 def _bench(args: argparse.Namespace) -> int:

@@ -316,8 +316,7 @@ def _adaptation_table(heading: str, summaries: dict[str, dict]) -> str:
     rows = [
         ("pairs measured (of all; ended before the injection; refused)",
          lambda s: f"{s.get('measured', MISSING)} (of {s.get('pairs', MISSING)}; {s.get('ended_before_injection', MISSING)}; {s.get('refused', MISSING)})"),
-        ("extra steps, mean (95 % CI over seeds)",
-         lambda s: _with_interval((s.get("extra_steps") or {}).get("mean"), (s.get("extra_steps") or {}).get("ci95"), "{:+.0f}".format)),
+        ("extra steps, mean (95 % CI over seeds)", lambda s: extra_steps_text(s.get("extra_steps") or {})),
         ("steps per round, without / with", arms("steps", "{:.0f}")),
         ("success rate, without / with", arms("success_rate", "{:.0%}")),
         ("recovery steps with the injection, mean (median), never", recovery("with")),
@@ -329,6 +328,14 @@ def _adaptation_table(heading: str, summaries: dict[str, dict]) -> str:
     lines = [heading, "", "| measure | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
     lines += [f"| {what} | " + " | ".join(cell(summaries[name]) for name in names) + " |" for what, cell in rows]
     return "\n".join(lines)
+
+
+def extra_steps_text(found: dict) -> str:
+    """A signed mean with its interval written out ("+12 (95 % CI -3 to +27)"): a dash between signed numbers misreads."""
+    mean, ci = found.get("mean"), found.get("ci95")
+    if mean is None:
+        return MISSING
+    return f"{mean:+.0f}" + ("" if ci is None else f" (95 % CI {ci[0]:+.0f} to {ci[1]:+.0f})")
 
 
 def _adaptation_legend() -> str:

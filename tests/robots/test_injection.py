@@ -133,3 +133,26 @@ def test_the_cli_writes_injections_csv_and_refuses_a_bad_schedule_before_any_out
     line = assert_usage_error(run("run", "--config", str(TINY), "--scenario", "paper-8b", "--rounds", "2", "--inject", str(bad), "--out", str(tmp_path / "never")))
     assert line == f"error: {bad}: events[0].round: round 5 never comes: the run has rounds 0-1"
     assert not (tmp_path / "never").exists()
+
+
+def test_steps_count_from_0_in_every_round_of_training_and_from_a_knowledge_base(tiny_config, tmp_path):
+    """The learner's step count goes on across rounds; a schedule's steps and the step records
+    are the round's own, so an event fires in every round, whatever the tables start from."""
+    from pushlab.core.knowledge import save_knowledge
+    from pushlab.robots.rounds import train_rounds
+
+    config = with_rounds(tiny_config, step_cap=20)
+    scenario = load_scenario("paper-8b")
+    schedule = load_schedule(write(tmp_path, [{"round": "every", "step": 4, "action": "remove", "id": 0}]))
+    log = InjectionLog()
+    results, learner = train_rounds(config, scenario, rounds=2, seed=SEED, schedule=schedule, injections=log)
+    assert learner.steps == 40
+    assert [(r["round"], r["step"], r["accepted"]) for r in rows(log)] == [("0", "4", "1"), ("1", "4", "1")]
+    assert all([record.step for record in result.records] == list(range(20)) for result in results)
+
+    kb = tmp_path / "kb.npz"
+    save_knowledge(kb, learner, config.state)
+    log = InjectionLog()
+    (evaluated,) = run_rounds(config, scenario, rounds=1, seed=SEED, first=3, knowledge=kb, schedule=schedule, injections=log)
+    assert [(r["round"], r["step"], r["accepted"]) for r in rows(log)] == [("3", "4", "1")]
+    assert [record.step for record in evaluated.records] == list(range(20))
