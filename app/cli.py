@@ -438,20 +438,21 @@ def _examples(*lines: str) -> str:
 
 
 OVERRIDES_AFTER = "overrides_after"  # where --set given after the command is parsed to
+OVERRIDES_BETWEEN = "overrides_between"  # ... and --set between `experiment` and its protocol
 
 
-def _config_options(top_level: bool) -> argparse.ArgumentParser:
+def _config_options(top_level: bool, after: str = OVERRIDES_AFTER) -> argparse.ArgumentParser:
     """--config and --set, for the top level (before the command) or for a command (after it).
 
     Only the top level sets defaults, or a command's default would overwrite a value given
-    before the command. --set after the command goes to its own list, which ``parse_args``
-    appends to the one before: both apply, in command-line order.
+    before the command. --set after the command goes to its own list (``after``), which
+    ``parse_args`` appends to the one before: all apply, in command-line order.
     """
     config, overrides = (str(DEFAULT_CONFIG), []) if top_level else (argparse.SUPPRESS, argparse.SUPPRESS)
     holder = _Parser(add_help=False)
     holder.add_argument("--config", default=config, metavar="FILE", help=f"config file (default: the shipped {DEFAULT_CONFIG.name})")
     holder.add_argument(
-        "--set", action="append", dest="overrides" if top_level else OVERRIDES_AFTER, default=overrides, metavar="KEY=VALUE",
+        "--set", action="append", dest="overrides" if top_level else after, default=overrides, metavar="KEY=VALUE",
         help="override a config value, validated like the file (repeatable; e.g. --set learning.tau0=0.5; default: none)",
     )  # fmt: skip
     return holder
@@ -552,7 +553,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.set_defaults(run=_train)
 
     experiment = commands.add_parser(
-        "experiment", help="run an experiment protocol: paper (sequential against single-agent Q-learning) or inject (adaptation to an injection)",
+        "experiment", parents=[_config_options(top_level=False, after=OVERRIDES_BETWEEN)], help="run an experiment protocol: paper (sequential against single-agent Q-learning) or inject (adaptation to an injection)",
         epilog=_examples("pushlab experiment paper --scale 0.1 --seeds 2 --out runs/quick", "pushlab experiment inject --schedule passage-narrowed --out runs/inject"),
     )  # fmt: skip
     protocols = experiment.add_subparsers(dest="protocol", required=True, metavar="PROTOCOL")
@@ -625,7 +626,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args, unknown = parser.parse_known_args(argv)
     if unknown:
         parser.error(_unrecognized(parser, args, unknown))
-    args.overrides = [*args.overrides, *vars(args).pop(OVERRIDES_AFTER, [])]
+    args.overrides = [*args.overrides, *vars(args).pop(OVERRIDES_BETWEEN, []), *vars(args).pop(OVERRIDES_AFTER, [])]
     args.argv = argv
     return args
 

@@ -15,7 +15,7 @@ import sys
 import pytest
 import yaml
 
-from pushlab.app.cli import main
+from pushlab.app.cli import main, parse_args
 from pushlab.app.config import load_app_config
 from pushlab.core.knowledge import knowledge_path
 from pushlab.robots.config import DEFAULT_CONFIG
@@ -196,3 +196,10 @@ def test_an_out_folder_holding_results_is_refused_and_paper_refuses_inject_optio
     assert main(["experiment", "paper", "--schedule", "passage-narrowed", "--out", str(tmp_path / "paper")]) == 2
     assert capsys.readouterr().err == "error: pushlab: experiment paper: --schedule is an option of experiment inject only\n"
     assert not (tmp_path / "paper").exists()
+
+
+def test_config_options_are_taken_before_and_after_experiment_and_its_protocol():
+    args = parse_args(["--set", "a=1", "experiment", "--set", "b=2", "inject", "--set", "c=3", "--schedule", "s", "--out", "o"])
+    assert (args.overrides, args.protocol, args.rounds, args.seeds, args.workers) == (["a=1", "b=2", "c=3"], "inject", 20, 3, 2)
+    args = parse_args(["experiment", "--config", "mine.yaml", "paper", "--out", "o"])
+    assert (args.config, args.protocol, args.seeds, args.overrides) == ("mine.yaml", "paper", 5, [])
