@@ -317,6 +317,7 @@ def _adaptation_table(heading: str, summaries: dict[str, dict]) -> str:
         ("pairs measured (of all; ended before the injection; refused)",
          lambda s: f"{s.get('measured', MISSING)} (of {s.get('pairs', MISSING)}; {s.get('ended_before_injection', MISSING)}; {s.get('refused', MISSING)})"),
         ("extra steps, mean (95 % CI over seeds)", lambda s: extra_steps_text(s.get("extra_steps") or {})),
+        ("extra steps, median over the pairs", lambda s: _number(_lookup(s, "extra_steps", "median"), "{:+.0f}")),
         ("steps per round, without / with", arms("steps", "{:.0f}")),
         ("success rate, without / with", arms("success_rate", "{:.0%}")),
         ("recovery steps with the injection, mean (median), never", recovery("with")),
@@ -341,7 +342,8 @@ def extra_steps_text(found: dict) -> str:
 def _adaptation_legend() -> str:
     return "\n".join([
         "- *extra steps*: steps of a round with the injection minus steps of the same round (same random streams) without it; "
-        "the mean of the per-seed means, with the 95 % interval over them (none from one seed).",
+        "the mean of the per-seed means, with the 95 % interval over them (none from one seed); "
+        "rounds that lose their way and end at the step cap pull it up, the median much less.",
         "- *recovery*: decision steps from the injection step until the box's distance to the goal falls below its value at "
         "that step; without the injection, measured from the same step (how fast the box gains ground anyway). "
         "*never*: not by the round's end.",

@@ -74,8 +74,9 @@ def test_the_injection_costs_steps_and_every_number_follows_from_the_rounds(pape
         steps = {arm: [int(r[f"steps_{arm}"]) for r in table] for arm in ("without", "with")}
         # A post in the passage never shortens a round: not for robots that push at random, not for trained ones.
         assert statistics.mean(steps["with"]) >= statistics.mean(steps["without"])
-        extra = statistics.mean(int(r["extra_steps"]) for r in table)
-        assert overall["extra_steps"]["mean"] == pytest.approx(extra) and overall["extra_steps"]["ci95"] is None  # one seed
+        extra = [int(r["extra_steps"]) for r in table]
+        assert overall["extra_steps"]["mean"] == pytest.approx(statistics.mean(extra)) and overall["extra_steps"]["ci95"] is None  # one seed
+        assert overall["extra_steps"]["median"] == pytest.approx(statistics.median(extra))
         assert overall == seed0
         assert overall["steps"]["with"] == pytest.approx(statistics.mean(steps["with"]))
 

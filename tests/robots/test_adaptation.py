@@ -103,6 +103,7 @@ def test_the_summary_pairs_rounds_and_counts_the_unmeasured_apart():
     assert summary["extra_steps"]["per_seed"] == per_seed
     assert summary["extra_steps"]["mean"] == pytest.approx(mean)
     assert summary["extra_steps"]["ci95"] == pytest.approx([mean - half, mean + half])
+    assert summary["extra_steps"]["median"] == 30  # of 40, 30 and -10
     assert summary["steps"] == {"without": pytest.approx((110 + 60 + 210) / 3), "with": pytest.approx((150 + 90 + 200) / 3)}
     assert summary["success_rate"] == {"without": 1.0, "with": pytest.approx(2 / 3)}
     assert summary["recovery"]["with"] == {RECOVERED: 2, NEVER: 1, "mean": 2.5, "median": 2.5}
@@ -112,6 +113,6 @@ def test_the_summary_pairs_rounds_and_counts_the_unmeasured_apart():
     assert summary["after_injection"]["with"] == {"steps": after_with, "ga_share": pytest.approx(140 / after_with), "sweep_share": pytest.approx(14 / after_with)}
 
     alone = adaptation_summary([seed0])
-    assert alone["extra_steps"] == {"mean": 35.0, "ci95": None, "per_seed": [35.0]}  # one seed: no interval
+    assert alone["extra_steps"] == {"mean": 35.0, "ci95": None, "per_seed": [35.0], "median": 35.0}  # one seed: no interval
     nothing = adaptation_summary([[seed0[2]]])
-    assert nothing["extra_steps"] == {"mean": None, "ci95": None, "per_seed": []} and nothing["recovery"]["with"]["mean"] is None
+    assert nothing["extra_steps"] == {"mean": None, "ci95": None, "per_seed": [], "median": None} and nothing["recovery"]["with"]["mean"] is None
