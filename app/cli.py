@@ -370,8 +370,6 @@ def _experiment_inject(args: argparse.Namespace) -> int:
     return 0
 
 
-
-
 def _bench(args: argparse.Namespace) -> int:
     from pushlab.app.bench import run_bench
 

@@ -93,8 +93,9 @@ def run_jobs(plan, runner, label: str) -> None:
 
 class RoundsDone:
     """Rounds and steps done so far: all of each finished job's (a result's ``steps`` holds
-    one entry per round), and those the running jobs have reported. The results are what counts: a lost report is made up for by its job's
-    result, a late one (after the result) is not counted again."""
+    one entry per round), and those the running jobs have reported. The results are what
+    counts: a lost report is made up for by its job's result, a late one (after the result)
+    is not counted again."""
 
     def __init__(self):
         self.rounds = 0

@@ -55,6 +55,7 @@ def test_the_wheel_puts_one_name_into_site_packages(installed):
     for shipped in (
         "pushlab/assets/configs/paper.yaml", "pushlab/assets/scenarios/paper-8b.yaml", "pushlab/assets/vision/default.yaml",
         "pushlab/assets/knowledge/paper-8b-sequential.npz", "pushlab/assets/knowledge/paper-8b-single.npz",
+        "pushlab/assets/schedules/passage-narrowed.yaml",
     ):  # fmt: skip
         assert shipped in names
     assert not any(name.startswith(("pushlab/tests/", "pushlab/bench/", "pushlab/scripts/")) for name in names)
