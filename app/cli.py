@@ -359,15 +359,19 @@ def _experiment_inject(args: argparse.Namespace) -> int:
         algorithm=args.algorithm, workers=args.workers, settings=settings,
     )  # fmt: skip
     extra = ", ".join(
-        f"{name} {extra_steps_text(found['overall']['extra_steps'])} over {found['overall']['measured']} pairs"
+        f"{name} {extra_steps_text(found['overall']['extra_steps'])} over {_counted(found['overall']['measured'], 'pair')}"
         for name, found in results["conditions"].items()
     )
     print(
-        f"inject experiment on {scenario.name}, {args.seeds} seed{'s' if args.seeds > 1 else ''} x {len(results['injected_rounds'])} "
-        f"rounds changed by the schedule: extra steps {extra}; {results['elapsed_s']:.0f} s; "
+        f"inject experiment on {scenario.name}, {_counted(args.seeds, 'seed')} x {_counted(len(results['injected_rounds']), 'round')} "
+        f"changed by the schedule: extra steps {extra}; {results['elapsed_s']:.0f} s; "
         f"results in {out}/results.json, report in {out}/report.md"
     )
     return 0
+
+
+def _counted(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
 def _bench(args: argparse.Namespace) -> int:
