@@ -30,6 +30,7 @@ A 10,000-step recording of two robots takes about 1 MB (docs/injections.md#recor
 
 from __future__ import annotations
 
+import array
 import hashlib
 import json
 import zipfile
@@ -47,6 +48,17 @@ FORMAT, VERSION = "pushlab-recording", 2
 PER_STEP = ("round", "step", "state", "removable", "chosen", "actions", "mechanism", "reward", "tau", "box", "robots", "forces")
 Q_WRITES = ("q_segment", "q_row", "q_table", "q_state", "q_entry", "q_value")
 EMPTY, CONTINUED = -1, -2  # a segment's start, when not a stored base
+# How each array is kept while recording (array.array's codes) and written (the rest: float32).
+STORED = {
+    "round": "i", "step": "i", "state": "q", "removable": "B", "chosen": "h", "actions": "h", "mechanism": "B", "reward": "d",
+    "tau": "d", "box": "d", "robots": "d", "forces": "d", "obstacles": "d", "obstacle_start": "q",
+    "q_segment": "i", "q_row": "q", "q_table": "B", "q_state": "q", "q_entry": "i", "q_value": "d",
+}  # fmt: skip
+WRITTEN = {
+    "round": np.int32, "step": np.int32, "state": np.int64, "removable": np.uint8, "chosen": np.int16, "actions": np.int16,
+    "mechanism": np.uint8, "obstacle_start": np.int64, "q_segment": np.int32, "q_row": np.int64, "q_table": np.uint8,
+    "q_state": np.int64, "q_entry": np.int32, "q_value": np.float64,
+}  # fmt: skip
 
 
 class RecordingError(InputError):
@@ -59,20 +71,20 @@ class Recorder:
     ``attach`` starts a recording in the middle of a round (the console's Record button)."""
 
     def __init__(self):
-        self._pending: dict[int, tuple] = {}  # this round's steps, by step: decision and poses
-        self._rows: dict[str, list] = {name: [] for name in PER_STEP}
-        self._obstacles: list[tuple] = []
-        self._obstacle_start = [0]
+        # Numbers go into flat arrays as they come: compact, and nothing for the garbage
+        # collector to walk through, however long the run.
+        self._data = {name: array.array(code) for name, code in STORED.items()}
+        self._pending: dict[int, tuple] = {}  # this round's steps, by step: what the decision saw and chose, the poses
+        self._rows = 0
         self._lab = None
         self._tables: list | None = None  # the learner's tables the last segment wrote to
         self._segments: list[tuple[int, int]] = []  # first row, base
         self._bases: list[tuple[str, list]] = []  # digest, the tables' arrays
-        self._writes: dict[str, list] = {name: [] for name in Q_WRITES}
 
     @property
     def steps(self) -> int:
         """Steps recorded so far, the round running included."""
-        return len(self._rows["step"]) + len(self._pending)
+        return self._rows + len(self._pending)
 
     def attach(self, lab) -> None:
         """Record ``lab``'s steps from its next one on, its tables as they are now."""
@@ -87,7 +99,7 @@ class Recorder:
                 base = self._base(tables)
             self._segments.append((self.steps, base))
             for i, table in enumerate(tables):
-                table.on_set = lambda state, entry, value, i=i, table=table: self._written(i, table, state, entry, value)
+                table.on_set = lambda state, entry, value, i=i, shape=table.shape: self._written(i, shape, state, entry, value)
             self._tables = tables
 
     def detach(self) -> None:
@@ -105,14 +117,17 @@ class Recorder:
         self._bases.append((digest, arrays))
         return len(self._bases) - 1
 
-    def _written(self, i: int, table, state: int, entry: tuple[int, ...], value: float) -> None:
-        w = self._writes
-        w["q_segment"].append(len(self._segments) - 1)
-        w["q_row"].append(self.steps)  # the step executing next sees it
-        w["q_table"].append(i)
-        w["q_state"].append(state)
-        w["q_entry"].append(int(np.ravel_multi_index(entry, table.shape)))
-        w["q_value"].append(value)
+    def _written(self, i: int, shape: tuple[int, ...], state: int, entry: tuple[int, ...], value: float) -> None:
+        flat = 0
+        for e, n in zip(entry, shape):  # the entry's flat index in the block
+            flat = flat * n + e
+        d = self._data
+        d["q_segment"].append(len(self._segments) - 1)
+        d["q_row"].append(self.steps)  # the step executing next sees it
+        d["q_table"].append(i)
+        d["q_state"].append(state)
+        d["q_entry"].append(flat)
+        d["q_value"].append(value)
 
     def after_step(self, lab) -> None:
         """The step ``lab`` has just executed: its decision and everything's pose as it ends."""
@@ -120,50 +135,48 @@ class Recorder:
         world, decision = lab.sim.world, lab.learning.decision
         if decision is None:
             return
-        robots = [(*robot.position, robot.body.angle) for robot in world.robots]
-        forces = [driver.feedback().mean_force_on_box for driver in lab.sim.drivers]
-        obstacles = [(o.id, int(o.kind != FIXED), int(o.shape == SQUARE), o.x, o.y, o.angle, o.size) for o in world.obstacles()]
-        self._pending[len(lab.learning.records)] = (decision, robots, forces, obstacles)
+        robots = [v for robot in world.robots for v in (*robot.position, robot.body.angle)]
+        forces = [f for driver in lab.sim.drivers for f in driver.feedback().mean_force_on_box]
+        obstacles = [v for o in world.obstacles() for v in (o.id, o.kind != FIXED, o.shape == SQUARE, o.x, o.y, o.angle, o.size)]
+        self._pending[len(lab.learning.records)] = (decision.observation.removable_in_path, decision.joint, robots, forces, obstacles)
 
     def round_finished(self, round_index: int, records) -> None:
         """The round's step records (or those of the part of it learned from, when a recording
         stops): the rows of the steps recorded."""
-        rows = self._rows
+        d = self._data
         for step, record in enumerate(records):
             if step not in self._pending:
                 continue  # before the recording began
-            decision, robots, forces, obstacles = self._pending[step]
-            rows["round"].append(round_index)
-            rows["step"].append(step)
-            rows["state"].append(record.state)
-            rows["removable"].append(int(decision.observation.removable_in_path))
-            rows["chosen"].append(decision.joint)
-            rows["actions"].append(record.actions)
-            rows["mechanism"].append(int(record.mechanism == GA))
-            rows["reward"].append(record.reward)
-            rows["tau"].append(record.tau)
-            rows["box"].append(record.box)
-            rows["robots"].append(robots)
-            rows["forces"].append(forces)
-            self._obstacles += obstacles
-            self._obstacle_start.append(len(self._obstacles))
+            removable, chosen, robots, forces, obstacles = self._pending[step]
+            d["round"].append(round_index)
+            d["step"].append(step)
+            d["state"].append(record.state)
+            d["removable"].append(removable)
+            d["chosen"].extend(chosen)
+            d["actions"].extend(record.actions)
+            d["mechanism"].append(record.mechanism == GA)
+            d["reward"].append(record.reward)
+            d["tau"].append(record.tau)
+            d["box"].extend(record.box)
+            d["robots"].extend(robots)
+            d["forces"].extend(forces)
+            d["obstacles"].extend(obstacles)
+            d["obstacle_start"].append(len(d["obstacles"]) // 7)
+            self._rows += 1
         self._pending = {}
 
     def content(self, header: dict, changes: InjectionLog) -> Content:
         """What writes the recording, for ``write_atomically``."""
-        dtypes = {
-            "round": np.int32, "step": np.int32, "state": np.int64, "removable": np.uint8, "chosen": np.int16, "actions": np.int16,
-            "mechanism": np.uint8, "q_segment": np.int32, "q_row": np.int64, "q_table": np.uint8, "q_state": np.int64,
-            "q_entry": np.int32, "q_value": np.float64,
-        }  # fmt: skip
         robots = len(self._lab.sim.drivers) if self._lab is not None else 0
-        shapes = {"chosen": (-1, robots), "actions": (-1, robots), "box": (-1, 3), "robots": (-1, robots, 3), "forces": (-1, robots, 2)}
-        arrays = {
-            name: np.array(values, dtype=dtypes.get(name, np.float32)).reshape(shapes.get(name, -1))
-            for name, values in {**self._rows, **self._writes}.items()
+        shapes = {
+            "chosen": (-1, robots), "actions": (-1, robots), "box": (-1, 3), "robots": (-1, robots, 3), "forces": (-1, robots, 2),
+            "obstacles": (-1, 7),
         }  # fmt: skip
-        arrays["obstacles"] = np.array(self._obstacles, dtype=np.float32).reshape(-1, 7)
-        arrays["obstacle_start"] = np.array(self._obstacle_start, dtype=np.int64)
+        arrays = {
+            name: np.frombuffer(values, dtype=STORED[name]).astype(WRITTEN.get(name, np.float32)).reshape(shapes.get(name, -1))
+            for name, values in self._data.items()
+        }  # fmt: skip
+        arrays["obstacle_start"] = np.concatenate(([0], arrays["obstacle_start"]))
         segments = np.array(self._segments, dtype=np.int64).reshape(-1, 2)
         arrays["segment_first_row"], arrays["segment_base"] = segments[:, 0], segments[:, 1]
         for k, (_, tables) in enumerate(self._bases):
