@@ -6,7 +6,9 @@ The same rounds (paper-8b, seed 1, untrained) run without and with a ``Recorder`
 ``--pairs`` times, the order swapped every other pair so neither goes first throughout. Times
 are CPU time of this process (time.process_time), the recording's compression included;
 the ratio is taken pair by pair and its median reported, beside the min and max: a slow or
-lucky run moves neither the pairs nor the median much.
+lucky run moves neither the pairs nor the median much. On a machine whose speed drifts, the
+ratio still scatters; ``recorder_us_per_step`` is steadier: the CPU time of the recorder's
+own calls (each step's, each table write's, each round's end), timed as they happen.
 """
 
 from __future__ import annotations
@@ -22,6 +24,29 @@ from pushlab.robots.injection import InjectionLog
 from pushlab.robots.recording import Recorder
 from pushlab.robots.rounds import run_rounds
 from pushlab.robots.scenario import load_scenario
+
+
+class TimedRecorder(Recorder):
+    """A recorder that adds up the CPU time of its own calls."""
+
+    def __init__(self):
+        super().__init__()
+        self.cpu_s = 0.0
+
+    def after_step(self, lab) -> None:
+        started = time.process_time()
+        super().after_step(lab)
+        self.cpu_s += time.process_time() - started
+
+    def round_finished(self, round_index: int, records) -> None:
+        started = time.process_time()
+        super().round_finished(round_index, records)
+        self.cpu_s += time.process_time() - started
+
+    def _written(self, *args) -> None:
+        started = time.process_time()
+        super()._written(*args)
+        self.cpu_s += time.process_time() - started
 
 
 def timed(config, scenario, rounds: int, record: bool) -> tuple[float, int, int]:
@@ -54,10 +79,14 @@ def main() -> None:
         recorded.append(run[True][0])
         ratios.append(run[True][0] / run[False][0])
         steps, size = run[True][1], run[True][2]
+    own = TimedRecorder()
+    run_rounds(config, scenario, rounds=args.rounds, seed=1, recorder=own)
     print(json.dumps({
         "scenario": args.scenario, "rounds": args.rounds, "steps": steps, "pairs": args.pairs,
         "plain_cpu_s_median": round(statistics.median(plain), 3), "recorded_cpu_s_median": round(statistics.median(recorded), 3),
         "recorded_over_plain": {"median": round(statistics.median(ratios), 3), "min": round(min(ratios), 3), "max": round(max(ratios), 3)},
+        "recorder_us_per_step": round(own.cpu_s / steps * 1e6, 1),
+        "recorder_share_of_plain": round(own.cpu_s / statistics.median(plain), 4),
         "recording_bytes": size, "mb_per_10000_steps": round(size / steps * 10_000 / 1e6, 3),
     }, indent=2))  # fmt: skip
 
