@@ -187,7 +187,7 @@ class ControlPanel(BrowserPanel):
             self.speed.on_update(from_browser(lambda _: self._send_speed()))
             self.mode = gui.add_dropdown("mode", cmd.MODES, initial_value=snapshot.mode)
             self.mode.on_update(from_browser(lambda _: self._send(lambda: cmd.SetMode(self.id, self.mode.value))))
-            self.record = gui.add_button(RECORD, hint=RECORD_HINT, icon=viser.Icon.PLAYER_RECORD)
+            self.record = gui.add_button(RECORD, hint=RECORD_HINT, icon=viser.Icon.PLAYER_RECORD, color="gray")
             self.record.on_click(from_browser(lambda _: self._send(lambda: cmd.SetRecording(self.id, self._snapshot.recording is None))))
             self.recording_saved = gui.add_markdown("")
         # Folded at first, as are the folders below: at 1280 x 800 the learning views stay in sight.
@@ -322,7 +322,7 @@ class ControlPanel(BrowserPanel):
         label = RECORD if snap.recording is None else f"{STOP_RECORDING} ({snap.recording:,} steps)"
         if self.record.label != label:
             self.record.label = label
-            self.record.color = None if snap.recording is None else "red"
+            self.record.color = "gray" if snap.recording is None else "red"
         saved = f"Last recording: `{snap.recording_saved}`" if snap.recording_saved else ""
         if self.recording_saved.content != saved:
             self.recording_saved.content = saved
