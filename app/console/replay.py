@@ -120,7 +120,6 @@ class ReplayRunner:
 
     def __init__(self, recording: Recording):
         self.recording = recording
-        self.config = recording.config
         self.row = 0
         self._position = 0.0  # where playing has got to, between rows
         self.playing = False
