@@ -57,6 +57,11 @@ def _scenarios(args: argparse.Namespace) -> int:
     print("\nready-trained knowledge bases (--kb NAME), trained under the shipped paper.yaml:")
     for name in known_knowledge_bases():
         print(f"  {name}")
+    from pushlab.robots.injection import known_schedules, load_schedule
+
+    print("\ninjection schedules (--inject NAME, experiment inject --schedule NAME):")
+    for name in known_schedules():
+        print(f"  {name}  {load_schedule(name).description}")
     return 0
 
 

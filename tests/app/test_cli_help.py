@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from pushlab.app.cli import build_parser
+from pushlab.robots.injection import load_schedule
 from pushlab.robots.scenario import known_scenarios, load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -79,7 +80,7 @@ def test_every_option_with_a_default_shows_it():
 def test_scenarios_lists_each_shipped_one_with_its_description():
     result = run("scenarios")
     assert result.returncode == 0 and result.stderr == ""
-    scenarios, knowledge = result.stdout.split("\n\n")
+    scenarios, knowledge, schedules = result.stdout.split("\n\n")
     lines = scenarios.splitlines()
     assert [line.split()[0] for line in lines] == known_scenarios() == ["open", "paper-8a", "paper-8b", "random", "testbed"]
     for line, name in zip(lines, known_scenarios()):
@@ -87,3 +88,6 @@ def test_scenarios_lists_each_shipped_one_with_its_description():
         assert description and line.endswith(description) and "\n" not in description
     heading, *names = knowledge.splitlines()
     assert "--kb NAME" in heading and [n.strip() for n in names] == ["paper-8b-sequential", "paper-8b-single"]
+    heading, *lines = schedules.splitlines()
+    assert "--inject NAME" in heading and [line.split()[0] for line in lines] == ["passage-narrowed"]
+    assert lines[0].endswith(load_schedule("passage-narrowed").description)
