@@ -46,6 +46,10 @@ class PairedRunner(LabRunner):
         super().step()
         self.partner.step()
 
+    def stop(self) -> None:
+        super().stop()
+        self.partner.stop()  # it has no thread of its own: this saves what it was recording
+
     def _publish(self, force: bool = False) -> None:
         super()._publish(force)
         self.partner._publish(force)

@@ -9,6 +9,7 @@ from pushlab.app.console import commands as cmd
 from pushlab.app.console.compare import PairedRunner, counterpart
 from pushlab.app.console.runner import LabRunner
 from pushlab.core.knowledge import SHIPPED
+from pushlab.robots.recording import load_recording
 from pushlab.robots.scenario import load_scenario
 from tests.robots.simtools import with_rounds
 
@@ -98,3 +99,16 @@ def test_the_ready_trained_demos_load_in_pairs(paper_config, tmp_path):
     assert counterpart("paper-8b-sequential", "sequential", "single") == "paper-8b-single"
     assert counterpart(SHIPPED / "paper-8b-sequential.npz", "sequential", "single") == str(SHIPPED / "paper-8b-single.npz")
     assert counterpart("mine-sequential.npz", "sequential", "single") == "mine-sequential.npz"  # not a demo: itself
+
+
+def test_record_records_both_labs_each_in_its_folder_and_stopping_saves_both(config, tmp_path):
+    pair = PairedRunner(config, load_scenario("open"), **options(tmp_path))
+    pair.apply(cmd.SetRecording(1, True))
+    for _ in range(6):
+        pair.step()
+    pair.stop()
+    (session,) = (tmp_path / "kb" / "sessions").iterdir()
+    for lab in ("sequential", "single"):
+        (recording,) = (session / lab).glob("recording-*.npz")
+        header, arrays, _ = load_recording(recording)
+        assert header["what_ran"]["algorithm"] == lab and len(arrays["step"]) == 5
