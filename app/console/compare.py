@@ -18,7 +18,8 @@ import dataclasses
 from pathlib import Path
 
 from pushlab.app.console import commands as cmd
-from pushlab.app.console.runner import LabRunner, Reply
+from pushlab.app.console.owner import Reply
+from pushlab.app.console.runner import LabRunner
 from pushlab.app.console.session import start_time
 from pushlab.app.console.snapshot import Snapshot
 from pushlab.core.knowledge import SHIPPED, knowledge_path, known_knowledge_bases

@@ -11,8 +11,6 @@ steps, sets the speed or moves the slider, and everyone watching sees that step.
 
 from __future__ import annotations
 
-import queue
-import threading
 import time
 from collections import deque
 from pathlib import Path
@@ -21,7 +19,8 @@ import numpy as np
 
 from pushlab.app.console import commands as cmd
 from pushlab.app.console.replay_panel import ReplayPanel
-from pushlab.app.console.runner import TRAIL_POINTS, Reply, detection_radius, q_views
+from pushlab.app.console.owner import OwnerThread, Reply
+from pushlab.app.console.runner import TRAIL_POINTS, detection_radius, q_views
 from pushlab.app.console.snapshot import RobotState, Snapshot
 from pushlab.app.recorded import RecordedRun
 from pushlab.core.arbitration import GA, RL
@@ -115,46 +114,23 @@ class Recording(RecordedRun):
         )  # fmt: skip
 
 
-class ReplayRunner:
+class ReplayRunner(OwnerThread):
     """Plays a recording: ``submit`` the playback commands, read ``snapshot()``."""
 
+    thread_name = "pushlab-replay"
+    busy = "the replay is busy; try again"
+
     def __init__(self, recording: Recording):
+        super().__init__()
         self.recording = recording
         self.row = 0
         self._position = 0.0  # where playing has got to, between rows
         self.playing = False
         self.steps_per_s: float = 10.0
-        self.replies: deque[Reply] = deque(maxlen=100)
-        self._commands: queue.Queue[cmd.Command] = queue.Queue(maxsize=1000)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._lock = threading.Lock()
         self._version = 0
         self._shown: tuple | None = None
         self._played: deque[tuple[float, int]] = deque(maxlen=60)  # (time, row) while playing: the pace kept
         self._publish()
-
-    def start(self) -> None:
-        self._thread = threading.Thread(target=self._loop, name="pushlab-replay", daemon=True)
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=10)
-
-    def submit(self, command: cmd.Command) -> None:
-        try:
-            self._commands.put_nowait(command)
-        except queue.Full:
-            self.replies.append(Reply(command.client, False, "the replay is busy; try again"))
-
-    def snapshot(self) -> Snapshot:
-        with self._lock:
-            return self._snapshot
-
-    def snapshots(self) -> tuple[Snapshot, ...]:
-        return (self.snapshot(),)
 
     def _loop(self) -> None:
         last = time.perf_counter()
@@ -170,14 +146,6 @@ class ReplayRunner:
             last = now
             self._publish()
             self._stop.wait(SNAPSHOT_INTERVAL)
-
-    def _apply_commands(self) -> None:
-        while True:
-            try:
-                command = self._commands.get_nowait()
-            except queue.Empty:
-                return
-            self.apply(command)
 
     def apply(self, c: cmd.Command) -> Reply | None:
         """Carry out a playback command now; anything else is refused: a replay is read-only."""
@@ -218,9 +186,7 @@ class ReplayRunner:
             (t0, r0), (t1, r1) = self._played[0], self._played[-1]
             pace = (r1 - r0) / (t1 - t0) if t1 > t0 else 0.0
         self._version += 1
-        snap = self.recording.snapshot(self.row, self._version, playing=self.playing, speed=self.steps_per_s, pace=pace)
-        with self._lock:
-            self._snapshot = snap
+        self._show(self.recording.snapshot(self.row, self._version, playing=self.playing, speed=self.steps_per_s, pace=pace))
         self._shown = shown
 
 

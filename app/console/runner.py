@@ -1,8 +1,5 @@
-"""The console's runner: one thread owns the lab (world, agents, learners).
-
-Browser callbacks never touch the lab: they queue commands, which the runner applies
-between steps, and they read the snapshots it publishes. Replies to the operator who asked
-(a refused drop, a saved file) go out through ``replies``.
+"""The console's runner: one thread owns the lab (world, agents, learners), and applies the
+browsers' commands between steps (``owner.OwnerThread``).
 
 Rounds follow each other as in the experiments: in ``train`` mode each round starts from the
 tables the last one ended with (continuous learning, as `pushlab train`); in ``evaluate``
@@ -17,11 +14,8 @@ import copy
 import dataclasses
 import logging
 import math
-import queue
-import threading
 import time
 from collections import deque
-from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -30,6 +24,7 @@ import numpy as np
 from pushlab.app.console import commands as cmd
 from pushlab.app.console.export import ROUND_COLUMNS, round_row
 from pushlab.app.console.floor import Floor
+from pushlab.app.console.owner import OwnerThread, Reply
 from pushlab.app.console.session import MAX_RECORDED_STEPS, SessionRecord, SessionRecording, start_time
 from pushlab.app.console.snapshot import GAView, MessageLine, QView, RobotState, Snapshot
 from pushlab.app.vision_loop import camera_frame
@@ -53,15 +48,10 @@ RANDOM_BLOCK_RATE = 2.0  # per 1000 steps, when an operator turns random blocks 
 log = logging.getLogger("pushlab.console")
 
 
-@dataclass(frozen=True)
-class Reply:
-    client: int | None
-    ok: bool
-    text: str
-
-
-class LabRunner:
+class LabRunner(OwnerThread):
     """Runs rounds in its own thread; ``submit`` commands, read ``snapshot()``."""
+
+    thread_name = "pushlab-runner"
 
     def __init__(
         self,
@@ -85,6 +75,7 @@ class LabRunner:
         its rounds and injections, appended as they happen;
         ``world_source``: where the vision agent reads the world state (default: the simulator's
         ground truth; ``app.vision_loop.world_source`` puts the camera in the loop)."""
+        super().__init__()
         self.world_source = world_source
         self.config = config
         self.scenario = scenario
@@ -102,13 +93,7 @@ class LabRunner:
         self.knowledge: QLearner | None = None  # what evaluate mode starts every round from
         self.running = False
         self.steps_per_s: float | None = 10.0
-        self.replies: deque[Reply] = deque(maxlen=100)
-        self._commands: queue.Queue[cmd.Command] = queue.Queue(maxsize=1000)
         self._pending_steps = 0
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._lock = threading.Lock()
-        self._snapshot: Snapshot | None = None
         self._version = 0
         self._snapshot_at = 0.0
         self._menu_checked_at = 0.0
@@ -136,31 +121,10 @@ class LabRunner:
 
     # -- the thread -------------------------------------------------------------------------
 
-    def start(self) -> None:
-        self._thread = threading.Thread(target=self._loop, name="pushlab-runner", daemon=True)
-        self._thread.start()
-
     def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=10)
+        super().stop()
         if self.recording is not None and (self._thread is None or not self._thread.is_alive()):
             log.warning("console: %s", self._end_recording())
-
-    def submit(self, command: cmd.Command) -> None:
-        """Queue a command (already checked by its constructor); never blocks a caller."""
-        try:
-            self._commands.put_nowait(command)
-        except queue.Full:
-            self.replies.append(Reply(command.client, False, "the lab is busy; try again"))
-
-    def snapshot(self) -> Snapshot:
-        with self._lock:
-            return self._snapshot
-
-    def snapshots(self) -> tuple[Snapshot, ...]:
-        """The labs' snapshots: this one's (compare mode adds its partner's)."""
-        return (self.snapshot(),)
 
     def _loop(self) -> None:
         next_due = time.perf_counter()
@@ -176,18 +140,6 @@ class LabRunner:
                 interval = 0.0 if self.steps_per_s is None else 1.0 / self.steps_per_s
                 next_due = max(next_due + interval, now) if self.running else now
             self._publish()
-
-    def _apply_commands(self, timeout: float) -> None:
-        try:
-            command = self._commands.get(timeout=timeout) if timeout > 0 else self._commands.get_nowait()
-        except queue.Empty:
-            return
-        while True:
-            self.apply(command)
-            try:
-                command = self._commands.get_nowait()
-            except queue.Empty:
-                return
 
     # -- stepping -------------------------------------------------------------------------------
 
@@ -490,9 +442,7 @@ class LabRunner:
             self._refresh_menu()
         if not (self._dirty and (force or now - self._snapshot_at >= SNAPSHOT_INTERVAL)):
             return
-        snap = self.build_snapshot()
-        with self._lock:
-            self._snapshot = snap
+        self._show(self.build_snapshot())
         self._snapshot_at = now
         self._dirty = False
 

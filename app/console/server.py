@@ -29,7 +29,7 @@ from viser import _messages
 from pushlab.app.console.access import Access
 from pushlab.app.console.origin_guard import Guard, guarded
 from pushlab.app.console.panel import BrowserPanel, ControlPanel
-from pushlab.app.console.runner import LabRunner
+from pushlab.app.console.owner import OwnerThread
 from pushlab.app.console.scene import SCALE, LabScene, floor_point
 from pushlab.app.console.views import LearningViews
 
@@ -96,12 +96,12 @@ def control_panel(console: Console, client: viser.ClientHandle, address: str | N
 
 class Console:
     def __init__(
-        self, runner: LabRunner, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
+        self, runner: OwnerThread, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
         allow_hosts: tuple[str, ...] = (), allow_origins: tuple[str, ...] = (), make_panel: PanelMaker = control_panel,
     ):  # fmt: skip
         """``allow_hosts``, ``allow_origins``: more names browsers may reach the console by, and
-        more origins whose pages may use it (``origin_guard``); ``runner``: a ``LabRunner``, or
-        what stands in for one (a replay's), with the panel ``make_panel`` builds for it."""
+        more origins whose pages may use it (``origin_guard``); ``runner``: a ``LabRunner`` or a
+        ``ReplayRunner``, with the panel ``make_panel`` builds for it."""
         self.runner = runner
         self.make_panel = make_panel
         self.host = host
