@@ -15,12 +15,34 @@ from pushlab.core.actions import ActionConfig
 from pushlab.core.arbitration import ArbitrationConfig
 from pushlab.core.ga import GAConfig
 from pushlab.core.qlearning import LearningConfig
-from pushlab.core.schema import build_from_yaml, read_text, to_plain
+from pushlab.core.schema import ConfigError, build_from_yaml, read_text, to_plain
 from pushlab.core.state import StateConfig
 
 # The shipped configs, scenarios and vision profiles: package data, where the package is
 # installed (a wheel unpacks them as files; a checkout's assets/ folder is the same package).
 ASSETS = Path(str(resources.files("pushlab.assets")))
+
+
+def shipped_path(folder: Path, name_or_file: str | Path) -> Path:
+    """A YAML file shipped in ``folder`` by name (``paper-8b``), or a file path: what ends in
+    .yaml or .yml, or exists."""
+    path = Path(name_or_file)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        return path
+    return folder / f"{name_or_file}.yaml"
+
+
+def shipped_names(folder: Path) -> list[str]:
+    return sorted(p.stem for p in folder.glob("*.yaml"))
+
+
+def read_shipped(folder: Path, name_or_file: str | Path, what: str) -> tuple[str, Path]:
+    """The text and path of ``what`` (a scenario, a schedule) shipped in ``folder`` by name, or
+    of a file; an unknown name, like every problem reading it, is a one-line ``ConfigError``."""
+    path = shipped_path(folder, name_or_file)
+    if not path.exists() and path.parent == folder:
+        raise ConfigError("", f"unknown {what} {str(name_or_file)!r} (shipped: {', '.join(shipped_names(folder))})")
+    return read_text(path, what), path
 
 
 @dataclass(frozen=True)

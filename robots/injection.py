@@ -25,9 +25,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from pushlab.core.config import ASSETS
+from pushlab.core.config import ASSETS, read_shipped, shipped_names, shipped_path
 from pushlab.core.files import csv_bytes
-from pushlab.core.schema import ConfigError, bounded, build_from_yaml, read_text
+from pushlab.core.schema import ConfigError, bounded, build_from_yaml
 from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
 from pushlab.robots.scenario import Scenario, inside, outline
 from pushlab.robots.world import Refused, SimWorld
@@ -102,23 +102,18 @@ class Schedule:
 
 def schedule_path(name_or_file: str | Path) -> Path:
     """A shipped schedule by name (``passage-narrowed``) or a file path."""
-    path = Path(name_or_file)
-    if path.suffix in (".yaml", ".yml") or path.exists():
-        return path
-    return SCHEDULES / f"{name_or_file}.yaml"
+    return shipped_path(SCHEDULES, name_or_file)
 
 
 def known_schedules() -> list[str]:
-    return sorted(p.stem for p in SCHEDULES.glob("*.yaml"))
+    return shipped_names(SCHEDULES)
 
 
 def load_schedule(name_or_file: str | Path) -> Schedule:
     """Read and validate a schedule, a shipped one by name or a file; every problem is a
     one-line ``ConfigError``."""
-    path = schedule_path(name_or_file)
-    if not path.exists() and path.parent == SCHEDULES:
-        raise ConfigError("", f"unknown schedule {str(name_or_file)!r} (shipped: {', '.join(known_schedules())})")
-    return build_from_yaml(Schedule, read_text(path, "schedule"), str(path), "schedule")
+    text, path = read_shipped(SCHEDULES, name_or_file, "schedule")
+    return build_from_yaml(Schedule, text, str(path), "schedule")
 
 
 class InjectionLog:

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pushlab.core.config import ASSETS
-from pushlab.core.schema import ConfigError, bounded, build_from_yaml, read_text
+from pushlab.core.config import ASSETS, read_shipped, shipped_names, shipped_path
+from pushlab.core.schema import ConfigError, bounded, build_from_yaml
 from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
 
 SCENARIOS = ASSETS / "scenarios"
@@ -200,19 +200,14 @@ def inside(poly: np.ndarray, width: float, height: float, margin: float = 0.0) -
 
 def scenario_path(name_or_file: str) -> Path:
     """A shipped scenario by name (``paper-8b``) or a file path."""
-    path = Path(name_or_file)
-    if path.suffix in (".yaml", ".yml") or path.exists():
-        return path
-    return SCENARIOS / f"{name_or_file}.yaml"
+    return shipped_path(SCENARIOS, name_or_file)
 
 
 def known_scenarios() -> list[str]:
-    return sorted(p.stem for p in SCENARIOS.glob("*.yaml"))
+    return shipped_names(SCENARIOS)
 
 
 def load_scenario(name_or_file: str) -> Scenario:
     """Read and validate a scenario; every problem is a one-line ``ConfigError``."""
-    path = scenario_path(name_or_file)
-    if not path.exists() and path.parent == SCENARIOS:
-        raise ConfigError("", f"unknown scenario {name_or_file!r} (shipped: {', '.join(known_scenarios())})")
-    return build_from_yaml(Scenario, read_text(path, "scenario"), str(path), "scenario")
+    text, path = read_shipped(SCENARIOS, name_or_file, "scenario")
+    return build_from_yaml(Scenario, text, str(path), "scenario")
