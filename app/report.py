@@ -74,9 +74,7 @@ def _header(results: dict) -> str:
         f"- Ablations: {', '.join(results.get('ablations') or {}) or 'none'}",
         f"- Elapsed: {_duration(results.get('elapsed_s'))}",
     ]
-    if results.get("complete") is False:
-        lines += ["", "> **Interrupted:** the experiment did not finish; the numbers below cover only the rounds that ran."]
-    return "\n".join(lines)
+    return "\n".join(lines + _interrupted(results))
 
 
 def _phase_table(heading: str, algorithms: dict) -> str:
@@ -292,9 +290,7 @@ def _adaptation_header(results: dict) -> str:
         f"- Config overrides: {', '.join(f'`{o}`' for o in results.get('overrides') or []) or 'none'}",
         f"- Elapsed: {_duration(results.get('elapsed_s'))}",
     ]
-    if results.get("complete") is False:
-        lines += ["", "> **Interrupted:** the experiment did not finish; the numbers below cover only the rounds that ran."]
-    return "\n".join(lines)
+    return "\n".join(lines + _interrupted(results))
 
 
 def _adaptation_table(heading: str, summaries: dict[str, dict]) -> str:
@@ -352,3 +348,10 @@ def _adaptation_legend() -> str:
         "- *GA share*, *sweep share*: share of the decision steps from the injection step on that the GA won, "
         "and in which a robot swept, pooled over the rounds.",
     ])  # fmt: skip
+
+
+def _interrupted(results: dict) -> list[str]:
+    """The warning an interrupted experiment's report opens with (none when it finished)."""
+    if results.get("complete") is False:
+        return ["", "> **Interrupted:** the experiment did not finish; the numbers below cover only the rounds that ran."]
+    return []
