@@ -18,10 +18,10 @@ from collections import defaultdict
 
 import numpy as np
 
-from pushlab.robots.physics_checks import physics_checks
-from pushlab.robots.rounds import Lab, round_seed
-from pushlab.robots.scenario import Scenario, load_scenario
-from pushlab.robots.simulation import Simulation
+from ..robots.physics_checks import physics_checks
+from ..robots.rounds import Lab, round_seed
+from ..robots.scenario import Scenario, load_scenario
+from ..robots.simulation import Simulation
 
 CHECK_SCENARIO = "open"  # the physics checks push the box across an empty floor
 PARTS = ("physics", "control", "encode", "decide", "ga", "bus", "other")

@@ -18,22 +18,22 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 
-from pushlab.app.console.access import MIN_TOKEN, needs_token, new_token
-from pushlab.app.console.addresses import allowed_host, allowed_origin
-from pushlab.app.console.commands import MAX_SEED
-from pushlab.app.config import load_app_config
-from pushlab.app.jobs import BACKENDS
-from pushlab.app.progress import Progress
-from pushlab.app.provenance import file_record, provenance, version
-from pushlab.app.vision_cli import add_vision_commands
-from pushlab.core.errors import InputError
-from pushlab.core.files import Content, FileError, open_regular
-from pushlab.core.qlearning import ALGORITHMS
-from pushlab.robots.config import DEFAULT_CONFIG
-from pushlab.robots.experiment import ABLATIONS, Protocol
-from pushlab.robots.rounds import RoundResult, write_results
-from pushlab.robots.scenario import known_scenarios, load_scenario, scenario_path
-from pushlab.robots.world import raise_held, raise_when_safe
+from .console.access import MIN_TOKEN, needs_token, new_token
+from .console.addresses import allowed_host, allowed_origin
+from .console.commands import MAX_SEED
+from .config import load_app_config
+from .jobs import BACKENDS
+from .progress import Progress
+from .provenance import file_record, provenance, version
+from .vision_cli import add_vision_commands
+from ..core.errors import InputError
+from ..core.files import Content, FileError, open_regular
+from ..core.qlearning import ALGORITHMS
+from ..robots.config import DEFAULT_CONFIG
+from ..robots.experiment import ABLATIONS, Protocol
+from ..robots.rounds import RoundResult, write_results
+from ..robots.scenario import known_scenarios, load_scenario, scenario_path
+from ..robots.world import raise_held, raise_when_safe
 
 KNOWLEDGE_FILE = "knowledge.npz"
 INJECTIONS_FILE = "injections.csv"
@@ -52,12 +52,12 @@ def _scenarios(args: argparse.Namespace) -> int:
     width = max(map(len, names))
     for name in names:
         print(f"{name:{width}s}  {load_scenario(name).description}")
-    from pushlab.core.knowledge import known_knowledge_bases
+    from ..core.knowledge import known_knowledge_bases
 
     print("\nready-trained knowledge bases (--kb NAME), trained under the shipped paper.yaml:")
     for name in known_knowledge_bases():
         print(f"  {name}")
-    from pushlab.robots.injection import known_schedules, load_schedule
+    from ..robots.injection import known_schedules, load_schedule
 
     print("\ninjection schedules (--inject NAME, experiment inject --schedule NAME):")
     for name in known_schedules():
@@ -72,9 +72,9 @@ def _serve(args: argparse.Namespace) -> int:
     token = _console_token(args)
     if args.compare and args.algorithm is not None:
         raise InputError("--algorithm: compare mode runs sequential and single side by side; leave it out with --compare")
-    from pushlab.app.console.compare import PairedRunner
-    from pushlab.app.console.runner import LabRunner
-    from pushlab.app.vision_loop import world_source
+    from .console.compare import PairedRunner
+    from .console.runner import LabRunner
+    from .vision_loop import world_source
 
     options = {
         "scenario_name": args.scenario, "scenarios": tuple(dict.fromkeys([*known_scenarios(), args.scenario])), "seed": args.seed,
@@ -99,7 +99,7 @@ def _console_token(args: argparse.Namespace) -> str | None:
 
 def _run_console(args: argparse.Namespace, runner, token: str | None, what: str, **console_options) -> int:
     """Serve ``runner`` in the console until Ctrl-C."""
-    from pushlab.app.console.server import Console
+    from .console.server import Console
 
     try:
         console = Console(
@@ -125,7 +125,7 @@ def _run_console(args: argparse.Namespace, runner, token: str | None, what: str,
 
 def _replay_in_console(args: argparse.Namespace) -> int:
     """``pushlab replay FILE`` without a file to write: the recording in the browser console."""
-    from pushlab.app.console.replay import Recording, ReplayRunner, replay_panel
+    from .console.replay import Recording, ReplayRunner, replay_panel
 
     token = _console_token(args)
     recording = Recording(args.file)
@@ -155,7 +155,7 @@ def _create(folder: Path) -> None:
 def _knowledge_file(name_or_path: str | None) -> str | None:
     """The file ``--kb`` names, a shipped knowledge base by name or a path, if it is a regular
     file (no folder, pipe or device), else the reason."""
-    from pushlab.core.knowledge import knowledge_path, known_knowledge_bases
+    from ..core.knowledge import knowledge_path, known_knowledge_bases
 
     if name_or_path is None:
         return None
@@ -183,9 +183,9 @@ def _round_progress(label: str, rounds: int) -> tuple[Progress, Callable[[RoundR
 
 
 def _run(args: argparse.Namespace) -> int:
-    from pushlab.app.vision_loop import world_source
-    from pushlab.robots.injection import InjectionLog
-    from pushlab.robots.rounds import run_rounds
+    from .vision_loop import world_source
+    from ..robots.injection import InjectionLog
+    from ..robots.rounds import run_rounds
 
     config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
@@ -210,10 +210,10 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from pushlab.app.vision_loop import world_source
-    from pushlab.core.knowledge import knowledge_content
-    from pushlab.robots.injection import InjectionLog
-    from pushlab.robots.rounds import train_rounds
+    from .vision_loop import world_source
+    from ..core.knowledge import knowledge_content
+    from ..robots.injection import InjectionLog
+    from ..robots.rounds import train_rounds
 
     config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
@@ -251,7 +251,7 @@ def _schedule(name_or_file: str | None, rounds: int, config, scenario):
     before they start (None: no file)."""
     if name_or_file is None:
         return None
-    from pushlab.robots.injection import load_schedule, schedule_path
+    from ..robots.injection import load_schedule, schedule_path
 
     schedule = load_schedule(name_or_file)
     schedule.check(scenario, first=0, rounds=rounds, step_cap=config.rounds.step_cap, source=str(schedule_path(name_or_file)))
@@ -264,8 +264,8 @@ def _evaluated(config, scenario, knowledge: str | None, algorithm: str | None) -
     fails here, before any output."""
     if knowledge is None:
         return None
-    from pushlab.core.knowledge import fingerprint, meaning
-    from pushlab.robots.rounds import Lab, round_seed
+    from ..core.knowledge import fingerprint, meaning
+    from ..robots.rounds import Lab, round_seed
 
     lab = Lab(config, scenario, round_seed(0, 0), algorithm=algorithm, knowledge=knowledge)
     return {**file_record(knowledge), "fingerprint": fingerprint(meaning(lab.maker.learner, config.state))}
@@ -277,7 +277,7 @@ def _recorder(args: argparse.Namespace):
     if args.record is None:
         return None
     _output_file("--record", args.record)
-    from pushlab.robots.recording import Recorder
+    from ..robots.recording import Recorder
 
     return Recorder()
 
@@ -300,7 +300,7 @@ def _logs(args: argparse.Namespace, injections, recorder, what_ran: dict, config
     log and the ``--record`` file (by its absolute path: it may lie outside --out)."""
     files = {INJECTIONS_FILE: injections.csv()}
     if recorder is not None:
-        from pushlab.core.schema import to_plain
+        from ..core.schema import to_plain
 
         header = {"what_ran": what_ran, "config": to_plain(config), "scenario": to_plain(scenario)}
         files[Path(args.record).resolve()] = recorder.content(header, injections)
@@ -338,7 +338,7 @@ def _experiment_config(args: argparse.Namespace):
 
 
 def _experiment(args: argparse.Namespace) -> int:
-    from pushlab.app.experiment import MARKER, run_experiment
+    from .experiment import MARKER, run_experiment
 
     config = _experiment_config(args)
     scenario = load_scenario(args.scenario)
@@ -372,10 +372,10 @@ def _ratio_text(ratio: dict | None) -> str:
 
 
 def _experiment_inject(args: argparse.Namespace) -> int:
-    from pushlab.app.adaptation import run_adaptation
-    from pushlab.app.experiment import MARKER
-    from pushlab.app.report import extra_steps_text
-    from pushlab.robots.injection import schedule_path
+    from .adaptation import run_adaptation
+    from .experiment import MARKER
+    from .report import extra_steps_text
+    from ..robots.injection import schedule_path
 
     config = _experiment_config(args)
     scenario = load_scenario(args.scenario)
@@ -413,7 +413,7 @@ def _counted(n: int, noun: str) -> str:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from pushlab.app.bench import run_bench
+    from .bench import run_bench
 
     config = load_app_config(args.config, args.overrides)
     figures = run_bench(config, load_scenario(args.scenario), seconds=args.seconds, seed=args.seed)
@@ -439,7 +439,7 @@ def _replay(args: argparse.Namespace) -> int:
     fps = 10.0 if args.fps is None else args.fps
     gif = None if args.gif is None else _output_file("--gif", args.gif, ".gif")
     mp4 = None if args.mp4 is None else _output_file("--mp4", args.mp4, ".mp4")
-    from pushlab.app.replay_video import Replay, write_videos
+    from .replay_video import Replay, write_videos
 
     replay = Replay(args.file)
     last_row = replay.rows - 1

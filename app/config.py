@@ -11,10 +11,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from pushlab.core.config import load_config
-from pushlab.core.schema import ConfigError
-from pushlab.robots.config import DEFAULT_CONFIG, LabConfig
-from pushlab.vision.profile import DEFAULT_PROFILE, VisionConfig, load_profile
+from ..core.config import load_config
+from ..core.schema import ConfigError
+from ..robots.config import DEFAULT_CONFIG, LabConfig
+from ..vision.profile import DEFAULT_PROFILE, VisionConfig, load_profile
 
 
 @dataclass(frozen=True)

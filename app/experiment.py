@@ -14,13 +14,13 @@ import json
 import time
 from pathlib import Path
 
-from pushlab.app.figures import figure_files
-from pushlab.app.jobs import RoundDone, make_backend, run_plan
-from pushlab.app.progress import Progress
-from pushlab.app.report import report_markdown
-from pushlab.core.files import csv_bytes, write_atomically
-from pushlab.robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, seed_folder, summarize_runs
-from pushlab.robots.scenario import Scenario
+from .figures import figure_files
+from .jobs import RoundDone, make_backend, run_plan
+from .progress import Progress
+from .report import report_markdown
+from ..core.files import csv_bytes, write_atomically
+from ..robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, seed_folder, summarize_runs
+from ..robots.scenario import Scenario
 
 MARKER = "results.json"  # what makes a folder an experiment's
 

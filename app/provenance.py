@@ -13,7 +13,7 @@ import subprocess
 from importlib import metadata
 from pathlib import Path
 
-from pushlab.core.files import FileError, open_regular
+from ..core.files import FileError, open_regular
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pushlab.app.config import AppConfig
-from pushlab.core.schema import ConfigError, build
-from pushlab.robots.recording import RecordingError, load_recording
-from pushlab.robots.scenario import Scenario
+from .config import AppConfig
+from ..core.schema import ConfigError, build
+from ..robots.recording import RecordingError, load_recording
+from ..robots.scenario import Scenario
 
 
 class RecordedRun:

@@ -30,15 +30,15 @@ import cv2
 import numpy as np
 from PIL import GifImagePlugin, Image
 
-from pushlab.app.recorded import RecordedRun
-from pushlab.core.errors import InputError
-from pushlab.core.files import write_atomically
-from pushlab.core.schema import ConfigError
-from pushlab.core.world import Box, WorldView
-from pushlab.robots.recording import RecordingError, obstacles_at
-from pushlab.robots.scenario import ARM, ROBOT_RADIUS
-from pushlab.vision.profile import load_profile
-from pushlab.vision.virtual_camera import Scene, VirtualCamera
+from .recorded import RecordedRun
+from ..core.errors import InputError
+from ..core.files import write_atomically
+from ..core.schema import ConfigError
+from ..core.world import Box, WorldView
+from ..robots.recording import RecordingError, obstacles_at
+from ..robots.scenario import ARM, ROBOT_RADIUS
+from ..vision.profile import load_profile
+from ..vision.virtual_camera import Scene, VirtualCamera
 
 BANNER_BGR, TEXT_BGR, BANNER_OPACITY = (45, 45, 45), (255, 255, 255), 5 / 7  # the palette's shades are sevenths
 GOAL_BGR = (40, 40, 210)  # red: no marker class is red, so the goal never reads as a body

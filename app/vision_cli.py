@@ -11,7 +11,7 @@ import argparse
 import math
 from collections.abc import Callable
 
-from pushlab.app.later import later
+from .later import later
 
 def add_vision_commands(commands, examples: Callable[..., str]) -> None:
     """Add the ``vision`` command group to the subparsers ``commands``. Its commands' ``--config``

@@ -18,16 +18,16 @@ import cv2
 import numpy as np
 import yaml
 
-from pushlab.app.config import load_app_config
-from pushlab.core.errors import InputError
-from pushlab.core.schema import to_plain
-from pushlab.vision.calibration import Calibration, CalibrationError
-from pushlab.vision.cameras import open_camera
-from pushlab.vision.detector import BlobDetector, Detections
-from pushlab.vision.draw import draw_detections
-from pushlab.vision.loop import OK, VisionLoop
-from pushlab.vision.profile import VisionProfile, load_profile
-from pushlab.vision.tracking import ObstacleTracker
+from .config import load_app_config
+from ..core.errors import InputError
+from ..core.schema import to_plain
+from ..vision.calibration import Calibration, CalibrationError
+from ..vision.cameras import open_camera
+from ..vision.detector import BlobDetector, Detections
+from ..vision.draw import draw_detections
+from ..vision.loop import OK, VisionLoop
+from ..vision.profile import VisionProfile, load_profile
+from ..vision.tracking import ObstacleTracker
 
 NOT_DETECTED = 1
 

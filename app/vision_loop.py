@@ -17,16 +17,16 @@ import math
 
 import numpy as np
 
-from pushlab.app.config import AppConfig
-from pushlab.robots.rounds import Lab, WorldSource
-from pushlab.robots.scenario import ROBOT_RADIUS
-from pushlab.robots.world import SimWorld
-from pushlab.vision.detector import BlobDetector, ObstacleDetection
-from pushlab.vision.draw import draw_detections
-from pushlab.vision.loop import VisionLoop
-from pushlab.vision.profile import load_profile
-from pushlab.vision.tracking import ObstacleTracker
-from pushlab.vision.virtual_camera import Scene, VirtualCamera
+from .config import AppConfig
+from ..robots.rounds import Lab, WorldSource
+from ..robots.scenario import ROBOT_RADIUS
+from ..robots.world import SimWorld
+from ..vision.detector import BlobDetector, ObstacleDetection
+from ..vision.draw import draw_detections
+from ..vision.loop import VisionLoop
+from ..vision.profile import load_profile
+from ..vision.tracking import ObstacleTracker
+from ..vision.virtual_camera import Scene, VirtualCamera
 
 
 def world_source(config: AppConfig) -> WorldSource | None:

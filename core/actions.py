@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushlab.core.schema import ConfigError, bounded
+from .schema import ConfigError, bounded
 
 SIDES = 4  # right (+x), top (+y), left, bottom: counter-clockwise from the box's x axis
 SIDE_NAMES = ("right", "top", "left", "bottom")

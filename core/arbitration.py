@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushlab.core.sampling import UniformStream
-from pushlab.core.schema import bounded
+from .sampling import UniformStream
+from .schema import bounded
 
 RL = "rl"
 GA = "ga"

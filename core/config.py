@@ -11,12 +11,12 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from pushlab.core.actions import ActionConfig
-from pushlab.core.arbitration import ArbitrationConfig
-from pushlab.core.ga import GAConfig
-from pushlab.core.qlearning import LearningConfig
-from pushlab.core.schema import ConfigError, build_from_yaml, read_text, to_plain
-from pushlab.core.state import StateConfig
+from .actions import ActionConfig
+from .arbitration import ArbitrationConfig
+from .ga import GAConfig
+from .qlearning import LearningConfig
+from .schema import ConfigError, build_from_yaml, read_text, to_plain
+from .state import StateConfig
 
 # The shipped configs, scenarios and vision profiles: package data, where the package is
 # installed (a wheel unpacks them as files; a checkout's assets/ folder is the same package).

@@ -13,15 +13,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushlab.core.actions import ActionSet
-from pushlab.core.arbitration import GA, RL, Arbitrator
-from pushlab.core.config import Config
-from pushlab.core.ga import GeneticSearch, SearchResult
-from pushlab.core.qlearning import QLearner, make_learner
-from pushlab.core.sampling import StepStreams
-from pushlab.core.state import Observation, StateEncoder
-from pushlab.core.team import RobotSpec, sweep_roles
-from pushlab.core.world import WorldView
+from .actions import ActionSet
+from .arbitration import GA, RL, Arbitrator
+from .config import Config
+from .ga import GeneticSearch, SearchResult
+from .qlearning import QLearner, make_learner
+from .sampling import StepStreams
+from .state import Observation, StateEncoder
+from .team import RobotSpec, sweep_roles
+from .world import WorldView
 
 PUSH, SWEEP, HOLD = "push", "sweep", "hold"
 

@@ -30,7 +30,7 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import BinaryIO
 
-from pushlab.core.errors import InputError
+from .errors import InputError
 
 TEMP_SUFFIX = ".tmp"
 

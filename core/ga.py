@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushlab.core.actions import contact_point
-from pushlab.core.schema import ConfigError, bounded
+from .actions import contact_point
+from .schema import ConfigError, bounded
 
 SWEEP_SLOT = 0
 # One robot's part of a push strategy, box frame: its genes alpha (where the ray from the box

@@ -32,12 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-from pushlab.core.config import ASSETS
-from pushlab.core.errors import InputError
-from pushlab.core.files import Content, FileError, open_regular, write_atomically
-from pushlab.core.qlearning import QLearner, QTable
-from pushlab.core.schema import to_plain
-from pushlab.core.state import StateConfig
+from .config import ASSETS
+from .errors import InputError
+from .files import Content, FileError, open_regular, write_atomically
+from .qlearning import QLearner, QTable
+from .schema import to_plain
+from .state import StateConfig
 
 FORMAT = "pushlab-knowledge"
 VERSION = 1

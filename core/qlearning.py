@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushlab.core.actions import ActionSet
-from pushlab.core.sampling import UniformStream, boltzmann_draw
-from pushlab.core.schema import ConfigError, bounded
-from pushlab.core.team import RobotSpec, sweep_roles, team_can_sweep
+from .actions import ActionSet
+from .sampling import UniformStream, boltzmann_draw
+from .schema import ConfigError, bounded
+from .team import RobotSpec, sweep_roles, team_can_sweep
 
 ALGORITHMS = ("sequential", "single", "team")
 TAU_ON_LOAD = ("restart", "restore")

@@ -25,8 +25,8 @@ from typing import Any, TypeVar
 
 import yaml
 
-from pushlab.core.errors import InputError
-from pushlab.core.files import FileError, read_limited
+from .errors import InputError
+from .files import FileError, read_limited
 
 T = TypeVar("T")
 MAX_FILE_BYTES = 1 << 20  # config, scenario and vision-profile files

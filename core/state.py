@@ -14,8 +14,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from pushlab.core.schema import ConfigError, bounded
-from pushlab.core.world import CIRCLE, REMOVABLE, Obstacle, WorldView
+from .schema import ConfigError, bounded
+from .world import CIRCLE, REMOVABLE, Obstacle, WorldView
 
 TWO_PI = 2.0 * math.pi
 

@@ -30,12 +30,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pushlab.core.actions import ActionSet
-from pushlab.core.arbitration import GA
-from pushlab.robots.experiment import TRAINED, UNTRAINED, chunks, confidence_interval
-from pushlab.robots.injection import InjectionLog, Schedule
-from pushlab.robots.rounds import RoundResult, run_rounds
-from pushlab.robots.scenario import Scenario
+from ..core.actions import ActionSet
+from ..core.arbitration import GA
+from .experiment import TRAINED, UNTRAINED, chunks, confidence_interval
+from .injection import InjectionLog, Schedule
+from .rounds import RoundResult, run_rounds
+from .scenario import Scenario
 
 CONDITIONS = (UNTRAINED, TRAINED)  # empty tables every round; the knowledge base reloaded every round
 WITHOUT, WITH = "without", "with"  # the arms: the round without and with the schedule

@@ -17,13 +17,13 @@ from collections.abc import Callable
 from functools import partial
 from typing import NamedTuple
 
-from pushlab.core.actions import contact_point
-from pushlab.core.arbitration import GA, RL
-from pushlab.core.decision import HOLD, PUSH, SWEEP, Decision, DecisionMaker, Move, reward
-from pushlab.core.world import WorldView
-from pushlab.robots.bus import BROADCAST, Message, MessageBus
-from pushlab.robots.control import HOLD_ALL, Selection
-from pushlab.robots.drivers import BLOCKED, Command, HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
+from ..core.actions import contact_point
+from ..core.arbitration import GA, RL
+from ..core.decision import HOLD, PUSH, SWEEP, Decision, DecisionMaker, Move, reward
+from ..core.world import WorldView
+from .bus import BROADCAST, Message, MessageBus
+from .control import HOLD_ALL, Selection
+from .drivers import BLOCKED, Command, HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
 
 VISION, LEARNING = "vision", "learning"
 ROLES = {PUSH: "pusher", SWEEP: "sweeper", HOLD: "holder"}

@@ -9,10 +9,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from pushlab.core.config import ASSETS, Config, load_config
-from pushlab.robots.control import ControlConfig
-from pushlab.robots.rounds import RoundConfig
-from pushlab.robots.world import PhysicsConfig
+from ..core.config import ASSETS, Config, load_config
+from .control import ControlConfig
+from .rounds import RoundConfig
+from .world import PhysicsConfig
 
 DEFAULT_CONFIG = ASSETS / "configs" / "paper.yaml"
 

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import pymunk
 
-from pushlab.core.schema import ConfigError, bounded
+from ..core.schema import ConfigError, bounded
 
 
 @dataclass(frozen=True)

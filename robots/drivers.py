@@ -13,10 +13,10 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
-from pushlab.robots.control import ControlConfig, HybridServo, path_waypoint
-from pushlab.robots.kinds import CAN_SWEEP, make_steering
-from pushlab.robots.scenario import ROBOT_RADIUS
-from pushlab.robots.world import SimWorld
+from .control import ControlConfig, HybridServo, path_waypoint
+from .kinds import CAN_SWEEP, make_steering
+from .scenario import ROBOT_RADIUS
+from .world import SimWorld
 
 APPROACH, PUSH, HOLD, SWEEP, BLOCKED = "approach", "push", "hold", "sweep", "blocked"
 PLACED_DEPTH = 0.3  # how far into the box a placed robot stands, so that it touches it from the first frame

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pushlab.core.knowledge import save_knowledge
-from pushlab.robots.rounds import RoundDiagnostics, RoundResult, run_rounds, train_rounds
-from pushlab.robots.scenario import Scenario
+from ..core.knowledge import save_knowledge
+from .rounds import RoundDiagnostics, RoundResult, run_rounds, train_rounds
+from .scenario import Scenario
 
 UNTRAINED, TRAINING, TRAINED = "untrained", "training", "trained"
 PHASES = (UNTRAINED, TRAINING, TRAINED)

@@ -25,12 +25,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from pushlab.core.config import ASSETS, read_shipped, shipped_names, shipped_path
-from pushlab.core.files import csv_bytes
-from pushlab.core.schema import ConfigError, bounded, build_from_yaml
-from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
-from pushlab.robots.scenario import Scenario, inside, outline
-from pushlab.robots.world import Refused, SimWorld
+from ..core.config import ASSETS, read_shipped, shipped_names, shipped_path
+from ..core.files import csv_bytes
+from ..core.schema import ConfigError, bounded, build_from_yaml
+from ..core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
+from .scenario import Scenario, inside, outline
+from .world import Refused, SimWorld
 
 ADD, REMOVE, MOVE = "add", "remove", "move"
 EVERY = "every"

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import math
 
-from pushlab.robots.scenario import ARM, MOBILE
-from pushlab.robots.world import PhysicsConfig, RobotBody
+from .scenario import ARM, MOBILE
+from .world import PhysicsConfig, RobotBody
 
 CAN_SWEEP = {MOBILE: True, ARM: False}
 TURN_IN_PLACE = math.radians(30)  # a mobile robot further off its heading turns before it drives

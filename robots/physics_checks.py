@@ -25,11 +25,11 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from pushlab.core.actions import contact_point
-from pushlab.robots.drivers import PushCommand
-from pushlab.robots.scenario import Scenario
-from pushlab.robots.simulation import Simulation
-from pushlab.robots.world import BOX_TYPE, SimWorld
+from ..core.actions import contact_point
+from .drivers import PushCommand
+from .scenario import Scenario
+from .simulation import Simulation
+from .world import BOX_TYPE, SimWorld
 
 REFERENCE_DT = 1 / 240
 CONTINUED_PERIODS = 4  # periods of the same push before the one measured as "continuing"

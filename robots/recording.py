@@ -38,11 +38,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pushlab.core.arbitration import GA
-from pushlab.core.errors import InputError
-from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Obstacle
-from pushlab.core.files import Content, FileError, open_regular
-from pushlab.robots.injection import COLUMNS, InjectionLog
+from ..core.arbitration import GA
+from ..core.errors import InputError
+from ..core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Obstacle
+from ..core.files import Content, FileError, open_regular
+from .injection import COLUMNS, InjectionLog
 
 FORMAT, VERSION = "pushlab-recording", 2
 PER_STEP = ("round", "step", "state", "removable", "chosen", "actions", "mechanism", "reward", "tau", "box", "robots", "forces")

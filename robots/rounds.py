@@ -15,21 +15,21 @@ from pathlib import Path
 
 import numpy as np
 
-from pushlab.core.arbitration import GA
-from pushlab.core.decision import DecisionMaker
-from pushlab.core.files import Content, csv_bytes, write_atomically
-from pushlab.core.knowledge import load_knowledge
-from pushlab.core.qlearning import QLearner
-from pushlab.core.schema import bounded
-from pushlab.core.team import RobotSpec
-from pushlab.core.world import WorldView
-from pushlab.robots.agents import AssistantAgent, LearningAgent, PhysicalAgent, StepRecord, VisionAgent
-from pushlab.robots.bus import MessageBus
-from pushlab.robots.injection import InjectionLog, Injector, Schedule, round_injector
-from pushlab.robots.recording import Recorder
-from pushlab.robots.scenario import Scenario
-from pushlab.robots.simulation import Simulation
-from pushlab.robots.world import SimWorld
+from ..core.arbitration import GA
+from ..core.decision import DecisionMaker
+from ..core.files import Content, csv_bytes, write_atomically
+from ..core.knowledge import load_knowledge
+from ..core.qlearning import QLearner
+from ..core.schema import bounded
+from ..core.team import RobotSpec
+from ..core.world import WorldView
+from .agents import AssistantAgent, LearningAgent, PhysicalAgent, StepRecord, VisionAgent
+from .bus import MessageBus
+from .injection import InjectionLog, Injector, Schedule, round_injector
+from .recording import Recorder
+from .scenario import Scenario
+from .simulation import Simulation
+from .world import SimWorld
 
 # Builds, from a round's simulated world, the vision agent's source of world states (None: no current one).
 WorldSource = Callable[[SimWorld], Callable[[], WorldView | None]]

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pushlab.core.config import ASSETS, read_shipped, shipped_names, shipped_path
-from pushlab.core.schema import ConfigError, bounded, build_from_yaml
-from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
+from ..core.config import ASSETS, read_shipped, shipped_names, shipped_path
+from ..core.schema import ConfigError, bounded, build_from_yaml
+from ..core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
 
 SCENARIOS = ASSETS / "scenarios"
 MOBILE, ARM = "mobile", "arm"

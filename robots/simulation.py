@@ -7,11 +7,11 @@ import math
 
 import numpy as np
 
-from pushlab.core.sampling import StepStreams
-from pushlab.robots.control import ControlConfig
-from pushlab.robots.drivers import PUSH, STEER_EVERY, SimDriver
-from pushlab.robots.scenario import ROBOT_RADIUS, Scenario
-from pushlab.robots.world import PhysicsConfig, SimWorld
+from ..core.sampling import StepStreams
+from .control import ControlConfig
+from .drivers import PUSH, STEER_EVERY, SimDriver
+from .scenario import ROBOT_RADIUS, Scenario
+from .world import PhysicsConfig, SimWorld
 
 
 class Simulation:

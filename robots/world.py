@@ -30,9 +30,9 @@ import numpy as np
 import pymunk
 from pymunk._chipmunk import lib as cp
 
-from pushlab.core.schema import ConfigError, bounded
-from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Box, Obstacle, WorldView
-from pushlab.robots.scenario import ARM, ROBOT_RADIUS, Scenario, inside, outline, polygons_overlap, rectangle
+from ..core.schema import ConfigError, bounded
+from ..core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Box, Obstacle, WorldView
+from .scenario import ARM, ROBOT_RADIUS, Scenario, inside, outline, polygons_overlap, rectangle
 
 BOX_TYPE, OBSTACLE_TYPE, WALL_TYPE = 1, 3, 4
 FIRST_ROBOT_TYPE = 100  # robot i has collision type FIRST_ROBOT_TYPE + i

@@ -1,8 +1,11 @@
 """The dependency rule, checked on the source: app -> robots, vision -> core.
 
-The folders are the subpackages of one import name (core/ is ``pushlab.core``, ...), and
-PushLab's modules import each other by that name only (a bare ``import core`` would find a
-student's core.py, or nothing once installed). Then:
+The folders are the subpackages of one import name (core/ is ``pushlab.core``, ...). Inside the
+package, PushLab's modules import each other by explicit relative imports (``from ..core.state
+import ...``): tools that read imports (import graphs, type checkers, editors) resolve them by
+the file's location, where they cannot follow the ``pushlab`` name through the package-dir
+mapping. Outside it (tests, benchmarks, scripts) they import it by its one name, ``pushlab.X``;
+a bare ``import core`` would find a student's core.py, or nothing once installed. Then:
 
 - core imports only the standard library, numpy, yaml and core itself;
 - robots and vision may import core and third-party libraries, but not each other and not app;
@@ -105,6 +108,18 @@ def violations(root: Path) -> list[str]:
 
 def test_dependency_rules_hold():
     assert violations(ROOT) == []
+
+
+def test_the_package_imports_itself_relatively():
+    files = [ROOT / "__init__.py", ROOT / "__main__.py", *(path for package in PACKAGES for path in sources(ROOT, package))]
+    absolute = [
+        f"{path.relative_to(ROOT)}:{node.lineno}: from {node.module} import ..."
+        for path in files
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+        if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").split(".")[0] == "pushlab"
+        or isinstance(node, ast.Import) and any(alias.name.split(".")[0] == "pushlab" for alias in node.names)
+    ]  # fmt: skip
+    assert absolute == []
 
 
 def test_walker_sees_the_real_source():

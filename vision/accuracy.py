@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Box, Obstacle, WorldView
-from pushlab.vision.detector import BlobDetector, Detections
-from pushlab.vision.profile import VisionProfile
-from pushlab.vision.virtual_camera import Scene, VirtualCamera
+from ..core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Box, Obstacle, WorldView
+from .detector import BlobDetector, Detections
+from .profile import VisionProfile
+from .virtual_camera import Scene, VirtualCamera
 
 POSITION_TOLERANCE = 1.0
 ANGLE_TOLERANCE_DEG = 1.0

@@ -20,7 +20,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pushlab.core.errors import InputError
+from ..core.errors import InputError
 # A source that fails is reported here in one line; OpenCV's and FFmpeg's own messages would go
 # straight to stderr. (FFmpeg reads its level when first loaded, so this is set on import.)
 os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")

@@ -36,9 +36,9 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
-from pushlab.vision.calibration import Calibration
-from pushlab.vision.profile import MARKER_CLASSES, MarkerClass, VisionProfile
+from ..core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
+from .calibration import Calibration
+from .profile import MARKER_CLASSES, MarkerClass, VisionProfile
 
 Rect = tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive), pixels
 # A blob's edge band and the floor ring around it: pixels within 2, and from 3 to 4, of its mask.

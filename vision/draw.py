@@ -7,8 +7,8 @@ import math
 import cv2
 import numpy as np
 
-from pushlab.core.world import FIXED
-from pushlab.vision.detector import Detections
+from ..core.world import FIXED
+from .detector import Detections
 
 BOX_BGR, ROBOT_BGR, FIXED_BGR, REMOVABLE_BGR, UNCONFIRMED_BGR, TEXT_BGR = (0, 255, 0), (255, 160, 0), (255, 0, 255), (0, 165, 255), (0, 0, 255), (20, 20, 20)
 

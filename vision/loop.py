@@ -25,11 +25,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from pushlab.core.world import Box, Obstacle, WorldView
-from pushlab.vision.cameras import CameraError, Frame, Freshness
-from pushlab.vision.detector import BlobDetector, Detections
-from pushlab.vision.profile import CameraConfig
-from pushlab.vision.tracking import ObstacleTracker
+from ..core.world import Box, Obstacle, WorldView
+from .cameras import CameraError, Frame, Freshness
+from .detector import BlobDetector, Detections
+from .profile import CameraConfig
+from .tracking import ObstacleTracker
 
 OK, STALE, NOT_DETECTED = "ok", "stale", "not detected"
 

@@ -13,8 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from pushlab.core.config import ASSETS
-from pushlab.core.schema import ConfigError, bounded, build_from_yaml, read_text
+from ..core.config import ASSETS
+from ..core.schema import ConfigError, bounded, build_from_yaml, read_text
 
 DEFAULT_PROFILE = ASSETS / "vision" / "default.yaml"
 MARKER_CLASSES = ("box", "robot", "fixed", "removable")

@@ -13,8 +13,8 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from pushlab.vision.detector import ObstacleDetection
-from pushlab.vision.profile import TrackingConfig
+from .detector import ObstacleDetection
+from .profile import TrackingConfig
 
 
 @dataclass

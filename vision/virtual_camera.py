@@ -16,10 +16,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from pushlab.core.world import CIRCLE, FIXED, WorldView
-from pushlab.vision.calibration import Calibration
-from pushlab.vision.cameras import Frame
-from pushlab.vision.profile import MarkerSet, VirtualCameraConfig
+from ..core.world import CIRCLE, FIXED, WorldView
+from .calibration import Calibration
+from .cameras import Frame
+from .profile import MarkerSet, VirtualCameraConfig
 
 SHIFT = 4  # OpenCV's fixed-point drawing: coordinates in 1/16 pixel, so poses are not rounded to pixels
 # Each marker is drawn sharp on its patch of the frame at SUPERSAMPLE times the resolution and

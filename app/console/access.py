@@ -17,7 +17,7 @@ import secrets
 import threading
 from collections import Counter
 
-from pushlab.app.console.addresses import LOOPBACK_NAMES
+from .addresses import LOOPBACK_NAMES
 
 log = logging.getLogger("pushlab.console")
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from pushlab.core.knowledge import known_knowledge_bases
-from pushlab.core.qlearning import ALGORITHMS
-from pushlab.core.world import FIXED, REMOVABLE
+from ...core.knowledge import known_knowledge_bases
+from ...core.qlearning import ALGORITHMS
+from ...core.world import FIXED, REMOVABLE
 
 TRAIN, EVALUATE = "train", "evaluate"
 MODES = (TRAIN, EVALUATE)

@@ -17,12 +17,12 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from pushlab.app.console import commands as cmd
-from pushlab.app.console.owner import Reply
-from pushlab.app.console.runner import LabRunner
-from pushlab.app.console.session import start_time
-from pushlab.app.console.snapshot import Snapshot
-from pushlab.core.knowledge import SHIPPED, knowledge_path, known_knowledge_bases
+from . import commands as cmd
+from .owner import Reply
+from .runner import LabRunner
+from .session import start_time
+from .snapshot import Snapshot
+from ...core.knowledge import SHIPPED, knowledge_path, known_knowledge_bases
 
 COMPARED = ("sequential", "single")
 

@@ -8,8 +8,8 @@ import threading
 import cv2
 import viser
 
-from pushlab.app.console.snapshot import Snapshot
-from pushlab.core.files import csv_bytes
+from .snapshot import Snapshot
+from ...core.files import csv_bytes
 
 RENDER_TIMEOUT = 30.0  # s: software WebGL is slow, but a frame comes well within this
 

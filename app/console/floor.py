@@ -12,9 +12,9 @@ import dataclasses
 
 import yaml
 
-from pushlab.core.schema import to_plain
-from pushlab.core.world import CIRCLE
-from pushlab.robots.scenario import ObstacleEntry, Scenario
+from ...core.schema import to_plain
+from ...core.world import CIRCLE
+from ...robots.scenario import ObstacleEntry, Scenario
 
 
 class Floor:

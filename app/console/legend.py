@@ -3,7 +3,7 @@ drawn in the scene's own colours, and the five things an operator does."""
 
 from __future__ import annotations
 
-from pushlab.app.console.scene import BOX, FIXED_POST, FORCE, GOAL, REMOVABLE_BLOCK, ROBOT, SECTOR_LIT, TRAIL
+from .scene import BOX, FIXED_POST, FORCE, GOAL, REMOVABLE_BLOCK, ROBOT, SECTOR_LIT, TRAIL
 
 
 def _swatch(rgb: tuple[int, int, int], round_: bool = False) -> str:

@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pushlab.app.console import commands as cmd
-from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, Obstacle
+from . import commands as cmd
+from ...core.world import CIRCLE, FIXED, REMOVABLE, Obstacle
 
 DROP, MOVE = "drop / remove", "move"
 TOOL_MODES = (DROP, MOVE)

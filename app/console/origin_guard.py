@@ -46,8 +46,8 @@ from urllib.parse import urlsplit
 import websockets.asyncio.server
 from viser.infra import _infra
 
-from pushlab.app.console.addresses import EVERY_ADDRESS, LOOPBACK_NAMES, allowed_host, allowed_origin, canonical, host_name, is_address
-from pushlab.app.console.rate import Rate
+from .addresses import EVERY_ADDRESS, LOOPBACK_NAMES, allowed_host, allowed_origin, canonical, host_name, is_address
+from .rate import Rate
 
 log = logging.getLogger("pushlab.console")
 

@@ -13,8 +13,8 @@ import threading
 from collections import deque
 from dataclasses import dataclass
 
-from pushlab.app.console import commands as cmd
-from pushlab.app.console.snapshot import Snapshot
+from . import commands as cmd
+from .snapshot import Snapshot
 
 
 @dataclass(frozen=True)

@@ -19,13 +19,13 @@ from collections.abc import Callable
 
 import viser
 
-from pushlab.app.console import commands as cmd
-from pushlab.app.console.access import Access, TokenRefused
-from pushlab.app.console.obstacle_tool import TOOL_MODES, ObstacleTool
-from pushlab.app.console.export import rounds_csv, send_scene_png
-from pushlab.app.console.rate import Rate
-from pushlab.app.console.snapshot import Snapshot
-from pushlab.core.qlearning import ALGORITHMS
+from . import commands as cmd
+from .access import Access, TokenRefused
+from .obstacle_tool import TOOL_MODES, ObstacleTool
+from .export import rounds_csv, send_scene_png
+from .rate import Rate
+from .snapshot import Snapshot
+from ...core.qlearning import ALGORITHMS
 
 FASTEST = "as fast as possible"
 KEEP_OBSTACLES = "keep dropped obstacles in the next rounds"

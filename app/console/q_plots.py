@@ -18,7 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from pushlab.app.console.snapshot import QView
+from .snapshot import QView
 
 EXCLUDED = "#3c3c3c"  # the background the left-out cells show
 MARK = "#ff2828"

@@ -17,16 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-from pushlab.app.console import commands as cmd
-from pushlab.app.console.replay_panel import ReplayPanel
-from pushlab.app.console.owner import OwnerThread, Reply
-from pushlab.app.console.runner import TRAIL_POINTS, detection_radius, q_views
-from pushlab.app.console.snapshot import RobotState, Snapshot
-from pushlab.app.recorded import RecordedRun
-from pushlab.core.arbitration import GA, RL
-from pushlab.core.qlearning import ALGORITHMS
-from pushlab.robots.recording import EMPTY, QHistory, RecordingError, obstacles_at
-from pushlab.robots.rounds import Lab
+from . import commands as cmd
+from .replay_panel import ReplayPanel
+from .owner import OwnerThread, Reply
+from .runner import TRAIL_POINTS, detection_radius, q_views
+from .snapshot import RobotState, Snapshot
+from ..recorded import RecordedRun
+from ...core.arbitration import GA, RL
+from ...core.qlearning import ALGORITHMS
+from ...robots.recording import EMPTY, QHistory, RecordingError, obstacles_at
+from ...robots.rounds import Lab
 
 SNAPSHOT_INTERVAL = 1 / 30  # s
 REPLAY = "replay"

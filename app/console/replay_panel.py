@@ -8,10 +8,10 @@ from collections.abc import Callable
 
 import viser
 
-from pushlab.app.console import commands as cmd
-from pushlab.app.console.access import Access
-from pushlab.app.console.panel import BrowserPanel, from_browser
-from pushlab.app.console.snapshot import Snapshot
+from . import commands as cmd
+from .access import Access
+from .panel import BrowserPanel, from_browser
+from .snapshot import Snapshot
 
 PLAY, PAUSE, BACK, FORWARD = "Play", "Pause", "Step back", "Step"
 MAX_REPLAY_SPEED = 500  # steps/s on the slider

@@ -21,23 +21,23 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pushlab.app.console import commands as cmd
-from pushlab.app.console.export import ROUND_COLUMNS, round_row
-from pushlab.app.console.floor import Floor
-from pushlab.app.console.owner import OwnerThread, Reply
-from pushlab.app.console.session import MAX_RECORDED_STEPS, SessionRecord, SessionRecording, start_time
-from pushlab.app.console.snapshot import GAView, MessageLine, QView, RobotState, Snapshot
-from pushlab.app.vision_loop import camera_frame
-from pushlab.core.files import write_atomically
-from pushlab.core.knowledge import KnowledgeError, knowledge_path, known_knowledge_bases, load_knowledge, save_knowledge
-from pushlab.core.qlearning import ALGORITHMS, QLearner
-from pushlab.core.sampling import boltzmann_probabilities
-from pushlab.core.schema import ConfigError, to_plain
-from pushlab.core.world import CIRCLE, FIXED, SQUARE
-from pushlab.robots.injection import ADD, COLUMNS, CONSOLE, MOVE, REMOVE, InjectionLog, Injector, change_floor
-from pushlab.robots.rounds import Lab, WorldSource, round_seed
-from pushlab.robots.scenario import Scenario, load_scenario
-from pushlab.robots.world import Refused
+from . import commands as cmd
+from .export import ROUND_COLUMNS, round_row
+from .floor import Floor
+from .owner import OwnerThread, Reply
+from .session import MAX_RECORDED_STEPS, SessionRecord, SessionRecording, start_time
+from .snapshot import GAView, MessageLine, QView, RobotState, Snapshot
+from ..vision_loop import camera_frame
+from ...core.files import write_atomically
+from ...core.knowledge import KnowledgeError, knowledge_path, known_knowledge_bases, load_knowledge, save_knowledge
+from ...core.qlearning import ALGORITHMS, QLearner
+from ...core.sampling import boltzmann_probabilities
+from ...core.schema import ConfigError, to_plain
+from ...core.world import CIRCLE, FIXED, SQUARE
+from ...robots.injection import ADD, COLUMNS, CONSOLE, MOVE, REMOVE, InjectionLog, Injector, change_floor
+from ...robots.rounds import Lab, WorldSource, round_seed
+from ...robots.scenario import Scenario, load_scenario
+from ...robots.world import Refused
 
 TRAIL_POINTS = 600
 MESSAGES_SHOWN = 14

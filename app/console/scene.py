@@ -26,10 +26,10 @@ import math
 import numpy as np
 import viser
 
-from pushlab.app.console.runner import TRAIL_POINTS
-from pushlab.app.console.snapshot import Snapshot
-from pushlab.core.world import CIRCLE, FIXED, Obstacle
-from pushlab.robots.scenario import ROBOT_RADIUS
+from .runner import TRAIL_POINTS
+from .snapshot import Snapshot
+from ...core.world import CIRCLE, FIXED, Obstacle
+from ...robots.scenario import ROBOT_RADIUS
 
 SCALE = 0.01  # scene units per world unit
 FORCE_SCALE = 1.0  # world units of arrow per unit of force

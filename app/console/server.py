@@ -26,12 +26,12 @@ import numpy as np
 import viser
 from viser import _messages
 
-from pushlab.app.console.access import Access
-from pushlab.app.console.origin_guard import Guard, guarded
-from pushlab.app.console.panel import BrowserPanel, ControlPanel
-from pushlab.app.console.owner import OwnerThread
-from pushlab.app.console.scene import SCALE, LabScene, floor_point
-from pushlab.app.console.views import LearningViews
+from .access import Access
+from .origin_guard import Guard, guarded
+from .panel import BrowserPanel, ControlPanel
+from .owner import OwnerThread
+from .scene import SCALE, LabScene, floor_point
+from .views import LearningViews
 
 SCENE_HZ = 30.0
 # viser encodes every message once per browser: the scene's rate falls as browsers join, so that

@@ -13,9 +13,9 @@ import logging
 import time
 from pathlib import Path
 
-from pushlab.core.files import Content, append_csv_row
-from pushlab.robots.injection import InjectionLog
-from pushlab.robots.recording import Recorder
+from ...core.files import Content, append_csv_row
+from ...robots.injection import InjectionLog
+from ...robots.recording import Recorder
 
 MAX_RECORDED_STEPS = 100_000  # a recording stops (and is saved) here: about 10 MB, and its memory bounded
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushlab.core.world import Obstacle
+from ...core.world import Obstacle
 
 
 @dataclass(frozen=True)

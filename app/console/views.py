@@ -11,12 +11,12 @@ from __future__ import annotations
 import numpy as np
 import viser
 
-from pushlab.app.console.compare import COMPARED
-from pushlab.app.console.heatmaps import ga_image, visited_image
-from pushlab.app.console.legend import legend_markdown
-from pushlab.app.console.q_plots import q_figure_json
-from pushlab.app.console.snapshot import Snapshot
-from pushlab.core.arbitration import GA, RL
+from .compare import COMPARED
+from .heatmaps import ga_image, visited_image
+from .legend import legend_markdown
+from .q_plots import q_figure_json
+from .snapshot import Snapshot
+from ...core.arbitration import GA, RL
 
 BLANK = np.full((10, 10, 3), 255, np.uint8)
 MOVING_AVERAGE = 10  # rounds
