@@ -8,6 +8,7 @@ GA ran on other steps (for instance to show its population) never changes a resu
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -47,6 +48,17 @@ class Decision:
     rl_joint: tuple[int, ...]  # RL's proposal, whoever won
     moves: tuple[Move, ...]  # what each robot executes
     ga: SearchResult | None
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """The parameters an operator may change while the lab runs: eq. 1's rates, the Boltzmann
+    temperature in force, and the arbitrator's odds for RL."""
+
+    epsilon: float
+    mu: float
+    tau: float
+    rl_probability: float
 
 
 def reward(before: WorldView, after: WorldView) -> float:
@@ -92,6 +104,25 @@ class DecisionMaker:
     @property
     def step(self) -> int:
         return self.learner.steps
+
+    def tuning(self) -> Tuning:
+        """The parameters in force now."""
+        learning = self.learner.config
+        return Tuning(learning.epsilon, learning.mu, self.learner.tau, self.arbitrator.rl_probability)
+
+    def retune(
+        self, *, epsilon: float | None = None, mu: float | None = None, tau: float | None = None, rl_probability: float | None = None
+    ) -> None:
+        """Change the parameters given, from the next decision on (None: as they are); the one
+        place they change from outside. tau goes on decaying from the value set."""
+        learning = self.learner.config
+        self.learner.config = dataclasses.replace(
+            learning, epsilon=learning.epsilon if epsilon is None else epsilon, mu=learning.mu if mu is None else mu
+        )
+        if tau is not None:
+            self.learner.tau = tau
+        if rl_probability is not None:
+            self.arbitrator.rl_probability = rl_probability
 
     def decide(self, view: WorldView) -> Decision:
         obs = self.observe(view)

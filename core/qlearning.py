@@ -9,7 +9,7 @@ Q(s, a1 .. an) over the non-conflicting joint actions. Entries start at 0.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,6 +41,16 @@ class LearningConfig:
     def validate(self) -> None:
         if self.tau_min > self.tau0:
             raise ConfigError("tau_min", f"must be <= tau0 ({self.tau0:g}), got {self.tau_min:g}")
+
+
+@dataclass(frozen=True)
+class QBlock:
+    """One table's Q values in one state, laid out over the robots' actions: (a1 .. ai) for robot
+    i of `sequential`, (ai,) under `single`, (a1 .. an) for the `team` table (-inf where a joint
+    action cannot be chosen)."""
+
+    table: str  # whose table: a robot's name, or "team"
+    values: np.ndarray
 
 
 class QTable:
@@ -235,6 +245,14 @@ class QLearner:
     def update(self, state: int, joint: tuple[int, ...], reward: float, next_state: int, next_removable: bool) -> None:
         raise NotImplementedError
 
+    def q_blocks(self, blocks: Sequence[np.ndarray]) -> tuple[QBlock, ...]:
+        """Each table's block in one state (``QTable.get``, or a recording's), as a ``QBlock``."""
+        return tuple(QBlock(robot.name, np.array(block, dtype=float)) for robot, block in zip(self.robots, blocks))
+
+    def q_blocks_at(self, state: int) -> tuple[QBlock, ...]:
+        """The tables' Q values in ``state`` (copies)."""
+        return self.q_blocks([table.get(state) for table in self.tables])
+
     def meaning(self) -> dict:
         """What fixes the meaning of this learner's tables, for knowledge-base fingerprints."""
         return {
@@ -320,6 +338,14 @@ class TeamQLearner(QLearner):
             return  # a robot was blocked: the team did not execute any joint action it can choose
         table = self.tables[0]
         self.q_update(table, state, (k,), reward, table.best(next_state, self.sweep_ok(next_removable)))
+
+    def q_blocks(self, blocks):
+        """The one table's values (one per feasible joint action) as an array over (a1, ..., an)."""
+        (values,) = blocks
+        full = np.full((self.actions.size,) * len(self.robots), -np.inf)
+        for k, joint in enumerate(self.joints):
+            full[joint] = values[k]
+        return (QBlock("team", full),)
 
 
 def _sequences(actions: ActionSet, length: int):

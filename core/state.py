@@ -44,6 +44,19 @@ class StateConfig:
 
 
 @dataclass(frozen=True)
+class StateCell:
+    """A state index decoded: the goal-direction bin and the bits b0 ... b(n-1) of the obstacle code."""
+
+    theta_bin: int
+    sectors: tuple[int, ...]
+
+    @property
+    def occupied(self) -> int:
+        """How many sectors hold an obstacle."""
+        return sum(self.sectors)
+
+
+@dataclass(frozen=True)
 class Observation:
     """The encoded state plus what the GA and the sweep action need to know about it."""
 
@@ -115,6 +128,12 @@ class StateEncoder:
         self.sector_width = TWO_PI / config.n_sectors
         self._static_key: tuple | None = None
         self._static: tuple[np.ndarray, np.ndarray] = (np.empty(0), np.empty((0, 2)))
+
+    def cell(self, index: int) -> StateCell:
+        """The goal bin and sector bits of state ``index`` (``encode``'s index = theta_bin * 2**n_sectors + code)."""
+        n = self.config.n_sectors
+        theta, code = divmod(int(index), 2**n)
+        return StateCell(theta, tuple((code >> k) & 1 for k in range(n)))
 
     def encode(self, view: WorldView) -> Observation:
         cfg = self.config
