@@ -70,8 +70,8 @@ def _rounds(config, scenario: Scenario, seconds: float, seed: int, spent: dict |
             _time_parts(lab, spent)
         while not lab.done and time.process_time() - start < seconds:
             lab.step()
-        steps += len(lab.learning.records)
-        frames += lab.sim.frames
+        steps += lab.learned_steps
+        frames += lab.frames
     return steps, frames, rounds, time.process_time() - start
 
 
@@ -91,16 +91,9 @@ def _breakdown(config, scenario: Scenario, seconds: float, seed: int) -> dict:
 
 
 def _time_parts(lab: Lab, spent: dict) -> None:
-    maker, sim = lab.maker, lab.sim
     _timed(lab, "step", spent, "step")
-    _timed(sim.world, "step", spent, "world.step")
-    _timed(sim, "run_period", spent, "run_period")
-    _timed(sim, "maybe_drop_block", spent, "drop")
-    _timed(maker.encoder, "encode", spent, "encode")
-    _timed(maker.ga, "search", spent, "ga")
-    _timed(maker, "decide", spent, "decide")
-    _timed(maker, "learn", spent, "learn")
-    _timed(lab.vision, "source", spent, "view")
+    for key, (owner, name) in lab.timed_parts().items():
+        _timed(owner, name, spent, key)
 
 
 def _timed(owner, name: str, spent: dict, key: str) -> None:

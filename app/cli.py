@@ -81,8 +81,8 @@ def _serve(args: argparse.Namespace) -> int:
         "knowledge": knowledge, "knowledge_dir": Path(args.knowledge_dir), "world_source": world_source(config),
     }  # fmt: skip
     runner = PairedRunner(config, scenario, **options) if args.compare else LabRunner(config, scenario, algorithm=args.algorithm, **options)
-    labs = "sequential and single side by side" if args.compare else runner.algorithm
-    return _run_console(args, runner, token, f"{args.scenario}, {labs}, {runner.mode}, seed {args.seed}")
+    labs = "sequential and single side by side" if args.compare else runner.snapshot().algorithm
+    return _run_console(args, runner, token, f"{args.scenario}, {labs}, {runner.snapshot().mode}, seed {args.seed}")
 
 
 def _console_token(args: argparse.Namespace) -> str | None:
@@ -268,7 +268,7 @@ def _evaluated(config, scenario, knowledge: str | None, algorithm: str | None) -
     from ..robots.rounds import Lab, round_seed
 
     lab = Lab(config, scenario, round_seed(0, 0), algorithm=algorithm, knowledge=knowledge)
-    return {**file_record(knowledge), "fingerprint": fingerprint(meaning(lab.maker.learner, config.state))}
+    return {**file_record(knowledge), "fingerprint": fingerprint(meaning(lab.learner, config.state))}
 
 
 def _recorder(args: argparse.Namespace):

@@ -63,7 +63,7 @@ def world_source(config: AppConfig) -> WorldSource | None:
 def camera_frame(lab: Lab) -> np.ndarray | None:
     """The last camera frame of ``lab`` with its detections drawn (BGR), or None when the vision
     agent reads the ground truth."""
-    source = lab.vision.source
+    source = lab.view_source
     if not isinstance(source, VisionLoop) or source.frame is None:
         return None
     return draw_detections(source.frame, source.detections)

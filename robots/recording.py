@@ -251,8 +251,19 @@ class QHistory:
     def __init__(self, arrays: dict[str, np.ndarray], learner):
         self.arrays = arrays
         self.templates = [table.template for table in learner.tables]
+        self.tables = len(self.templates)
+        self.n_actions = learner.actions.size
         self.first_rows = arrays["segment_first_row"]
         self.bases = arrays["segment_base"]
+
+    def fits(self) -> bool:
+        """Do the recorded actions and table writes fit the setup's tables?"""
+        a = self.arrays
+        return bool(
+            ((a["chosen"] >= 0) & (a["chosen"] < self.n_actions)).all()
+            and (a["q_table"] < self.tables).all()
+            and all(((a["q_entry"][a["q_table"] == i] >= 0) & (a["q_entry"][a["q_table"] == i] < t.size)).all() for i, t in enumerate(self.templates))
+        )  # fmt: skip
 
     def block(self, table: int, state: int, row: int) -> np.ndarray:
         """Table ``table``'s block of ``state`` as the decision of ``row`` saw it."""

@@ -205,6 +205,10 @@ class Lab:
         """The step of this round the next decision belongs to."""
         return self.learning.upcoming_step
 
+    def box_pose(self) -> tuple[float, float, float]:
+        """The box's centre and angle now."""
+        return self.sim.world.box_pose()
+
     @property
     def frames(self) -> int:
         """Physics frames simulated in this round so far."""

@@ -8,7 +8,9 @@ obstacle ids are checked by the world when the runner applies the command.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from ...core.knowledge import known_knowledge_bases
 from ...core.qlearning import ALGORITHMS
@@ -271,3 +273,34 @@ class SaveFloor(Command):
 def switch(what: str, value) -> None:
     if not isinstance(value, bool):
         raise BadCommand(f"{what} must be on or off, got {str(value)[:40]!r}")
+
+
+class CommandTable:
+    """Who handles which command: one handler per command type, found by the command's type.
+
+    A class declares its table once (``commands = CommandTable()``) and marks each handler
+    with ``@commands.handles(Run)``; ``find`` returns the handler (a function of the owner and
+    the command) or None for a command the class does not handle. The live console's lab
+    (``live.LiveLab``) and the replay (``replay.ReplayRunner``) each hold one.
+    """
+
+    def __init__(self):
+        self._handlers: dict[type[Command], Callable[[Any, Command], str | None]] = {}
+
+    def handles(self, *types: type[Command]):
+        """Register the decorated function as the handler of commands of ``types``."""
+
+        def register(handler):
+            for kind in types:
+                if kind in self._handlers:
+                    raise ValueError(f"two handlers of {kind.__name__}")
+                self._handlers[kind] = handler
+            return handler
+
+        return register
+
+    def find(self, command: Command) -> Callable[[Any, Command], str | None] | None:
+        return self._handlers.get(type(command))
+
+    def __contains__(self, command_type: type[Command]) -> bool:
+        return command_type in self._handlers

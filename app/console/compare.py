@@ -18,6 +18,7 @@ import dataclasses
 from pathlib import Path
 
 from . import commands as cmd
+from .live import LiveLab
 from .owner import Reply
 from .runner import LabRunner
 from .session import start_time
@@ -27,8 +28,9 @@ from ...core.knowledge import SHIPPED, knowledge_path, known_knowledge_bases
 COMPARED = ("sequential", "single")
 
 
-class PairedRunner(LabRunner):
-    """The sequential lab's runner, carrying the single lab along as ``partner``."""
+class PairedLabs:
+    """The sequential lab, carrying the single lab along as ``partner``: a ``LiveLab`` to the
+    runner (``stepping``, ``advance``, ``apply``, ``snapshots``, ...), whose snapshots are both labs'."""
 
     def __init__(self, config, scenario, *, knowledge: str | Path | None = None, **options):
         first, second = COMPARED
@@ -36,36 +38,57 @@ class PairedRunner(LabRunner):
         knowledge_dir = options.get("knowledge_dir", Path("knowledge"))
         session = knowledge_dir / "sessions" / f"{start_time()}-compare"  # one record, with a folder per lab
         records = {name: session / name for name in COMPARED}
-        # First: this runner's own start publishes both labs.
-        self.partner = LabRunner(config, scenario, algorithm=second, knowledge=their, algorithm_fixed=True, session=records[second], **options)
-        super().__init__(config, scenario, algorithm=first, knowledge=knowledge, algorithm_fixed=True, session=records[first], **options)
+        self.partner = LiveLab(config, scenario, algorithm=second, knowledge=their, algorithm_fixed=True, session=records[second], **options)
+        self.first = LiveLab(config, scenario, algorithm=first, knowledge=knowledge, algorithm_fixed=True, session=records[first], **options)
+        self.replies = self.first.replies  # what the operator hears comes from the first lab
 
-    def snapshots(self) -> tuple[Snapshot, Snapshot]:
-        return self.snapshot(), self.partner.snapshot()
+    @property
+    def stepping(self) -> bool:
+        return self.first.stepping
+
+    @property
+    def running(self) -> bool:
+        return self.first.running
+
+    @property
+    def steps_per_s(self) -> float | None:
+        return self.first.steps_per_s
+
+    @property
+    def dirty(self) -> bool:
+        return self.first.dirty or self.partner.dirty
+
+    def advance(self) -> None:
+        self.first.advance()
+        self.partner.advance()
 
     def step(self) -> None:
-        super().step()
+        self.first.step()
         self.partner.step()
 
-    def stop(self) -> None:
-        super().stop()
-        self.partner.stop()  # it has no thread of its own: this saves what it was recording
+    def close(self) -> None:
+        self.first.close()
+        self.partner.close()
 
-    def _publish(self, force: bool = False) -> None:
-        super()._publish(force)
-        self.partner._publish(force)
+    def refresh_menu(self) -> None:
+        self.first.refresh_menu()
+        self.partner.refresh_menu()
+
+    def snapshots(self) -> tuple[Snapshot, Snapshot]:
+        return (*self.first.snapshots(), *self.partner.snapshots())
 
     def apply(self, command: cmd.Command) -> Reply | None:
+        """``command`` in the first lab, then, if it was accepted there, in the partner."""
         if isinstance(command, cmd.SetAlgorithm):
             reply = Reply(command.client, False, f"compare mode runs {' and '.join(COMPARED)} side by side; restart without --compare for one lab")
             self.replies.append(reply)
             return reply
-        reply = super().apply(self._for(command, self.algorithm))
+        reply = self.first.apply(self._for(command, self.first.algorithm))
         theirs = self._for(command, self.partner.algorithm)
         if (reply is not None and not reply.ok) or theirs is None:
             return reply
         told = self.partner.apply(theirs)
-        self.partner.replies.clear()  # what the operator hears comes from here
+        self.partner.replies.clear()  # what the operator hears comes from the first lab
         if told is not None and not told.ok:
             self.replies.append(Reply(command.client, False, f"the {self.partner.algorithm} lab refused: {told.text}"))
         return reply
@@ -80,6 +103,12 @@ class PairedRunner(LabRunner):
         if isinstance(command, cmd.SaveFloor) and algorithm != COMPARED[0]:
             return None  # one floor: the operator's obstacles are the same in both
         return command
+
+
+class PairedRunner(LabRunner):
+    """The runner of compare mode: its thread steps both labs of a ``PairedLabs``."""
+
+    runs = PairedLabs
 
 
 def counterpart(name_or_path: str | Path, algorithm: str, other: str) -> str:

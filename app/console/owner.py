@@ -36,7 +36,7 @@ class OwnerThread:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
-        self._snapshot: Snapshot | None = None
+        self._snapshots: tuple[Snapshot, ...] = ()
 
     def start(self) -> None:
         self._thread = threading.Thread(target=self._loop, name=self.thread_name, daemon=True)
@@ -55,17 +55,19 @@ class OwnerThread:
             self.replies.append(Reply(command.client, False, self.busy))
 
     def snapshot(self) -> Snapshot:
+        """The first lab's snapshot (the only one but in compare mode)."""
         with self._lock:
-            return self._snapshot
+            return self._snapshots[0]
 
     def snapshots(self) -> tuple[Snapshot, ...]:
-        """The snapshots shown: this one's (compare mode adds its partner's)."""
-        return (self.snapshot(),)
-
-    def _show(self, snapshot: Snapshot) -> None:
-        """Publish ``snapshot`` to the browsers' readers."""
+        """The snapshots shown: one per lab (compare mode shows two side by side)."""
         with self._lock:
-            self._snapshot = snapshot
+            return self._snapshots
+
+    def _show(self, *snapshots: Snapshot) -> None:
+        """Publish ``snapshots`` to the browsers' readers."""
+        with self._lock:
+            self._snapshots = snapshots
 
     def _apply_commands(self, timeout: float = 0.0) -> None:
         """Carry out the queued commands, waiting up to ``timeout`` s for the first."""

@@ -11,6 +11,7 @@ steps, sets the speed or moves the slider, and everyone watching sees that step.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import deque
 from pathlib import Path
@@ -18,15 +19,17 @@ from pathlib import Path
 import numpy as np
 
 from . import commands as cmd
-from .replay_panel import ReplayPanel
+from .live import TRAIL_POINTS
 from .owner import OwnerThread, Reply
-from .runner import TRAIL_POINTS, detection_radius, q_views
-from .snapshot import RobotState, Snapshot
+from .replay_panel import ReplayPanel
+from .snapshot import Snapshot
+from .snapshot_builder import History, RunStatus, build_snapshot
 from ..recorded import RecordedRun
 from ...core.arbitration import GA, RL
 from ...core.qlearning import ALGORITHMS
+from ...core.state import StateEncoder
 from ...robots.recording import EMPTY, QHistory, RecordingError, obstacles_at
-from ...robots.rounds import Lab
+from ...robots.rounds import Lab, LabReading, RobotReading
 
 SNAPSHOT_INTERVAL = 1 / 30  # s
 REPLAY = "replay"
@@ -35,7 +38,7 @@ REPLAY = "replay"
 class Recording(RecordedRun):
     """A recording as the console replays it, with what its snapshots are drawn from besides
     the arrays: the setup it was made in (a lab built from its config and scenario, never
-    stepped) and the Q tables' history."""
+    stepped, whose reading gives what does not change) and the Q tables' history."""
 
     def __init__(self, path: str | Path):
         super().__init__(path)
@@ -44,73 +47,64 @@ class Recording(RecordedRun):
         self.algorithm = self.what_ran.get("algorithm", self.config.learning.algorithm)
         if self.algorithm not in ALGORITHMS:
             raise RecordingError(f"{path}: its header names no known algorithm ({str(self.algorithm)[:40]!r})")
-        self.lab = Lab(self.config, self.scenario, np.random.SeedSequence(0), algorithm=self.algorithm)
-        self.learner = self.lab.maker.learner
-        self._check_tables()
+        lab = Lab(self.config, self.scenario, np.random.SeedSequence(0), algorithm=self.algorithm)
+        self.learner = lab.learner
+        self.setup = lab.reading()
         self.q = QHistory(self.arrays, self.learner)
+        if not self.q.fits():
+            raise RecordingError(f"{self.path}: corrupt recording (its actions or tables do not fit the setup its header describes)")
         rewards = np.concatenate(([0.0], np.cumsum(self.arrays["reward"], dtype=float)))
         self.round_reward = rewards[self.round_last + 1] - rewards[self.round_first]
         segment = np.searchsorted(self.arrays["segment_first_row"], self.round_first, side="right") - 1
         self.round_untrained = self.arrays["segment_base"][segment] == EMPTY
         self._index_states()
 
-    def _check_tables(self) -> None:
-        """Refuse actions and table writes that do not fit the recorded setup's tables."""
-        a, tables = self.arrays, self.learner.tables
-        fits = (
-            ((a["chosen"] >= 0) & (a["chosen"] < self.learner.actions.size)).all()
-            and (a["q_table"] < len(tables)).all()
-            and all(((a["q_entry"][a["q_table"] == i] >= 0) & (a["q_entry"][a["q_table"] == i] < t.template.size)).all() for i, t in enumerate(tables))
-        )  # fmt: skip
-        if not fits:
-            raise RecordingError(f"{self.path}: corrupt recording (its actions or tables do not fit the setup its header describes)")
-
     def _index_states(self) -> None:
         """Where each state was first seen, for the map of visited states."""
-        n = self.config.state.n_sectors
+        encoder = StateEncoder(self.config.state)
         states, first = np.unique(self.arrays["state"], return_index=True)
         self.first_seen = first
-        self.first_cell = np.stack([states // 2**n, [bin(int(c)).count("1") for c in states % 2**n]], axis=1)
+        cells = [encoder.cell(state) for state in states.tolist()]
+        self.first_cell = np.array([(c.theta_bin, c.occupied) for c in cells], dtype=int).reshape(-1, 2)
+
+    def reading(self, row: int) -> LabReading:
+        """The lab as step ``row`` ended: the world then, and the tables as its decision saw them."""
+        a, setup = self.arrays, self.setup
+        state, tau = int(a["state"][row]), float(a["tau"][row])
+        first = int(self.round_first[self.round_of(row)])
+        robots = tuple(
+            RobotReading(r.name, r.kind, (float(x), float(y), float(h)), r.base, (float(fx), float(fy)), REPLAY)
+            for r, (x, y, h), (fx, fy) in zip(setup.robots, a["robots"][row], a["forces"][row])
+        )  # fmt: skip
+        mechanisms = a["mechanism"][: row + 1]
+        return dataclasses.replace(
+            setup, round=int(a["round"][row]), step=int(a["step"][row]), box=tuple(float(v) for v in a["box"][row]), robots=robots,
+            obstacles=obstacles_at(a, row), tuning=dataclasses.replace(setup.tuning, tau=tau), last_reward=float(a["reward"][row]),
+            round_reward=float(a["reward"][first : row + 1].sum()), state=state, mechanism=GA if a["mechanism"][row] else RL,
+            joint=tuple(int(c) for c in a["chosen"][row]),
+            q=self.learner.q_blocks([self.q.block(i, state, row) for i in range(self.q.tables)]),
+            sweep_ok=self.learner.sweep_ok(bool(a["removable"][row])), counts={RL: int((mechanisms == 0).sum()), GA: int(mechanisms.sum())},
+        )  # fmt: skip
 
     def snapshot(self, row: int, version: int, *, playing: bool, speed: float, pace: float) -> Snapshot:
         """What the console shows at ``row``: the world as that step ended, the tables as its
         decision saw them; ``pace``: the steps a second the replay keeps up."""
-        a, cfg, world = self.arrays, self.config, self.lab.sim.world
-        n_sectors = cfg.state.n_sectors
-        state = int(a["state"][row])
-        code, theta = state % 2**n_sectors, state // 2**n_sectors
+        a, cfg = self.arrays, self.config
         k = self.round_of(row)
         first = int(self.round_first[k])
-        robots = tuple(
-            RobotState(body.name, body.kind, float(x), float(y), float(h), body.base, (float(fx), float(fy)), REPLAY)
-            for body, (x, y, h), (fx, fy) in zip(world.robots, a["robots"][row], a["forces"][row])
-        )  # fmt: skip
-        chosen = tuple(int(c) for c in a["chosen"][row])
-        blocks = [self.q.block(i, state, row) for i in range(len(self.learner.tables))]
-        sweep_ok = self.learner.sweep_ok(bool(a["removable"][row]))
-        mechanisms = a["mechanism"][: row + 1]
-        visited = np.zeros((cfg.state.n_theta, n_sectors + 1), dtype=int)
+        visited = np.zeros((cfg.state.n_theta, cfg.state.n_sectors + 1), dtype=int)
         seen = self.first_cell[self.first_seen <= row]
         np.add.at(visited, (seen[:, 0], seen[:, 1]), 1)
         finished = slice(0, k)
-        return Snapshot(
-            version=version, scenario=self.scenario.name, algorithm=self.algorithm, mode=REPLAY,
-            seed=self.seed,
-            running=playing, steps_per_s=speed, measured_steps_per_s=pace, random_blocks=False,
-            rl_probability=cfg.arbitration.rl_probability, epsilon=cfg.learning.epsilon, mu=cfg.learning.mu,
-            tau=float(a["tau"][row]), round=int(a["round"][row]), step=int(a["step"][row]), last_reward=float(a["reward"][row]),
-            round_reward=float(a["reward"][first : row + 1].sum()),
-            arena=(world.width, world.height), box=tuple(float(v) for v in a["box"][row]), box_size=world.box_size, goal=world.goal,
-            goal_tolerance=self.scenario.goal.tolerance, detection_radius=detection_radius(world.box_size, cfg.state),
-            robots=robots, obstacles=obstacles_at(a, row), trail=np.asarray(a["box"][max(first, row + 1 - TRAIL_POINTS) : row + 1, :2], dtype=float),
-            sectors=tuple((code >> b) & 1 for b in range(n_sectors)), state=state, mechanism=GA if a["mechanism"][row] else RL,
-            actions=self.lab.maker.actions.names(), q=q_views(self.learner, blocks, float(a["tau"][row]), chosen, sweep_ok),
-            visited=visited, current_cell=(theta, bin(code).count("1")), ga=None,
-            counts={RL: int((mechanisms == 0).sum()), GA: int(mechanisms.sum())},
-            round_steps=tuple((self.round_last[finished] - self.round_first[finished] + 1).tolist()),
-            round_rewards=tuple(self.round_reward[finished].tolist()), round_untrained=tuple(self.round_untrained[finished].tolist()),
-            keep_obstacles=False, recording=None, recording_saved=None, scenarios=(), knowledge_bases=(),
-            agents=tuple(self.lab.bus.agents), messages=(), replay=f"{self.path.name} (step {row:,} of 0-{self.rows - 1:,}, over all its rounds)", replay_row=row,
+        run = RunStatus(self.scenario.name, self.algorithm, REPLAY, self.seed, playing, speed, pace, False)
+        history = History(
+            tuple((self.round_last[finished] - self.round_first[finished] + 1).tolist()), tuple(self.round_reward[finished].tolist()),
+            tuple(self.round_untrained[finished].tolist()), visited,
+        )  # fmt: skip
+        return build_snapshot(
+            version, self.reading(row), cfg.state, run, history,
+            trail=np.asarray(a["box"][max(first, row + 1 - TRAIL_POINTS) : row + 1, :2], dtype=float),
+            replay=f"{self.path.name} (step {row:,} of 0-{self.rows - 1:,}, over all its rounds)", replay_row=row,
         )  # fmt: skip
 
 
@@ -119,6 +113,7 @@ class ReplayRunner(OwnerThread):
 
     thread_name = "pushlab-replay"
     busy = "the replay is busy; try again"
+    commands = cmd.CommandTable()
 
     def __init__(self, recording: Recording):
         super().__init__()
@@ -148,34 +143,50 @@ class ReplayRunner(OwnerThread):
             self._stop.wait(SNAPSHOT_INTERVAL)
 
     def apply(self, c: cmd.Command) -> Reply | None:
-        """Carry out a playback command now; anything else is refused: a replay is read-only."""
+        """Carry out a playback command now, by its handler; anything else is refused: a replay is read-only."""
         reply = None
-        if isinstance(c, cmd.Run):
-            if self.row == self.recording.rows - 1:
-                self.row = 0  # played to the end: play again
-            self.playing = True
-            self._played.clear()
-        elif isinstance(c, cmd.Pause):
-            self.playing = False
-        elif isinstance(c, cmd.SingleStep):
-            self.playing = False
-            self.row = min(self.row + 1, self.recording.rows - 1)
-        elif isinstance(c, cmd.StepBack):
-            self.playing = False
-            self.row = max(self.row - 1, 0)
-        elif isinstance(c, cmd.SetSpeed):
-            self.steps_per_s = c.steps_per_s if c.steps_per_s is not None else cmd.MAX_STEPS_PER_S
-        elif isinstance(c, cmd.Seek):
-            self.row = min(c.row, self.recording.rows - 1)
-        elif isinstance(c, cmd.SeekRound):
-            self.row = int(self.recording.round_first[min(c.round, len(self.recording.round_first) - 1)])
-        else:
+        handler = self.commands.find(c)
+        if handler is None:
             reply = Reply(c.client, False, "this is a replay: it shows the recording as it was and changes nothing")
-        if reply is not None:
             self.replies.append(reply)
+        else:
+            handler(self, c)
         self._position = float(self.row)
         self._publish()
         return reply
+
+    @commands.handles(cmd.Run)
+    def _run(self, c: cmd.Run) -> None:
+        if self.row == self.recording.rows - 1:
+            self.row = 0  # played to the end: play again
+        self.playing = True
+        self._played.clear()
+
+    @commands.handles(cmd.Pause)
+    def _pause(self, c: cmd.Pause) -> None:
+        self.playing = False
+
+    @commands.handles(cmd.SingleStep)
+    def _single_step(self, c: cmd.SingleStep) -> None:
+        self.playing = False
+        self.row = min(self.row + 1, self.recording.rows - 1)
+
+    @commands.handles(cmd.StepBack)
+    def _step_back(self, c: cmd.StepBack) -> None:
+        self.playing = False
+        self.row = max(self.row - 1, 0)
+
+    @commands.handles(cmd.SetSpeed)
+    def _set_speed(self, c: cmd.SetSpeed) -> None:
+        self.steps_per_s = c.steps_per_s if c.steps_per_s is not None else cmd.MAX_STEPS_PER_S
+
+    @commands.handles(cmd.Seek)
+    def _seek(self, c: cmd.Seek) -> None:
+        self.row = min(c.row, self.recording.rows - 1)
+
+    @commands.handles(cmd.SeekRound)
+    def _seek_round(self, c: cmd.SeekRound) -> None:
+        self.row = int(self.recording.round_first[min(c.round, len(self.recording.round_first) - 1)])
 
     def _publish(self) -> None:
         shown = (self.row, self.playing, self.steps_per_s)

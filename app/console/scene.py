@@ -26,7 +26,7 @@ import math
 import numpy as np
 import viser
 
-from .runner import TRAIL_POINTS
+from .live import TRAIL_POINTS
 from .snapshot import Snapshot
 from ...core.world import CIRCLE, FIXED, Obstacle
 from ...robots.scenario import ROBOT_RADIUS

@@ -88,9 +88,10 @@ PanelMaker = Callable[["Console", viser.ClientHandle, "str | None"], BrowserPane
 def control_panel(console: Console, client: viser.ClientHandle, address: str | None) -> ControlPanel:
     """The live lab's panel."""
     runner = console.runner
+    snapshot = runner.snapshot()
     return ControlPanel(
-        client, submit=runner.submit, access=console.access, scenarios=runner.scenarios, snapshot=runner.snapshot(),
-        max_obstacle_size=runner.config.physics.max_obstacle_size, address=address,
+        client, submit=runner.submit, access=console.access, scenarios=snapshot.scenarios, snapshot=snapshot,
+        max_obstacle_size=runner.live.config.physics.max_obstacle_size, address=address,
     )  # fmt: skip
 
 

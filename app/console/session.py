@@ -98,7 +98,7 @@ class SessionRecording:
         self.lab, self.round = lab, round_index
 
     def _finish_lab(self) -> None:
-        self.recorder.round_finished(self.round, self.lab.learning.records)
+        self.recorder.round_finished(self.round, self.lab.records)
         self.lab.recorder = None
 
     def content(self, injections: InjectionLog) -> Content:

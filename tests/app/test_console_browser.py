@@ -160,7 +160,7 @@ def test_click_drops_an_obstacle_that_physics_and_every_browser_see(browser, con
     second = open_page(browser, contexts, console)
     x, y = FREE_SPOT
     sx, sy = to_screen(console, x, y)
-    world = console.runner.lab.sim.world
+    world = console.runner.live.lab.sim.world
     wait_for(lambda: len(console.panels) == 2, "both browsers connected")
     first.mouse.click(sx, sy)
     dropped = wait_for(lambda: world.obstacles(), "the obstacle in the world")
@@ -185,7 +185,7 @@ def test_refused_drops_show_the_reason_and_change_nothing(browser, contexts, con
     software = page.locator(".mantine-Notification-root", has_text="Software WebGL")  # viser's, here only
     if software.count():
         software.get_by_role("button").click()
-    world = console.runner.lab.sim.world
+    world = console.runner.live.lab.sim.world
     bx, by, _ = console.runner.snapshot().box
     page.mouse.click(*to_screen(console, bx, by))
     wait_for(lambda: page.get_by_text("it would overlap the box").count() > 0, "the reason shown")
@@ -216,7 +216,7 @@ def test_viewer_without_the_token_cannot_change_anything(browser, contexts, tmp_
         assert seed_button.is_disabled()
         page.mouse.click(*to_screen(console, *FREE_SPOT))
         wait_for(lambda: page.get_by_text("Watching only").count() > 0, "the watcher told why")
-        assert console.runner.lab.sim.world.obstacles() == ()
+        assert console.runner.live.lab.sim.world.obstacles() == ()
         assert not console.runner.snapshot().running
         # A watcher that forges a click on a control gets nothing either: the server checks.
         panel = next(iter(console.panels.values()))
@@ -268,10 +268,10 @@ def test_a_dropped_obstacle_stays_in_the_next_round_and_the_floor_saves_as_a_sce
     x, y = FREE_SPOT
     sx, sy = to_screen(console, x, y)
     page.mouse.click(sx, sy)
-    wait_for(lambda: console.runner.lab.sim.world.obstacles(), "the obstacle in the world")
+    wait_for(lambda: console.runner.live.lab.sim.world.obstacles(), "the obstacle in the world")
     page.get_by_role("button", name="Reset round").click()
     wait_for(lambda: page.get_by_text("restarted").count() > 0, "the round restarted")
-    (kept,) = console.runner.lab.sim.world.obstacles()  # the new round's world: the block is in it
+    (kept,) = console.runner.live.lab.sim.world.obstacles()  # the new round's world: the block is in it
     assert kept.kind == "removable" and math.dist((kept.x, kept.y), (x, y)) < 8.0
     wait_for(lambda: colour_near(page, sx, sy, REMOVABLE_BLOCK), "the block drawn in the new round")
     page.get_by_text("Obstacles", exact=True).click()
@@ -296,7 +296,7 @@ def test_the_legend_and_the_exports(browser, contexts, console):
     lines = Path(download.value.path()).read_text().splitlines()
     assert download.value.suggested_filename == "rounds.csv"
     assert lines[0] == "round,steps,total_reward,reward_per_step,started_untrained"
-    assert [int(line.split(",")[1]) for line in lines[1:]] == console.runner.round_steps[: len(lines) - 1] and len(lines) >= 2
+    assert [int(line.split(",")[1]) for line in lines[1:]] == console.runner.live.round_steps[: len(lines) - 1] and len(lines) >= 2
     with page.expect_download(timeout=DEADLINE * 1000) as download:
         page.get_by_role("button", name="Scene (PNG)").click()
     image = cv2.imread(download.value.path(), cv2.IMREAD_COLOR)
@@ -345,7 +345,7 @@ def test_compare_mode_shows_two_labs_and_drops_in_both(browser, contexts, tmp_pa
         x, y = FREE_SPOT
         sx, sy = to_screen(console, x + offset, y)  # a click on the second arena
         page.mouse.click(sx, sy)
-        labs = (console.runner, console.runner.partner)
+        labs = (console.runner.live.first, console.runner.live.partner)
         wait_for(lambda: all(lab.lab.sim.world.obstacles() for lab in labs), "the block in both labs")
         for lab in labs:
             (block,) = lab.lab.sim.world.obstacles()
@@ -363,7 +363,7 @@ def test_compare_mode_shows_two_labs_and_drops_in_both(browser, contexts, tmp_pa
             "sequential: steps", "sequential: mean of the last 10", "single: steps", "single: mean of the last 10",
         ]  # fmt: skip
         n = len(chart.data[0])
-        assert n >= 1 and list(chart.data[1]) == console.runner.round_steps[:n] and list(chart.data[3]) == console.runner.partner.round_steps[:n]
+        assert n >= 1 and list(chart.data[1]) == console.runner.live.first.round_steps[:n] and list(chart.data[3]) == console.runner.live.partner.round_steps[:n]
     finally:
         console.stop()
 
@@ -396,13 +396,13 @@ def test_the_learning_views_are_in_sight_at_1280_by_800(browser, contexts, conso
 def test_the_record_button_records_until_it_is_pressed_again(browser, contexts, console):
     page = open_page(browser, contexts, console)
     page.get_by_role("button", name="Record", exact=True).click()
-    wait_for(lambda: console.runner.recording is not None, "recording on")
+    wait_for(lambda: console.runner.live.recording is not None, "recording on")
     console.runner.submit(cmd.Run(None))
     stop = page.get_by_role("button", name=re.compile(r"Stop recording \(\d+ steps\)"))
     wait_for(lambda: stop.count() > 0 and console.runner.snapshot().recording >= 5, "the button counting the steps recorded")
     stop.click()
-    wait_for(lambda: console.runner.recording is None, "recording off")
-    saved = console.runner.recording_saved.split(" (")[0]
+    wait_for(lambda: console.runner.live.recording is None, "recording off")
+    saved = console.runner.live.recording_saved.split(" (")[0]
     assert Path(saved).is_file() and Path(saved).name == "recording-1.npz"
     wait_for(lambda: page.get_by_text("Last recording:").count() > 0, "where it went, shown")
 
@@ -427,7 +427,7 @@ def test_a_replay_plays_steps_seeks_and_stays_read_only(browser, contexts, tmp_p
         wait_for(lambda: console.runner.snapshot().replay_row >= 5, "steps played")
         page.get_by_role("button", name="Pause").click()
         wait_for(lambda: not console.runner.snapshot().running, "paused")
-        boxes = console.runner.recording.arrays["box"]
+        boxes = console.runner.live.recording.arrays["box"]
         far = int(np.argmax(np.hypot(boxes[:, 0] - boxes[0, 0], boxes[:, 1] - boxes[0, 1])))
         console.runner.submit(cmd.Seek(None, far))
         bx, by = float(boxes[far][0]), float(boxes[far][1])

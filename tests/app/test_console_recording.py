@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pushlab.app.console import commands as cmd
-from pushlab.app.console import runner as runner_module
+from pushlab.app.console import live as live_module
 from pushlab.robots.recording import QHistory, load_recording
 from tests.app.test_runner import CAP, make_runner
 from tests.robots.simtools import with_rounds
@@ -24,9 +24,9 @@ def step_watching(runner, steps: int) -> list[tuple]:
     saw, each table's block of it then, and the box's pose as the step ended."""
     seen = []
     for _ in range(steps):
-        lab = runner.lab
-        runner.step()
-        if runner.lab is lab and lab.learning.decision is not None:
+        lab = runner.live.lab
+        runner.live.step()
+        if runner.live.lab is lab and lab.learning.decision is not None:
             state = lab.learning.decision.observation.index
             seen.append((state, [t.get(state).copy() for t in lab.maker.learner.tables], lab.sim.world.box_pose()))
     return seen
@@ -45,9 +45,9 @@ def test_a_recording_holds_the_steps_from_record_to_stop_as_the_lab_made_them(co
     seen = step_watching(runner, 10)
     runner.apply(cmd.AddObstacle(1, "removable", 925.0, 30.0, 20.0))
     seen += step_watching(runner, 2 * CAP)  # into later rounds
-    assert runner.build_snapshot().recording == len(seen)
+    assert runner.live.build_snapshot().recording == len(seen)
     path = saved_path(runner.apply(cmd.SetRecording(1, False)))
-    assert runner.recording is None and runner.build_snapshot().recording_saved.startswith(path)
+    assert runner.live.recording is None and runner.live.build_snapshot().recording_saved.startswith(path)
     header, arrays, changes = load_recording(path)
     assert path.endswith("/recording-1.npz") and path.startswith(str(tmp_path / "kb" / "sessions"))
     assert header["what_ran"]["source"] == "console" and header["scenario"]["name"] == "paper-8b"
@@ -55,7 +55,7 @@ def test_a_recording_holds_the_steps_from_record_to_stop_as_the_lab_made_them(co
     assert len(arrays["step"]) == len(seen) - 1 and arrays["round"][0] == 0 and arrays["step"][0] == 7
     assert arrays["round"][-1] >= 2
     np.testing.assert_allclose(arrays["box"], [pose for _, _, pose in seen[:-1]], atol=1e-3)
-    history = QHistory(arrays, runner.lab.maker.learner)
+    history = QHistory(arrays, runner.live.lab.maker.learner)
     for row, (state, blocks, _) in enumerate(seen[:-1]):
         for i, block in enumerate(blocks):
             np.testing.assert_array_equal(history.block(i, state, row), block)
@@ -80,10 +80,10 @@ def test_a_restart_or_the_console_stopping_saves_the_recording(config, tmp_path)
 
 
 def test_a_recording_stops_at_its_cap_and_everyone_is_told(config, tmp_path, monkeypatch):
-    monkeypatch.setattr(runner_module, "MAX_RECORDED_STEPS", 6)
+    monkeypatch.setattr(live_module, "MAX_RECORDED_STEPS", 6)
     runner = make_runner(config, tmp_path)
     runner.apply(cmd.SetRecording(1, True))
     step_watching(runner, 10)
-    assert runner.recording is None
+    assert runner.live.recording is None
     (told,) = [r for r in runner.replies if r.client is None]
     assert told.text.startswith("6 steps recorded, the most a recording holds: recording saved: ")

@@ -201,7 +201,7 @@ def test_the_consoles_own_address_works(console):
     assert upgrade_status(console, name="rebound.example", origin=None) == 403
     client = Client(console)  # and it operates, on loopback
     client.set(client.panel.run_buttons, "Run")
-    wait_for(lambda: console.runner.running, "the run started")
+    wait_for(lambda: console.runner.live.running, "the run started")
     client.close()
 
 
@@ -293,7 +293,7 @@ def test_a_token_check_waiting_holds_up_no_one(lab_console, monkeypatch):
     wait_for(lambda: guesser.answers("Wrong token"), "the first answer")
     guesser.try_token("guess again")  # now waits 600 s, on viser's event loop
     operator.set(operator.panel.run_buttons, "Run")
-    wait_for(lambda: lab_console.runner.running, "the operator's command applied")
+    wait_for(lambda: lab_console.runner.live.running, "the operator's command applied")
     assert len(guesser.answers("Wrong token")) == 1  # the guesser is still waiting
 
 
@@ -345,7 +345,7 @@ def test_a_watchers_flood_does_not_delay_the_operator(lab_console, monkeypatch, 
             pass
         began = time.monotonic()
         operator.set(operator.panel.run_buttons, "Run")
-        wait_for(lambda: lab_console.runner.running, "the operator's command applied")
+        wait_for(lambda: lab_console.runner.live.running, "the operator's command applied")
         took = time.monotonic() - began
         assert flooder.wait(DEADLINE) == 0
     finally:
@@ -387,9 +387,9 @@ def test_a_command_that_fails_unexpectedly_is_a_notification_and_the_run_goes_on
     def out_of_memory(path):
         raise MemoryError
 
-    monkeypatch.setattr(console.runner, "_load_learner", out_of_memory)
-    (console.runner.knowledge_dir).mkdir(parents=True)
-    (console.runner.knowledge_dir / "huge.npz").write_bytes(b"\0" * 64)
+    monkeypatch.setattr(console.runner.live, "_load_learner", out_of_memory)
+    (console.runner.live.knowledge_dir).mkdir(parents=True)
+    (console.runner.live.knowledge_dir / "huge.npz").write_bytes(b"\0" * 64)
     client = Client(console)
     wait_for(lambda: "huge.npz" in client.panel.kb_choice.options, "the file offered in the menu")
     client.set(client.panel.kb_choice, "huge.npz")
@@ -432,7 +432,7 @@ def test_garbage_inside_good_messages_is_one_line_and_no_traceback(console, capl
     assert all("\n" not in line for line in lines), lines
     assert "Traceback" not in capfd.readouterr().err
     client.set(client.panel.run_buttons, "Run")  # and the connection still works
-    wait_for(lambda: console.runner.running, "the run started")
+    wait_for(lambda: console.runner.live.running, "the run started")
 
 
 def test_garbage_lines_are_rate_limited(console, caplog, monkeypatch):

@@ -24,8 +24,8 @@ def test_the_snapshot_shows_what_the_camera_sees():
     base = load_app_config(ASSETS / "configs" / "tiny.yaml")
     runner = runner_for(dataclasses.replace(base, vision=VisionConfig(in_loop=True)))
     for _ in range(3):
-        runner.step()
-    snap = runner.build_snapshot()
+        runner.live.step()
+    snap = runner.live.build_snapshot()
     assert snap.camera is not None and snap.camera.shape == (350, 475, 3) and snap.camera.dtype == np.uint8
     assert snap.vision == "ok"
     assert snap.step == 2  # every step ran on a fresh camera view (the third is recorded when the next begins)
@@ -38,6 +38,6 @@ def test_the_snapshot_shows_what_the_camera_sees():
 
 def test_without_vision_there_is_no_camera():
     runner = runner_for(load_app_config(ASSETS / "configs" / "tiny.yaml"))
-    runner.step()
-    snap = runner.build_snapshot()
+    runner.live.step()
+    snap = runner.live.build_snapshot()
     assert snap.camera is None and snap.vision is None

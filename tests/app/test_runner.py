@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 from pushlab.app.console import commands as cmd
+from pushlab.app.console.live import LiveLab
+from pushlab.app.console.replay import ReplayRunner
 from pushlab.app.console.runner import LabRunner
 from pushlab.core.arbitration import GA, RL
 from pushlab.core.knowledge import save_knowledge
@@ -44,10 +46,10 @@ def make_runner(config, tmp_path, *, scenario="open", seed=SEED, **options) -> L
 
 def step_rounds(runner: LabRunner, rounds: int) -> None:
     """Step until ``rounds`` more rounds have finished."""
-    target = runner.round + rounds
+    target = runner.live.round + rounds
     for _ in range(rounds * (CAP + 1)):
-        runner.step()
-        if runner.round == target:
+        runner.live.step()
+        if runner.live.round == target:
             return
     raise AssertionError(f"round {target} never came")
 
@@ -75,11 +77,11 @@ def test_train_mode_rounds_are_train_rounds(config, open_floor, tmp_path):
     runner = make_runner(config, tmp_path)
     step_rounds(runner, 3)
     results, learner = train_rounds(config, open_floor, rounds=3, seed=SEED)
-    assert runner.round_steps == [r.steps for r in results]
-    assert runner.round_rewards == [r.total_reward for r in results]
-    assert len(set(runner.round_rewards)) == 3  # three different rounds, not one repeated
-    assert same_tables(tables(runner.lab.maker.learner), tables(learner))  # round 3 starts where training ended
-    assert runner.lab.maker.learner.tau == learner.tau and runner.lab.maker.learner.steps == learner.steps == 3 * CAP
+    assert runner.live.round_steps == [r.steps for r in results]
+    assert runner.live.round_rewards == [r.total_reward for r in results]
+    assert len(set(runner.live.round_rewards)) == 3  # three different rounds, not one repeated
+    assert same_tables(tables(runner.live.lab.maker.learner), tables(learner))  # round 3 starts where training ended
+    assert runner.live.lab.maker.learner.tau == learner.tau and runner.live.lab.maker.learner.steps == learner.steps == 3 * CAP
 
 
 def test_evaluate_mode_starts_every_round_from_the_knowledge_base(config, open_floor, tmp_path):
@@ -87,20 +89,20 @@ def test_evaluate_mode_starts_every_round_from_the_knowledge_base(config, open_f
     step_rounds(runner, 1)
     runner.apply(cmd.SaveKnowledge(None, "kb.npz"))
     runner.apply(cmd.SetMode(None, cmd.EVALUATE))
-    assert last_reply(runner).ok and runner.mode == cmd.EVALUATE
-    saved = tables(runner.knowledge)
-    first = runner.round
+    assert last_reply(runner).ok and runner.live.mode == cmd.EVALUATE
+    saved = tables(runner.live.knowledge)
+    first = runner.live.round
     starts = []
     for _ in range(2):  # round 1 goes on from the tables the base was taken from; round 2 reloads it
-        starts.append((tables(runner.lab.maker.learner), runner.lab.maker.learner.tau))
+        starts.append((tables(runner.live.lab.maker.learner), runner.live.lab.maker.learner.tau))
         step_rounds(runner, 1)
     assert same_tables(starts[0][0], saved) and same_tables(starts[1][0], saved)
-    assert starts[0][1] == starts[1][1] == runner.knowledge.tau
-    assert same_tables(tables(runner.knowledge), saved)  # learning within a round leaves the base alone
+    assert starts[0][1] == starts[1][1] == runner.live.knowledge.tau
+    assert same_tables(tables(runner.live.knowledge), saved)  # learning within a round leaves the base alone
     # The same rounds as `pushlab run --kb` from the file saved.
     expected = run_rounds(config, open_floor, rounds=2, seed=SEED, knowledge=tmp_path / "kb" / "kb.npz", first=first)
-    assert runner.round_rewards[first:] == [r.total_reward for r in expected]
-    assert runner.round_steps[first:] == [r.steps for r in expected]
+    assert runner.live.round_rewards[first:] == [r.total_reward for r in expected]
+    assert runner.live.round_steps[first:] == [r.steps for r in expected]
 
 
 def test_learning_within_an_evaluate_round_changes_its_tables(config, tmp_path):
@@ -109,31 +111,31 @@ def test_learning_within_an_evaluate_round_changes_its_tables(config, tmp_path):
     runner.apply(cmd.SetMode(None, cmd.EVALUATE))
     runner.apply(cmd.ResetRound(None))
     for _ in range(5):
-        runner.step()
-    assert not same_tables(tables(runner.lab.maker.learner), tables(runner.knowledge))
+        runner.live.step()
+    assert not same_tables(tables(runner.live.lab.maker.learner), tables(runner.live.knowledge))
 
 
 def test_reset_round_starts_the_round_again_keeping_what_was_learned(config, tmp_path):
     runner = make_runner(config, tmp_path)
-    start = runner.lab.sim.world.box_pose()
+    start = runner.live.lab.sim.world.box_pose()
     for _ in range(6):
-        runner.step()
-    learned = tables(runner.lab.maker.learner)
-    tau = runner.lab.maker.learner.tau
-    assert runner.lab.sim.world.box_pose() != start
+        runner.live.step()
+    learned = tables(runner.live.lab.maker.learner)
+    tau = runner.live.lab.maker.learner.tau
+    assert runner.live.lab.sim.world.box_pose() != start
     runner.apply(cmd.ResetRound(None))
-    assert runner.round == 0 and runner.lab.sim.world.box_pose() == start
-    assert same_tables(tables(runner.lab.maker.learner), learned) and runner.lab.maker.learner.tau == tau
+    assert runner.live.round == 0 and runner.live.lab.sim.world.box_pose() == start
+    assert same_tables(tables(runner.live.lab.maker.learner), learned) and runner.live.lab.maker.learner.tau == tau
 
 
 def test_the_visited_map_counts_each_state_once(config, tmp_path):
     runner = make_runner(config, tmp_path)
     for _ in range(30):
-        runner.step()
-    snap = runner.build_snapshot()
-    assert snap.visited.sum() == len(runner.visited) > 0
+        runner.live.step()
+    snap = runner.live.build_snapshot()
+    assert snap.visited.sum() == len(runner.live.visited) > 0
     n_sectors = config.state.n_sectors
-    for state in runner.visited:
+    for state in runner.live.visited:
         theta, code = divmod(state, 2**n_sectors)
         assert snap.visited[theta, bin(code).count("1")] >= 1
 
@@ -143,7 +145,7 @@ def test_the_visited_map_counts_each_state_once(config, tmp_path):
 
 def test_add_obstacle_is_in_the_physics_and_the_next_observation(config, tmp_path):
     runner, twin = make_runner(config, tmp_path), make_runner(config, tmp_path)
-    world = runner.lab.sim.world
+    world = runner.live.lab.sim.world
     before = len(world.obstacles())
     x, y, r = POST_NEAR_BOX
     runner.apply(cmd.AddObstacle(7, "fixed", x, y, r))
@@ -153,12 +155,12 @@ def test_add_obstacle_is_in_the_physics_and_the_next_observation(config, tmp_pat
     assert len(world.obstacles()) == before + 1 and len(added) == 1 and added[0].size == r
     hit = world.space.point_query_nearest((x, y), 0.0, ALL_SHAPES)
     assert hit is not None and hit.shape.body is world._obstacles[added[0].id].body
-    runner.step()
-    twin.step()
-    seen, unseen = runner.lab.learning.decision.observation, twin.lab.learning.decision.observation
+    runner.live.step()
+    twin.live.step()
+    seen, unseen = runner.live.lab.learning.decision.observation, twin.live.lab.learning.decision.observation
     assert unseen.code == 0  # the open floor: nothing within range of the box at its start
     assert (seen.code >> 1) & 1 == 1  # sector 1: 22.5 .. 45 deg in the box frame
-    snap = runner.build_snapshot()
+    snap = runner.live.build_snapshot()
     assert added[0] in snap.obstacles and snap.sectors[1] == 1 and snap.state == seen.index != unseen.index
 
 
@@ -170,7 +172,7 @@ def test_add_obstacle_is_in_the_physics_and_the_next_observation(config, tmp_pat
 )  # fmt: skip
 def test_refused_drops_change_nothing(config, tmp_path, drop, reason):
     runner = make_runner(config, tmp_path)
-    world = runner.lab.sim.world
+    world = runner.live.lab.sim.world
     obstacles, shapes = world.obstacles(), len(world.space.shapes)
     runner.apply(cmd.AddObstacle(4, "removable", *drop))
     reply = last_reply(runner)
@@ -180,7 +182,7 @@ def test_refused_drops_change_nothing(config, tmp_path, drop, reason):
 
 def test_drops_over_the_cap_refused(config, tmp_path):
     runner = make_runner(with_physics(config, max_obstacles=2), tmp_path)
-    world = runner.lab.sim.world
+    world = runner.live.lab.sim.world
     for x in (500.0, 600.0):
         runner.apply(cmd.AddObstacle(None, "fixed", x, 500.0, 10.0))
         assert last_reply(runner).ok
@@ -192,7 +194,7 @@ def test_drops_over_the_cap_refused(config, tmp_path):
 
 def test_remove_and_move(config, tmp_path):
     runner = make_runner(config, tmp_path)
-    world = runner.lab.sim.world
+    world = runner.live.lab.sim.world
     runner.apply(cmd.AddObstacle(None, "removable", 500.0, 400.0, 20.0))
     (block,) = world.obstacles()
     runner.apply(cmd.MoveObstacle(None, block.id, 520.0, 410.0))
@@ -206,7 +208,7 @@ def test_remove_and_move(config, tmp_path):
 
 def test_unknown_ids_and_bad_moves_refused(config, tmp_path):
     runner = make_runner(config, tmp_path, scenario="paper-8b")
-    world = runner.lab.sim.world
+    world = runner.live.lab.sim.world
     obstacles, shapes = world.obstacles(), len(world.space.shapes)
     for command in (cmd.RemoveObstacle(2, 99), cmd.MoveObstacle(2, 99, 500.0, 500.0)):
         runner.apply(command)
@@ -222,17 +224,17 @@ def test_unknown_ids_and_bad_moves_refused(config, tmp_path):
 
 def test_set_parameters_reach_the_learner_and_the_arbitrator(config, tmp_path):
     runner = make_runner(config, tmp_path)
-    runner.step()
+    runner.live.step()
     runner.apply(cmd.SetParameters(None, rl_probability=1.0, epsilon=1.0, mu=0.0, tau=0.5))
-    maker = runner.lab.maker
+    maker = runner.live.lab.maker
     assert (maker.learner.config.epsilon, maker.learner.config.mu, maker.learner.tau) == (1.0, 0.0, 0.5)
     assert maker.arbitrator.rl_probability == 1.0
-    snap = runner.build_snapshot()
+    snap = runner.live.build_snapshot()
     assert (snap.epsilon, snap.mu, snap.tau, snap.rl_probability) == (1.0, 0.0, 0.5, 1.0)
-    runner.step()
-    runner.step()
+    runner.live.step()
+    runner.live.step()
     # Eq. 1 with eps = 1, mu = 0: Q(s, a1..ai) = r, exactly; only RL won (probability 1).
-    record = runner.lab.learning.records[-1]
+    record = runner.live.lab.learning.records[-1]
     assert record.mechanism == RL
     for i, table in enumerate(maker.learner.tables):
         assert table.value(record.state, record.actions[: i + 1]) == record.reward
@@ -240,8 +242,8 @@ def test_set_parameters_reach_the_learner_and_the_arbitrator(config, tmp_path):
     # The next round keeps them.
     step_rounds(runner, 1)
     for _ in range(5):
-        runner.step()
-    maker = runner.lab.maker
+        runner.live.step()
+    maker = runner.live.lab.maker
     assert (maker.learner.config.epsilon, maker.learner.config.mu, maker.arbitrator.rl_probability) == (1.0, 0.0, 1.0)
     assert maker.counts == {RL: 5, GA: 0}
 
@@ -249,32 +251,32 @@ def test_set_parameters_reach_the_learner_and_the_arbitrator(config, tmp_path):
 def test_parameters_left_out_stay(config, tmp_path):
     runner = make_runner(config, tmp_path)
     runner.apply(cmd.SetParameters(None, mu=0.5))
-    learner = runner.lab.maker.learner
+    learner = runner.live.lab.maker.learner
     assert (learner.config.epsilon, learner.config.mu, learner.tau) == (config.learning.epsilon, 0.5, config.learning.tau0)
-    assert runner.lab.maker.arbitrator.rl_probability == config.arbitration.rl_probability
+    assert runner.live.lab.maker.arbitrator.rl_probability == config.arbitration.rl_probability
 
 
 @pytest.mark.parametrize(
     "command, check",
     [
-        (cmd.SetAlgorithm(1, "single"), lambda r: r.algorithm == "single" and r.lab.maker.learner.algorithm == "single"),
-        (cmd.SetScenario(1, "paper-8b", SCENARIOS), lambda r: r.scenario_name == "paper-8b" and len(r.lab.sim.world.obstacles()) == 8),
-        (cmd.SetSeed(1, 11), lambda r: r.seed == 11),
+        (cmd.SetAlgorithm(1, "single"), lambda r: r.live.algorithm == "single" and r.live.lab.maker.learner.algorithm == "single"),
+        (cmd.SetScenario(1, "paper-8b", SCENARIOS), lambda r: r.live.scenario_name == "paper-8b" and len(r.live.lab.sim.world.obstacles()) == 8),
+        (cmd.SetSeed(1, 11), lambda r: r.live.seed == 11),
     ],
 )
 def test_restarts_at_round_zero_with_empty_tables(config, tmp_path, command, check):
     runner = make_runner(config, tmp_path)
     step_rounds(runner, 1)
     runner.apply(cmd.SetMode(None, cmd.EVALUATE))
-    runner.step()
-    assert runner.round == 1 and any(len(t) for t in runner.lab.maker.learner.tables)
+    runner.live.step()
+    assert runner.live.round == 1 and any(len(t) for t in runner.live.lab.maker.learner.tables)
     runner.apply(command)
     assert last_reply(runner).ok and "empty tables, round 0" in last_reply(runner).text
     assert check(runner)
-    assert runner.round == 0 and runner.round_steps == [] and runner.round_rewards == [] and runner.visited == set()
-    assert all(len(t) == 0 for t in runner.lab.maker.learner.tables) and runner.lab.learning.records == []
-    assert runner.mode == cmd.TRAIN and runner.knowledge is None
-    snap = runner.build_snapshot()
+    assert runner.live.round == 0 and runner.live.round_steps == [] and runner.live.round_rewards == [] and runner.live.visited == set()
+    assert all(len(t) == 0 for t in runner.live.lab.maker.learner.tables) and runner.live.lab.learning.records == []
+    assert runner.live.mode == cmd.TRAIN and runner.live.knowledge is None
+    snap = runner.live.build_snapshot()
     assert (snap.round, snap.step, snap.round_steps) == (0, 0, ())
 
 
@@ -284,7 +286,7 @@ def test_new_seed_gives_that_seeds_rounds(config, open_floor, tmp_path):
     runner.apply(cmd.SetSeed(None, 12))
     step_rounds(runner, 2)
     results, _ = train_rounds(config, open_floor, rounds=2, seed=12)
-    assert runner.round_rewards == [r.total_reward for r in results]
+    assert runner.live.round_rewards == [r.total_reward for r in results]
 
 
 # -- knowledge -----------------------------------------------------------------------------------
@@ -297,49 +299,49 @@ def test_save_and_load_round_trip(config, tmp_path):
     reply = last_reply(runner)
     path = tmp_path / "kb" / "first.npz"
     assert reply.ok and reply.client == 5 and str(path) in reply.text and path.is_file()
-    saved, saved_tau = tables(runner.lab.maker.learner), runner.lab.maker.learner.tau
+    saved, saved_tau = tables(runner.live.lab.maker.learner), runner.live.lab.maker.learner.tau
     step_rounds(runner, 1)
-    assert not same_tables(tables(runner.lab.maker.learner), saved)
+    assert not same_tables(tables(runner.live.lab.maker.learner), saved)
     runner.apply(cmd.LoadKnowledge(5, "first.npz"))
-    assert last_reply(runner).ok and "evaluate" in last_reply(runner).text and runner.mode == cmd.EVALUATE
-    assert same_tables(tables(runner.knowledge), saved)
+    assert last_reply(runner).ok and "evaluate" in last_reply(runner).text and runner.live.mode == cmd.EVALUATE
+    assert same_tables(tables(runner.live.knowledge), saved)
     # Rounds from a knowledge base start at tau0 (learning.tau_on_load: restart), not at the saved tau.
-    assert saved_tau < config.learning.tau0 and runner.knowledge.tau == config.learning.tau0
-    assert same_tables(tables(runner.lab.maker.learner), saved) and runner.lab.learning.records == []
+    assert saved_tau < config.learning.tau0 and runner.live.knowledge.tau == config.learning.tau0
+    assert same_tables(tables(runner.live.lab.maker.learner), saved) and runner.live.lab.learning.records == []
 
 
 def test_loading_a_missing_or_mismatched_base_changes_nothing(config, tmp_path):
     runner = make_runner(config, tmp_path)
     step_rounds(runner, 1)
-    runner.step()
-    before, lab, steps = tables(runner.lab.maker.learner), runner.lab, len(runner.lab.learning.records)
+    runner.live.step()
+    before, lab, steps = tables(runner.live.lab.maker.learner), runner.live.lab, len(runner.live.lab.learning.records)
     # The demos were trained under paper.yaml, these tests run tiny.yaml.
     for name, reason in (("paper-8b-sequential", "another setup"), ("missing.npz", "no knowledge base")):
         runner.apply(cmd.LoadKnowledge(3, name))
         reply = last_reply(runner)
         assert not reply.ok and reply.client == 3 and reason in reply.text and name in reply.text
-        assert runner.mode == cmd.TRAIN and runner.knowledge is None and runner.lab is lab
-        assert same_tables(tables(runner.lab.maker.learner), before) and len(runner.lab.learning.records) == steps
+        assert runner.live.mode == cmd.TRAIN and runner.live.knowledge is None and runner.live.lab is lab
+        assert same_tables(tables(runner.live.lab.maker.learner), before) and len(runner.live.lab.learning.records) == steps
 
 
 def test_another_algorithms_tables_load_under_their_algorithm(config, tmp_path):
     team = make_runner(config, tmp_path, algorithm="team")
-    team.step()
+    team.live.step()
     team.apply(cmd.SaveKnowledge(None, "team.npz"))
-    saved = tables(team.lab.maker.learner)
+    saved = tables(team.live.lab.maker.learner)
     runner = make_runner(config, tmp_path)
     step_rounds(runner, 1)
     runner.apply(cmd.LoadKnowledge(3, "team.npz"))
     assert last_reply(runner).ok and "(team)" in last_reply(runner).text
-    assert (runner.algorithm, runner.mode, runner.round, runner.round_steps) == ("team", cmd.EVALUATE, 0, [])  # its own history
-    assert same_tables(tables(runner.lab.maker.learner), saved) and runner.build_snapshot().algorithm == "team"
+    assert (runner.live.algorithm, runner.live.mode, runner.live.round, runner.live.round_steps) == ("team", cmd.EVALUATE, 0, [])  # its own history
+    assert same_tables(tables(runner.live.lab.maker.learner), saved) and runner.live.build_snapshot().algorithm == "team"
 
 
 def test_the_knowledge_menu_offers_the_demos_then_the_files_here(config, tmp_path):
     runner = make_runner(config, tmp_path)
-    assert runner.build_snapshot().knowledge_bases == ("paper-8b-sequential", "paper-8b-single")
+    assert runner.live.build_snapshot().knowledge_bases == ("paper-8b-sequential", "paper-8b-single")
     runner.apply(cmd.SaveKnowledge(None, "mine.npz"))
-    assert runner.build_snapshot().knowledge_bases == ("paper-8b-sequential", "paper-8b-single", "mine.npz")  # at once
+    assert runner.live.build_snapshot().knowledge_bases == ("paper-8b-sequential", "paper-8b-single", "mine.npz")  # at once
     (tmp_path / "kb" / "copied.npz").write_bytes((tmp_path / "kb" / "mine.npz").read_bytes())  # by hand, while paused
     runner.start()
     try:
@@ -355,18 +357,18 @@ def test_a_ready_trained_demo_loads_as_its_algorithm_with_its_provenance(paper_c
     reply = last_reply(runner)
     assert reply.ok, reply.text
     assert f"({algorithm}, trained by `pushlab train --scenario paper-8b --rounds 1000 --algorithm {algorithm}" in reply.text
-    assert (runner.algorithm, runner.mode) == (algorithm, cmd.EVALUATE)
-    assert sum(len(t.blocks) for t in runner.knowledge.tables) > 100  # trained: many states have values
+    assert (runner.live.algorithm, runner.live.mode) == (algorithm, cmd.EVALUATE)
+    assert sum(len(t.blocks) for t in runner.live.knowledge.tables) > 100  # trained: many states have values
 
 
 def test_knowledge_base_given_at_start_means_evaluate(config, tmp_path):
     source = make_runner(config, tmp_path)
     step_rounds(source, 1)
     path = tmp_path / "given.npz"
-    save_knowledge(path, source.lab.maker.learner, config.state)
+    save_knowledge(path, source.live.lab.maker.learner, config.state)
     runner = make_runner(config, tmp_path, knowledge=path)
-    assert runner.mode == cmd.EVALUATE
-    assert same_tables(tables(runner.lab.maker.learner), tables(source.lab.maker.learner))
+    assert runner.live.mode == cmd.EVALUATE
+    assert same_tables(tables(runner.live.lab.maker.learner), tables(source.live.lab.maker.learner))
 
 
 # -- the thread ----------------------------------------------------------------------------------
@@ -454,9 +456,9 @@ def test_the_runner_outlives_a_command_that_fails_unexpectedly(running, monkeypa
     def fail(path):
         raise error
 
-    monkeypatch.setattr(runner, "_load_learner", fail)
-    runner.knowledge_dir.mkdir(parents=True)
-    (runner.knowledge_dir / "huge.npz").write_bytes(b"\0" * 64)
+    monkeypatch.setattr(runner.live, "_load_learner", fail)
+    runner.live.knowledge_dir.mkdir(parents=True)
+    (runner.live.knowledge_dir / "huge.npz").write_bytes(b"\0" * 64)
     runner.submit(cmd.LoadKnowledge(6, "huge.npz"))
     runner.submit(cmd.SetSpeed(None, None))
     runner.submit(cmd.Run(None))
@@ -464,12 +466,12 @@ def test_the_runner_outlives_a_command_that_fails_unexpectedly(running, monkeypa
     reply = next(r for r in runner.replies if r.client == 6)
     text = "MemoryError" if isinstance(error, MemoryError) else "RuntimeError: the disk melted"
     assert reply == type(reply)(6, False, f"LoadKnowledge failed ({text}); the run goes on")
-    assert runner._thread.is_alive() and runner.mode == cmd.TRAIN
+    assert runner._thread.is_alive() and runner.live.mode == cmd.TRAIN
 
 
 def test_a_drop_on_the_goal_is_refused(config, tmp_path):
     runner = make_runner(config, tmp_path)
-    world = runner.lab.sim.world
+    world = runner.live.lab.sim.world
     runner.apply(cmd.AddObstacle(4, "fixed", *world.goal, 10.0))
     assert last_reply(runner) == type(last_reply(runner))(4, False, "it would block the goal")
     assert world.obstacles() == ()
@@ -488,11 +490,11 @@ N_ACTIONS = 4 * 2 + 2  # tiny.yaml: 4 contact points x 2 forces, sweep, hold
 def test_q_views(config, tmp_path, algorithm, shapes):
     runner = make_runner(config, tmp_path, algorithm=algorithm)
     for _ in range(3):
-        runner.step()
-    snap = runner.build_snapshot()
+        runner.live.step()
+    snap = runner.live.build_snapshot()
     assert len(snap.actions) == N_ACTIONS and snap.actions[-2:] == ("sweep", "hold")
     assert [v.values.shape for v in snap.q] == shapes
-    joint = runner.lab.learning.decision.joint
+    joint = runner.live.lab.learning.decision.joint
     for view in snap.q:
         assert view.probabilities.shape == view.values.shape and len(view.chosen) == view.values.ndim
         p = view.probabilities if view.values.ndim == 1 else view.probabilities[view.chosen[0]]  # the row drawn from
@@ -515,7 +517,7 @@ def test_q_views(config, tmp_path, algorithm, shapes):
 
 def placed(runner: LabRunner) -> list[tuple]:
     """The obstacles of the round running now, as (kind, shape, x, y, size), in id order."""
-    return [(o.kind, o.shape, round(o.x, 3), round(o.y, 3), o.size) for o in runner.lab.sim.world.obstacles()]
+    return [(o.kind, o.shape, round(o.x, 3), round(o.y, 3), o.size) for o in runner.live.lab.sim.world.obstacles()]
 
 
 def test_the_operators_obstacles_stay_in_the_next_rounds(config, tmp_path):
@@ -535,18 +537,18 @@ def test_the_operators_obstacles_stay_in_the_next_rounds(config, tmp_path):
 
 def test_a_kept_obstacle_keeps_its_id_so_a_command_naming_it_finds_it_after_a_restart(config, tmp_path):
     runner = make_runner(config, tmp_path, scenario="paper-8b")
-    ids = [o.id for o in runner.lab.sim.world.obstacles()]
+    ids = [o.id for o in runner.live.lab.sim.world.obstacles()]
     runner.apply(cmd.RemoveObstacle(None, ids[0]))
     runner.apply(cmd.AddObstacle(None, "removable", 925.0, 30.0, 20.0))
-    dropped = max(o.id for o in runner.lab.sim.world.obstacles())
+    dropped = max(o.id for o in runner.live.lab.sim.world.obstacles())
     assert dropped == max(ids) + 1
     runner.apply(cmd.SetSeed(None, 3))  # a restart: round 0 is built from the floor as left
     step_rounds(runner, 1)
-    assert [o.id for o in runner.lab.sim.world.obstacles()] == [*ids[1:], dropped]
+    assert [o.id for o in runner.live.lab.sim.world.obstacles()] == [*ids[1:], dropped]
     runner.apply(cmd.RemoveObstacle(None, dropped))
     assert runner.replies[-1].ok, runner.replies[-1].text
     runner.apply(cmd.AddObstacle(None, "removable", 925.0, 30.0, 20.0))
-    assert max(o.id for o in runner.lab.sim.world.obstacles()) == dropped + 1  # ids are not reused
+    assert max(o.id for o in runner.live.lab.sim.world.obstacles()) == dropped + 1  # ids are not reused
 
 
 def test_without_keeping_the_next_round_has_the_scenarios_obstacles(config, tmp_path):
@@ -556,7 +558,7 @@ def test_without_keeping_the_next_round_has_the_scenarios_obstacles(config, tmp_
     runner.apply(cmd.AddObstacle(None, "fixed", 560.0, 150.0, 12.0))
     assert len(placed(runner)) == len(shipped) + 1  # the drop is in this round
     step_rounds(runner, 1)
-    assert placed(runner) == shipped and runner.build_snapshot().keep_obstacles is False
+    assert placed(runner) == shipped and runner.live.build_snapshot().keep_obstacles is False
 
 
 def test_a_saved_floor_is_a_scenario_for_the_menu_and_every_command(config, tmp_path):
@@ -569,10 +571,10 @@ def test_a_saved_floor_is_a_scenario_for_the_menu_and_every_command(config, tmp_
     saved = load_scenario(str(path))
     assert saved.name == "two-blocks" and "open" in saved.description
     assert [(o.kind, o.x, o.y, o.extent) for o in saved.obstacles] == [("removable", 500.0, 400.0, 20.0), ("fixed", 300.0, 500.0, 15.0)]
-    menu = runner.build_snapshot().scenarios
+    menu = runner.live.build_snapshot().scenarios
     assert menu[-1] == str(path)
     runner.apply(cmd.SetScenario(None, str(path), menu))
-    assert runner.scenario_name == str(path) and [o[:2] for o in placed(runner)] == [("removable", "square"), ("fixed", "circle")]
+    assert runner.live.scenario_name == str(path) and [o[:2] for o in placed(runner)] == [("removable", "square"), ("fixed", "circle")]
     with pytest.raises(cmd.BadCommand):
         cmd.SaveFloor(None, "../outside.yaml")
 
@@ -580,7 +582,7 @@ def test_a_saved_floor_is_a_scenario_for_the_menu_and_every_command(config, tmp_
 def test_the_session_is_recorded_as_it_happens(config, tmp_path):
     runner = make_runner(config, tmp_path, scenario="paper-8b")
     assert not (tmp_path / "kb").exists()  # made at the first row
-    runner.step()
+    runner.live.step()
     runner.apply(cmd.AddObstacle(3, "removable", 925.0, 30.0, 20.0))
     runner.apply(cmd.MoveObstacle(3, 0, 2000.0, 30.0))  # refused: outside the arena
     runner.apply(cmd.RemoveObstacle(3, 0))
@@ -595,11 +597,25 @@ def test_the_session_is_recorded_as_it_happens(config, tmp_path):
     assert logged[1]["reason"] == "outside the arena" and float(logged[0]["x"]) == 925.0
     step_rounds(runner, 2)
     rounds = list(csv.DictReader((folder / "rounds.csv").open()))
-    assert [int(r["steps"]) for r in rounds] == runner.round_steps and [r["round"] for r in rounds] == ["1", "2"]
+    assert [int(r["steps"]) for r in rounds] == runner.live.round_steps and [r["round"] for r in rounds] == ["1", "2"]
 
 
 def test_every_command_has_its_handler():
     commands = [c for c in vars(cmd).values() if isinstance(c, type) and issubclass(c, cmd.Command) and c is not cmd.Command]
     assert len(commands) >= 18
     live = [c for c in commands if c not in cmd.REPLAY_ONLY]
-    assert [c.__name__ for c in live if not callable(getattr(LabRunner, f"_on_{c.__name__}", None))] == []
+    assert [c.__name__ for c in live if c not in LiveLab.commands] == []
+    assert [c.__name__ for c in cmd.REPLAY_ONLY if c in LiveLab.commands or c not in ReplayRunner.commands] == []
+
+
+def test_a_command_table_finds_handlers_by_type_and_refuses_a_second_handler():
+    table = cmd.CommandTable()
+
+    @table.handles(cmd.Run, cmd.Pause)
+    def run_or_pause(owner, c):
+        return f"{owner}: {type(c).__name__}"
+
+    assert table.find(cmd.Pause(1))("lab", cmd.Pause(1)) == "lab: Pause" and table.find(cmd.SingleStep(1)) is None
+    assert cmd.Run in table and cmd.SingleStep not in table
+    with pytest.raises(ValueError, match="two handlers of Run"):
+        table.handles(cmd.Run)(run_or_pause)

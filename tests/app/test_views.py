@@ -46,33 +46,33 @@ def test_the_rounds_tab_counts_rounds_not_time(config, tmp_path, server):  # noq
     runner = make_runner(config, tmp_path)
     views = LearningViews(server)
     for _ in range(4):
-        runner.step()
-    snap = runner.build_snapshot()
+        runner.live.step()
+    snap = runner.live.build_snapshot()
     views.update(snap)
     assert snap.step >= 3 and views.rounds_caption.content.startswith(f"No round finished yet (this round: {snap.step} steps so far)")
     assert views.steps_chart.scales["x"]["time"] is False and views.reward_chart.scales["x"]["time"] is False
 
     step_rounds(runner, 3)
-    views.update(runner.build_snapshot())
+    views.update(runner.live.build_snapshot())
     x, steps, moving, reference = views.steps_chart.data
-    assert x.tolist() == [1.0, 2.0, 3.0] and steps.tolist() == runner.round_steps
-    assert moving[-1] == pytest.approx(np.mean(runner.round_steps))
+    assert x.tolist() == [1.0, 2.0, 3.0] and steps.tolist() == runner.live.round_steps
+    assert moving[-1] == pytest.approx(np.mean(runner.live.round_steps))
     rewards = views.reward_chart.data[1]
-    assert rewards.tolist() == pytest.approx([r / s for r, s in zip(runner.round_rewards, runner.round_steps)])
+    assert rewards.tolist() == pytest.approx([r / s for r, s in zip(runner.live.round_rewards, runner.live.round_steps)])
     # Round 1 started from empty tables, rounds 2 and 3 from what it learned: the reference is round 1.
-    assert runner.round_untrained == [True, False, False]
-    assert views.steps_chart.series[3]["show"] is True and reference.tolist() == [runner.round_steps[0]] * 3
+    assert runner.live.round_untrained == [True, False, False]
+    assert views.steps_chart.series[3]["show"] is True and reference.tolist() == [runner.live.round_steps[0]] * 3
     assert "3 rounds finished" in views.rounds_caption.content
 
     runner.apply(cmd.SetSeed(None, 11))  # a new run: history cleared
-    views.update(runner.build_snapshot())
+    views.update(runner.live.build_snapshot())
     assert views.rounds_caption.content.startswith("No round finished yet")
 
 
 def test_the_state_is_described_in_words(config, tmp_path, server):  # noqa: F811
     runner = make_runner(config, tmp_path, scenario="paper-8b")
     runner.apply(cmd.AddObstacle(None, "fixed", 240.0, 190.0, 10.0))  # a post off the box's top-right corner
-    snap = runner.build_snapshot()
+    snap = runner.live.build_snapshot()
     LearningViews(server).update(snap)
     occupied = [k for k, bit in enumerate(snap.sectors) if bit]
     n_theta = snap.visited.shape[0]

@@ -1,0 +1,154 @@
+"""The console's snapshots, built in one place for the live lab (``live.LiveLab``) and the
+replay (``replay.Recording``): from a ``LabReading`` (the lab's own, or one made of a
+recording's row) and what the console keeps besides it (the run's status, the rounds so far,
+the box's trail, the menus)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .snapshot import GAView, MessageLine, QView, RobotState, Snapshot
+from ...core.qlearning import QBlock
+from ...core.sampling import boltzmann_probabilities
+from ...core.state import StateConfig, StateEncoder
+from ...robots.rounds import LabReading
+
+
+@dataclass(frozen=True)
+class RunStatus:
+    """What runs and how: the status line and the controls of the console."""
+
+    scenario: str
+    algorithm: str
+    mode: str
+    seed: int
+    running: bool
+    steps_per_s: float | None
+    measured_steps_per_s: float
+    random_blocks: bool
+
+
+@dataclass(frozen=True)
+class History:
+    """The rounds finished so far and the states seen in them."""
+
+    round_steps: tuple[int, ...]
+    round_rewards: tuple[float, ...]
+    round_untrained: tuple[bool, ...]  # per finished round: it started from empty tables
+    visited: np.ndarray  # n_theta x (n_sectors + 1): visited states by goal bin and occupied sectors
+
+
+def build_snapshot(
+    version: int,
+    reading: LabReading,
+    state_config: StateConfig,
+    run: RunStatus,
+    history: History,
+    *,
+    trail: np.ndarray,
+    ga: GAView | None = None,
+    keep_obstacles: bool = False,
+    recording: int | None = None,
+    recording_saved: str | None = None,
+    scenarios: tuple[str, ...] = (),
+    knowledge_bases: tuple[str, ...] = (),
+    camera: np.ndarray | None = None,
+    vision: str | None = None,
+    replay: str | None = None,
+    replay_row: int | None = None,
+) -> Snapshot:
+    """The snapshot of ``reading``; the keyword options are the live console's (``trail``: the
+    box's last centres, oldest first) or the replay's."""
+    cell = StateEncoder(state_config).cell(reading.state)
+    tuning = reading.tuning
+    return Snapshot(
+        version=version,
+        scenario=run.scenario,
+        algorithm=run.algorithm,
+        mode=run.mode,
+        seed=run.seed,
+        running=run.running,
+        steps_per_s=run.steps_per_s,
+        measured_steps_per_s=run.measured_steps_per_s,
+        random_blocks=run.random_blocks,
+        rl_probability=tuning.rl_probability,
+        epsilon=tuning.epsilon,
+        mu=tuning.mu,
+        tau=tuning.tau,
+        round=reading.round,
+        step=reading.step,
+        last_reward=reading.last_reward,
+        round_reward=reading.round_reward,
+        arena=reading.arena,
+        box=reading.box,
+        box_size=reading.box_size,
+        goal=reading.goal,
+        goal_tolerance=reading.goal_tolerance,
+        detection_radius=detection_radius(reading.box_size, state_config),
+        robots=tuple(RobotState(r.name, r.kind, *r.pose, r.base, r.force, r.phase) for r in reading.robots),
+        obstacles=reading.obstacles,
+        trail=trail,
+        sectors=cell.sectors,
+        state=reading.state,
+        mechanism=reading.mechanism,
+        actions=reading.actions,
+        q=q_views(reading.q, tuning.tau, reading.joint, sweep_ok=reading.sweep_ok, sweep=reading.sweep_action),
+        visited=history.visited,
+        current_cell=(cell.theta_bin, cell.occupied),
+        ga=ga,
+        counts=dict(reading.counts),
+        round_steps=history.round_steps,
+        round_rewards=history.round_rewards,
+        round_untrained=history.round_untrained,
+        keep_obstacles=keep_obstacles,
+        recording=recording,
+        recording_saved=recording_saved,
+        scenarios=scenarios,
+        knowledge_bases=knowledge_bases,
+        agents=reading.agents,
+        messages=tuple(MessageLine(m.seq, m.step, m.sender, m.recipient, m.kind, m.summary) for m in reading.messages),
+        camera=camera,
+        vision=vision,
+        replay=replay,
+        replay_row=replay_row,
+    )
+
+
+def detection_radius(box_size: tuple[float, float], state_cfg: StateConfig) -> float:
+    """The detection circle drawn around the box: the range is counted from the outline (our
+    reading) or from the centre (the literal one); drawn from the half-diagonal out."""
+    half_diagonal = 0.5 * math.hypot(*box_size)
+    if state_cfg.measured_from == "outline":
+        return half_diagonal + state_cfg.detection_range
+    return max(state_cfg.detection_range, half_diagonal)
+
+
+def q_views(blocks: tuple[QBlock, ...], tau: float, joint: tuple[int, ...] | None, *, sweep_ok: bool, sweep: int) -> tuple[QView, ...]:
+    """Each table's Q values in a state (``QLearner.q_blocks``): robot 1 over a1; under
+    `sequential` robot i over (a(i-1), ai) given the actions before; a team table over its last
+    two robots' actions. With the cell of the actions chosen and, row by row, the Boltzmann
+    distribution at ``tau`` the last choice is drawn from given the row's action (``sweep``:
+    the sweep's column, left out unless ``sweep_ok``)."""
+    views = []
+    for i, block in enumerate(blocks):
+        values = block.values
+        if values.ndim == 1:
+            chosen = (joint[i],) if joint is not None else ()
+        else:
+            d = values.ndim
+            before = joint[: d - 2] if joint is not None else (0,) * (d - 2)
+            values = values[before]
+            chosen = (joint[d - 2], joint[d - 1]) if joint is not None else ()
+        rows = values.copy() if values.ndim == 2 else values[None, :].copy()
+        if not sweep_ok:
+            rows[:, sweep] = -np.inf
+        probabilities = np.zeros_like(rows)
+        for k, row in enumerate(rows):
+            if np.isfinite(row).any():
+                probabilities[k] = boltzmann_probabilities(row.tolist(), tau)
+        probabilities = probabilities.reshape(values.shape)
+        views.append(QView(block.table, values, chosen, probabilities))
+    return tuple(views)
