@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pushlab.core.arbitration import GA, RL, Arbitrator
-from pushlab.core.decision import HOLD, PUSH, SWEEP, DecisionMaker, reward
+from pushlab.core.decision import HOLD, PUSH, SWEEP, DecisionMaker, Tuning, reward
 from pushlab.core.team import RobotSpec
 from pushlab.core.world import Box, Obstacle, WorldView
 from tests.conftest import TWO_MOBILES
@@ -100,3 +100,23 @@ def test_three_robots(tiny_config):
     decisions, maker = run(tiny_config, 7, steps=60, robots=robots)
     assert all(len(joint) == 3 and len(moves) == 3 for _, joint, _, moves in decisions)
     assert len(maker.learner.tables) == 3 and maker.learner.tables[2].shape == (10, 10, 10)  # 4 points x 2 forces + sweep + hold
+
+
+def test_retune_changes_only_what_is_given_and_tau_decays_from_the_value_set(tiny_config):
+    maker = DecisionMaker(tiny_config, TWO_MOBILES, 120.0, 80.0, 0)
+    learning, arbitration = tiny_config.learning, tiny_config.arbitration
+    assert maker.tuning() == Tuning(learning.epsilon, learning.mu, learning.tau0, arbitration.rl_probability)
+    maker.retune(mu=0.5)
+    assert maker.tuning() == Tuning(learning.epsilon, 0.5, learning.tau0, arbitration.rl_probability)
+    maker.retune(epsilon=1.0, tau=0.5, rl_probability=1.0)
+    assert maker.tuning() == Tuning(1.0, 0.5, 0.5, 1.0)
+    assert maker.learner.config == dataclasses.replace(learning, epsilon=1.0, mu=0.5)
+    view = world(0)
+    decisions = [maker.decide(view) for _ in range(20)]
+    assert {d.mechanism for d in decisions} == {RL}  # rl_probability 1: RL always wins
+    after = world(1)
+    decision = maker.decide(view)
+    maker.learn(decision, 2.0, after)
+    assert maker.tuning().tau == pytest.approx(max(0.5 * learning.tau_decay, learning.tau_min))
+    # epsilon 1, mu 0.5: Q <- r + 0.5 max Q(s') = 2 (nothing learned in s' yet)
+    assert maker.learner.tables[0].value(decision.observation.index, decision.joint[:1]) == pytest.approx(2.0)

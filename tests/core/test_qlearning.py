@@ -227,3 +227,24 @@ def test_coverage_counts_the_entries_learning_updated(paper_config):
     feasible = int(np.isfinite(table.template).sum())
     assert table.coverage() == pytest.approx(2 / feasible)
     assert q.tables[1].coverage() == pytest.approx(1 / feasible)  # (1,) twice is one entry
+
+
+@pytest.mark.parametrize("algorithm", ["sequential", "single", "team"])
+def test_q_blocks_lay_each_table_out_over_the_robots_actions(paper_config, algorithm):
+    q = learner(paper_config, algorithm)
+    table = q.tables[-1]
+    entry = (len(q.joints) - 2,) if algorithm == "team" else tuple(np.argwhere(np.isfinite(table.template))[-1])
+    table.set(7, entry, 2.5)
+    blocks = q.q_blocks_at(7)
+    size = q.actions.size
+    if algorithm == "team":
+        (block,) = blocks
+        assert block.table == "team" and block.values.shape == (size, size)
+        assert block.values[q.joints[-2]] == 2.5 and np.isfinite(block.values).sum() == len(q.joints)
+        assert all(block.values[j] == 0.0 for j in q.joints[:-2])
+    else:
+        assert [b.table for b in blocks] == ["r1", "r2"]
+        assert [b.values.shape for b in blocks] == ([(size,), (size, size)] if algorithm == "sequential" else [(size,), (size,)])
+        assert blocks[-1].values[entry] == 2.5
+        blocks[-1].values[entry] = 0.0  # a copy: the table keeps its value
+        assert table.value(7, entry) == 2.5

@@ -217,3 +217,14 @@ def test_a_fixed_post_added_moved_or_removed_is_seen_at_once(paper_config, encod
     assert encoder.encode(view(behind, post(800.0, 100.0, id=1))).code == alone  # added, out of range
     assert encoder.encode(view(behind, post(520.0, 350.0, id=1))).code == alone | post_ahead  # moved in
     assert encoder.encode(view(behind)).code == alone  # removed
+
+
+def test_a_state_index_decodes_into_its_goal_bin_and_sector_bits(encoder):
+    r = 85.0
+    at = [math.radians(a) for a in (30.0, 120.0)]  # sectors 1 and 5
+    obs = encoder.encode(view(*(post(400 + r * math.cos(a), 350 + r * math.sin(a), 3.0, id=k) for k, a in enumerate(at)), goal=(400.0, 650.0)))
+    cell = encoder.cell(obs.index)
+    assert (cell.theta_bin, cell.sectors, cell.occupied) == (obs.theta_bin, obs.sectors(16), 2)
+    assert cell.theta_bin == 2 and [k for k, bit in enumerate(cell.sectors) if bit] == [1, 5]
+    last = encoder.cell(encoder.config.n_states - 1)
+    assert (last.theta_bin, last.sectors) == (encoder.config.n_theta - 1, (1,) * 16)

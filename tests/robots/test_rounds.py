@@ -191,3 +191,49 @@ def test_the_world_keeps_simulated_time(short):
     result = lab.run()
     assert lab.sim.world.time == pytest.approx(lab.sim.frames * short.physics.dt, rel=1e-9)
     assert result.frames == lab.sim.frames > 0
+
+
+def test_step_returns_the_records_run_keeps_each_when_its_outcome_is_seen(short):
+    scenario = load_scenario("open")
+    ran = Lab(short, scenario, round_seed(5, 0)).run()
+    lab = Lab(short, scenario, round_seed(5, 0))
+    returned = []
+    while not lab.done:
+        decided = lab.decision
+        record = lab.step()
+        if decided is None:
+            assert record is None  # the round's first call: nothing was executed yet
+        else:
+            assert record is not None and record.step == decided.step and record.state == decided.observation.index
+            returned.append(record)
+    assert lab.step() is None  # the round is over
+    assert tuple(returned) == ran.records == lab.records and lab.learned_steps == ran.steps == CAP
+
+
+def test_a_reading_is_the_lab_between_steps(short):
+    lab = Lab(short, load_scenario("paper-8b"), round_seed(2, 0), round_index=4)
+    first = lab.reading()
+    assert (first.round, first.step, first.decision, first.mechanism, first.joint, first.messages) == (4, 0, None, None, None, ())
+    assert first.box == lab.box_pose() and len(first.obstacles) == 8 and first.counts == {"rl": 0, "ga": 0}
+    assert [r.name for r in first.robots] == ["r1", "r2"] and first.tuning.tau == short.learning.tau0
+    for _ in range(3):
+        lab.step()
+    now = lab.reading(messages=5)
+    records = lab.records
+    assert (now.step, now.last_reward, now.round_reward) == (2, records[-1].reward, pytest.approx(sum(r.reward for r in records)))
+    assert now.decision is lab.decision and now.state == now.decision.observation.index and now.joint == now.decision.joint
+    assert now.mechanism == now.decision.mechanism and sum(now.counts.values()) == 3 and len(now.messages) == 5
+    assert [b.table for b in now.q] == ["r1", "r2"] and now.actions[now.sweep_action] and len(now.actions) == now.q[1].values.shape[1]
+    assert now.tuning.tau == pytest.approx(short.learning.tau0 * short.learning.tau_decay**2)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        now.step = 0
+
+
+def test_retune_reaches_the_running_lab(short):
+    lab = Lab(short, load_scenario("open"), round_seed(2, 0))
+    lab.retune(rl_probability=0.0, tau=0.25)
+    for _ in range(4):
+        lab.step()
+    reading = lab.reading()
+    assert reading.counts == {"rl": 0, "ga": 4} and reading.tuning.rl_probability == 0.0
+    assert reading.tuning.tau == pytest.approx(0.25 * short.learning.tau_decay**3)
