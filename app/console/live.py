@@ -194,7 +194,9 @@ class LiveLab:
         self.dirty = True
 
     def _live_scenario(self, scenario: Scenario) -> Scenario:
-        return dataclasses.replace(scenario, dynamic=dataclasses.replace(scenario.dynamic, removable_rate_per_1000_steps=self._block_rate(scenario.dynamic.removable_rate_per_1000_steps)))
+        """``scenario`` with random blocks as the operator's switch has them."""
+        rate = self._block_rate(scenario.dynamic.removable_rate_per_1000_steps)
+        return dataclasses.replace(scenario, dynamic=dataclasses.replace(scenario.dynamic, removable_rate_per_1000_steps=rate))
 
     def _block_rate(self, rate: float) -> float:
         """The random blocks' rate the operator's switch makes of a scenario's ``rate``."""

@@ -1,8 +1,9 @@
 """`pushlab replay FILE`: a recording played back in the console, read-only.
 
 A ``ReplayRunner`` stands where the live console's ``LabRunner`` stands: it publishes
-``Snapshot``s, here built from the recording's rows instead of a running lab, so the scene
-and the learning views are the live console's. The Q tables are rebuilt as each decision
+``Snapshot``s, here built from the recording's rows instead of a running lab (a ``LabReading``
+per row, through the live console's ``build_snapshot``), so the scene and the learning views
+are the live console's. The Q tables are rebuilt as each decision
 saw them (``QHistory``); the GA's populations and the agents' messages are not recorded.
 
 One cursor, a row of the recording, is shared by every browser: an operator plays, pauses,

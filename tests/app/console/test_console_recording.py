@@ -10,7 +10,7 @@ import pytest
 from pushlab.app.console import commands as cmd
 from pushlab.app.console import live as live_module
 from pushlab.robots.recording import QHistory, load_recording
-from tests.app.test_runner import CAP, make_runner
+from tests.app.console.test_runner import CAP, make_runner
 from tests.robots.simtools import with_rounds
 
 

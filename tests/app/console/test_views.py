@@ -13,7 +13,7 @@ import viser
 
 from pushlab.app.console import commands as cmd
 from pushlab.app.console.views import MOVING_AVERAGE, LearningViews, rounds_series, state_in_words
-from tests.app.test_runner import config, make_runner, step_rounds  # noqa: F401 - config is a fixture
+from tests.app.console.test_runner import config, make_runner, step_rounds  # noqa: F401 - config is a fixture
 
 __all__ = ["config"]
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from pushlab.app.console import origin_guard
 
-SOAK = Path(__file__).resolve().parents[2] / "bench" / "soak_console.py"
+SOAK = Path(__file__).resolve().parents[3] / "bench" / "soak_console.py"
 
 
 def test_two_minutes_under_load():

@@ -35,7 +35,7 @@ from pushlab.app.console.runner import LabRunner
 from pushlab.robots.config import load_lab_config
 from pushlab.robots.scenario import known_scenarios, load_scenario
 
-TINY = Path(__file__).resolve().parents[2] / "assets" / "configs" / "tiny.yaml"
+TINY = Path(__file__).resolve().parents[3] / "assets" / "configs" / "tiny.yaml"
 TOKEN = "a-long-operator-token"
 DEADLINE = 60.0  # s: generous; every wait is on state
 SUBPROTOCOL = f"viser-v{viser.__version__}"

@@ -32,7 +32,7 @@ FLAGS = [
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]  # fmt: skip
 VIEW = {"width": 1100, "height": 680}  # small: software WebGL pays for every pixel
-TINY = Path(__file__).resolve().parents[2] / "assets" / "configs" / "tiny.yaml"
+TINY = Path(__file__).resolve().parents[3] / "assets" / "configs" / "tiny.yaml"
 DEADLINE = 90.0  # s; software rendering is slow, but state arrives well within this
 
 pytestmark = pytest.mark.skipif(shutil.which("chromium") is None and not Path(CHROMIUM).exists(), reason="needs Debian's chromium")
