@@ -16,13 +16,15 @@ MENU_CHECK_INTERVAL = 1.0  # s: how often the runner looks for knowledge bases c
 
 class LabRunner(OwnerThread):
     """Runs the live lab's rounds in its own thread; ``submit`` commands, read ``snapshot()``.
-    ``live``: what it runs, built from the arguments by ``runs`` (``LiveLab``'s)."""
+    ``live``: what it runs, built from the arguments by ``runs`` (``LiveLab``'s); ``config``: the
+    lab config it was started with (what the panels offer is bounded by it)."""
 
     thread_name = "pushlab-runner"
     runs = LiveLab
 
     def __init__(self, config, scenario, **options):
         super().__init__()
+        self.config = config
         self.live = self.runs(config, scenario, **options)
         self.replies = self.live.replies
         self._snapshot_at = 0.0

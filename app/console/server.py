@@ -91,7 +91,7 @@ def control_panel(console: Console, client: viser.ClientHandle, address: str | N
     snapshot = runner.snapshot()
     return ControlPanel(
         client, submit=runner.submit, access=console.access, scenarios=snapshot.scenarios, snapshot=snapshot,
-        max_obstacle_size=runner.live.config.physics.max_obstacle_size, address=address,
+        max_obstacle_size=runner.config.physics.max_obstacle_size, address=address,
     )  # fmt: skip
 
 
