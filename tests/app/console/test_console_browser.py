@@ -427,7 +427,7 @@ def test_a_replay_plays_steps_seeks_and_stays_read_only(browser, contexts, tmp_p
         wait_for(lambda: console.runner.snapshot().replay_row >= 5, "steps played")
         page.get_by_role("button", name="Pause").click()
         wait_for(lambda: not console.runner.snapshot().running, "paused")
-        boxes = console.runner.live.recording.arrays["box"]
+        boxes = console.runner.recording.arrays["box"]
         far = int(np.argmax(np.hypot(boxes[:, 0] - boxes[0, 0], boxes[:, 1] - boxes[0, 1])))
         console.runner.submit(cmd.Seek(None, far))
         bx, by = float(boxes[far][0]), float(boxes[far][1])
