@@ -15,7 +15,6 @@ import json
 import signal
 import sys
 import threading
-from collections.abc import Callable
 from pathlib import Path
 
 from .console.access import MIN_TOKEN, needs_token, new_token
@@ -31,7 +30,8 @@ from ..core.files import Content, FileError, open_regular
 from ..core.qlearning import ALGORITHMS
 from ..robots.config import DEFAULT_CONFIG
 from ..robots.experiment import ABLATIONS, Protocol
-from ..robots.rounds import RoundResult, write_results
+from ..robots.results import write_results
+from ..robots.rounds import RoundResult, RoundsPlan
 from ..robots.scenario import known_scenarios, load_scenario, scenario_path
 from ..robots.world import raise_held, raise_when_safe
 
@@ -169,80 +169,52 @@ def _knowledge_file(name_or_path: str | None) -> str | None:
     return str(path)
 
 
-def _round_progress(label: str, rounds: int) -> tuple[Progress, Callable[[RoundResult], None]]:
-    """A progress line and the callback that advances it by one finished round."""
-    progress = Progress(label, rounds)
-    done = {"rounds": 0, "steps": 0}
-
-    def on_round(result: RoundResult) -> None:
-        done["rounds"] += 1
-        done["steps"] += result.steps
-        progress.update(done["rounds"], done["steps"])
-
-    return progress, on_round
-
-
 def _run(args: argparse.Namespace) -> int:
+    return _play(args, continuous=False)
+
+
+def _train(args: argparse.Namespace) -> int:
+    return _play(args, continuous=True)
+
+
+def _play(args: argparse.Namespace, *, continuous: bool) -> int:
+    """``run`` (independent rounds, each from ``--kb``) or, ``continuous``, ``train`` (continuous
+    learning, ending in a knowledge base): the same rounds loop, writing the same results; train
+    adds the knowledge base, written last, and says where it is."""
     from .vision_loop import world_source
+    from ..core.knowledge import knowledge_content
     from ..robots.injection import InjectionLog
-    from ..robots.rounds import run_rounds
+    from ..robots.rounds import play_rounds
 
     config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
-    out = _results_folder(args.out, args.force, "rounds.csv", "results")
-    knowledge = _knowledge_file(args.kb)
+    out = _results_folder(args.out, args.force, *((KNOWLEDGE_FILE, "a knowledge base") if continuous else ("rounds.csv", "results")))
+    knowledge = None if continuous else _knowledge_file(args.kb)
     evaluated = _evaluated(config, scenario, knowledge, args.algorithm)
     schedule, injections, recorder = _schedule(args.inject, args.rounds, config, scenario), InjectionLog(), _recorder(args)
     what_ran = _what_ran(args, config, scenario, evaluated)
     _create(out)
-    progress, on_round = _round_progress("run", args.rounds)
+    progress = Progress("train" if continuous else "run", args.rounds)
     results: list[RoundResult] = []
+    steps, learner = 0, None
     try:
-        run_rounds(
+        plan = RoundsPlan(
             config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, knowledge=knowledge,
-            on_round=lambda r: (results.append(r), on_round(r)), world_source=world_source(config),
-            schedule=schedule, injections=injections, recorder=recorder,
-        )  # fmt: skip
-    finally:
-        progress.close()
-        _finish(out, results, args.rounds, what_ran, _logs(args, injections, recorder, what_ran, config, scenario))
-    return 0
-
-
-def _train(args: argparse.Namespace) -> int:
-    from .vision_loop import world_source
-    from ..core.knowledge import knowledge_content
-    from ..robots.injection import InjectionLog
-    from ..robots.rounds import train_rounds
-
-    config = load_app_config(args.config, args.overrides)
-    scenario = load_scenario(args.scenario)
-    out = _results_folder(args.out, args.force, KNOWLEDGE_FILE, "a knowledge base")
-    schedule, injections, recorder = _schedule(args.inject, args.rounds, config, scenario), InjectionLog(), _recorder(args)
-    what_ran = _what_ran(args, config, scenario)
-    _create(out)
-    progress, on_round = _round_progress("train", args.rounds)
-    results: list[RoundResult] = []
-    learned = []
-
-    def finished(result: RoundResult, learner) -> None:
-        results.append(result)
-        learned[:] = [learner]
-        on_round(result)
-
-    try:
-        train_rounds(
-            config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, on_round=finished,
             world_source=world_source(config), schedule=schedule, injections=injections, recorder=recorder,
-        )
+        )  # fmt: skip
+        for result, learner in play_rounds(plan, continuous=continuous):
+            results.append(result)
+            steps += result.steps
+            progress.update(len(results), steps)
     finally:
         progress.close()
-        # Interrupted, the tables hold the finished rounds and what the last one had learned.
-        made = what_ran["provenance"]
-        knowledge = {KNOWLEDGE_FILE: knowledge_content(learned[0], config.state, made)} if learned else {}
-        knowledge = {**_logs(args, injections, recorder, what_ran, config, scenario), **knowledge}  # the knowledge base last
-        _finish(out, results, args.rounds, what_ran, knowledge)
-    print(f"knowledge base in {out / KNOWLEDGE_FILE}")
+        files = _logs(args, injections, recorder, what_ran, config, scenario)
+        if continuous and learner is not None:
+            # Interrupted, the tables hold the finished rounds and what the last one had learned.
+            files[KNOWLEDGE_FILE] = knowledge_content(learner, config.state, what_ran["provenance"])  # the knowledge base last
+        _finish(out, results, args.rounds, what_ran, files)
+    if continuous:
+        print(f"knowledge base in {out / KNOWLEDGE_FILE}")
     return 0
 
 

@@ -22,7 +22,7 @@ import time
 from pushlab.robots.config import DEFAULT_CONFIG, load_lab_config
 from pushlab.robots.injection import InjectionLog
 from pushlab.robots.recording import Recorder
-from pushlab.robots.rounds import run_rounds
+from pushlab.robots.rounds import RoundsPlan, run_rounds
 from pushlab.robots.scenario import load_scenario
 
 
@@ -54,7 +54,7 @@ def timed(config, scenario, rounds: int, record: bool) -> tuple[float, int, int]
     steps, and the recording's bytes."""
     recorder = Recorder() if record else None
     started = time.process_time()
-    results = run_rounds(config, scenario, rounds=rounds, seed=1, recorder=recorder)
+    results = run_rounds(RoundsPlan(config, scenario, rounds=rounds, seed=1, recorder=recorder))
     size = 0
     if recorder is not None:
         out = io.BytesIO()
@@ -80,7 +80,7 @@ def main() -> None:
         ratios.append(run[True][0] / run[False][0])
         steps, size = run[True][1], run[True][2]
     own = TimedRecorder()
-    run_rounds(config, scenario, rounds=args.rounds, seed=1, recorder=own)
+    run_rounds(RoundsPlan(config, scenario, rounds=args.rounds, seed=1, recorder=own))
     print(json.dumps({
         "scenario": args.scenario, "rounds": args.rounds, "steps": steps, "pairs": args.pairs,
         "plain_cpu_s_median": round(statistics.median(plain), 3), "recorded_cpu_s_median": round(statistics.median(recorded), 3),

@@ -34,7 +34,7 @@ from ..core.actions import ActionSet
 from ..core.arbitration import GA
 from .experiment import TRAINED, UNTRAINED, chunks, confidence_interval
 from .injection import InjectionLog, Schedule
-from .rounds import RoundResult, run_rounds
+from .rounds import RoundResult, RoundsPlan, run_rounds
 from .scenario import Scenario
 
 CONDITIONS = (UNTRAINED, TRAINED)  # empty tables every round; the knowledge base reloaded every round
@@ -159,10 +159,11 @@ class AdaptationJob:
         traces = []
         for r in self.rounds:
             log = InjectionLog() if self.arm == WITH else None
-            (result,) = run_rounds(
+            plan = RoundsPlan(
                 config, scenario, rounds=1, seed=self.seed, algorithm=self.algorithm, knowledge=self.knowledge, first=r,
                 schedule=self.schedule if self.arm == WITH else None, injections=log,
             )  # fmt: skip
+            (result,) = run_rounds(plan)
             at = self.schedule.first_step(r)
             traces.append(RoundTrace.of(result, at, scenario, sweep, None if log is None else log.carried_out(r, at)))
             if on_round is not None:

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.knowledge import save_knowledge
-from .rounds import RoundDiagnostics, RoundResult, run_rounds, train_rounds
+from .rounds import RoundDiagnostics, RoundResult, RoundsPlan, play_rounds
 from .scenario import Scenario
 
 UNTRAINED, TRAINING, TRAINED = "untrained", "training", "trained"
@@ -123,18 +123,18 @@ def run_job(config, scenario: Scenario, job: Job, on_round: Callable[[int], None
     """Run one job (in a worker process, a Ray task, or here); ``on_round`` is told the steps of
     each round as it finishes."""
     config = variant_config(config, job.variant)
-    if job.phase == TRAINING:
-        results, learner = train_rounds(
-            continuing(config), scenario, rounds=job.count, seed=job.seed, algorithm=job.algorithm, knowledge=job.knowledge,
-            first=job.first, on_round=None if on_round is None else lambda result, _: on_round(result.steps),
-        )  # fmt: skip
+    training = job.phase == TRAINING
+    plan = RoundsPlan(
+        continuing(config) if training else config, scenario, rounds=job.count, seed=job.seed, algorithm=job.algorithm,
+        knowledge=None if job.phase == UNTRAINED else job.knowledge, first=job.first,
+    )  # fmt: skip
+    results = []
+    for result, learner in play_rounds(plan, continuous=training):
+        results.append(result)
+        if on_round is not None:
+            on_round(result.steps)
+    if training:
         save_knowledge(job.save, learner, config.state)
-    else:
-        knowledge = job.knowledge if job.phase == TRAINED else None
-        results = run_rounds(
-            config, scenario, rounds=job.count, seed=job.seed, algorithm=job.algorithm, knowledge=knowledge, first=job.first,
-            on_round=None if on_round is None else lambda result: on_round(result.steps),
-        )  # fmt: skip
     return JobResult.of(job, results)
 
 

@@ -3,21 +3,24 @@
 One step is one decision (paper sections 4.1-4.3) and its execution: the vision agent broadcasts the
 world state, the learning agent learns from the last step and decides, the assistants
 command the robots, the robots execute for one push period and report back.
+
+A series of rounds is a ``RoundsPlan``, played by one loop (``play_rounds``): independent
+rounds (``run_rounds``), each from the knowledge base, or continuous learning
+(``train_rounds``), each from where the last one left the learner. What a series leaves
+behind, its summary and files, is ``robots/results.py``.
 """
 
 from __future__ import annotations
 
-import json
-import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator
+from dataclasses import KW_ONLY, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.arbitration import GA
 from ..core.decision import DecisionMaker
-from ..core.files import Content, csv_bytes, write_atomically
 from ..core.knowledge import load_knowledge
 from ..core.qlearning import QLearner
 from ..core.schema import bounded
@@ -30,6 +33,9 @@ from .recording import Recorder
 from .scenario import Scenario
 from .simulation import Simulation
 from .world import SimWorld
+
+if TYPE_CHECKING:  # robots/config.py imports RoundConfig from here; LabConfig only annotates
+    from .config import LabConfig
 
 # Builds, from a round's simulated world, the vision agent's source of world states (None: no current one).
 WorldSource = Callable[[SimWorld], Callable[[], WorldView | None]]
@@ -87,7 +93,7 @@ class Lab:
 
     def __init__(
         self,
-        config,
+        config: LabConfig,
         scenario: Scenario,
         seed: np.random.SeedSequence,
         *,
@@ -172,102 +178,66 @@ def round_seed(seed: int, round_index: int) -> np.random.SeedSequence:
     return np.random.SeedSequence([seed, round_index])
 
 
-def run_rounds(
-    config,
-    scenario: Scenario,
-    *,
-    rounds: int,
-    seed: int,
-    algorithm: str | None = None,
-    knowledge: str | Path | None = None,
-    first: int = 0,
-    on_round: Callable[[RoundResult], None] | None = None,
-    world_source: WorldSource | None = None,
-    schedule: Schedule | None = None,
-    injections: InjectionLog | None = None,
-    recorder: Recorder | None = None,
-) -> list[RoundResult]:
-    """N independent rounds (``first`` .. ``first + rounds - 1``), each from the knowledge base
-    given (or empty tables), learning within it; with the ``schedule``'s injections, logged
-    with the random blocks in ``injections``; every step into ``recorder``."""
-    results = []
-    for r in range(first, first + rounds):
+@dataclass(frozen=True)
+class RoundsPlan:
+    """Which rounds to play and with what: rounds ``first`` .. ``first + rounds - 1`` of the
+    ``scenario``, round r drawing from ``round_seed(seed, r)``.
+
+    ``algorithm``: the learner's (None: the config's); ``knowledge``: the knowledge base rounds
+    start from (None: empty tables); ``world_source``: what the vision agent reads (``Lab``);
+    ``schedule``: injections carried out, logged with the random blocks in ``injections``;
+    ``recorder``: told of every step and every finished round.
+    """
+
+    config: LabConfig
+    scenario: Scenario
+    _: KW_ONLY
+    rounds: int
+    seed: int
+    algorithm: str | None = None
+    knowledge: str | Path | None = None
+    first: int = 0
+    world_source: WorldSource | None = None
+    schedule: Schedule | None = None
+    injections: InjectionLog | None = None
+    recorder: Recorder | None = None
+
+
+def play_rounds(plan: RoundsPlan, *, continuous: bool) -> Iterator[tuple[RoundResult, QLearner]]:
+    """The plan's rounds, in order, each as it finishes with the learner it ended with.
+
+    ``continuous``: continuous learning (paper section 6), each round starting from the tables,
+    tau and step count the last one ended with (the first from the plan's knowledge base, or
+    empty tables); else every round starts from the knowledge base (or empty tables).
+    """
+    learned = None
+    for r in range(plan.first, plan.first + plan.rounds):
         lab = Lab(
-            config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge, world_source=world_source,
-            injector=round_injector(schedule, r, injections), recorder=recorder,
+            plan.config, plan.scenario, round_seed(plan.seed, r), algorithm=plan.algorithm,
+            knowledge=plan.knowledge if learned is None else None, learned=learned, world_source=plan.world_source,
+            injector=round_injector(plan.schedule, r, plan.injections), recorder=plan.recorder,
         )  # fmt: skip
         result = lab.run(r)
-        if recorder is not None:
-            recorder.round_finished(r, result.records)
-        results.append(result)
-        if on_round is not None:
-            on_round(result)
-    return results
+        if plan.recorder is not None:
+            plan.recorder.round_finished(r, result.records)
+        if continuous:
+            learned = lab.maker.learner
+        yield result, lab.maker.learner
 
 
-def train_rounds(
-    config,
-    scenario: Scenario,
-    *,
-    rounds: int,
-    seed: int,
-    algorithm: str | None = None,
-    knowledge: str | Path | None = None,
-    first: int = 0,
-    on_round: Callable[[RoundResult, QLearner], None] | None = None,
-    world_source: WorldSource | None = None,
-    schedule: Schedule | None = None,
-    injections: InjectionLog | None = None,
-    recorder: Recorder | None = None,
-) -> tuple[list[RoundResult], QLearner]:
-    """Continuous learning (paper section 6): rounds ``first`` .. ``first + rounds - 1``, each starting
-    from the tables, tau and step count the last one ended with (the first from ``knowledge``,
-    or empty tables). Returns the rounds and the learner, to be saved.
+def run_rounds(plan: RoundsPlan) -> list[RoundResult]:
+    """The plan's rounds, independent: each from the knowledge base (or empty tables), learning within it."""
+    return [result for result, _ in play_rounds(plan, continuous=False)]
+
+
+def train_rounds(plan: RoundsPlan) -> tuple[list[RoundResult], QLearner | None]:
+    """Continuous learning over the plan's rounds (``play_rounds``); returns them and the
+    learner, to be saved (None for no rounds).
 
     Round r draws from ``round_seed(seed, r)`` whichever chunk it runs in, so training in chunks
-    that hand the knowledge base on gives the same result as one long run. ``schedule``,
-    ``injections``, ``recorder``: as for ``run_rounds``.
+    that hand the knowledge base on gives the same result as one long run.
     """
-    results: list[RoundResult] = []
-    learner = None
-    for r in range(first, first + rounds):
-        lab = Lab(
-            config, scenario, round_seed(seed, r), algorithm=algorithm, knowledge=knowledge if learner is None else None, learned=learner,
-            world_source=world_source, injector=round_injector(schedule, r, injections), recorder=recorder,
-        )
-        results.append(lab.run(r))
-        if recorder is not None:
-            recorder.round_finished(r, results[-1].records)
-        learner = lab.maker.learner
-        if on_round is not None:
-            on_round(results[-1], learner)
+    results, learner = [], None
+    for result, learner in play_rounds(plan, continuous=True):
+        results.append(result)
     return results, learner
-
-
-def summarize(results: list[RoundResult]) -> dict:
-    steps = np.array([r.steps for r in results], dtype=float)
-    rewards = np.array([r.total_reward for r in results], dtype=float)
-    return {
-        "rounds": len(results),
-        "success_rate": float(np.mean([r.success for r in results])) if results else 0.0,
-        "steps": {
-            "mean": float(steps.mean()) if len(steps) else math.nan,
-            "median": float(np.median(steps)) if len(steps) else math.nan,
-            "std": float(steps.std()) if len(steps) else math.nan,
-            "std_ddof": 0,  # the rounds' own spread, not an estimate of a population's
-        },
-        "reward": {"mean": float(rewards.mean()) if len(rewards) else math.nan},
-    }
-
-
-def write_results(out: Path, results: list[RoundResult], extra: dict | None = None, last: Mapping[str, Content] | None = None) -> dict:
-    """``rounds.csv`` (round, steps, total_reward, success) and ``summary.json`` in ``out``, then
-    the files of ``last`` (name -> content; ``train``'s knowledge base), written together by
-    ``write_atomically``: all of them, or none on a full disk. Returns the summary."""
-    out.mkdir(parents=True, exist_ok=True)
-    rows = [["round", "steps", "total_reward", "success"]]
-    rows += [[r.round, r.steps, f"{r.total_reward:.6f}", int(r.success)] for r in results]
-    summary = {**summarize(results), **(extra or {})}
-    files = {out / "rounds.csv": csv_bytes(rows), out / "summary.json": (json.dumps(summary, indent=2) + "\n").encode()}
-    write_atomically({**files, **{out / name: content for name, content in (last or {}).items()}})
-    return summary

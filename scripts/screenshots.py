@@ -29,7 +29,7 @@ from pushlab.core.schema import to_plain
 from pushlab.robots.config import DEFAULT_CONFIG, load_lab_config
 from pushlab.robots.injection import InjectionLog
 from pushlab.robots.recording import Recorder
-from pushlab.robots.rounds import run_rounds
+from pushlab.robots.rounds import RoundsPlan, run_rounds
 from pushlab.robots.scenario import known_scenarios, load_scenario
 
 TABS = ("Legend", "Q tables", "GA", "Rounds", "Agents")
@@ -79,7 +79,7 @@ def photograph_replay(config, scenario, name: str) -> None:
     """Record a round of the sequential demo, replay it, and photograph its middle (Q tables)."""
     recorder, path = Recorder(), Path("/tmp/pushlab-screenshots/replay.npz")
     path.parent.mkdir(parents=True, exist_ok=True)
-    run_rounds(config, scenario, rounds=1, seed=1, knowledge=knowledge_path("paper-8b-sequential"), recorder=recorder)
+    run_rounds(RoundsPlan(config, scenario, rounds=1, seed=1, knowledge=knowledge_path("paper-8b-sequential"), recorder=recorder))
     header = {"what_ran": {"algorithm": "sequential", "seed": 1}, "config": to_plain(config), "scenario": to_plain(scenario)}
     write_atomically({path: recorder.content(header, InjectionLog())})
     runner = ReplayRunner(Recording(path))

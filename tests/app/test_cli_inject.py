@@ -20,7 +20,7 @@ from pushlab.app.config import load_app_config
 from pushlab.core.knowledge import knowledge_path
 from pushlab.robots.config import DEFAULT_CONFIG
 from pushlab.robots.injection import load_schedule
-from pushlab.robots.rounds import run_rounds
+from pushlab.robots.rounds import RoundsPlan, run_rounds
 from pushlab.robots.scenario import load_scenario
 from tests.app.test_cli import ROOT, TINY
 from tests.app.test_cli_experiment import results_without_time, round_files
@@ -85,7 +85,7 @@ def test_the_injection_costs_steps_and_every_number_follows_from_the_rounds(pape
         recovered = []
         for row in table:
             r = int(row["round"])
-            (rerun,) = run_rounds(config, scenario, rounds=1, seed=0, first=r, knowledge=knowledge, schedule=schedule)
+            (rerun,) = run_rounds(RoundsPlan(config, scenario, rounds=1, seed=0, first=r, knowledge=knowledge, schedule=schedule))
             assert rerun.steps == int(row["steps_with"])
             distances = [math.dist((scenario.box.x, scenario.box.y), goal)] + [math.dist(s.box[:2], goal) for s in rerun.records]
             at = 40

@@ -240,7 +240,7 @@ def test_run_refuses_a_zip_bomb_before_memory_is_used(quick_config, trained_fold
             for _ in range(64):
                 member.write(bytes(1 << 20))
     assert kb.stat().st_size < 1 << 20
-    limited = f"import resource, sys; resource.setrlimit(resource.RLIMIT_AS, ({4 << 30}, {4 << 30})); from app.cli import main; sys.exit(main())"
+    limited = f"import resource, sys; resource.setrlimit(resource.RLIMIT_AS, ({4 << 30}, {4 << 30})); from pushlab.app.cli import main; sys.exit(main())"
     result = run(
         "--config", str(quick_config), "run", "--scenario", "open", "--kb", str(kb), "--out", str(tmp_path / "out"),
         command=(sys.executable, "-c", limited),

@@ -412,10 +412,10 @@ def test_a_replay_plays_steps_seeks_and_stays_read_only(browser, contexts, tmp_p
     from pushlab.core.files import write_atomically
     from pushlab.robots.injection import InjectionLog
     from pushlab.robots.recording import Recorder
-    from pushlab.robots.rounds import run_rounds
+    from pushlab.robots.rounds import RoundsPlan, run_rounds
 
     recorder, path = Recorder(), tmp_path / "r.npz"
-    run_rounds(load_lab_config(TINY), load_scenario("open"), rounds=2, seed=0, recorder=recorder)
+    run_rounds(RoundsPlan(load_lab_config(TINY), load_scenario("open"), rounds=2, seed=0, recorder=recorder))
     write_atomically({path: recorder.content({"what_ran": {"algorithm": "sequential"}, "config": _plain(TINY), "scenario": _plain("open")}, InjectionLog())})
     console = Console(ReplayRunner(Recording(path)), port=0, make_panel=replay_panel)
     console.start()

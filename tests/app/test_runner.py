@@ -15,7 +15,7 @@ from pushlab.app.console import commands as cmd
 from pushlab.app.console.runner import LabRunner
 from pushlab.core.arbitration import GA, RL
 from pushlab.core.knowledge import save_knowledge
-from pushlab.robots.rounds import run_rounds, train_rounds
+from pushlab.robots.rounds import RoundsPlan, run_rounds, train_rounds
 from pushlab.robots.scenario import load_scenario
 from tests.robots.simtools import ALL_SHAPES, with_physics, with_rounds
 
@@ -74,7 +74,7 @@ def obstacle_shapes(world) -> int:
 def test_train_mode_rounds_are_train_rounds(config, open_floor, tmp_path):
     runner = make_runner(config, tmp_path)
     step_rounds(runner, 3)
-    results, learner = train_rounds(config, open_floor, rounds=3, seed=SEED)
+    results, learner = train_rounds(RoundsPlan(config, open_floor, rounds=3, seed=SEED))
     assert runner.round_steps == [r.steps for r in results]
     assert runner.round_rewards == [r.total_reward for r in results]
     assert len(set(runner.round_rewards)) == 3  # three different rounds, not one repeated
@@ -98,7 +98,7 @@ def test_evaluate_mode_starts_every_round_from_the_knowledge_base(config, open_f
     assert starts[0][1] == starts[1][1] == runner.knowledge.tau
     assert same_tables(tables(runner.knowledge), saved)  # learning within a round leaves the base alone
     # The same rounds as `pushlab run --kb` from the file saved.
-    expected = run_rounds(config, open_floor, rounds=2, seed=SEED, knowledge=tmp_path / "kb" / "kb.npz", first=first)
+    expected = run_rounds(RoundsPlan(config, open_floor, rounds=2, seed=SEED, knowledge=tmp_path / "kb" / "kb.npz", first=first))
     assert runner.round_rewards[first:] == [r.total_reward for r in expected]
     assert runner.round_steps[first:] == [r.steps for r in expected]
 
@@ -283,7 +283,7 @@ def test_new_seed_gives_that_seeds_rounds(config, open_floor, tmp_path):
     step_rounds(runner, 1)
     runner.apply(cmd.SetSeed(None, 12))
     step_rounds(runner, 2)
-    results, _ = train_rounds(config, open_floor, rounds=2, seed=12)
+    results, _ = train_rounds(RoundsPlan(config, open_floor, rounds=2, seed=12))
     assert runner.round_rewards == [r.total_reward for r in results]
 
 

@@ -11,7 +11,7 @@ import pytest
 from pushlab.app.config import AppConfig, load_app_config
 from pushlab.app.vision_loop import camera_frame, world_source
 from pushlab.core.config import ASSETS
-from pushlab.robots.rounds import Lab, round_seed, train_rounds
+from pushlab.robots.rounds import Lab, RoundsPlan, round_seed, train_rounds
 from pushlab.robots.scenario import load_scenario
 from pushlab.vision.loop import OK, VisionLoop
 from pushlab.vision.profile import VisionConfig
@@ -66,7 +66,7 @@ def test_same_seed_same_frames_and_the_simulation_draws_as_without_a_camera(conf
 
 
 def test_training_with_vision_in_the_loop(config):
-    results, learner = train_rounds(config, load_scenario("open"), rounds=2, seed=1, world_source=world_source(config))
+    results, learner = train_rounds(RoundsPlan(config, load_scenario("open"), rounds=2, seed=1, world_source=world_source(config)))
     assert [r.steps for r in results] == [8, 8] and learner.steps == 16
 
 

@@ -15,7 +15,7 @@ from pushlab.robots.adaptation import (
     goal_distances, recovery,
 )  # fmt: skip
 from pushlab.robots.injection import load_schedule
-from pushlab.robots.rounds import run_rounds
+from pushlab.robots.rounds import RoundsPlan, run_rounds
 from pushlab.robots.scenario import load_scenario
 from tests.robots.simtools import with_rounds
 
@@ -50,7 +50,7 @@ def test_the_window_is_nan_before_the_start_and_holds_the_last_distance_after_th
 
 def test_goal_distances_start_at_the_scenario_and_follow_every_step(tiny_config):
     scenario = load_scenario("open")
-    (result,) = run_rounds(with_rounds(tiny_config, step_cap=12), scenario, rounds=1, seed=3)
+    (result,) = run_rounds(RoundsPlan(with_rounds(tiny_config, step_cap=12), scenario, rounds=1, seed=3))
     distances = goal_distances(result, scenario)
     goal = (scenario.goal.x, scenario.goal.y)
     assert len(distances) == result.steps + 1 == 13

@@ -10,7 +10,7 @@ import pytest
 from simtools import push_at, with_rounds
 
 from pushlab.robots.drivers import BLOCKED, PUSH
-from pushlab.robots.rounds import run_rounds
+from pushlab.robots.rounds import RoundsPlan, run_rounds
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
 from pushlab.robots.simulation import Simulation
 
@@ -44,7 +44,7 @@ def test_under_single_a_same_spot_pick_blocks_one_robot_which_pushes_and_learns_
     config = with_rounds(rl_only, step_cap=300)
     hold = 25  # the paper action set's hold index: 24 pushes, then sweep and hold
     losers = []
-    for result in run_rounds(config, load_scenario("open"), rounds=2, seed=4, algorithm="single"):
+    for result in run_rounds(RoundsPlan(config, load_scenario("open"), rounds=2, seed=4, algorithm="single")):
         picks = [r for r in result.records if r.same_spot]
         assert result.diagnostics.same_spot_picks == len(picks) > 0
         assert result.diagnostics.blocked_robot_periods == sum(r.blocked for r in result.records)
@@ -59,7 +59,7 @@ def test_under_single_a_same_spot_pick_blocks_one_robot_which_pushes_and_learns_
 
 def test_sequential_robots_never_pick_one_spot(paper_config):
     config = with_rounds(paper_config, step_cap=200)
-    (result,) = run_rounds(config, load_scenario("open"), rounds=1, seed=4, algorithm="sequential")
+    (result,) = run_rounds(RoundsPlan(config, load_scenario("open"), rounds=1, seed=4, algorithm="sequential"))
     assert result.diagnostics.same_spot_picks == 0
     assert not any(r.same_spot for r in result.records)
 
@@ -83,15 +83,15 @@ def test_robots_collide_with_each_other(paper_config):
 @pytest.mark.parametrize("tau_on_load", ["restart", "restore"])
 def test_the_trained_phase_starts_at_tau0_or_at_the_saved_tau(tiny_config, tmp_path, tau_on_load):
     from pushlab.core.knowledge import save_knowledge
-    from pushlab.robots.rounds import train_rounds
+    from pushlab.robots.rounds import RoundsPlan, train_rounds
 
     config = dataclasses.replace(tiny_config, learning=dataclasses.replace(tiny_config.learning, tau_on_load=tau_on_load))
     config = with_rounds(config, step_cap=60)
     scenario = load_scenario("open")
-    _, learner = train_rounds(config, scenario, rounds=2, seed=0)
+    _, learner = train_rounds(RoundsPlan(config, scenario, rounds=2, seed=0))
     assert learner.tau < 0.95 * config.learning.tau0
     path = tmp_path / "kb.npz"
     save_knowledge(path, learner, config.state)
-    first_taus = [r.records[0].tau for r in run_rounds(config, scenario, rounds=2, seed=5, knowledge=path)]
+    first_taus = [r.records[0].tau for r in run_rounds(RoundsPlan(config, scenario, rounds=2, seed=5, knowledge=path))]
     expected = config.learning.tau0 if tau_on_load == "restart" else learner.tau
     assert first_taus == [expected, expected]

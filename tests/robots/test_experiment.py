@@ -30,7 +30,7 @@ from pushlab.robots.experiment import (
     run_job,
     summarize_runs,
 )
-from pushlab.robots.rounds import RoundDiagnostics, train_rounds
+from pushlab.robots.rounds import RoundDiagnostics, RoundsPlan, train_rounds
 from pushlab.robots.scenario import load_scenario
 
 CAP = 40  # short rounds: these tests check the plumbing, not what is learned
@@ -135,11 +135,11 @@ def test_rl_only_takes_the_ga_out_of_the_jobs_it_runs(quick, scenario):
 
 def test_training_in_chunks_equals_one_long_run(quick, scenario, tmp_path):
     assert quick.learning.tau_on_load == "restart"  # rounds from a knowledge base start at tau0; a chunk must not
-    whole, learner = train_rounds(quick, scenario, rounds=4, seed=3)
+    whole, learner = train_rounds(RoundsPlan(quick, scenario, rounds=4, seed=3))
     kb = tmp_path / "kb.npz"
-    first, learned = train_rounds(continuing(quick), scenario, rounds=2, seed=3)
+    first, learned = train_rounds(RoundsPlan(continuing(quick), scenario, rounds=2, seed=3))
     save_knowledge(kb, learned, quick.state)
-    rest, resumed = train_rounds(continuing(quick), scenario, rounds=2, seed=3, knowledge=kb, first=2)
+    rest, resumed = train_rounds(RoundsPlan(continuing(quick), scenario, rounds=2, seed=3, knowledge=kb, first=2))
     assert [(r.round, r.steps, r.total_reward) for r in first + rest] == [(r.round, r.steps, r.total_reward) for r in whole]
     assert resumed.steps == learner.steps and resumed.tau == learner.tau
     for a, b in zip(resumed.tables, learner.tables):
@@ -150,7 +150,7 @@ def test_training_in_chunks_equals_one_long_run(quick, scenario, tmp_path):
 
 
 def test_training_carries_what_is_learned_from_round_to_round(quick, scenario):
-    results, learner = train_rounds(quick, scenario, rounds=3, seed=1)
+    results, learner = train_rounds(RoundsPlan(quick, scenario, rounds=3, seed=1))
     assert learner.steps == sum(r.steps for r in results)
     assert learner.tau == pytest.approx(max(quick.learning.tau0 * quick.learning.tau_decay**learner.steps, quick.learning.tau_min))
 
@@ -159,7 +159,7 @@ def test_a_training_job_saves_the_knowledge_base_its_successor_loads(quick, scen
     kb = str(tmp_path / "knowledge.npz")
     first = run_job(quick, scenario, Job("single", 2, TRAINING, 0, 1, save=kb))
     second = run_job(quick, scenario, Job("single", 2, TRAINING, 1, 1, knowledge=kb, save=kb))
-    whole, _ = train_rounds(quick, scenario, rounds=2, seed=2, algorithm="single")
+    whole, _ = train_rounds(RoundsPlan(quick, scenario, rounds=2, seed=2, algorithm="single"))
     assert first.steps + second.steps == tuple(r.steps for r in whole)
     assert first.rewards + second.rewards == tuple(r.total_reward for r in whole)  # tau carried over, not restarted
     evaluated = run_job(quick, scenario, Job("single", 2, TRAINED, 0, 2, knowledge=kb))

@@ -12,7 +12,7 @@ import yaml
 
 from pushlab.core.schema import ConfigError
 from pushlab.robots.injection import InjectionLog, load_schedule
-from pushlab.robots.rounds import run_rounds
+from pushlab.robots.rounds import RoundsPlan, run_rounds
 from pushlab.robots.scenario import load_scenario
 from tests.app.test_cli import TINY, assert_usage_error, run
 from tests.robots.simtools import with_rounds
@@ -43,7 +43,7 @@ def boxes(result) -> list[tuple]:
 def ahead_of_the_box(config, scenario) -> tuple[float, float]:
     """A spot 120 units ahead of the box centre at step AT, towards the goal (clear of the box,
     within its detection range), in a run without injections."""
-    (plain,) = run_rounds(config, scenario, rounds=1, seed=SEED)
+    (plain,) = run_rounds(RoundsPlan(config, scenario, rounds=1, seed=SEED))
     x, y, _ = plain.records[AT - 1].box
     gx, gy = scenario.goal.x, scenario.goal.y
     d = math.dist((x, y), (gx, gy))
@@ -54,8 +54,8 @@ def test_a_block_dropped_in_the_boxs_way_changes_the_path_from_that_step_on(pape
     x, y = ahead_of_the_box(paper_config, paper_8b)
     schedule = load_schedule(write(tmp_path, [{"round": 0, "step": AT, "action": "add", "kind": "removable", "shape": "square", "x": x, "y": y, "size": 30}]))
     log = InjectionLog()
-    (plain,) = run_rounds(paper_config, paper_8b, rounds=1, seed=SEED)
-    (injected,) = run_rounds(paper_config, paper_8b, rounds=1, seed=SEED, schedule=schedule, injections=log)
+    (plain,) = run_rounds(RoundsPlan(paper_config, paper_8b, rounds=1, seed=SEED))
+    (injected,) = run_rounds(RoundsPlan(paper_config, paper_8b, rounds=1, seed=SEED, schedule=schedule, injections=log))
     assert boxes(injected)[:AT] == boxes(plain)[:AT]  # not before
     assert boxes(injected)[AT:] != boxes(plain)[AT:len(injected.records)]
     (row,) = rows(log)
@@ -76,7 +76,7 @@ def test_refused_events_are_logged_with_their_reason_and_the_rounds_go_on(tiny_c
         {"round": 0, "step": 5, "action": "move", "id": 0, "x": 150.0, "y": 450.0},
     ]
     log = InjectionLog()
-    results = run_rounds(config, scenario, rounds=2, seed=SEED, schedule=load_schedule(write(tmp_path, events)), injections=log)
+    results = run_rounds(RoundsPlan(config, scenario, rounds=2, seed=SEED, schedule=load_schedule(write(tmp_path, events)), injections=log))
     assert [r.round for r in results] == [0, 1]
     table = [(r["round"], r["step"], r["action"], r["accepted"], r["reason"]) for r in rows(log)]
     assert table == [
@@ -91,7 +91,7 @@ def test_random_blocks_are_logged_too(tiny_config):
     config = with_rounds(tiny_config, step_cap=300)
     scenario = load_scenario("random")
     log = InjectionLog()
-    results = run_rounds(config, scenario, rounds=3, seed=SEED, injections=log)
+    results = run_rounds(RoundsPlan(config, scenario, rounds=3, seed=SEED, injections=log))
     logged = rows(log)
     assert logged and {r["source"] for r in logged} == {"random"} and all(r["accepted"] == "1" for r in logged)
     assert sum(r.steps for r in results) >= len(logged)
@@ -139,13 +139,13 @@ def test_steps_count_from_0_in_every_round_of_training_and_from_a_knowledge_base
     """The learner's step count goes on across rounds; a schedule's steps and the step records
     are the round's own, so an event fires in every round, whatever the tables start from."""
     from pushlab.core.knowledge import save_knowledge
-    from pushlab.robots.rounds import train_rounds
+    from pushlab.robots.rounds import RoundsPlan, train_rounds
 
     config = with_rounds(tiny_config, step_cap=20)
     scenario = load_scenario("paper-8b")
     schedule = load_schedule(write(tmp_path, [{"round": "every", "step": 4, "action": "remove", "id": 0}]))
     log = InjectionLog()
-    results, learner = train_rounds(config, scenario, rounds=2, seed=SEED, schedule=schedule, injections=log)
+    results, learner = train_rounds(RoundsPlan(config, scenario, rounds=2, seed=SEED, schedule=schedule, injections=log))
     assert learner.steps == 40
     assert [(r["round"], r["step"], r["accepted"]) for r in rows(log)] == [("0", "4", "1"), ("1", "4", "1")]
     assert all([record.step for record in result.records] == list(range(20)) for result in results)
@@ -153,6 +153,6 @@ def test_steps_count_from_0_in_every_round_of_training_and_from_a_knowledge_base
     kb = tmp_path / "kb.npz"
     save_knowledge(kb, learner, config.state)
     log = InjectionLog()
-    (evaluated,) = run_rounds(config, scenario, rounds=1, seed=SEED, first=3, knowledge=kb, schedule=schedule, injections=log)
+    (evaluated,) = run_rounds(RoundsPlan(config, scenario, rounds=1, seed=SEED, first=3, knowledge=kb, schedule=schedule, injections=log))
     assert [(r["round"], r["step"], r["accepted"]) for r in rows(log)] == [("3", "4", "1")]
     assert [record.step for record in evaluated.records] == list(range(20))

@@ -9,7 +9,7 @@ import itertools
 import statistics
 
 from pushlab.core.knowledge import save_knowledge
-from pushlab.robots.rounds import run_rounds, train_rounds
+from pushlab.robots.rounds import RoundsPlan, run_rounds, train_rounds
 from pushlab.robots.scenario import load_scenario
 
 
@@ -34,11 +34,11 @@ def mann_whitney_p(longer: list[int], shorter: list[int]) -> float:
 
 def test_trained_rounds_are_shorter_than_untrained_ones(paper_config, tmp_path):
     scenario = load_scenario("paper-8b")
-    untrained = [r.steps for r in run_rounds(paper_config, scenario, rounds=8, seed=0)]
-    _, learner = train_rounds(paper_config, scenario, rounds=20, seed=1)
+    untrained = [r.steps for r in run_rounds(RoundsPlan(paper_config, scenario, rounds=8, seed=0))]
+    _, learner = train_rounds(RoundsPlan(paper_config, scenario, rounds=20, seed=1))
     path = tmp_path / "kb.npz"
     save_knowledge(path, learner, paper_config.state)
-    trained = [r.steps for r in run_rounds(paper_config, scenario, rounds=8, seed=0, knowledge=path)]
+    trained = [r.steps for r in run_rounds(RoundsPlan(paper_config, scenario, rounds=8, seed=0, knowledge=path))]
     assert paper_config.learning.tau_on_load == "restart"  # the default reading, as the experiment runs it
     assert statistics.median(trained) < 0.6 * statistics.median(untrained), (trained, untrained)
     assert mann_whitney_p(untrained, trained) < 0.01, (trained, untrained)

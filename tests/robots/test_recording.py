@@ -10,7 +10,7 @@ from pushlab.core.files import write_atomically
 from pushlab.core.knowledge import save_knowledge
 from pushlab.robots.injection import InjectionLog
 from pushlab.robots.recording import QHistory, Recorder, RecordingError, load_recording, obstacles_at
-from pushlab.robots.rounds import Lab, round_seed, run_rounds, train_rounds
+from pushlab.robots.rounds import Lab, RoundsPlan, round_seed, run_rounds, train_rounds
 from pushlab.robots.scenario import load_scenario
 from tests.app.test_cli import TINY, assert_usage_error, run
 from tests.robots.simtools import with_rounds
@@ -23,7 +23,7 @@ def config(tiny_config):
 
 def record(config, tmp_path, name, run=run_rounds):
     recorder, log = Recorder(), InjectionLog()
-    results = run(config, load_scenario("paper-8b"), rounds=3, seed=4, injections=log, recorder=recorder)
+    results = run(RoundsPlan(config, load_scenario("paper-8b"), rounds=3, seed=4, injections=log, recorder=recorder))
     results = results[0] if run is train_rounds else results
     path = tmp_path / name
     write_atomically({path: recorder.content({"note": "test"}, log)})
@@ -143,11 +143,11 @@ def test_the_tables_are_rebuilt_as_each_decision_saw_them(config, tmp_path, atta
 
 
 def test_rounds_from_a_knowledge_base_store_it_once(config, tmp_path):
-    _, learner = train_rounds(config, load_scenario("paper-8b"), rounds=2, seed=1)
+    _, learner = train_rounds(RoundsPlan(config, load_scenario("paper-8b"), rounds=2, seed=1))
     kb = tmp_path / "kb.npz"
     save_knowledge(kb, learner, config.state)
     recorder = Recorder()
-    results = run_rounds(config, load_scenario("paper-8b"), rounds=3, seed=4, knowledge=kb, recorder=recorder)
+    results = run_rounds(RoundsPlan(config, load_scenario("paper-8b"), rounds=3, seed=4, knowledge=kb, recorder=recorder))
     write_atomically({tmp_path / "r.npz": recorder.content({}, InjectionLog())})
     _, arrays, _ = load_recording(tmp_path / "r.npz")
     assert list(arrays["segment_base"]) == [0, 0, 0] and "base1_0_states" not in arrays

@@ -1,18 +1,16 @@
-"""Rounds (robots/rounds.py): reproducibility, the step cap, step records, result files."""
+"""Rounds (robots/rounds.py): reproducibility, the step cap, step records, the one loop of run and train."""
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import json
+import itertools
 import math
-import statistics
 
 import pytest
 from simtools import scenario_data, with_rounds, write_scenario
 
 from pushlab.robots.agents import StepRecord
-from pushlab.robots.rounds import Lab, RoundDiagnostics, RoundResult, round_seed, run_rounds, summarize, write_results
+from pushlab.robots.rounds import Lab, RoundResult, RoundsPlan, play_rounds, round_seed, run_rounds, train_rounds
 from pushlab.robots.scenario import load_scenario
 
 CAP = 12
@@ -32,9 +30,9 @@ def _key(results):
 
 def test_same_seed_same_rounds_other_seed_other_rounds(short):
     scenario = load_scenario("open")
-    a = run_rounds(short, scenario, rounds=2, seed=11)
-    b = run_rounds(short, scenario, rounds=2, seed=11)
-    c = run_rounds(short, scenario, rounds=2, seed=12)
+    a = run_rounds(RoundsPlan(short, scenario, rounds=2, seed=11))
+    b = run_rounds(RoundsPlan(short, scenario, rounds=2, seed=11))
+    c = run_rounds(RoundsPlan(short, scenario, rounds=2, seed=12))
     assert _key(a) == _key(b)
     assert [r.total_reward for r in a] != [r.total_reward for r in c]
     assert _key(a) != _key(c)
@@ -43,7 +41,7 @@ def test_same_seed_same_rounds_other_seed_other_rounds(short):
 
 
 def test_step_cap_ends_the_round_unsuccessfully(short):
-    (result,) = run_rounds(short, load_scenario("paper-8b"), rounds=1, seed=3)
+    (result,) = run_rounds(RoundsPlan(short, load_scenario("paper-8b"), rounds=1, seed=3))
     assert isinstance(result, RoundResult)
     assert result.steps == CAP == len(result.records)
     assert result.success is False
@@ -54,7 +52,7 @@ def test_step_cap_ends_the_round_unsuccessfully(short):
 def test_round_already_at_the_goal_succeeds_at_once(short, tmp_path):
     data = scenario_data("open")
     data["goal"] = {"x": 160, "y": 130, "tolerance": 25}
-    (result,) = run_rounds(short, load_scenario(str(write_scenario(tmp_path, data))), rounds=1, seed=0)
+    (result,) = run_rounds(RoundsPlan(short, load_scenario(str(write_scenario(tmp_path, data))), rounds=1, seed=0))
     assert (result.steps, result.success, result.total_reward) == (0, True, 0.0)
 
 
@@ -97,39 +95,24 @@ def test_step_records_hold_state_actions_mechanism_reward_box_and_forces(short):
 @pytest.mark.parametrize("rl_probability, mechanisms", [(1.0, {"rl"}), (0.0, {"ga"})])
 def test_mechanism_follows_the_arbitrator(short, rl_probability, mechanisms):
     config = dataclasses.replace(short, arbitration=dataclasses.replace(short.arbitration, rl_probability=rl_probability))
-    (result,) = run_rounds(with_rounds(config, step_cap=5), load_scenario("open"), rounds=1, seed=1)
+    (result,) = run_rounds(RoundsPlan(with_rounds(config, step_cap=5), load_scenario("open"), rounds=1, seed=1))
     assert {r.mechanism for r in result.records} == mechanisms
 
 
-def test_write_results_files(tmp_path, short):
-    results = run_rounds(short, load_scenario("open"), rounds=3, seed=2)
-    fake = RoundResult(3, 4, -1.25, True, 100, (), RoundDiagnostics(4, 0, 0, 0, 0, 3.9, (0.1, 0.1)))
-    results.append(fake)
-    out = tmp_path / "out" / "nested"
-    write_results(out, results, extra={"scenario": "open"})
-
-    with open(out / "rounds.csv", newline="") as f:
-        rows = list(csv.reader(f))
-    assert rows[0] == ["round", "steps", "total_reward", "success"]
-    assert len(rows) == 1 + len(results)
-    for row, r in zip(rows[1:], results):
-        assert int(row[0]) == r.round and int(row[1]) == r.steps
-        assert float(row[2]) == pytest.approx(r.total_reward, abs=1e-6)
-        assert row[3] in ("0", "1", "True", "False", "true", "false")
-        assert (row[3] in ("1", "True", "true")) == r.success
-
-    summary = json.loads((out / "summary.json").read_text())
-    assert {"rounds", "success_rate", "steps", "reward"} <= set(summary)
-    assert set(summary["steps"]) >= {"mean", "median", "std"} and "mean" in summary["reward"]
-    steps = [r.steps for r in results]
-    assert summary["rounds"] == 4
-    assert summary["success_rate"] == pytest.approx(sum(r.success for r in results) / 4)
-    assert summary["steps"]["mean"] == pytest.approx(statistics.mean(steps))
-    assert summary["steps"]["median"] == pytest.approx(statistics.median(steps))
-    assert summary["steps"]["std"] in (pytest.approx(statistics.pstdev(steps)), pytest.approx(statistics.stdev(steps)))
-    assert summary["reward"]["mean"] == pytest.approx(statistics.mean(r.total_reward for r in results))
-    assert summary["scenario"] == "open"
-    assert summarize(results) == {k: v for k, v in summary.items() if k != "scenario"}
+def test_run_and_train_play_the_same_rounds_and_differ_in_what_each_starts_from(short):
+    scenario = load_scenario("open")
+    plan = RoundsPlan(short, scenario, rounds=3, seed=7, first=2)
+    ran = run_rounds(plan)
+    trained, learner = train_rounds(plan)
+    assert [r.round for r in ran] == [r.round for r in trained] == [2, 3, 4]
+    assert _key(ran[:1]) == _key(trained[:1])  # both start from empty tables
+    assert _key(ran[1:]) != _key(trained[1:])  # then train goes on from what round 2 learned
+    assert _key(ran[1:2]) == _key(run_rounds(dataclasses.replace(plan, rounds=1, first=3)))  # run's rounds are independent
+    assert learner.steps == sum(r.steps for r in trained)  # one learner, carried through
+    played = list(play_rounds(plan, continuous=True))
+    assert _key([result for result, _ in played]) == _key(trained)
+    assert [ended.steps for _, ended in played] == list(itertools.accumulate(r.steps for r in trained)) and all(ended.tables is played[0][1].tables for _, ended in played)
+    assert [ended.steps for _, ended in play_rounds(plan, continuous=False)] == [r.steps for r in ran]
 
 
 # -- a world source other than the ground truth (vision in the loop), and staleness -----------
