@@ -133,7 +133,7 @@ def test_walker_sees_the_real_source():
     assert {"pushlab.core.qlearning", "pushlab.core.state", "pushlab.core.schema"} <= config
     in_core = {part_of(name) for path in sources(ROOT, "core") for _, name in imports_of(ROOT, path)}
     assert {"numpy", "yaml", "core", "math"} <= in_core
-    cli = {name for _, name in imports_of(ROOT, ROOT / "app" / "cli.py")}
+    cli = {name for _, name in imports_of(ROOT, ROOT / "app" / "cli" / "commands.py")}
     assert "argparse" in cli and any(name.startswith("pushlab.core.") for name in cli)
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from pushlab.app.cli import build_parser
+from pushlab.app.cli.parser import build_parser
 from pushlab.robots.injection import load_schedule
 from pushlab.robots.scenario import known_scenarios, load_scenario
 

@@ -15,7 +15,8 @@ import sys
 import pytest
 import yaml
 
-from pushlab.app.cli import main, parse_args
+from pushlab.app.cli import main
+from pushlab.app.cli.parser import parse_args
 from pushlab.app.config import load_app_config
 from pushlab.core.knowledge import knowledge_path
 from pushlab.robots.config import DEFAULT_CONFIG

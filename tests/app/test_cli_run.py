@@ -1,4 +1,4 @@
-"""`pushlab run` and `pushlab bench` in a subprocess: files written, same seed same files, bad input."""
+"""`pushlab run` and `pushlab bench` in a subprocess: files written (also with --inject and --record), same seed same files, bad input."""
 
 from __future__ import annotations
 
@@ -17,7 +17,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
+from pushlab.robots.recording import load_recording
 from tests.app.test_cli import TINY, assert_usage_error, run
 
 # Short rounds keep these end-to-end runs quick: the tiny config with a small step cap.
@@ -123,6 +125,44 @@ def test_bench_prints_the_figures_as_json():
     # The quasi-static floor's checks, as paper.yaml documents them.
     checks = figures["physics_checks"]
     assert checks["rest_over_continuing"] >= 0.9 and checks["dt_error"] <= 0.05 and checks["force_error"] <= 0.05
+
+
+# --- --inject and --record: what run writes besides its results -----------------------------------
+
+
+def write_schedule(tmp_path, events, name="schedule.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump({"events": events}))
+    return path
+
+
+def test_the_cli_writes_injections_csv_and_refuses_a_bad_schedule_before_any_output(tmp_path):
+    good = write_schedule(tmp_path, [{"round": 0, "step": 2, "action": "add", "kind": "removable", "shape": "square", "x": 600, "y": 400, "size": 20}])
+    runs = []
+    for k in range(2):
+        out = tmp_path / f"run{k}"
+        done = run("run", "--config", str(TINY), "--set", "rounds.step_cap=30", "--scenario", "paper-8b", "--rounds", "2", "--inject", str(good), "--out", str(out))
+        assert done.returncode == 0, done.stderr
+        runs.append(out)
+    logged = list(csv.DictReader((runs[0] / "injections.csv").open()))
+    assert [(r["round"], r["step"], r["source"], r["accepted"]) for r in logged] == [("0", "2", "schedule", "1")]
+    for name in ("rounds.csv", "injections.csv"):  # same seed, same schedule: same files
+        assert (runs[0] / name).read_bytes() == (runs[1] / name).read_bytes()
+    bad = write_schedule(tmp_path, [{"round": 5, "step": 2, "action": "remove", "id": 0}], "bad.yaml")
+    line = assert_usage_error(run("run", "--config", str(TINY), "--scenario", "paper-8b", "--rounds", "2", "--inject", str(bad), "--out", str(tmp_path / "never")))
+    assert line == f"error: {bad}: events[0].round: round 5 never comes: the run has rounds 0-1"
+    assert not (tmp_path / "never").exists()
+
+
+def test_the_cli_records_and_checks_where_before_the_run(tmp_path):
+    out, path = tmp_path / "out", tmp_path / "run.npz"
+    done = run("run", "--config", str(TINY), "--set", "rounds.step_cap=30", "--scenario", "open", "--rounds", "2", "--record", str(path), "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    header, steps, _ = load_recording(path)
+    assert header["what_ran"]["provenance"]["command"].endswith(f"--record {path} --out {out}")
+    assert header["scenario"]["name"] == "open" and header["config"]["rounds"]["step_cap"] == 30 and len(steps["step"]) > 0
+    line = assert_usage_error(run("run", "--config", str(TINY), "--scenario", "open", "--record", str(tmp_path / "no" / "r.npz"), "--out", str(tmp_path / "never")))
+    assert "--record" in line and "does not exist" in line and not (tmp_path / "never").exists()
 
 
 # --- bad input files: one `error:` line, exit 2, refused unread ------------------------------

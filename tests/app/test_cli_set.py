@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from pushlab.app.cli import parse_args
+from pushlab.app.cli.parser import parse_args
 from pushlab.app.config import load_app_config
 from tests.app.test_cli import TINY, assert_usage_error, run
 

@@ -8,8 +8,8 @@ import re
 import numpy as np
 import pytest
 
-from pushlab.app.figures import figure_files
-from pushlab.app.report import report_markdown
+from pushlab.app.experiments.figures import figure_files
+from pushlab.app.experiments.report import report_markdown
 from pushlab.core.files import write_atomically
 
 FIGURES = ("fig9_steps_density.png", "fig10_reward_per_round.png", "fig11_steps_density_seq_vs_single.png", "learning_curve.png")

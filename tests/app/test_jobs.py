@@ -8,9 +8,9 @@ import dataclasses
 
 import pytest
 
-import pushlab.app.experiment
-from pushlab.app.experiment import RoundsDone, run_experiment
-from pushlab.app.jobs import LocalBackend, RoundDone, make_backend, run_plan
+import pushlab.app.experiments.paper
+from pushlab.app.experiments.jobs import LocalBackend, RoundDone, make_backend, run_plan
+from pushlab.app.experiments.paper import RoundsDone, run_experiment
 from pushlab.robots.experiment import TRAINED, TRAINING, UNTRAINED, Job, JobResult, Plan, Protocol
 from pushlab.robots.rounds import RoundDiagnostics
 from pushlab.robots.scenario import load_scenario
@@ -109,7 +109,7 @@ def test_the_experiment_progress_moves_once_per_finished_round(tiny_config, tmp_
         def close(self):
             pass
 
-    monkeypatch.setattr(pushlab.app.experiment, "Progress", Recorder)
+    monkeypatch.setattr(pushlab.app.experiments.paper, "Progress", Recorder)
     config, scenario = quick(tiny_config), load_scenario("open")
     results = run_experiment(
         config, scenario, tmp_path, protocol=Protocol(untrained=6, training=1, trained=1), scale=1.0, algorithms=("sequential",),

@@ -14,7 +14,6 @@ from pushlab.core.schema import ConfigError
 from pushlab.robots.injection import InjectionLog, load_schedule
 from pushlab.robots.rounds import RoundsPlan, run_rounds
 from pushlab.robots.scenario import load_scenario
-from tests.app.test_cli import TINY, assert_usage_error, run
 from tests.robots.simtools import with_rounds
 
 SEED = 2
@@ -115,24 +114,6 @@ def test_a_bad_schedule_is_one_line_before_the_run_starts(paper_config, paper_8b
     with pytest.raises(ConfigError) as refused:
         load_schedule(path).check(paper_8b, first=0, rounds=2, step_cap=paper_config.rounds.step_cap, source=str(path))
     assert str(refused.value) == f"{path}: {reason}"
-
-
-def test_the_cli_writes_injections_csv_and_refuses_a_bad_schedule_before_any_output(tmp_path):
-    good = write(tmp_path, [{"round": 0, "step": 2, "action": "add", "kind": "removable", "shape": "square", "x": 600, "y": 400, "size": 20}])
-    runs = []
-    for k in range(2):
-        out = tmp_path / f"run{k}"
-        done = run("run", "--config", str(TINY), "--set", "rounds.step_cap=30", "--scenario", "paper-8b", "--rounds", "2", "--inject", str(good), "--out", str(out))
-        assert done.returncode == 0, done.stderr
-        runs.append(out)
-    logged = list(csv.DictReader((runs[0] / "injections.csv").open()))
-    assert [(r["round"], r["step"], r["source"], r["accepted"]) for r in logged] == [("0", "2", "schedule", "1")]
-    for name in ("rounds.csv", "injections.csv"):  # same seed, same schedule: same files
-        assert (runs[0] / name).read_bytes() == (runs[1] / name).read_bytes()
-    bad = write(tmp_path, [{"round": 5, "step": 2, "action": "remove", "id": 0}], "bad.yaml")
-    line = assert_usage_error(run("run", "--config", str(TINY), "--scenario", "paper-8b", "--rounds", "2", "--inject", str(bad), "--out", str(tmp_path / "never")))
-    assert line == f"error: {bad}: events[0].round: round 5 never comes: the run has rounds 0-1"
-    assert not (tmp_path / "never").exists()
 
 
 def test_steps_count_from_0_in_every_round_of_training_and_from_a_knowledge_base(tiny_config, tmp_path):

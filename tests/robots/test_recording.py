@@ -12,7 +12,6 @@ from pushlab.robots.injection import InjectionLog
 from pushlab.robots.recording import QHistory, Recorder, RecordingError, load_recording, obstacles_at
 from pushlab.robots.rounds import Lab, RoundsPlan, round_seed, run_rounds, train_rounds
 from pushlab.robots.scenario import load_scenario
-from tests.app.test_cli import TINY, assert_usage_error, run
 from tests.robots.simtools import with_rounds
 
 
@@ -90,17 +89,6 @@ def test_a_foreign_or_damaged_file_is_one_line(config, tmp_path):
         assert str(refused.value) == f"{tmp_path / name}: {reason}"
     with pytest.raises(RecordingError):
         load_recording(tmp_path)  # a folder
-
-
-def test_the_cli_records_and_checks_where_before_the_run(tmp_path):
-    out, path = tmp_path / "out", tmp_path / "run.npz"
-    done = run("run", "--config", str(TINY), "--set", "rounds.step_cap=30", "--scenario", "open", "--rounds", "2", "--record", str(path), "--out", str(out))
-    assert done.returncode == 0, done.stderr
-    header, steps, _ = load_recording(path)
-    assert header["what_ran"]["provenance"]["command"].endswith(f"--record {path} --out {out}")
-    assert header["scenario"]["name"] == "open" and header["config"]["rounds"]["step_cap"] == 30 and len(steps["step"]) > 0
-    line = assert_usage_error(run("run", "--config", str(TINY), "--scenario", "open", "--record", str(tmp_path / "no" / "r.npz"), "--out", str(tmp_path / "never")))
-    assert "--record" in line and "does not exist" in line and not (tmp_path / "never").exists()
 
 
 def _tables_as_chosen_from(config, recorder, rounds, *, knowledge=None, attach_at=0):

@@ -1,4 +1,4 @@
-"""What `pushlab vision detect | watch | calibrate` do (their options: ``app/vision_cli.py``).
+"""What `pushlab vision detect | watch | calibrate` do (their options: ``app/cli/vision_parser.py``).
 
 Bad input ends with one line on stderr and exit status 2 (so does a camera that cannot be
 opened or is lost); a readable frame without a world state in it (no box, two boxes, all
@@ -18,16 +18,16 @@ import cv2
 import numpy as np
 import yaml
 
-from .config import load_app_config
-from ..core.errors import InputError
-from ..core.schema import to_plain
-from ..vision.calibration import Calibration, CalibrationError
-from ..vision.cameras import open_camera
-from ..vision.detector import BlobDetector, Detections
-from ..vision.draw import draw_detections
-from ..vision.loop import OK, VisionLoop
-from ..vision.profile import VisionProfile, load_profile
-from ..vision.tracking import ObstacleTracker
+from ..config import load_app_config
+from ...core.errors import InputError
+from ...core.schema import to_plain
+from ...vision.calibration import Calibration, CalibrationError
+from ...vision.cameras import open_camera
+from ...vision.detector import BlobDetector, Detections
+from ...vision.draw import draw_detections
+from ...vision.loop import OK, VisionLoop
+from ...vision.profile import VisionProfile, load_profile
+from ...vision.tracking import ObstacleTracker
 
 NOT_DETECTED = 1
 

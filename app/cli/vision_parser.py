@@ -1,5 +1,5 @@
 """The options of `pushlab vision ...`: detect in an image, watch a camera, calibrate from four
-marked points. What each command does is in ``app/vision_commands.py``, imported when one runs.
+marked points. What each command does is in ``app/cli/vision_commands.py``, imported when one runs.
 
 The vision profile is ``--config FILE`` given after the vision command, else the one the lab
 config names (``vision.profile``), else ``assets/vision/default.yaml``.
@@ -32,7 +32,7 @@ def add_vision_commands(commands, examples: Callable[..., str]) -> None:
     detect.add_argument("image", metavar="IMAGE")
     detect.add_argument("--json", action="store_true", help="print the detections as JSON")
     detect.add_argument("--draw", metavar="OUT", help="also write the image with the detections drawn on it, PNG or JPEG (default: none)")
-    detect.set_defaults(run=later("pushlab.app.vision_commands", "detect"))
+    detect.set_defaults(run=later(f"{__package__}.vision_commands", "detect"))
 
     watch = group.add_parser(
         "watch", parents=[profile], help="detect in every fresh frame of a camera, video, stream or image folder",
@@ -40,7 +40,7 @@ def add_vision_commands(commands, examples: Callable[..., str]) -> None:
     )  # fmt: skip
     watch.add_argument("source", metavar="SOURCE", help="device index (0), video file, stream URL or a folder of images")
     watch.add_argument("--frames", type=_count, metavar="N", help="stop after N fresh frames (default: at the end of a file or folder, or Ctrl-C)")
-    watch.set_defaults(run=later("pushlab.app.vision_commands", "watch"))
+    watch.set_defaults(run=later(f"{__package__}.vision_commands", "watch"))
 
     calibrate = group.add_parser(
         "calibrate", parents=[profile], help="the homography from four pixel = world point pairs",
@@ -51,7 +51,7 @@ def add_vision_commands(commands, examples: Callable[..., str]) -> None:
                            help="a marked pixel (column, row) and its world position in units; give four")
     calibrate.add_argument("--out", metavar="FILE", help="write the profile with this calibration to FILE (default: print the section)")
     calibrate.add_argument("--force", action="store_true", help="overwrite FILE")
-    calibrate.set_defaults(run=later("pushlab.app.vision_commands", "calibrate"))
+    calibrate.set_defaults(run=later(f"{__package__}.vision_commands", "calibrate"))
 
 
 def _count(text: str) -> int:

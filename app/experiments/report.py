@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from ..robots.experiment import ABLATIONS, PHASES
+from ...robots.experiment import ABLATIONS, PHASES
 
 MISSING = "n/a"
 CONCLUSIVE_SEEDS = 3  # fewer seeds give intervals too wide (or none) to set a ratio against the paper's

@@ -16,8 +16,8 @@ from matplotlib.axes import Axes
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 
-from ..core.files import Content
-from ..core.qlearning import ALGORITHMS
+from ...core.files import Content
+from ...core.qlearning import ALGORITHMS
 
 FIGURE_SIZE_IN = (7.0, 4.5)
 DPI = 110

@@ -21,8 +21,8 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from ..core.errors import InputError
-from ..robots.experiment import TRAINING, Job, JobResult, Plan
+from ...core.errors import InputError
+from ...robots.experiment import TRAINING, Job, JobResult, Plan
 
 BACKENDS = ("local", "ray")
 

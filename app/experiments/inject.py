@@ -12,14 +12,14 @@ import json
 import time
 from pathlib import Path
 
-from .experiment import MARKER, run_jobs
 from .figures import DPI, adaptation_figure
 from .jobs import make_backend
+from .paper import MARKER, run_jobs
 from .report import adaptation_markdown
-from ..core.files import csv_bytes, write_atomically
-from ..robots.adaptation import AFTER, ARMS, BEFORE, WITH, WITHOUT, AdaptationPlan, Pair, adaptation_summary, condition_folder, condition_windows
-from ..robots.injection import Schedule
-from ..robots.scenario import Scenario
+from ...core.files import csv_bytes, write_atomically
+from ...robots.adaptation import AFTER, ARMS, BEFORE, WITH, WITHOUT, AdaptationPlan, Pair, adaptation_summary, condition_folder, condition_windows
+from ...robots.injection import Schedule
+from ...robots.scenario import Scenario
 
 FIGURE = "distance_around_injection.png"
 

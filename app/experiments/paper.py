@@ -16,11 +16,11 @@ from pathlib import Path
 
 from .figures import figure_files
 from .jobs import RoundDone, make_backend, run_plan
-from .progress import Progress
 from .report import report_markdown
-from ..core.files import csv_bytes, write_atomically
-from ..robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, seed_folder, summarize_runs
-from ..robots.scenario import Scenario
+from ..progress import Progress
+from ...core.files import csv_bytes, write_atomically
+from ...robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, seed_folder, summarize_runs
+from ...robots.scenario import Scenario
 
 MARKER = "results.json"  # what makes a folder an experiment's
 

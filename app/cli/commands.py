@@ -1,0 +1,417 @@
+"""What each `pushlab` command does (the options: ``app/cli/parser.py``), and ``main``.
+
+Bad input of any kind ends with one line on stderr and exit status 2; no traceback reaches
+the user. A command imports what it needs when it runs (the console viser, experiments
+matplotlib, vision OpenCV), so that ``--help``, ``--version`` and the light commands start at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from .outputs import INJECTIONS_FILE, KNOWLEDGE_FILE, create_folder, output_file, results_folder
+from .parser import parse_args
+from ..config import load_app_config
+from ..console.access import MIN_TOKEN, needs_token, new_token
+from ..progress import Progress
+from ..provenance import file_record, provenance
+from ...core.errors import InputError
+from ...core.files import Content, FileError, open_regular
+from ...robots.experiment import Protocol
+from ...robots.results import write_results
+from ...robots.rounds import RoundResult, RoundsPlan
+from ...robots.scenario import known_scenarios, load_scenario, scenario_path
+from ...robots.world import raise_held, raise_when_safe
+
+EXIT_USAGE = 2
+
+
+def check_config(args: argparse.Namespace) -> int:
+    """`pushlab check-config FILE`: ok, or the error."""
+    load_app_config(args.file, args.overrides)
+    print("ok")
+    return 0
+
+
+def list_scenarios(args: argparse.Namespace) -> int:
+    """`pushlab scenarios`: the shipped scenarios, knowledge bases and injection schedules."""
+    names = known_scenarios()
+    width = max(map(len, names))
+    for name in names:
+        print(f"{name:{width}s}  {load_scenario(name).description}")
+    from ...core.knowledge import known_knowledge_bases
+
+    print("\nready-trained knowledge bases (--kb NAME), trained under the shipped paper.yaml:")
+    for name in known_knowledge_bases():
+        print(f"  {name}")
+    from ...robots.injection import known_schedules, load_schedule
+
+    print("\ninjection schedules (--inject NAME, experiment inject --schedule NAME):")
+    for name in known_schedules():
+        print(f"  {name}  {load_schedule(name).description}")
+    return 0
+
+
+def serve(args: argparse.Namespace) -> int:
+    """`pushlab serve`: the browser console on a running lab (or two, side by side)."""
+    config = load_app_config(args.config, args.overrides)
+    scenario = load_scenario(args.scenario)
+    knowledge = _knowledge_file(args.kb)
+    token = _console_token(args)
+    if args.compare and args.algorithm is not None:
+        raise InputError("--algorithm: compare mode runs sequential and single side by side; leave it out with --compare")
+    from ..console.compare import PairedRunner
+    from ..console.runner import LabRunner
+    from ..vision_loop import world_source
+
+    options = {
+        "scenario_name": args.scenario, "scenarios": tuple(dict.fromkeys([*known_scenarios(), args.scenario])), "seed": args.seed,
+        "knowledge": knowledge, "knowledge_dir": Path(args.knowledge_dir), "world_source": world_source(config),
+    }  # fmt: skip
+    runner = PairedRunner(config, scenario, **options) if args.compare else LabRunner(config, scenario, algorithm=args.algorithm, **options)
+    labs = "sequential and single side by side" if args.compare else runner.algorithm
+    return _run_console(args, runner, token, f"{args.scenario}, {labs}, {runner.mode}, seed {args.seed}")
+
+
+def _console_token(args: argparse.Namespace) -> str | None:
+    """The operator token a console on ``--host`` needs (None on loopback: everyone there operates)."""
+    token = None
+    if needs_token(args.host):
+        token = args.token or new_token()
+    elif args.token is not None:
+        raise InputError("--token: only needed with a --host other than loopback (on 127.0.0.1 everyone here operates)")
+    if token is not None and len(token) < MIN_TOKEN:
+        raise InputError(f"--token: must be at least {MIN_TOKEN} characters, got {len(token)} (leave it out for a new random one)")
+    return token
+
+
+def _run_console(args: argparse.Namespace, runner, token: str | None, what: str, **console_options) -> int:
+    """Serve ``runner`` in the console until Ctrl-C."""
+    from ..console.server import Console
+
+    try:
+        console = Console(
+            runner, host=args.host, port=args.port, token=token, allow_hosts=tuple(args.allow_host), allow_origins=tuple(args.allow_origin),
+            **console_options,
+        )  # fmt: skip
+    except OSError as error:  # the port is taken, or the host cannot be bound
+        raise InputError(f"--host {args.host} --port {args.port}: {error}") from None
+    try:
+        console.start()
+        if token is not None:
+            print(f"operator token: {token}  (browsers without it can only watch)", flush=True)
+        print(f"PushLab console: {console.url}  ({what}; Ctrl-C stops)", flush=True)
+        threading.Event().wait()
+    except KeyboardInterrupt:
+        print("console stopped", file=sys.stderr)
+    finally:
+        # A second Ctrl-C must not cut the shutdown short: the runner may be inside a physics frame.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        console.stop()
+    return 0
+
+
+def _replay_in_console(args: argparse.Namespace) -> int:
+    """``pushlab replay FILE`` without a file to write: the recording in the browser console."""
+    from ..console.replay import Recording, ReplayRunner, replay_panel
+
+    token = _console_token(args)
+    recording = Recording(args.file)
+    runner = ReplayRunner(recording)
+    what = f"replay of {args.file}: {recording.rows:,} steps in {len(recording.round_first)} rounds on {recording.scenario.name}, {recording.algorithm}"
+    return _run_console(args, runner, token, what, make_panel=replay_panel)
+
+
+def _knowledge_file(name_or_path: str | None) -> str | None:
+    """The file ``--kb`` names, a shipped knowledge base by name or a path, if it is a regular
+    file (no folder, pipe or device), else the reason."""
+    from ...core.knowledge import knowledge_path, known_knowledge_bases
+
+    if name_or_path is None:
+        return None
+    path = knowledge_path(name_or_path)
+    if not path.exists() and not path.suffix:
+        raise InputError(f"--kb {name_or_path}: no such file, nor a shipped knowledge base ({', '.join(known_knowledge_bases())})")
+    try:
+        open_regular(path).close()
+    except FileError as err:
+        raise InputError(f"--kb {err}") from None
+    return str(path)
+
+
+def run(args: argparse.Namespace) -> int:
+    """`pushlab run`: independent rounds, each from ``--kb`` (or empty tables)."""
+    return _play(args, continuous=False)
+
+
+def train(args: argparse.Namespace) -> int:
+    """`pushlab train`: continuous learning, ending in a knowledge base."""
+    return _play(args, continuous=True)
+
+
+def _play(args: argparse.Namespace, *, continuous: bool) -> int:
+    """The rounds of ``run`` or, ``continuous``, of ``train``, played by one loop and written as
+    results (also when interrupted); ``train`` writes the knowledge base too, last, and says where."""
+    from ..vision_loop import world_source
+    from ...core.knowledge import knowledge_content
+    from ...robots.injection import InjectionLog
+    from ...robots.rounds import play_rounds
+
+    config = load_app_config(args.config, args.overrides)
+    scenario = load_scenario(args.scenario)
+    out = results_folder(args.out, args.force, *((KNOWLEDGE_FILE, "a knowledge base") if continuous else ("rounds.csv", "results")))
+    knowledge = None if continuous else _knowledge_file(args.kb)
+    evaluated = _evaluated(config, scenario, knowledge, args.algorithm)
+    schedule, injections, recorder = _schedule(args.inject, args.rounds, config, scenario), InjectionLog(), _recorder(args)
+    what_ran = _what_ran(args, config, scenario, evaluated)
+    create_folder(out)
+    progress = Progress("train" if continuous else "run", args.rounds)
+    results: list[RoundResult] = []
+    steps, learner = 0, None
+    try:
+        plan = RoundsPlan(
+            config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, knowledge=knowledge,
+            world_source=world_source(config), schedule=schedule, injections=injections, recorder=recorder,
+        )  # fmt: skip
+        for result, learner in play_rounds(plan, continuous=continuous):
+            results.append(result)
+            steps += result.steps
+            progress.update(len(results), steps)
+    finally:
+        progress.close()
+        files = _logs(args, injections, recorder, what_ran, config, scenario)
+        if continuous and learner is not None:
+            # Interrupted, the tables hold the finished rounds and what the last one had learned.
+            files[KNOWLEDGE_FILE] = knowledge_content(learner, config.state, what_ran["provenance"])  # the knowledge base last
+        _finish(out, results, args.rounds, what_ran, files)
+    if continuous:
+        print(f"knowledge base in {out / KNOWLEDGE_FILE}")
+    return 0
+
+
+def _schedule(name_or_file: str | None, rounds: int, config, scenario):
+    """The schedule of ``--inject`` or ``--schedule``, checked against rounds 0 .. ``rounds`` - 1
+    before they start (None: no file)."""
+    if name_or_file is None:
+        return None
+    from ...robots.injection import load_schedule, schedule_path
+
+    schedule = load_schedule(name_or_file)
+    schedule.check(scenario, first=0, rounds=rounds, step_cap=config.rounds.step_cap, source=str(schedule_path(name_or_file)))
+    return schedule
+
+
+def _evaluated(config, scenario, knowledge: str | None, algorithm: str | None) -> dict | None:
+    """The provenance record of the knowledge base rounds start from (None: none), once it is
+    known to load into this setup's learner: a bad file, or one learned by another algorithm,
+    fails here, before any output."""
+    if knowledge is None:
+        return None
+    from ...core.knowledge import fingerprint, meaning
+    from ...robots.rounds import Lab, round_seed
+
+    lab = Lab(config, scenario, round_seed(0, 0), algorithm=algorithm, knowledge=knowledge)
+    return {**file_record(knowledge), "fingerprint": fingerprint(meaning(lab.maker.learner, config.state))}
+
+
+def _recorder(args: argparse.Namespace):
+    """A recorder for ``--record FILE`` (None without it), once FILE is known to be writable
+    where it is: a long run must not end in an error about its last file."""
+    if args.record is None:
+        return None
+    output_file("--record", args.record)
+    from ...robots.recording import Recorder
+
+    return Recorder()
+
+
+def _logs(args: argparse.Namespace, injections, recorder, what_ran: dict, config, scenario) -> dict:
+    """What ``run`` and ``train`` write besides the results, for ``_finish``: the injection
+    log and the ``--record`` file (by its absolute path: it may lie outside --out)."""
+    files = {INJECTIONS_FILE: injections.csv()}
+    if recorder is not None:
+        from ...core.schema import to_plain
+
+        header = {"what_ran": what_ran, "config": to_plain(config), "scenario": to_plain(scenario)}
+        files[Path(args.record).resolve()] = recorder.content(header, injections)
+    return files
+
+
+def _what_ran(args: argparse.Namespace, config, scenario, knowledge: dict | None = None) -> dict:
+    """What summary.json records of a run's inputs; the overrides as given, to rerun it."""
+    algorithm = args.algorithm or config.learning.algorithm
+    return {
+        "scenario": scenario.name, "algorithm": algorithm, "seed": args.seed, "overrides": list(args.overrides),
+        "provenance": provenance(args.argv, args.config, scenario_path(args.scenario), knowledge),
+    }  # fmt: skip
+
+
+def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict, files: dict[str, Content] | None = None) -> None:
+    """Write what finished (also when interrupted), then ``files`` (name -> content, the
+    knowledge base last), and say so."""
+    if not results:
+        return
+    complete = len(results) == planned
+    summary = write_results(out, results, {**extra, "complete": complete}, files)
+    print(
+        f"{summary['rounds']} rounds on {extra['scenario']}{'' if complete else f' (interrupted, of {planned})'}: "
+        f"success {summary['success_rate']:.0%}, steps mean {summary['steps']['mean']:.0f} "
+        f"(median {summary['steps']['median']:.0f}); results in {out}/rounds.csv and {out}/summary.json"
+    )
+
+
+def _experiment_config(args: argparse.Namespace):
+    config = load_app_config(args.config, args.overrides)
+    if config.vision.in_loop:
+        raise InputError(f"{args.config}: vision.in_loop is for run and train; experiments read the simulator's ground truth")
+    return config
+
+
+def experiment_paper(args: argparse.Namespace) -> int:
+    """`pushlab experiment paper`: the paper's protocol, sequential against single."""
+    from ..experiments.paper import MARKER, run_experiment
+
+    config = _experiment_config(args)
+    scenario = load_scenario(args.scenario)
+    out = results_folder(args.out, args.force, MARKER, "another experiment")
+    if args.address and args.backend != "ray":
+        raise InputError("--address is for --backend ray")
+    algorithms = ("sequential", "single") + (("team",) if args.team else ())
+    protocol = Protocol().scaled(args.scale)
+    create_folder(out)
+    results = run_experiment(
+        config, scenario, out, protocol=protocol, scale=args.scale, algorithms=algorithms, seeds=tuple(range(args.seeds)),
+        backend=args.backend, workers=args.workers, address=args.address,
+        ablations=(args.ablation,) if args.ablation else (), overrides=tuple(args.overrides),
+        provenance=provenance(args.argv, args.config, scenario_path(args.scenario)),
+    )  # fmt: skip
+    trained, single = (_ratio_text(results["ratios"][key]) for key in ("trained_over_untrained", "single_over_sequential"))
+    ablations = "".join(
+        f", {name}: single / sequential {_ratio_text(ablation['ratios']['single_over_sequential'])}"
+        for name, ablation in results["ablations"].items()
+    )
+    print(
+        f"experiment on {scenario.name}, {args.seeds} seed{'s' if args.seeds > 1 else ''}, scale {args.scale:g}: "
+        f"trained / untrained {trained}, single / sequential {single}{ablations}; "
+        f"{results['elapsed_s']:.0f} s; results in {out}/results.json, report in {out}/report.md"
+    )
+    return 0
+
+
+def _ratio_text(ratio: dict | None) -> str:
+    return "n/a" if ratio is None else f"{ratio['value']:.2f}"
+
+
+def experiment_inject(args: argparse.Namespace) -> int:
+    """`pushlab experiment inject`: adaptation to a schedule of injections."""
+    from ..experiments.inject import run_adaptation
+    from ..experiments.paper import MARKER
+    from ..experiments.report import extra_steps_text
+    from ...robots.injection import schedule_path
+
+    config = _experiment_config(args)
+    scenario = load_scenario(args.scenario)
+    out = results_folder(args.out, args.force, MARKER, "another experiment")
+    schedule = _schedule(args.schedule, args.rounds, config, scenario)
+    knowledge = _knowledge_file(args.kb)
+    evaluated = _evaluated(config, scenario, knowledge, args.algorithm)
+    settings = {
+        "scenario": scenario.name,
+        "algorithm": args.algorithm or config.learning.algorithm,
+        "schedule": {**file_record(schedule_path(args.schedule)), "description": schedule.description},
+        "overrides": list(args.overrides),
+        "tau_on_load": config.learning.tau_on_load,
+        "provenance": provenance(args.argv, args.config, scenario_path(args.scenario), evaluated),
+    }
+    create_folder(out)
+    results = run_adaptation(
+        config, scenario, out, schedule=schedule, rounds=args.rounds, seeds=tuple(range(args.seeds)), knowledge=knowledge,
+        algorithm=args.algorithm, workers=args.workers, settings=settings,
+    )  # fmt: skip
+    extra = ", ".join(
+        f"{name} {extra_steps_text(found['overall']['extra_steps'])} over {_counted(found['overall']['measured'], 'pair')}"
+        for name, found in results["conditions"].items()
+    )
+    print(
+        f"inject experiment on {scenario.name}, {_counted(args.seeds, 'seed')} x {_counted(len(results['injected_rounds']), 'round')} "
+        f"changed by the schedule: extra steps {extra}; {results['elapsed_s']:.0f} s; "
+        f"results in {out}/results.json, report in {out}/report.md"
+    )
+    return 0
+
+
+def _counted(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def bench(args: argparse.Namespace) -> int:
+    """`pushlab bench`: decision steps and physics frames per second."""
+    from ..bench import run_bench
+
+    config = load_app_config(args.config, args.overrides)
+    figures = run_bench(config, load_scenario(args.scenario), seconds=args.seconds, seed=args.seed)
+    if args.json:
+        print(json.dumps(figures, indent=2))
+        return 0
+    for key, value in figures.items():
+        if isinstance(value, dict):
+            print(key)
+            for part, figure in value.items():
+                print(f"  {part:26s} {figure:,.4g}")
+        else:
+            print(f"{key:28s} {value:,.1f}" if isinstance(value, float) else f"{key:28s} {value}")
+    return 0
+
+
+def replay(args: argparse.Namespace) -> int:
+    """`pushlab replay FILE`: in the console, or rendered as a GIF or an MP4."""
+    if args.gif is None and args.mp4 is None:
+        given = [option for option, value in (("--from", args.first), ("--to", args.last), ("--fps", args.fps)) if value is not None]
+        if given:
+            raise InputError(f"{given[0]}: is for --gif and --mp4; the console replays the whole recording")
+        return _replay_in_console(args)
+    fps = 10.0 if args.fps is None else args.fps
+    gif = None if args.gif is None else output_file("--gif", args.gif, ".gif")
+    mp4 = None if args.mp4 is None else output_file("--mp4", args.mp4, ".mp4")
+    from ..replay_video import Replay, write_videos
+
+    replay = Replay(args.file)
+    last_row = replay.rows - 1
+    first, last = args.first or 0, last_row if args.last is None else args.last
+    for option, row in (("--from", first), ("--to", last)):
+        if row > last_row:
+            raise InputError(f"{option} {row}: {args.file} holds {replay.rows} steps, rows 0 to {last_row}")
+    if first > last:
+        raise InputError(f"--from {first} is after --to {last}")
+    frames = write_videos(replay, range(first, last + 1), fps, gif=gif, mp4=mp4)
+    files = " and ".join(str(path) for path in (gif, mp4) if path is not None)
+    print(f"{frames} frames at {fps:g} fps, rows {first} to {last} ({replay.where(first)} to {replay.where(last)}): {files}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command ``argv`` (default: the process's arguments) names; returns the exit status."""
+    # SIGTERM ends the program through the normal exit path, so that files being written
+    # (knowledge bases, results) are cleaned up rather than left half-written. Neither it nor
+    # Ctrl-C may strike inside a physics callback, where the exception would be lost.
+    signal.signal(signal.SIGTERM, lambda signum, frame: raise_when_safe(SystemExit(128 + signum)))
+    signal.signal(signal.SIGINT, lambda signum, frame: raise_when_safe(KeyboardInterrupt()))
+    try:
+        args = parse_args(argv)
+        code = args.run(args)
+        raise_held()  # a signal that came while pymunk was cleaning up after the last round
+        return code
+    except InputError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except Exception as err:  # noqa: BLE001 - the promise is: no traceback reaches a user
+        print(f"internal error: {type(err).__name__}: {err}", file=sys.stderr)
+        return 1
