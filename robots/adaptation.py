@@ -32,6 +32,7 @@ import numpy as np
 
 from ..core.actions import ActionSet
 from ..core.arbitration import GA
+from .config import LabConfig
 from .experiment import TRAINED, UNTRAINED, chunks, confidence_interval
 from .injection import InjectionLog, Schedule
 from .rounds import RoundResult, RoundsPlan, run_rounds
@@ -152,7 +153,7 @@ class AdaptationJob:
     knowledge: str | None = None
     algorithm: str | None = None
 
-    def run(self, config, scenario: Scenario, on_round: Callable[[int], None] | None = None) -> AdaptationResult:
+    def run(self, config: LabConfig, scenario: Scenario, on_round: Callable[[int], None] | None = None) -> AdaptationResult:
         """Run the job's rounds (in a worker, a Ray task or here); ``on_round`` is told each
         round's steps as it finishes."""
         sweep = ActionSet(config.actions, scenario.box.width, scenario.box.height).sweep

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.knowledge import save_knowledge
+from .config import LabConfig
 from .rounds import RoundDiagnostics, RoundResult, RoundsPlan, play_rounds
 from .scenario import Scenario
 
@@ -36,21 +37,21 @@ _T975 = (
 )
 
 
-def rl_only(config):
+def rl_only(config: LabConfig) -> LabConfig:
     """`arbitration.rl_probability` = 1: RL's proposal always wins, the GA never executes."""
     return replace(config, arbitration=replace(config.arbitration, rl_probability=1.0))
 
 
 # Ablation name -> the config it runs on, made from the experiment's (the default: "" runs it unchanged).
-ABLATIONS: dict[str, Callable] = {"rl-only": rl_only}
+ABLATIONS: dict[str, Callable[[LabConfig], LabConfig]] = {"rl-only": rl_only}
 
 
-def variant_config(config, variant: str):
+def variant_config(config: LabConfig, variant: str) -> LabConfig:
     """The config a job of ``variant`` runs on."""
     return ABLATIONS[variant](config) if variant else config
 
 
-def continuing(config):
+def continuing(config: LabConfig) -> LabConfig:
     """The config a training chunk runs on: it takes up the one long training run where the
     chunk before left it, tau included (docs/paper.md: continuous training carries tau over), whatever
     ``tau_on_load`` says for rounds that start from a knowledge base."""
@@ -95,7 +96,7 @@ class Job:
     def key(self) -> tuple[str, str, int, str]:
         return (self.variant, self.algorithm, self.seed, self.phase)
 
-    def run(self, config, scenario: Scenario, on_round: Callable[[int], None] | None = None) -> JobResult:
+    def run(self, config: LabConfig, scenario: Scenario, on_round: Callable[[int], None] | None = None) -> JobResult:
         """What a backend calls: ``run_job``."""
         return run_job(config, scenario, self, on_round)
 
@@ -119,7 +120,7 @@ class JobResult:
         )  # fmt: skip
 
 
-def run_job(config, scenario: Scenario, job: Job, on_round: Callable[[int], None] | None = None) -> JobResult:
+def run_job(config: LabConfig, scenario: Scenario, job: Job, on_round: Callable[[int], None] | None = None) -> JobResult:
     """Run one job (in a worker process, a Ray task, or here); ``on_round`` is told the steps of
     each round as it finishes."""
     config = variant_config(config, job.variant)

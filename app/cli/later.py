@@ -6,12 +6,19 @@ from __future__ import annotations
 import argparse
 import importlib
 from collections.abc import Callable
+from dataclasses import dataclass
 
 
-def later(module: str, function: str) -> Callable[[argparse.Namespace], int]:
+@dataclass(frozen=True)
+class Later:
     """``module.function``, imported at its first call."""
 
-    def run(args: argparse.Namespace) -> int:
-        return getattr(importlib.import_module(module), function)(args)
+    module: str
+    function: str
 
-    return run
+    def resolve(self) -> Callable[[argparse.Namespace], int]:
+        """The function itself (imports its module)."""
+        return getattr(importlib.import_module(self.module), self.function)
+
+    def __call__(self, args: argparse.Namespace) -> int:
+        return self.resolve()(args)

@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable
 
-from .later import later
+from .later import Later
 from .outputs import KNOWLEDGE_FILE
 from .vision_parser import add_vision_commands
 from ..console.access import MIN_TOKEN
@@ -26,9 +25,9 @@ from ...robots.config import DEFAULT_CONFIG
 from ...robots.experiment import ABLATIONS
 
 
-def _command(function: str) -> Callable[[argparse.Namespace], int]:
+def _command(function: str) -> Later:
     """What a command does: ``function`` of ``app/cli/commands.py``, imported when the command runs."""
-    return later(f"{__package__}.commands", function)
+    return Later(f"{__package__}.commands", function)
 
 
 def _number(kind: type, low: float, high: float, rule: str):

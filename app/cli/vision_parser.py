@@ -11,7 +11,7 @@ import argparse
 import math
 from collections.abc import Callable
 
-from .later import later
+from .later import Later
 
 def add_vision_commands(commands, examples: Callable[..., str]) -> None:
     """Add the ``vision`` command group to the subparsers ``commands``. Its commands' ``--config``
@@ -32,7 +32,7 @@ def add_vision_commands(commands, examples: Callable[..., str]) -> None:
     detect.add_argument("image", metavar="IMAGE")
     detect.add_argument("--json", action="store_true", help="print the detections as JSON")
     detect.add_argument("--draw", metavar="OUT", help="also write the image with the detections drawn on it, PNG or JPEG (default: none)")
-    detect.set_defaults(run=later(f"{__package__}.vision_commands", "detect"))
+    detect.set_defaults(run=Later(f"{__package__}.vision_commands", "detect"))
 
     watch = group.add_parser(
         "watch", parents=[profile], help="detect in every fresh frame of a camera, video, stream or image folder",
@@ -40,7 +40,7 @@ def add_vision_commands(commands, examples: Callable[..., str]) -> None:
     )  # fmt: skip
     watch.add_argument("source", metavar="SOURCE", help="device index (0), video file, stream URL or a folder of images")
     watch.add_argument("--frames", type=_count, metavar="N", help="stop after N fresh frames (default: at the end of a file or folder, or Ctrl-C)")
-    watch.set_defaults(run=later(f"{__package__}.vision_commands", "watch"))
+    watch.set_defaults(run=Later(f"{__package__}.vision_commands", "watch"))
 
     calibrate = group.add_parser(
         "calibrate", parents=[profile], help="the homography from four pixel = world point pairs",
@@ -51,7 +51,7 @@ def add_vision_commands(commands, examples: Callable[..., str]) -> None:
                            help="a marked pixel (column, row) and its world position in units; give four")
     calibrate.add_argument("--out", metavar="FILE", help="write the profile with this calibration to FILE (default: print the section)")
     calibrate.add_argument("--force", action="store_true", help="overwrite FILE")
-    calibrate.set_defaults(run=later(f"{__package__}.vision_commands", "calibrate"))
+    calibrate.set_defaults(run=Later(f"{__package__}.vision_commands", "calibrate"))
 
 
 def _count(text: str) -> int:

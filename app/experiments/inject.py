@@ -18,6 +18,7 @@ from .paper import MARKER, run_jobs
 from .report import adaptation_markdown
 from ...core.files import csv_bytes, write_atomically
 from ...robots.adaptation import AFTER, ARMS, BEFORE, WITH, WITHOUT, AdaptationPlan, Pair, adaptation_summary, condition_folder, condition_windows
+from ...robots.config import LabConfig
 from ...robots.injection import Schedule
 from ...robots.scenario import Scenario
 
@@ -25,7 +26,7 @@ FIGURE = "distance_around_injection.png"
 
 
 def run_adaptation(
-    config,
+    config: LabConfig,
     scenario: Scenario,
     out: Path,
     *,

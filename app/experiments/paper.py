@@ -19,6 +19,7 @@ from .jobs import RoundDone, make_backend, run_plan
 from .report import report_markdown
 from ..progress import Progress
 from ...core.files import csv_bytes, write_atomically
+from ...robots.config import LabConfig
 from ...robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, seed_folder, summarize_runs
 from ...robots.scenario import Scenario
 
@@ -26,7 +27,7 @@ MARKER = "results.json"  # what makes a folder an experiment's
 
 
 def run_experiment(
-    config,
+    config: LabConfig,
     scenario: Scenario,
     out: Path,
     *,

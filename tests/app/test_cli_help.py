@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from pushlab.app.cli.later import Later
 from pushlab.app.cli.parser import build_parser
 from pushlab.robots.injection import load_schedule
 from pushlab.robots.scenario import known_scenarios, load_scenario
@@ -63,6 +64,17 @@ def test_every_command_ends_its_help_with_examples_of_itself():
         text = parser.format_help()
         examples = text.split("examples:\n", 1)[1].splitlines()
         assert 1 <= len(examples) <= 2 and all(line.startswith(f"  {name}") for line in examples), (name, examples)
+
+
+def test_every_command_names_a_function_that_is_there():
+    """A command's function is imported when it runs (``Later``): each must name one that exists."""
+    found = dict(commands(build_parser()))
+    for name, parser in found.items():
+        command = parser.get_default("run")
+        assert isinstance(command, Later) and callable(command.resolve()), name
+    assert {(c.module, c.function) for c in (found["pushlab run"].get_default("run"), found["pushlab train"].get_default("run"))} == {
+        ("pushlab.app.cli.commands", "run"), ("pushlab.app.cli.commands", "train"),
+    }
 
 
 def test_every_option_with_a_default_shows_it():
