@@ -217,12 +217,12 @@ def play_rounds(plan: RoundsPlan, *, continuous: bool) -> Iterator[tuple[RoundRe
             knowledge=plan.knowledge if learned is None else None, learned=learned, world_source=plan.world_source,
             injector=round_injector(plan.schedule, r, plan.injections), recorder=plan.recorder,
         )  # fmt: skip
-        result = lab.run(r)
+        result, ended = lab.run(r), lab.maker.learner
         if plan.recorder is not None:
             plan.recorder.round_finished(r, result.records)
         if continuous:
-            learned = lab.maker.learner
-        yield result, lab.maker.learner
+            learned = ended
+        yield result, ended
 
 
 def run_rounds(plan: RoundsPlan) -> list[RoundResult]:
