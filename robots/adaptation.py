@@ -32,9 +32,10 @@ import numpy as np
 
 from ..core.actions import ActionSet
 from ..core.arbitration import GA
+from .config import LabConfig
 from .experiment import TRAINED, UNTRAINED, chunks, confidence_interval
 from .injection import InjectionLog, Schedule
-from .rounds import RoundResult, run_rounds
+from .rounds import RoundResult, RoundsPlan, run_rounds
 from .scenario import Scenario
 
 CONDITIONS = (UNTRAINED, TRAINED)  # empty tables every round; the knowledge base reloaded every round
@@ -152,17 +153,18 @@ class AdaptationJob:
     knowledge: str | None = None
     algorithm: str | None = None
 
-    def run(self, config, scenario: Scenario, on_round: Callable[[int], None] | None = None) -> AdaptationResult:
+    def run(self, config: LabConfig, scenario: Scenario, on_round: Callable[[int], None] | None = None) -> AdaptationResult:
         """Run the job's rounds (in a worker, a Ray task or here); ``on_round`` is told each
         round's steps as it finishes."""
         sweep = ActionSet(config.actions, scenario.box.width, scenario.box.height).sweep
         traces = []
         for r in self.rounds:
             log = InjectionLog() if self.arm == WITH else None
-            (result,) = run_rounds(
+            plan = RoundsPlan(
                 config, scenario, rounds=1, seed=self.seed, algorithm=self.algorithm, knowledge=self.knowledge, first=r,
                 schedule=self.schedule if self.arm == WITH else None, injections=log,
             )  # fmt: skip
+            (result,) = run_rounds(plan)
             at = self.schedule.first_step(r)
             traces.append(RoundTrace.of(result, at, scenario, sweep, None if log is None else log.carried_out(r, at)))
             if on_round is not None:
