@@ -33,7 +33,7 @@ from ..robots.config import DEFAULT_CONFIG
 from ..robots.experiment import ABLATIONS, Protocol
 from ..robots.rounds import RoundResult, write_results
 from ..robots.scenario import known_scenarios, load_scenario, scenario_path
-from ..robots.world import raise_held, raise_when_safe
+from ..robots.signals import raise_held, raise_when_safe
 
 KNOWLEDGE_FILE = "knowledge.npz"
 INJECTIONS_FILE = "injections.csv"

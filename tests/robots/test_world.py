@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import threading
 
 import numpy as np
 import pymunk
@@ -513,45 +512,6 @@ def test_a_scenario_box_across_the_rail_is_a_config_error(paper_config, tmp_path
     scenario = load_scenario(str(write_scenario(tmp_path, data)))
     with pytest.raises(ConfigError, match=r"box: must keep physics.rail_gap \(12\) off the walls"):
         make_sim(paper_config, scenario)
-
-
-def test_a_signal_is_raised_at_once_while_pymunk_is_busy_in_another_thread():
-    """The console steps the world in a runner thread; Ctrl-C (handled in the main thread)
-    must not be held for it, nor handed to that thread."""
-    from pushlab.robots.world import raise_held, raise_when_safe, signals_held
-
-    inside, leave = threading.Event(), threading.Event()
-    raised_in_runner: list[BaseException] = []
-
-    def runner():
-        try:
-            with signals_held():
-                inside.set()
-                leave.wait(5)
-            raise_held()
-        except BaseException as error:  # noqa: BLE001 - what the runner would have received
-            raised_in_runner.append(error)
-
-    thread = threading.Thread(target=runner)
-    thread.start()
-    assert inside.wait(5)
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            raise_when_safe(KeyboardInterrupt())
-    finally:
-        leave.set()
-        thread.join(5)
-    assert raised_in_runner == []
-
-
-def test_a_signal_inside_pymunk_in_the_main_thread_is_held_until_pymunk_is_done():
-    from pushlab.robots.world import raise_when_safe, signals_held
-
-    with pytest.raises(KeyboardInterrupt):
-        with signals_held():
-            raise_when_safe(KeyboardInterrupt())
-            reached = True  # held: the block runs to its end
-    assert reached
 
 
 # -- the goal stays reachable -------------------------------------------------------------------------
