@@ -23,7 +23,7 @@ from ..core.decision import HOLD, PUSH, SWEEP, Decision, DecisionMaker, Move, re
 from ..core.world import WorldView
 from .bus import BROADCAST, Message, MessageBus
 from .control import HOLD_ALL, Selection
-from .drivers import BLOCKED, Command, HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
+from .drivers import Command, HoldCommand, Phase, PushCommand, RobotDriver, RobotFeedback, SweepCommand
 
 VISION, LEARNING = "vision", "learning"
 ROLES = {PUSH: "pusher", SWEEP: "sweeper", HOLD: "holder"}
@@ -129,7 +129,7 @@ class LearningAgent:
             feedback = message.payload
             i = self._index[feedback.name]
             self._forces[i] = feedback.mean_force_on_box
-            self._blocked[i] = feedback.phase == BLOCKED
+            self._blocked[i] = feedback.phase == Phase.BLOCKED
         elif kind == "world_state":
             self._on_world(message.payload)
         elif kind == "stale":

@@ -9,8 +9,9 @@ import numpy as np
 
 from ..core.sampling import StepStreams
 from .control import ControlConfig
-from .drivers import PUSH, STEER_EVERY, SimDriver
+from .drivers import Phase
 from .scenario import ROBOT_RADIUS, Scenario
+from .sim_driver import STEER_EVERY, SimDriver
 from .world import PhysicsConfig, SimWorld
 
 
@@ -90,7 +91,7 @@ class Simulation:
         spots = [(driver, driver.push_spot()) for driver in self.drivers]
         claims = [(d, spot) for d, spot in spots if spot is not None]
         tolerance = self.control.contact_tolerance
-        standing = [c for c in claims if c[0].phase == PUSH or math.dist(c[0].robot.position, c[1]) <= tolerance]
+        standing = [c for c in claims if c[0].phase == Phase.PUSH or math.dist(c[0].robot.position, c[1]) <= tolerance]
         coming = [c for c in claims if c not in standing]
         if any(math.dist(a[1], b[1]) < 2 * ROBOT_RADIUS for a, b in itertools.combinations(coming, 2)):
             order = self._claims.at(self.periods).permutation(len(coming)).tolist()

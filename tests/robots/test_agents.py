@@ -16,7 +16,7 @@ from pushlab.core.decision import HOLD, PUSH, SWEEP, Move
 from pushlab.core.world import WorldView
 from pushlab.robots.agents import ROLES, AssistantAgent, PhysicalAgent, Strategy
 from pushlab.robots.bus import BROADCAST, MessageBus
-from pushlab.robots.drivers import HoldCommand, PushCommand, RobotDriver, RobotFeedback, SweepCommand
+from pushlab.robots.drivers import HoldCommand, Phase, PushCommand, RobotDriver, RobotFeedback, SweepCommand
 from pushlab.robots.rounds import Lab, round_seed
 from pushlab.robots.scenario import load_scenario
 
@@ -305,12 +305,16 @@ def test_agents_module_does_not_know_the_simulator():
     imported = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
-            imported.add(node.module)
-            imported.update(f"{node.module}.{a.name}" for a in node.names)
+            # Relative to pushlab.robots: ``.drivers`` is pushlab.robots.drivers, ``..core`` pushlab.core.
+            package = ["pushlab", "robots"][: 3 - node.level] if node.level else []
+            module = ".".join(package + ([node.module] if node.module else []))
+            imported.add(module)
+            imported.update(f"{module}.{a.name}" for a in node.names)
         elif isinstance(node, ast.Import):
             imported.update(a.name for a in node.names)
-    assert not {m for m in imported if m.startswith(("pushlab.robots.simulation", "pushlab.robots.world", "pushlab.robots.kinds", "pymunk"))}
-    assert "pushlab.robots.drivers.SimDriver" not in imported
+    assert "pushlab.robots.drivers" in imported  # (the walk reads the relative imports)
+    simulator = ("pushlab.robots.simulation", "pushlab.robots.sim_driver", "pushlab.robots.world", "pushlab.robots.kinds", "pymunk")
+    assert not {m for m in imported if m.startswith(simulator)}
 
 
 # -- sweeping -------------------------------------------------------------------------------------------
@@ -339,7 +343,7 @@ def test_sweep_moves_the_block_out_of_the_corridor_and_comes_back(paper_config):
     (moved,) = [o for o in world.obstacles() if o.id == block.id]
     assert _corridor_distance(world, (moved.x, moved.y)) > world.box_radius
     assert math.dist(mobile.feedback().position, start) < 5.0
-    assert math.dist(arm.feedback().position, arm_start) < 2.0 and arm.phase == "hold"
+    assert math.dist(arm.feedback().position, arm_start) < 2.0 and arm.phase == Phase.HOLD
 
 
 def _ga_only(config):

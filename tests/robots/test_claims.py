@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from simtools import push_at, with_rounds
 
-from pushlab.robots.drivers import BLOCKED, PUSH
+from pushlab.robots.drivers import Phase
 from pushlab.robots.rounds import run_rounds
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
 from pushlab.robots.simulation import Simulation
@@ -29,13 +29,13 @@ def test_a_draw_decides_between_two_newcomers_and_the_one_standing_there_keeps_t
             driver.send(same)
         sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=True)
         phases = [d.phase for d in sim.drivers]
-        assert sorted(phases) == [BLOCKED, PUSH]
-        winner = phases.index(PUSH)
+        assert sorted(phases) == [Phase.BLOCKED, Phase.PUSH]
+        winner = phases.index(Phase.PUSH)
         first_winners.add(winner)
         assert sim.drivers[1 - winner].feedback().mean_force_on_box == (0.0, 0.0)  # it pushed nothing
         for _ in range(3):  # the same claims again: the robot pushing from there keeps its spot
             sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=True)
-            assert sim.drivers[winner].phase == PUSH and sim.drivers[1 - winner].phase == BLOCKED
+            assert sim.drivers[winner].phase == Phase.PUSH and sim.drivers[1 - winner].phase == Phase.BLOCKED
     assert first_winners == {0, 1}  # not the sequence's order
 
 

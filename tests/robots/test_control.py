@@ -1,4 +1,4 @@
-"""Low-level control (robots/control.py, robots/drivers.py, robots/kinds.py; docs/simulation.md).
+"""Low-level control (robots/control.py, robots/sim_driver.py, robots/kinds.py; docs/simulation.md).
 
 Force and position errors are measured in the real pymunk world through the drivers' own
 feedback (the force a robot exerts on the box, from contact impulses) and the bodies' poses.
@@ -25,7 +25,8 @@ from simtools import (
 )
 
 from pushlab.robots.control import HOLD_ALL, ModelIdentifier, Selection, path_waypoint
-from pushlab.robots.drivers import STEER_EVERY, HoldCommand
+from pushlab.robots.drivers import HoldCommand, Phase
+from pushlab.robots.sim_driver import STEER_EVERY
 from pushlab.robots.rounds import Lab, round_seed
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
 
@@ -56,7 +57,7 @@ def test_force_error_on_a_box_that_does_not_move(paper_config, force):
     command = side_push((-60, 0), (1, 0), force)
     sim.drivers[1].send(command)
     forces = run_periods(sim, paper_config, 32)  # 8 s
-    assert sim.drivers[1].phase == "push"
+    assert sim.drivers[1].phase == Phase.PUSH
     pose = sim.world.box_pose()
     last = [force_along(f[1], pose, command.direction) for f in forces[-8:]]  # the last 2 s
     assert np.mean(last) == pytest.approx(force, rel=0.05)
@@ -92,7 +93,7 @@ def test_driver_keeps_executing_its_last_command(paper_config):
             driver.send(command)  # the same command again changes nothing
     steps = np.diff(xs[3:])
     assert (steps > 0.5).all(), xs
-    assert all(d.phase == "push" for d in sim.drivers)
+    assert all(d.phase == Phase.PUSH for d in sim.drivers)
 
 
 # -- position control ------------------------------------------------------------------------------

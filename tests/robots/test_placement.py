@@ -1,4 +1,4 @@
-"""Placed approach (robots/simulation.py ``run_period(placed=True)``, robots/drivers.py ``place``,
+"""Placed approach (robots/simulation.py ``run_period(placed=True)``, robots/sim_driver.py ``place``,
 ``_claim_spots``; robots/world.py ``robot_fits``, ``put_robot``, ``bring_to_rest``).
 
 With ``placed=True`` step one of a period is not simulated: the box is brought to rest, and each
@@ -15,7 +15,8 @@ import math
 import pytest
 from simtools import distance_to_box, make_sim, rotate, scenario_data, side_push, to_world, write_scenario
 
-from pushlab.robots.drivers import PLACED_DEPTH, HoldCommand
+from pushlab.robots.drivers import HoldCommand, Phase
+from pushlab.robots.sim_driver import PLACED_DEPTH
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
 
 F_LOW, F_HIGH = 30.0, 60.0
@@ -96,7 +97,7 @@ def test_placed_pushers_stand_at_their_contact_points_facing_the_push(paper_conf
     pose = sim.world.box_pose()
     assert [c["ok"] for c in calls] == [True, True]
     for driver, command, call in zip(sim.drivers, commands, calls):
-        assert driver.phase == "push"
+        assert driver.phase == Phase.PUSH
         # Put exactly at the spot (a hair into the box, to touch it from the first frame) and
         # facing along the push when placed...
         assert call["after"] == pytest.approx(standing_spot(pose0, command, PLACED_DEPTH), abs=1e-9)
@@ -126,7 +127,7 @@ def test_placed_approach_takes_far_fewer_frames_than_driving(paper_config):
         for driver, command in zip(sim.drivers, (LEFT_LOW, LEFT_HIGH)):
             driver.send(command)
         frames[placed] = run(sim, paper_config, placed=placed)
-        assert [d.phase for d in sim.drivers] == ["push", "push"], placed
+        assert [d.phase for d in sim.drivers] == [Phase.PUSH, Phase.PUSH], placed
     period = paper_config.physics.frames_per_step
     # Placed: no frame to settle or to arrive, only the push period.
     assert frames[True] == period
@@ -159,7 +160,7 @@ def test_box_is_at_rest_before_robots_are_placed(paper_config):
     for driver, command, call in zip(sim.drivers, new, calls):
         assert call["after"] == pytest.approx(standing_spot(pose_before, command, PLACED_DEPTH), abs=1e-9)
     assert frames == paper_config.physics.frames_per_step
-    assert [d.phase for d in sim.drivers] == ["push", "push"]
+    assert [d.phase for d in sim.drivers] == [Phase.PUSH, Phase.PUSH]
 
 
 # -- 3. fallback: the spot is taken ------------------------------------------------------------------
@@ -189,7 +190,7 @@ def test_robot_drives_when_a_block_takes_its_spot(paper_config):
     assert sum(jumps) > 10.0
     assert frames == paper_config.rounds.approach_max_frames + paper_config.physics.frames_per_step
     assert math.dist(r2.robot.position, spot) > PLACED_TOLERANCE
-    assert r2.phase == "approach"
+    assert r2.phase == Phase.APPROACH
 
 
 def test_arm_is_not_placed_beyond_its_reach(paper_config, tmp_path):
@@ -209,12 +210,12 @@ def test_arm_is_not_placed_beyond_its_reach(paper_config, tmp_path):
         assert call["ok"] is reachable
         if reachable:
             assert call["after"] == pytest.approx(standing_spot(sim.world.box_pose(), command, PLACED_DEPTH), abs=0.5)
-            assert arm.phase == "push"
+            assert arm.phase == Phase.PUSH
             assert frames == paper_config.physics.frames_per_step
         else:
             assert call["after"] == start
             # It tries to drive there, stretched out at its reach, and never arrives.
-            assert arm.phase == "approach"
+            assert arm.phase == Phase.APPROACH
             assert math.dist(arm.robot.base, arm.robot.position) <= arm.robot.reach + 0.5
             assert math.dist(arm.robot.position, spot) > 20
             assert frames == paper_config.rounds.approach_max_frames + paper_config.physics.frames_per_step
@@ -232,7 +233,7 @@ def test_second_robot_for_a_taken_spot_is_blocked(paper_config):
     run(sim, paper_config)
     pose = sim.world.box_pose()
     # Neither pushed before: the first in the sequence gets the spot.
-    assert (r1.phase, r2.phase) == ("push", "blocked")
+    assert (r1.phase, r2.phase) == (Phase.PUSH, Phase.BLOCKED)
     assert math.dist(r1.robot.position, standing_spot(pose, BOTTOM_MID)) < PLACED_TOLERANCE
     # The blocked robot waits where it was, far from the spot, and exerts nothing on the box.
     assert math.dist(r2.robot.position, start2) < 1.0
@@ -246,13 +247,13 @@ def test_robot_already_pushing_keeps_its_spot_then_both_push_when_points_differ(
     r1, r2 = sim.drivers
     r2.send(LEFT_MID)
     run(sim, paper_config)
-    assert (r1.phase, r2.phase) == ("hold", "push")
+    assert (r1.phase, r2.phase) == (Phase.HOLD, Phase.PUSH)
     # Now r1, earlier in the sequence, is sent to the same point: r2 was pushing there, it keeps it.
     r1.send(LEFT_MID)
     start1 = r1.robot.position
     run(sim, paper_config)
     pose = sim.world.box_pose()
-    assert (r1.phase, r2.phase) == ("blocked", "push")
+    assert (r1.phase, r2.phase) == (Phase.BLOCKED, Phase.PUSH)
     assert math.dist(r1.robot.position, start1) < 1.0
     assert math.dist(r1.robot.position, standing_spot(pose, LEFT_MID)) > 30
     assert math.hypot(*r1.feedback().mean_force_on_box) < 1.0
@@ -263,7 +264,7 @@ def test_robot_already_pushing_keeps_its_spot_then_both_push_when_points_differ(
     r2.send(LEFT_HIGH)
     run(sim, paper_config)
     pose = sim.world.box_pose()
-    assert (r1.phase, r2.phase) == ("push", "push")
+    assert (r1.phase, r2.phase) == (Phase.PUSH, Phase.PUSH)
     for driver, command in ((r1, LEFT_MID), (r2, LEFT_HIGH)):
         assert math.dist(driver.robot.position, standing_spot(pose, command)) < PLACED_TOLERANCE, driver.name
         assert driver.feedback().mean_force_on_box[0] > 0.5 * F_HIGH, driver.name
@@ -277,13 +278,13 @@ def test_robot_pushing_at_a_spot_keeps_it_when_only_its_force_changes(paper_conf
     r1, r2 = sim.drivers
     r2.send(side_push((-60, 0), (1, 0), F_LOW))
     run(sim, paper_config)
-    assert r2.phase == "push"
+    assert r2.phase == Phase.PUSH
     spot = standing_spot(sim.world.box_pose(), LEFT_MID)
     assert math.dist(r2.robot.position, spot) < PLACED_TOLERANCE
     r2.send(LEFT_MID)  # same point, F_high
     r1.send(side_push((-60, 0), (1, 0), F_LOW))
     run(sim, paper_config)
-    assert (r1.phase, r2.phase) == ("blocked", "push")
+    assert (r1.phase, r2.phase) == (Phase.BLOCKED, Phase.PUSH)
 
 
 # -- 5. determinism ----------------------------------------------------------------------------------
@@ -311,6 +312,6 @@ def test_placed_runs_are_deterministic(paper_config):
 
     first, second = trace(), trace()
     assert first == second  # bit for bit
-    assert "blocked" in first[-1][3]  # the last period covers a blocked robot too
+    assert Phase.BLOCKED in first[-1][3]  # the last period covers a blocked robot too
     x0 = load_scenario("open").box.x
     assert first[-1][1][0] - x0 > 1.0  # the box did move: the comparison is not of a still world

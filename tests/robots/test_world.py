@@ -26,7 +26,7 @@ from simtools import (
 )
 
 from pushlab.core.schema import ConfigError
-from pushlab.robots.drivers import HoldCommand
+from pushlab.robots.drivers import HoldCommand, Phase
 from pushlab.robots.rounds import Lab, round_seed
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
 from pushlab.robots.world import Refused, SimWorld
@@ -408,7 +408,7 @@ def test_one_robot_at_f_high_does_not_slide_the_box(paper_config):
     rounds = paper_config.rounds
     for _ in range(8):
         sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames)
-    assert sim.drivers[1].phase == "push"
+    assert sim.drivers[1].phase == Phase.PUSH
     mid = sim.world.box_pose()
     for _ in range(8):  # two more seconds of pushing
         sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames)
