@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 
@@ -23,14 +24,20 @@ from .state import Observation, StateEncoder
 from .team import RobotSpec, sweep_roles
 from .world import WorldView
 
-PUSH, SWEEP, HOLD = "push", "sweep", "hold"
+
+class MoveKind(Enum):
+    """What a robot is told to do in a step (a driver reports what it is doing as its ``Phase``)."""
+
+    PUSH = "push"
+    SWEEP = "sweep"
+    HOLD = "hold"
 
 
 @dataclass(frozen=True)
 class Move:
     """What one robot is told to do: push at (alpha, beta) with force F in the box frame, sweep or hold."""
 
-    kind: str
+    kind: MoveKind
     alpha: float = 0.0
     beta: float = 0.0
     force: float = 0.0
@@ -136,18 +143,18 @@ class DecisionMaker:
         moves = []
         for a in sweep_roles(joint, acts.sweep, acts.hold, self.robots):
             if a == acts.sweep:
-                moves.append(Move(SWEEP))
+                moves.append(Move(MoveKind.SWEEP))
             elif a == acts.hold:
-                moves.append(Move(HOLD))
+                moves.append(Move(MoveKind.HOLD))
             else:
                 p = acts.pushes[a]
-                moves.append(Move(PUSH, p.alpha, p.beta, p.force))
+                moves.append(Move(MoveKind.PUSH, p.alpha, p.beta, p.force))
         return tuple(moves)
 
     @staticmethod
     def _pushes(result: SearchResult) -> tuple[Move, ...]:
         """The GA's push strategy, executed as found (continuous, not snapped)."""
-        return tuple(Move(PUSH, a, b, f) for a, b, f in result.moves())
+        return tuple(Move(MoveKind.PUSH, a, b, f) for a, b, f in result.moves())
 
     def _genes_of(self, joint: tuple[int, ...]) -> tuple[tuple[float, float, float], ...] | None:
         if any(a >= self.actions.n_push for a in joint):

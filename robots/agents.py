@@ -14,20 +14,32 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from enum import StrEnum
 from functools import partial
 from typing import NamedTuple
 
 from ..core.actions import contact_point
 from ..core.arbitration import GA, RL
-from ..core.decision import HOLD, PUSH, SWEEP, Decision, DecisionMaker, Move, reward
+from ..core.decision import Decision, DecisionMaker, Move, MoveKind, reward
 from ..core.world import WorldView
 from .bus import BROADCAST, Message, MessageBus
 from .control import HOLD_ALL, Selection
 from .drivers import Command, HoldCommand, Phase, PushCommand, RobotDriver, RobotFeedback, SweepCommand
 
 VISION, LEARNING = "vision", "learning"
-ROLES = {PUSH: "pusher", SWEEP: "sweeper", HOLD: "holder"}
+ROLES = {MoveKind.PUSH: "pusher", MoveKind.SWEEP: "sweeper", MoveKind.HOLD: "holder"}
 STILL = 0.01  # the box moved less than this (and turned less than this in radians): it stood still
+
+
+class MessageKind(StrEnum):
+    """The kinds of message the agents send each other (the bus carries any; its log shows the value)."""
+
+    WORLD_STATE = "world_state"  # vision -> everyone: a WorldView
+    STALE = "stale"  # vision -> everyone: no current world state, robots hold
+    STRATEGY = "strategy"  # learning -> everyone: a Strategy
+    PROGRESS = "progress"  # learning -> everyone: the goal or the step cap reached
+    COMMAND = "command"  # assistant -> its robot: a Command
+    FEEDBACK = "feedback"  # robot -> its assistant -> learning: a RobotFeedback
 
 
 def assistant_name(robot: str) -> str:
@@ -84,9 +96,9 @@ class VisionAgent:
     def observe(self) -> WorldView | None:
         view = self.source()
         if view is None:
-            self.bus.send(self.name, BROADCAST, "stale", "no current world state: robots hold")
+            self.bus.send(self.name, BROADCAST, MessageKind.STALE, "no current world state: robots hold")
             return None
-        self.bus.send(self.name, BROADCAST, "world_state", describe_view, view)
+        self.bus.send(self.name, BROADCAST, MessageKind.WORLD_STATE, describe_view, view)
         return view
 
     def receive(self, message: Message) -> None:
@@ -116,6 +128,7 @@ class LearningAgent:
         self._forces = [(0.0, 0.0)] * len(names)  # each robot's last reported mean push on the box
         self._blocked = [False] * len(names)  # as last reported: another robot had its spot
         self._describe = {mechanism: partial(describe_strategy, names, mechanism) for mechanism in (RL, GA)}
+        self._handlers = {MessageKind.FEEDBACK: self._on_feedback, MessageKind.WORLD_STATE: self._on_world, MessageKind.STALE: self._on_stale}
         bus.register(self)
 
     @property
@@ -124,33 +137,36 @@ class LearningAgent:
         return self.maker.step - self._first_step + (self.decision is not None)
 
     def receive(self, message: Message) -> None:
-        kind = message.kind
-        if kind == "feedback":
-            feedback = message.payload
-            i = self._index[feedback.name]
-            self._forces[i] = feedback.mean_force_on_box
-            self._blocked[i] = feedback.phase == Phase.BLOCKED
-        elif kind == "world_state":
-            self._on_world(message.payload)
-        elif kind == "stale":
-            # The step's outcome was not seen when it ended: it is neither learned from nor counted.
-            self.decision = None
+        handler = self._handlers.get(message.kind)
+        if handler is not None:
+            handler(message)
 
-    def _on_world(self, view: WorldView) -> None:
+    def _on_feedback(self, message: Message) -> None:
+        feedback = message.payload
+        i = self._index[feedback.name]
+        self._forces[i] = feedback.mean_force_on_box
+        self._blocked[i] = feedback.phase == Phase.BLOCKED
+
+    def _on_stale(self, message: Message) -> None:
+        # The step's outcome was not seen when it ended: it is neither learned from nor counted.
+        self.decision = None
+
+    def _on_world(self, message: Message) -> None:
+        view = message.payload
         if self.decision is not None:
             self._learn(view)
         self._last_view = view
         if view.goal_distance <= self.goal_tolerance:
             self.done = self.success = True
-            self.bus.send(self.name, BROADCAST, "progress", f"goal reached after {len(self.records)} steps")
+            self.bus.send(self.name, BROADCAST, MessageKind.PROGRESS, f"goal reached after {len(self.records)} steps")
             return
         if len(self.records) >= self.step_cap:
             self.done = True
-            self.bus.send(self.name, BROADCAST, "progress", f"step cap of {self.step_cap} reached")
+            self.bus.send(self.name, BROADCAST, MessageKind.PROGRESS, f"step cap of {self.step_cap} reached")
             return
         decision = self.decision = self.maker.decide(view)
         strategy = Strategy(decision.step, decision.moves, decision.observation.removable_ids, (view.goal_x, view.goal_y))
-        self.bus.send(self.name, BROADCAST, "strategy", self._describe[decision.mechanism], strategy)
+        self.bus.send(self.name, BROADCAST, MessageKind.STRATEGY, self._describe[decision.mechanism], strategy)
 
     def _learn(self, view: WorldView) -> None:
         decision, before = self.decision, self._last_view
@@ -182,24 +198,31 @@ class AssistantAgent:
         self.feedback: RobotFeedback | None = None
         self.selection = HOLD_ALL
         self._physical = physical_name(robot)
+        self._handlers = {MessageKind.STRATEGY: self._on_strategy, MessageKind.FEEDBACK: self._on_feedback, MessageKind.STALE: self._on_stale}
         bus.register(self)
 
     def receive(self, message: Message) -> None:
-        kind = message.kind
-        if kind == "strategy":
-            self.bus.send(self.name, self._physical, "command", describe_command, self.command_for(message.payload))
-        elif kind == "feedback" and message.sender == self._physical:
+        handler = self._handlers.get(message.kind)
+        if handler is not None:
+            handler(message)
+
+    def _on_strategy(self, message: Message) -> None:
+        self.bus.send(self.name, self._physical, MessageKind.COMMAND, describe_command, self.command_for(message.payload))
+
+    def _on_feedback(self, message: Message) -> None:
+        if message.sender == self._physical:
             self.feedback = message.payload
-            self.bus.send(self.name, LEARNING, "feedback", describe_feedback, message.payload)
-        elif kind == "stale":
-            self.selection = HOLD_ALL
-            command = HoldCommand(self.feedback.position if self.feedback is not None else None)
-            self.bus.send(self.name, self._physical, "command", describe_command, command)
+            self.bus.send(self.name, LEARNING, MessageKind.FEEDBACK, describe_feedback, message.payload)
+
+    def _on_stale(self, message: Message) -> None:
+        self.selection = HOLD_ALL
+        command = HoldCommand(self.feedback.position if self.feedback is not None else None)
+        self.bus.send(self.name, self._physical, MessageKind.COMMAND, describe_command, command)
 
     def command_for(self, strategy: Strategy) -> Command:
         move = strategy.moves[self.index]
         here = self.feedback.position if self.feedback is not None else None
-        if move.kind == PUSH:
+        if move.kind is MoveKind.PUSH:
             px, py, nx, ny = contact_point(move.alpha, *self.box_size)
             cb, sb = math.cos(move.beta), math.sin(move.beta)
             direction = (nx * cb - ny * sb, nx * sb + ny * cb)
@@ -207,7 +230,7 @@ class AssistantAgent:
             self.selection = Selection(direction)
             return PushCommand((px, py), (nx, ny), direction, move.force)
         self.selection = HOLD_ALL
-        if move.kind == SWEEP:
+        if move.kind is MoveKind.SWEEP:
             return SweepCommand(strategy.removable_ids, strategy.goal, here)
         return HoldCommand(here)
 
@@ -223,11 +246,11 @@ class PhysicalAgent:
         bus.register(self)
 
     def receive(self, message: Message) -> None:
-        if message.kind == "command" and message.recipient == self.name:
+        if message.kind == MessageKind.COMMAND and message.recipient == self.name:
             self.driver.send(message.payload)
 
     def report(self) -> None:
-        self.bus.send(self.name, self._assistant, "feedback", describe_feedback, self.driver.feedback())
+        self.bus.send(self.name, self._assistant, MessageKind.FEEDBACK, describe_feedback, self.driver.feedback())
 
 
 # The messages' summaries, written from their payloads only when someone reads them (robots/bus.py).

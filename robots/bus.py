@@ -30,7 +30,7 @@ class Message:
         self.step = step
         self.sender = sender
         self.recipient = recipient  # an agent's name, or BROADCAST
-        self.kind = kind
+        self.kind = kind  # what it is about: any string to the bus (the agents send MessageKind)
         self._summary = summary
         self.payload = payload
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pushlab.core.arbitration import GA, RL, Arbitrator
-from pushlab.core.decision import HOLD, PUSH, SWEEP, DecisionMaker, reward
+from pushlab.core.decision import DecisionMaker, MoveKind, reward
 from pushlab.core.team import RobotSpec
 from pushlab.core.world import Box, Obstacle, WorldView
 from tests.conftest import TWO_MOBILES
@@ -78,7 +78,7 @@ def test_ga_win_is_credited_to_the_nearest_discrete_actions(tiny_config):
     decision = maker.decide(view)
     assert decision.mechanism == GA and decision.ga is not None and not decision.ga.sweep
     assert decision.joint == maker.learner.snap(decision.ga.moves())
-    assert [m.kind for m in decision.moves] == [PUSH, PUSH]
+    assert [m.kind for m in decision.moves] == [MoveKind.PUSH, MoveKind.PUSH]
     assert [(m.alpha, m.beta, m.force) for m in decision.moves] == list(decision.ga.moves())
     maker.learn(decision, 4.0, view)
     state = decision.observation.index
@@ -92,7 +92,7 @@ def test_sweep_goes_to_the_first_robot_that_can_sweep(tiny_config):
     decision = maker.decide(world(0, removable=True))
     assert decision.observation.removable_in_path and decision.ga.sweep
     assert decision.joint == (maker.actions.sweep, maker.actions.hold)
-    assert [m.kind for m in decision.moves] == [HOLD, SWEEP]
+    assert [m.kind for m in decision.moves] == [MoveKind.HOLD, MoveKind.SWEEP]
 
 
 def test_three_robots(tiny_config):

@@ -12,9 +12,9 @@ import pytest
 from simtools import make_sim, scenario_data, with_rounds, write_scenario
 
 from pushlab.core.actions import contact_point
-from pushlab.core.decision import HOLD, PUSH, SWEEP, Move
+from pushlab.core.decision import Move, MoveKind
 from pushlab.core.world import WorldView
-from pushlab.robots.agents import ROLES, AssistantAgent, PhysicalAgent, Strategy
+from pushlab.robots.agents import ROLES, AssistantAgent, MessageKind, PhysicalAgent, Strategy
 from pushlab.robots.bus import BROADCAST, MessageBus
 from pushlab.robots.drivers import HoldCommand, Phase, PushCommand, RobotDriver, RobotFeedback, SweepCommand
 from pushlab.robots.rounds import Lab, round_seed
@@ -50,29 +50,33 @@ def test_bus_log_holds_the_expected_traffic(tiny_config):
     assert [m.seq for m in log] == list(range(1, len(log) + 1))  # nothing dropped (the log is large)
     pairs = Counter((m.kind, m.sender, m.recipient) for m in log)
     robots = ("r1", "r2")
-    expected = Counter({("world_state", "vision", BROADCAST): steps, ("strategy", "learning", BROADCAST): steps})
+    expected = Counter({(MessageKind.WORLD_STATE, "vision", BROADCAST): steps, (MessageKind.STRATEGY, "learning", BROADCAST): steps})
     for r in robots:
-        expected[("command", f"assistant-{r}", f"robot-{r}")] = steps
-        expected[("feedback", f"robot-{r}", f"assistant-{r}")] = steps + 1  # one report before the first step
-        expected[("feedback", f"assistant-{r}", "learning")] = steps + 1
+        expected[(MessageKind.COMMAND, f"assistant-{r}", f"robot-{r}")] = steps
+        expected[(MessageKind.FEEDBACK, f"robot-{r}", f"assistant-{r}")] = steps + 1  # one report before the first step
+        expected[(MessageKind.FEEDBACK, f"assistant-{r}", "learning")] = steps + 1
     assert pairs == expected
     for m in log:
         assert m.summary and "\n" not in m.summary
-        payload_type = {"world_state": WorldView, "strategy": Strategy, "feedback": RobotFeedback}.get(m.kind)
+        payload_type = {MessageKind.WORLD_STATE: WorldView, MessageKind.STRATEGY: Strategy, MessageKind.FEEDBACK: RobotFeedback}.get(m.kind)
         if payload_type is not None:
             assert isinstance(m.payload, payload_type)
         else:
             assert isinstance(m.payload, (PushCommand, HoldCommand, SweepCommand))
     # each step: the world state, then the strategy, then the commands, then the feedback
     kinds = [m.kind for m in log]
-    per_step = ["world_state", "strategy", "command", "command", "feedback", "feedback", "feedback", "feedback"]
-    assert kinds == ["feedback"] * 4 + per_step * steps
+    per_step = [MessageKind.WORLD_STATE, MessageKind.STRATEGY, *[MessageKind.COMMAND] * 2, *[MessageKind.FEEDBACK] * 4]
+    assert kinds == [MessageKind.FEEDBACK] * 4 + per_step * steps
+    # people read the kinds as they always were: in the console's log and in a message's line
+    assert [f"{kind}" for kind in kinds[4:12]] == ["world_state", "strategy", "command", "command", "feedback", "feedback", "feedback", "feedback"]
+    assert repr(log[4]).startswith("Message(5, step 0, vision -> *, world_state: box at (")
+    assert log[0].summary.startswith("hold at (")  # a robot's phase, before its first command
 
 
 def test_messages_are_stamped_with_their_decision_step(tiny_config):
     lab = lab_for(tiny_config, load_scenario("open"))
     run_steps(lab, 4)
-    strategies = [m for m in lab.bus.log if m.kind == "strategy"]
+    strategies = [m for m in lab.bus.log if m.kind == MessageKind.STRATEGY]
     assert [m.payload.step for m in strategies] == [0, 1, 2, 3]
     assert [m.step for m in strategies] == [m.payload.step for m in strategies]
 
@@ -83,12 +87,12 @@ def test_commands_carry_the_strategy(tiny_config):
     log = list(lab.bus.log)
     box = lab.sim.world.box_size
     for i, m in enumerate(log):
-        if m.kind != "strategy":
+        if m.kind != MessageKind.STRATEGY:
             continue
         commands = {c.recipient: c.payload for c in log[i + 1 : i + 3]}
         for index, name in enumerate(("r1", "r2")):
             move, command = m.payload.moves[index], commands[f"robot-{name}"]
-            assert move.kind == PUSH  # the sweep needs a removable block, the open floor has none
+            assert move.kind == MoveKind.PUSH  # the sweep needs a removable block, the open floor has none
             px, py, nx, ny = contact_point(move.alpha, *box)
             assert command.contact == pytest.approx((px, py)) and command.normal == pytest.approx((nx, ny))
             assert command.force == move.force
@@ -123,9 +127,9 @@ def test_three_robots_make_eight_agents_and_three_actions(tiny_config, tmp_path)
     records = lab.learning.records
     assert len(records) == 3
     assert all(len(r.actions) == 3 and len(r.forces) == 3 for r in records)
-    strategies = [m.payload for m in lab.bus.log if m.kind == "strategy"]
+    strategies = [m.payload for m in lab.bus.log if m.kind == MessageKind.STRATEGY]
     assert all(len(s.moves) == 3 for s in strategies)
-    commands = Counter(m.recipient for m in lab.bus.log if m.kind == "command")
+    commands = Counter(m.recipient for m in lab.bus.log if m.kind == MessageKind.COMMAND)
     assert commands == Counter({"robot-r1": 4, "robot-r2": 4, "robot-r3": 4})
 
 
@@ -244,11 +248,11 @@ def test_fake_driver_receives_the_commands_and_reports_up():
 
     physical.report()
     assert driver.reports == 1
-    up = [m for m in learning.got if m.kind == "feedback"]
+    up = [m for m in learning.got if m.kind == MessageKind.FEEDBACK]
     assert len(up) == 1 and up[0].sender == "assistant-f1" and up[0].payload.position == (10.0, 20.0)
 
-    push = Strategy(0, (Move(PUSH, math.pi, 0.2, 45.0),), (), (800.0, 580.0))
-    bus.send("learning", BROADCAST, "strategy", "push", push)
+    push = Strategy(0, (Move(MoveKind.PUSH, math.pi, 0.2, 45.0),), (), (800.0, 580.0))
+    bus.send("learning", BROADCAST, MessageKind.STRATEGY, "push", push)
     px, py, nx, ny = contact_point(math.pi, 120.0, 80.0)
     assert len(driver.commands) == 1
     command = driver.commands[0]
@@ -261,11 +265,11 @@ def test_fake_driver_receives_the_commands_and_reports_up():
     (a, b), (c, e) = assistant.selection.force_matrix
     assert [a, b, c, e] == pytest.approx([d[0] * d[0], d[0] * d[1], d[0] * d[1], d[1] * d[1]])
 
-    bus.send("learning", BROADCAST, "strategy", "hold", Strategy(1, (Move(HOLD),), (), (800.0, 580.0)))
+    bus.send("learning", BROADCAST, MessageKind.STRATEGY, "hold", Strategy(1, (Move(MoveKind.HOLD),), (), (800.0, 580.0)))
     assert driver.commands[-1] == HoldCommand((10.0, 20.0))  # where the robot last said it was
     assert assistant.selection.position_matrix == ((1.0, 0.0), (0.0, 1.0))
 
-    bus.send("learning", BROADCAST, "strategy", "sweep", Strategy(2, (Move(SWEEP),), (4, 7), (800.0, 580.0)))
+    bus.send("learning", BROADCAST, MessageKind.STRATEGY, "sweep", Strategy(2, (Move(MoveKind.SWEEP),), (4, 7), (800.0, 580.0)))
     assert driver.commands[-1] == SweepCommand((4, 7), (800.0, 580.0), (10.0, 20.0))
 
 
@@ -360,10 +364,10 @@ def test_ga_picks_the_sweep_and_the_roles_follow(paper_config):
     assert decision.mechanism == "ga"
     assert decision.observation.removable_in_path and decision.observation.removable_ids == (0,)
     assert decision.ga.sweep and decision.ga.fitness == config.ga.sweep_fitness == 10
-    strategy = next(m for m in lab.bus.log if m.kind == "strategy")
-    assert [m.kind for m in strategy.payload.moves] == [HOLD, SWEEP]  # arm holds, mobile sweeps
+    strategy = next(m for m in lab.bus.log if m.kind == MessageKind.STRATEGY)
+    assert [m.kind for m in strategy.payload.moves] == [MoveKind.HOLD, MoveKind.SWEEP]  # arm holds, mobile sweeps
     assert "arm: holder" in strategy.summary and "mobile: sweeper" in strategy.summary
-    commands = {m.recipient: m.payload for m in lab.bus.log if m.kind == "command"}
+    commands = {m.recipient: m.payload for m in lab.bus.log if m.kind == MessageKind.COMMAND}
     assert isinstance(commands["robot-arm"], HoldCommand)
     assert commands["robot-mobile"] == SweepCommand((0,), world.goal, mobile_start)
     # the sweep ran within the step: the block is out of the way and the robot is back
@@ -377,6 +381,6 @@ def test_ga_picks_the_sweep_and_the_roles_follow(paper_config):
 def test_ga_never_sweeps_without_a_removable_block_in_the_path(paper_config):
     lab = lab_for(_ga_only(paper_config), load_scenario("open"))
     run_steps(lab, 4)
-    moves = [mv.kind for m in lab.bus.log if m.kind == "strategy" for mv in m.payload.moves]
-    assert moves == [PUSH] * 8
-    assert not any(isinstance(m.payload, SweepCommand) for m in lab.bus.log if m.kind == "command")
+    moves = [mv.kind for m in lab.bus.log if m.kind == MessageKind.STRATEGY for mv in m.payload.moves]
+    assert moves == [MoveKind.PUSH] * 8
+    assert not any(isinstance(m.payload, SweepCommand) for m in lab.bus.log if m.kind == MessageKind.COMMAND)

@@ -11,7 +11,7 @@ import statistics
 import pytest
 from simtools import scenario_data, with_rounds, write_scenario
 
-from pushlab.robots.agents import StepRecord
+from pushlab.robots.agents import MessageKind, StepRecord
 from pushlab.robots.rounds import Lab, RoundDiagnostics, RoundResult, round_seed, run_rounds, summarize, write_results
 from pushlab.robots.scenario import load_scenario
 
@@ -89,7 +89,7 @@ def test_step_records_hold_state_actions_mechanism_reward_box_and_forces(short):
     # the forces are the robots' reported mean pushes over the last step
     last_feedback = {}
     for m in lab.bus.log:
-        if m.kind == "feedback" and m.recipient == "learning":
+        if m.kind == MessageKind.FEEDBACK and m.recipient == "learning":
             last_feedback[m.payload.name] = m.payload.mean_force_on_box
     assert records[-1].forces == pytest.approx(tuple(math.hypot(*last_feedback[n]) for n in ("r1", "r2")))
 
@@ -174,9 +174,9 @@ def test_stale_world_state_holds_the_robots_and_is_not_learned_from(short):
     assert [r.step for r in result.records] == list(range(CAP))
     assert lab.maker.step == CAP
     assert sum(lab.maker.counts.values()) == CAP + 1
-    stale = [m for m in lab.bus.log if m.kind == "stale"]
+    stale = [m for m in lab.bus.log if m.kind == MessageKind.STALE]
     assert len(stale) == 3 and all(m.sender == "vision" for m in stale)
-    holds = [m for m in lab.bus.log if m.kind == "command" and m.summary == "hold"]
+    holds = [m for m in lab.bus.log if m.kind == MessageKind.COMMAND and m.summary == "hold"]
     assert len(holds) >= 3 * 2
     # While held, nobody pushed: the box stood still (it had settled before the first stale look).
     assert math.dist(boxes_when_stale[1][:2], boxes_when_stale[2][:2]) < 0.05

@@ -26,6 +26,7 @@ from simtools import (
 )
 
 from pushlab.core.schema import ConfigError
+from pushlab.robots.agents import MessageKind
 from pushlab.robots.drivers import HoldCommand, Phase
 from pushlab.robots.rounds import Lab, round_seed
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
@@ -470,7 +471,7 @@ def test_operator_drop_shows_in_the_next_world_state(tiny_config):
     code_before = lab.maker.encoder.encode(lab.sim.world.view()).code
     oid = lab.sim.world.add_obstacle("fixed", "circle", x, y + 40 + 30, 15)  # just above the box
     lab.step()
-    states = [m for m in lab.bus.log if m.kind == "world_state"]
+    states = [m for m in lab.bus.log if m.kind == MessageKind.WORLD_STATE]
     assert any(o.id == oid for o in states[-1].payload.obstacles)
     assert "1 obstacles" in states[-1].summary
     obs = lab.learning.decision.observation
@@ -484,7 +485,7 @@ def test_blocks_appear_while_a_round_runs(tiny_config):
         lab.step()
     blocks = [o for o in lab.sim.world.obstacles() if o.kind == "removable"]
     assert len(blocks) == 5
-    last_state = [m for m in lab.bus.log if m.kind == "world_state"][-1].payload
+    last_state = [m for m in lab.bus.log if m.kind == MessageKind.WORLD_STATE][-1].payload
     assert len([o for o in last_state.obstacles if o.kind == "removable"]) == 4  # seen before the 5th drop
 
 
