@@ -82,7 +82,7 @@ def _describe(d: Detections) -> str:
     for r in d.robots:
         lines.append(f"robot     x {r.x:7.1f}  y {r.y:7.1f}  radius {r.radius:.1f}  pixel ({r.pixel[0]:.1f}, {r.pixel[1]:.1f})")
     for o in d.obstacles:
-        size = f"radius {o.size:.1f}" if o.shape == "circle" else f"side {o.size:.1f}"
+        size = f"radius {o.size:.1f}" if o.shape == Shape.CIRCLE else f"side {o.size:.1f}"
         note = "" if o.confirmed else "  (shape does not match the colour: taken as fixed)"
         lines.append(f"{o.kind:9s} x {o.x:7.1f}  y {o.y:7.1f}  {o.shape} {size}  pixel ({o.pixel[0]:.1f}, {o.pixel[1]:.1f}){note}")
     return "\n".join(lines) if lines else "nothing detected"

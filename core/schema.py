@@ -20,6 +20,7 @@ import math
 import types
 import typing
 from collections.abc import Mapping, Sequence
+from enum import Enum
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -73,6 +74,9 @@ def bounded(
     default: Any = dataclasses.MISSING,
 ) -> Any:
     """A dataclass field with validation metadata (numbers: bounds; strings: choices).
+
+    An ``Enum`` field needs no choices: its members' values are the choices, and it is built
+    as the member (``to_plain`` writes the value back).
 
     For tuple fields the bounds apply to every element and ``min_len`` to the length. A
     field with a ``default`` may be left out; ``X | None`` fields default to None (absent).
@@ -143,6 +147,13 @@ def _scalar(path: str, kind: type, value: Any, meta: Mapping[str, Any]) -> Any:
             raise ConfigError(path, f"must be a finite number, got {number!r}")
         _check_bounds(path, number, meta, shown=value)
         return number
+    if isinstance(kind, type) and issubclass(kind, Enum):
+        if not isinstance(value, str):
+            raise ConfigError(path, f"must be a string, got {_describe(value)}")
+        choices = [member.value for member in kind]
+        if value not in choices:
+            raise ConfigError(path, f"must be one of {', '.join(choices)}, got {_describe(value)}")
+        return kind(value)
     if kind is str:
         if not isinstance(value, str):
             raise ConfigError(path, f"must be a string, got {_describe(value)}")
@@ -209,11 +220,14 @@ def build(cls: type[T], data: Any, path: str = "") -> T:
 
 def to_plain(obj: Any) -> Any:
     """A dataclass tree as plain dicts, lists and scalars (the YAML shape, which ``build``
-    reads back: a field that is None is left out, as a file leaves it out for its default)."""
+    reads back: a field that is None is left out, as a file leaves it out for its default; an
+    ``Enum`` member is its value)."""
     if dataclasses.is_dataclass(obj):
         return {f.name: to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if getattr(obj, f.name) is not None}
     if isinstance(obj, tuple):
         return [to_plain(v) for v in obj]
+    if isinstance(obj, Enum):
+        return obj.value
     return obj
 
 

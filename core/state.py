@@ -15,7 +15,7 @@ from functools import lru_cache
 import numpy as np
 
 from .schema import ConfigError, bounded
-from .world import CIRCLE, REMOVABLE, Obstacle, WorldView
+from .world import REMOVABLE, Obstacle, Shape, WorldView
 
 TWO_PI = 2.0 * math.pi
 
@@ -73,7 +73,7 @@ def obstacle_outline(obstacle: Obstacle, spacing: float) -> np.ndarray:
 
 @lru_cache(maxsize=4096)
 def _outline(shape: str, x: float, y: float, size: float, angle: float, spacing: float) -> np.ndarray:
-    if shape == CIRCLE:
+    if shape == Shape.CIRCLE:
         k = max(8, math.ceil(TWO_PI * size / spacing))
         t = np.arange(k) * (TWO_PI / k)
         pts = np.column_stack((size * np.cos(t), size * np.sin(t)))

@@ -9,11 +9,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 
 FIXED = "fixed"
 REMOVABLE = "removable"
-CIRCLE = "circle"
-SQUARE = "square"
+
+
+class Shape(StrEnum):
+    """An obstacle's outline; the value is the word scenario and schedule files use."""
+
+    CIRCLE = "circle"  # its size is the radius
+    SQUARE = "square"  # its size is the side
 
 
 @dataclass(frozen=True)
@@ -37,7 +43,7 @@ class Obstacle:
 
     id: int
     kind: str
-    shape: str
+    shape: Shape
     x: float
     y: float
     size: float

@@ -28,7 +28,7 @@ from pathlib import Path
 from ..core.config import ASSETS, read_shipped, shipped_names, shipped_path
 from ..core.files import csv_bytes
 from ..core.schema import ConfigError, bounded, build_from_yaml
-from ..core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
+from ..core.world import FIXED, REMOVABLE, Shape
 from .scenario import Scenario, inside, outline
 from .world import Refused, SimWorld
 
@@ -45,7 +45,7 @@ class InjectionEvent:
     step: int = bounded(ge=0, le=10_000_000, doc="before this decision step of the round, from 0")
     action: str = bounded(choices=(ADD, REMOVE, MOVE))
     kind: str | None = bounded(choices=(FIXED, REMOVABLE), default=None, doc="add")
-    shape: str | None = bounded(choices=(CIRCLE, SQUARE), default=None, doc="add")
+    shape: Shape | None = bounded(default=None, doc="add")
     x: float | None = bounded(default=None, doc="add, move: the centre")
     y: float | None = bounded(default=None, doc="add, move: the centre")
     radius: float | None = bounded(gt=0, default=None, doc="add: a circle's")
@@ -62,7 +62,7 @@ class InjectionEvent:
             if getattr(self, name) is not None:
                 raise ConfigError(name, f"not used by {self.action}")
         if self.action == ADD:
-            extent, other = ("radius", "size") if self.shape == CIRCLE else ("size", "radius")
+            extent, other = ("radius", "size") if self.shape == Shape.CIRCLE else ("size", "radius")
             if getattr(self, extent) is None:
                 raise ConfigError(extent, f"missing required key (a {self.shape} needs its {extent})")
             if getattr(self, other) is not None:
@@ -70,7 +70,7 @@ class InjectionEvent:
 
     @property
     def extent(self) -> float | None:
-        return self.radius if self.shape == CIRCLE else self.size
+        return self.radius if self.shape == Shape.CIRCLE else self.size
 
 
 @dataclass(frozen=True)
@@ -89,7 +89,7 @@ class Schedule:
             if e.step >= step_cap:
                 raise ConfigError(f"{where}.step", f"step {e.step} never comes: rounds end by step {step_cap - 1} (rounds.step_cap)", source)
             if e.x is not None:
-                shape, size = (e.shape, e.extent) if e.action == ADD else (CIRCLE, 0.0)
+                shape, size = (e.shape, e.extent) if e.action == ADD else (Shape.CIRCLE, 0.0)
                 if not inside(outline(shape, e.x, e.y, size), w, h):
                     raise ConfigError(where, f"({e.x:g}, {e.y:g}) is outside the arena ({w:g} x {h:g})", source)
 

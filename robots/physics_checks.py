@@ -28,7 +28,7 @@ import pymunk
 from ..core.actions import contact_point
 from .drivers import PushCommand
 from .scenario import Scenario
-from .simulation import Simulation
+from .simulation import Approach, Simulation
 from .world import BOX_TYPE, SimWorld
 
 REFERENCE_DT = 1 / 240
@@ -103,12 +103,12 @@ def measure_push(config, scenario: Scenario, push: StandardPush, *, continuing: 
     for driver, command in zip(sim.drivers, before):
         driver.send(command)
     for _ in range(CONTINUED_PERIODS):
-        sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=True)
+        sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, approach=Approach.PLACED)
     for driver, command in zip(sim.drivers, push.commands):
         driver.send(command)
     probe.reset()
     before = sim.world.box_pose()
-    frames = sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=True)
+    frames = sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, approach=Approach.PLACED)
     after = sim.world.box_pose()
     duration = frames * config.physics.dt
     angle = after[2]

@@ -40,7 +40,7 @@ import numpy as np
 
 from ..core.arbitration import GA
 from ..core.errors import InputError
-from ..core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Obstacle
+from ..core.world import FIXED, REMOVABLE, Obstacle, Shape
 from ..core.files import Content, FileError, open_regular
 from .injection import COLUMNS, InjectionLog
 
@@ -137,7 +137,7 @@ class Recorder:
             return
         robots = [v for robot in world.robots for v in (*robot.position, robot.body.angle)]
         forces = [f for driver in lab.sim.drivers for f in driver.feedback().mean_force_on_box]
-        obstacles = [v for o in world.obstacles() for v in (o.id, o.kind != FIXED, o.shape == SQUARE, o.x, o.y, o.angle, o.size)]
+        obstacles = [v for o in world.obstacles() for v in (o.id, o.kind != FIXED, o.shape == Shape.SQUARE, o.x, o.y, o.angle, o.size)]
         self._pending[len(lab.learning.records)] = (decision.observation.removable_in_path, decision.joint, robots, forces, obstacles)
 
     def round_finished(self, round_index: int, records) -> None:
@@ -238,7 +238,7 @@ def obstacles_at(arrays: dict[str, np.ndarray], row: int) -> tuple[Obstacle, ...
     """Every obstacle as step ``row`` of a loaded recording (``load_recording``'s arrays) ended."""
     start, end = arrays["obstacle_start"][row : row + 2]
     return tuple(
-        Obstacle(int(oid), REMOVABLE if kind else FIXED, SQUARE if shape else CIRCLE, float(x), float(y), float(size), float(angle))
+        Obstacle(int(oid), REMOVABLE if kind else FIXED, Shape.SQUARE if shape else Shape.CIRCLE, float(x), float(y), float(size), float(angle))
         for oid, kind, shape, x, y, angle, size in arrays["obstacles"][start:end]
     )
 

@@ -28,7 +28,7 @@ from .bus import MessageBus
 from .injection import InjectionLog, Injector, Schedule, round_injector
 from .recording import Recorder
 from .scenario import Scenario
-from .simulation import Simulation
+from .simulation import Approach, Simulation
 from .world import SimWorld
 
 # Builds, from a round's simulated world, the vision agent's source of world states (None: no current one).
@@ -40,7 +40,7 @@ class RoundConfig:
     """How rounds run."""
 
     step_cap: int = bounded(ge=1, le=10_000_000, doc="a round that has not reached the goal after this many steps fails")
-    approach: str = bounded(choices=("driven", "placed"), doc="robots drive around the box to their contact points, or are put there")
+    approach: Approach = bounded(doc="robots drive around the box to their contact points, or are put there")
     approach_max_frames: int = bounded(ge=0, le=1_000_000, doc="longest the robots may take to reach their contact points")
     sweep_max_frames: int = bounded(ge=1, le=1_000_000, doc="longest a sweep may take, in physics frames")
     message_log: int = bounded(ge=10, le=1_000_000, doc="messages kept in the bus's log")
@@ -140,7 +140,7 @@ class Lab:
             return
         rounds = self.config.rounds
         # Without a current world state the robots hold for a period (time goes on, so frames can return).
-        self.sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=rounds.approach == "placed")
+        self.sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, approach=rounds.approach)
         if self.recorder is not None:
             self.recorder.after_step(self)
         for agent in self.physical:

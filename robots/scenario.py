@@ -14,7 +14,7 @@ import numpy as np
 
 from ..core.config import ASSETS, read_shipped, shipped_names, shipped_path
 from ..core.schema import ConfigError, bounded, build_from_yaml
-from ..core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
+from ..core.world import FIXED, REMOVABLE, Shape
 
 SCENARIOS = ASSETS / "scenarios"
 MOBILE, ARM = "mobile", "arm"
@@ -66,7 +66,7 @@ class RobotEntry:
 @dataclass(frozen=True)
 class ObstacleEntry:
     kind: str = bounded(choices=(FIXED, REMOVABLE))
-    shape: str = bounded(choices=(CIRCLE, SQUARE))
+    shape: Shape
     x: float
     y: float
     radius: float | None = bounded(gt=0, default=None, doc="circles")
@@ -74,7 +74,7 @@ class ObstacleEntry:
     id: int | None = bounded(ge=0, le=1_000_000, default=None, doc="its id in the world; by default the next free one")
 
     def validate(self) -> None:
-        if self.shape == CIRCLE:
+        if self.shape == Shape.CIRCLE:
             if self.radius is None:
                 raise ConfigError("radius", "missing required key (a circle needs its radius)")
             if self.size is not None:
@@ -88,7 +88,7 @@ class ObstacleEntry:
     @property
     def extent(self) -> float:
         """The obstacle's size as the learning core's ``Obstacle.size``: radius or side."""
-        return self.radius if self.shape == CIRCLE else self.size
+        return self.radius if self.shape == Shape.CIRCLE else self.size
 
 
 @dataclass(frozen=True)
@@ -144,7 +144,7 @@ class Scenario:
             raise ConfigError("goal", f"must lie inside the arena, got ({self.goal.x:g}, {self.goal.y:g})")
         placed: list[tuple[str, np.ndarray]] = []  # path, outline
         bodies = [(f"obstacles[{i}]", o.shape, o.x, o.y, o.extent) for i, o in enumerate(self.obstacles)]
-        bodies += [(f"robots[{i}]", CIRCLE, r.x, r.y, ROBOT_RADIUS) for i, r in enumerate(self.robots)]
+        bodies += [(f"robots[{i}]", Shape.CIRCLE, r.x, r.y, ROBOT_RADIUS) for i, r in enumerate(self.robots)]
         for path, shape, x, y, size in bodies:
             poly = outline(shape, x, y, size)
             if not inside(poly, w, h):
@@ -171,10 +171,10 @@ def rectangle(x: float, y: float, width: float, height: float, angle: float) -> 
     return half @ np.array([[c, s], [-s, c]]) + (x, y)
 
 
-def outline(shape: str, x: float, y: float, size: float) -> np.ndarray:
+def outline(shape: Shape, x: float, y: float, size: float) -> np.ndarray:
     """A convex polygon for a shape: a square of side ``size``, or a circle of radius ``size``
     (32 sides, circumscribed so that it contains the circle)."""
-    if shape == SQUARE:
+    if shape == Shape.SQUARE:
         return rectangle(x, y, size, size, 0.0)
     k = 32
     t = np.arange(k) * (2 * math.pi / k)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from enum import StrEnum
 
 import numpy as np
 
@@ -13,6 +14,13 @@ from .drivers import Phase
 from .scenario import ROBOT_RADIUS, Scenario
 from .sim_driver import STEER_EVERY, SimDriver
 from .world import PhysicsConfig, SimWorld
+
+
+class Approach(StrEnum):
+    """Step one of a period: how the pushers get to their contact points (config ``rounds.approach``)."""
+
+    DRIVEN = "driven"  # they drive there around the box
+    PLACED = "placed"  # they are put there at rest; one whose spot is taken drives
 
 
 class Simulation:
@@ -34,7 +42,7 @@ class Simulation:
         self.periods = 0
         self.frames = 0
 
-    def run_period(self, approach_max_frames: int, sweep_max_frames: int, *, placed: bool = False) -> int:
+    def run_period(self, approach_max_frames: int, sweep_max_frames: int, *, approach: Approach = Approach.DRIVEN) -> int:
         """Execute the commands of one step; returns the frames it took.
 
         Step one: the pushers go to their contact points (at most ``approach_max_frames``), and
@@ -43,7 +51,7 @@ class Simulation:
         ``sweep_max_frames``), while the others hold. Two robots cannot push from one spot: the
         second waits the period out (see ``_claim_spots``).
 
-        ``placed``: step one is not simulated. The box and blocks are brought to rest at once (on
+        ``Approach.PLACED``: step one is not simulated. The box and blocks are brought to rest at once (on
         the quasi-static floor the next frame would stop them), and each pusher is put at rest
         at its contact point; one whose spot is taken (a block, a wall, out of an arm's reach)
         drives there as usual.
@@ -56,7 +64,7 @@ class Simulation:
             driver.released = False
         self._claim_spots()
         start = world.frames
-        if placed and any(d.approaching for d in drivers):
+        if approach == Approach.PLACED and any(d.approaching for d in drivers):
             world.bring_to_rest()
             for driver in drivers:
                 driver.place()

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from ..core.world import Obstacle
+from ..core.world import Obstacle, Shape
 
 
 class BlockPush(NamedTuple):
@@ -31,7 +31,7 @@ def plan_block_push(
     offset = ux * (block.y - by) - uy * (block.x - bx)  # signed distance from the corridor's centre line
     side = 1.0 if offset >= 0 else -1.0
     push_dir = (-uy * side, ux * side)
-    half = 0.5 * block.size * math.sqrt(2) if block.shape == "square" else block.size
+    half = 0.5 * block.size * math.sqrt(2) if block.shape == Shape.SQUARE else block.size
     needed = box_radius + half + margin
     return BlockPush(push_dir, needed - abs(offset), half)
 

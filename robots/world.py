@@ -27,7 +27,7 @@ import pymunk
 from pymunk._chipmunk import lib as cp
 
 from ..core.schema import ConfigError, bounded
-from ..core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Box, Obstacle, WorldView
+from ..core.world import FIXED, REMOVABLE, Box, Obstacle, Shape, WorldView
 from .scenario import ARM, ROBOT_RADIUS, Scenario, inside, outline, polygons_overlap, rectangle
 from .signals import raise_held, signals_held
 
@@ -115,7 +115,7 @@ class RobotBody:
 class _ObstacleBody:
     obstacle_id: int
     kind: str
-    shape_name: str
+    shape_name: Shape
     size: float
     body: pymunk.Body
     parts: list = field(default_factory=list)  # shapes and constraints to add / remove together
@@ -226,7 +226,7 @@ class SimWorld:
         for step in range(20, -1, -1):
             t = 0.5 * entry.reach * step / 20
             x, y = entry.x + (bx - entry.x) / d * t, entry.y + (by - entry.y) / d * t
-            if not polygons_overlap(outline(CIRCLE, x, y, ROBOT_RADIUS + 2.0), box):
+            if not polygons_overlap(outline(Shape.CIRCLE, x, y, ROBOT_RADIUS + 2.0), box):
                 return (x, y)
         return (entry.x, entry.y)
 
@@ -246,18 +246,18 @@ class SimWorld:
             clear = self.box_radius + r + 2 * ROBOT_RADIUS + 20
             if math.hypot(x - self.goal[0], y - self.goal[1]) < clear:
                 continue
-            if self._why_not(FIXED, CIRCLE, x, y, r, margin=2 * ROBOT_RADIUS + 10) is None:
-                self._create_obstacle(FIXED, CIRCLE, x, y, r)
+            if self._why_not(FIXED, Shape.CIRCLE, x, y, r, margin=2 * ROBOT_RADIUS + 10) is None:
+                self._create_obstacle(FIXED, Shape.CIRCLE, x, y, r)
                 placed += 1
 
-    def _create_obstacle(self, kind: str, shape_name: str, x: float, y: float, size: float, oid: int | None = None) -> int:
+    def _create_obstacle(self, kind: str, shape_name: Shape, x: float, y: float, size: float, oid: int | None = None) -> int:
         if oid is None:
             oid = self._next_id
             self._next_id += 1
         if kind == FIXED:
             body = pymunk.Body(body_type=pymunk.Body.STATIC)
             body.position = (x, y)
-            shape = pymunk.Circle(body, size) if shape_name == CIRCLE else pymunk.Poly.create_box(body, (size, size))
+            shape = pymunk.Circle(body, size) if shape_name == Shape.CIRCLE else pymunk.Poly.create_box(body, (size, size))
             shape.friction = 0.5
             shape.collision_type = OBSTACLE_TYPE
             shape.filter = POST_FILTER
@@ -275,14 +275,14 @@ class SimWorld:
 
     # -- live changes ---------------------------------------------------------------------
 
-    def add_obstacle(self, kind: str, shape: str, x: float, y: float, size: float) -> int:
+    def add_obstacle(self, kind: str, shape: Shape | str, x: float, y: float, size: float) -> int:
         """Add an obstacle now; its id, or ``Refused`` with the reason."""
         reason = self._why_not(kind, shape, x, y, size)
         if reason is not None:
             raise Refused(reason)
         if len(self._obstacles) >= self.physics.max_obstacles:
             raise Refused(f"too many obstacles (the cap is {self.physics.max_obstacles})")
-        return self._create_obstacle(kind, shape, float(x), float(y), float(size))
+        return self._create_obstacle(kind, Shape(shape), float(x), float(y), float(size))
 
     def remove_obstacle(self, obstacle_id: int) -> None:
         self.space.remove(*self._obstacles.pop(self._known(obstacle_id)).parts)
@@ -309,8 +309,8 @@ class SimWorld:
         """Why an obstacle could not be placed there, or None."""
         if kind not in (FIXED, REMOVABLE):
             return f"kind must be {FIXED} or {REMOVABLE}, got {kind!r}"
-        if shape not in (CIRCLE, SQUARE):
-            return f"shape must be {CIRCLE} or {SQUARE}, got {shape!r}"
+        if shape not in tuple(Shape):
+            return f"shape must be {Shape.CIRCLE} or {Shape.SQUARE}, got {shape!r}"
         for name, value in (("x", x), ("y", y), ("size", size)):
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not _finite(value):
                 return f"{name} must be a finite number, got {_short_repr(value)}"
@@ -327,7 +327,7 @@ class SimWorld:
         if polygons_overlap(grown, self.goal_region()):
             return "it would block the goal"
         for robot in self.robots:
-            if polygons_overlap(grown, outline(CIRCLE, *robot.position, ROBOT_RADIUS)):
+            if polygons_overlap(grown, outline(Shape.CIRCLE, *robot.position, ROBOT_RADIUS)):
                 return f"it would overlap robot {robot.name}"
         for other in self.obstacles():
             if other.id != ignore and polygons_overlap(grown, obstacle_polygon(other)):
@@ -337,7 +337,7 @@ class SimWorld:
     def goal_region(self) -> np.ndarray:
         """Where the box must be free to stand to reach the goal, in any orientation: a disc of
         its circumradius plus the goal's tolerance around the goal (no obstacle may go there)."""
-        return outline(CIRCLE, *self.goal, self.box_radius + self.scenario.goal.tolerance)
+        return outline(Shape.CIRCLE, *self.goal, self.box_radius + self.scenario.goal.tolerance)
 
     def appear_random_block(self, size: float) -> int | None:
         """A removable block at a random free spot (the dynamic scenarios' random appearance)."""
@@ -346,8 +346,8 @@ class SimWorld:
         for _ in range(50):
             x = float(self.rng.uniform(size, self.width - size))
             y = float(self.rng.uniform(size, self.height - size))
-            if self._why_not(REMOVABLE, SQUARE, x, y, size, margin=2 * ROBOT_RADIUS) is None:
-                return self._create_obstacle(REMOVABLE, SQUARE, x, y, size)
+            if self._why_not(REMOVABLE, Shape.SQUARE, x, y, size, margin=2 * ROBOT_RADIUS) is None:
+                return self._create_obstacle(REMOVABLE, Shape.SQUARE, x, y, size)
         return None
 
     # -- robots ------------------------------------------------------------------------------
@@ -443,6 +443,6 @@ def _short_repr(value) -> str:
 
 
 def obstacle_polygon(o: Obstacle) -> np.ndarray:
-    if o.shape == SQUARE:
+    if o.shape == Shape.SQUARE:
         return rectangle(o.x, o.y, o.size, o.size, o.angle)
-    return outline(CIRCLE, o.x, o.y, o.size)
+    return outline(Shape.CIRCLE, o.x, o.y, o.size)

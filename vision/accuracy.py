@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Box, Obstacle, WorldView
+from ..core.world import FIXED, REMOVABLE, Box, Obstacle, Shape, WorldView
 from .detector import BlobDetector, Detections
 from .profile import VisionProfile
 from .virtual_camera import Scene, VirtualCamera
@@ -48,8 +48,8 @@ def random_scene(rng: np.random.Generator, arena: tuple[float, float] = (950.0, 
         extent = size if kind == FIXED else size / math.sqrt(2)
         x, y = float(rng.uniform(extent + 5, w - extent - 5)), float(rng.uniform(extent + 5, h - extent - 5))
         if all(math.hypot(x - ox, y - oy) > extent + r + 10 for ox, oy, r in bodies):
-            shape = CIRCLE if kind == FIXED else SQUARE
-            found.append(Obstacle(len(found), kind, shape, x, y, size, float(rng.uniform(-math.pi / 4, math.pi / 4)) if shape == SQUARE else 0.0))
+            shape = Shape.CIRCLE if kind == FIXED else Shape.SQUARE
+            found.append(Obstacle(len(found), kind, shape, x, y, size, float(rng.uniform(-math.pi / 4, math.pi / 4)) if shape == Shape.SQUARE else 0.0))
             bodies.append((x, y, extent))
     return Scene(WorldView(w, h, box, 0.5 * w, 0.5 * h, tuple(found)), tuple(robot_discs))
 

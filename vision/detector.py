@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from ..core.world import CIRCLE, FIXED, REMOVABLE, SQUARE
+from ..core.world import FIXED, REMOVABLE, Shape
 from .calibration import Calibration
 from .profile import MARKER_CLASSES, MarkerClass, VisionProfile
 
@@ -220,10 +220,10 @@ class BlobDetector:
         # by d on every side bounds the blob itself, which a disc fills pi / 4, a square nearly 1.
         inset = max(0.0, (blob.area - abs(cv2.contourArea(outline))) / max(cv2.arcLength(outline, True), 1e-9))
         fill = blob.area / max((rw + 2 * inset) * (rh + 2 * inset), 1e-9)
-        shape = SQUARE if fill >= self.config.square_fill_min else CIRCLE
-        confirmed = shape == (CIRCLE if kind == FIXED else SQUARE)
+        shape = Shape.SQUARE if fill >= self.config.square_fill_min else Shape.CIRCLE
+        confirmed = shape == (Shape.CIRCLE if kind == FIXED else Shape.SQUARE)
         cx, cy = blob.x, blob.y
-        if shape == SQUARE:
+        if shape == Shape.SQUARE:
             size = math.sqrt(blob.area)
             angle = (math.radians(rect_angle) + math.pi / 4) % (math.pi / 2) - math.pi / 4
             c, s = math.cos(angle), math.sin(angle)

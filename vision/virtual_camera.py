@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..core.world import CIRCLE, FIXED, WorldView
+from ..core.world import FIXED, Shape, WorldView
 from .calibration import Calibration
 from .cameras import Frame
 from .profile import MarkerSet, VirtualCameraConfig
@@ -86,7 +86,7 @@ class VirtualCamera:
         _paint(image, flat.to_pixels(_rectangle(box.x, box.y, box.width, box.height, box.angle)), m.box.paint_bgr)
         for o in view.obstacles:
             paint = (m.fixed if o.kind == FIXED else m.removable).paint_bgr
-            corners = _disc_polygon(o.x, o.y, o.size) if o.shape == CIRCLE else _rectangle(o.x, o.y, o.size, o.size, o.angle)
+            corners = _disc_polygon(o.x, o.y, o.size) if o.shape == Shape.CIRCLE else _rectangle(o.x, o.y, o.size, o.size, o.angle)
             _paint(image, flat.to_pixels(corners), paint)
         for x, y, radius in scene.robots:
             _paint(image, flat.to_pixels(_disc_polygon(x, y, radius)), m.robot.paint_bgr)

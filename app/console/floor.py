@@ -13,7 +13,7 @@ import dataclasses
 import yaml
 
 from ...core.schema import to_plain
-from ...core.world import CIRCLE
+from ...core.world import Shape
 from ...robots.scenario import ObstacleEntry, Scenario
 
 
@@ -29,7 +29,7 @@ class Floor:
         self._placed = {oid: dataclasses.replace(o, id=oid) for oid, o in zip(ids, self.scenario.obstacles)}
 
     def added(self, obstacle_id: int, kind: str, shape: str, x: float, y: float, size: float) -> None:
-        extent = {"radius": size} if shape == CIRCLE else {"size": size}
+        extent = {"radius": size} if shape == Shape.CIRCLE else {"size": size}
         self._placed[obstacle_id] = ObstacleEntry(kind=kind, shape=shape, x=x, y=y, **extent, id=obstacle_id)
 
     def removed(self, obstacle_id: int) -> None:

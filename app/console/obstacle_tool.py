@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from . import commands as cmd
-from ...core.world import CIRCLE, FIXED, REMOVABLE, Obstacle
+from ...core.world import FIXED, REMOVABLE, Obstacle, Shape
 
 DROP, MOVE = "drop / remove", "move"
 TOOL_MODES = (DROP, MOVE)
@@ -21,7 +21,7 @@ HIT_MARGIN = 3.0  # units: a click this close to an obstacle's edge counts as on
 def obstacle_at(obstacles: tuple[Obstacle, ...], x: float, y: float) -> Obstacle | None:
     for o in obstacles:
         dx, dy = x - o.x, y - o.y
-        if o.shape == CIRCLE:
+        if o.shape == Shape.CIRCLE:
             if math.hypot(dx, dy) <= o.size + HIT_MARGIN:
                 return o
         else:

@@ -33,7 +33,7 @@ from ...core.knowledge import KnowledgeError, knowledge_path, known_knowledge_ba
 from ...core.qlearning import ALGORITHMS, QLearner
 from ...core.sampling import boltzmann_probabilities
 from ...core.schema import ConfigError, to_plain
-from ...core.world import CIRCLE, FIXED, SQUARE
+from ...core.world import FIXED, Shape
 from ...robots.injection import ADD, COLUMNS, CONSOLE, MOVE, REMOVE, InjectionLog, Injector, change_floor
 from ...robots.rounds import Lab, WorldSource, round_seed
 from ...robots.scenario import Scenario, load_scenario
@@ -340,7 +340,7 @@ class LabRunner(OwnerThread):
         return f"loaded {c.name if shipped else path} ({self.algorithm}{by}); evaluate mode{saved}"
 
     def _on_AddObstacle(self, c: cmd.AddObstacle) -> str:
-        shape = CIRCLE if c.kind == FIXED else SQUARE
+        shape = Shape.CIRCLE if c.kind == FIXED else Shape.SQUARE
         oid = self._change_floor(ADD, kind=c.kind, shape=shape, x=c.x, y=c.y, size=c.size)
         self.floor.added(oid, c.kind, shape, c.x, c.y, c.size)
         return f"{c.kind} obstacle {oid} at ({c.x:.0f}, {c.y:.0f})"

@@ -28,7 +28,7 @@ import viser
 
 from .runner import TRAIL_POINTS
 from .snapshot import Snapshot
-from ...core.world import CIRCLE, FIXED, Obstacle
+from ...core.world import FIXED, Obstacle, Shape
 from ...robots.scenario import ROBOT_RADIUS
 
 SCALE = 0.01  # scene units per world unit
@@ -235,7 +235,7 @@ class LabScene:
         name, height = f"{self.root}/world/obstacles/{o.id}", HEIGHT["obstacle"]
         color = FIXED_POST if o.kind == FIXED else REMOVABLE_BLOCK
         position = to_scene(o.x, o.y, height / 2)
-        if o.shape == CIRCLE:
+        if o.shape == Shape.CIRCLE:
             return self.scene.add_cylinder(name, **FLAT, radius=o.size * SCALE, height=height, color=color, position=position, wxyz=_obstacle_wxyz(o))
         return self.scene.add_box(name, **FLAT, color=color, dimensions=(o.size * SCALE, o.size * SCALE, height), position=position, wxyz=_obstacle_wxyz(o))
 

@@ -8,10 +8,10 @@ import pytest
 
 from pushlab.app.console import commands as cmd
 from pushlab.app.console.obstacle_tool import DROP, HIT_MARGIN, MOVE, ObstacleTool, obstacle_at
-from pushlab.core.world import CIRCLE, FIXED, REMOVABLE, SQUARE, Obstacle
+from pushlab.core.world import FIXED, REMOVABLE, Obstacle, Shape
 
-POST = Obstacle(0, FIXED, CIRCLE, 100.0, 100.0, 20.0)  # radius 20
-BLOCK = Obstacle(1, REMOVABLE, SQUARE, 300.0, 200.0, 40.0, math.radians(45))  # side 40, turned 45 deg
+POST = Obstacle(0, FIXED, Shape.CIRCLE, 100.0, 100.0, 20.0)  # radius 20
+BLOCK = Obstacle(1, REMOVABLE, Shape.SQUARE, 300.0, 200.0, 40.0, math.radians(45))  # side 40, turned 45 deg
 FLOOR = (POST, BLOCK)
 
 
@@ -35,7 +35,7 @@ def test_rotated_square_is_hit_in_its_own_frame():
         assert obstacle_at(FLOOR, 300 + t / math.sqrt(2), 200 + t / math.sqrt(2)) is hit
         assert obstacle_at(FLOOR, 300 - t / math.sqrt(2), 200 + t / math.sqrt(2)) is hit
     # Unrotated, the same point near a world-axis corner of the bounding box misses / hits the other way.
-    straight = Obstacle(2, REMOVABLE, SQUARE, 300.0, 200.0, 40.0, 0.0)
+    straight = Obstacle(2, REMOVABLE, Shape.SQUARE, 300.0, 200.0, 40.0, 0.0)
     assert obstacle_at((straight,), 300 + half + 1, 200 + half + 1) is straight
     assert obstacle_at((BLOCK,), 300 + half + 1, 200 + half + 1) is None
 
@@ -46,8 +46,8 @@ def test_nothing_hit_on_an_empty_floor_or_far_away():
 
 
 def test_first_obstacle_wins_where_two_overlap():
-    a = Obstacle(5, FIXED, CIRCLE, 0, 0, 10)
-    b = Obstacle(6, FIXED, CIRCLE, 5, 0, 10)
+    a = Obstacle(5, FIXED, Shape.CIRCLE, 0, 0, 10)
+    b = Obstacle(6, FIXED, Shape.CIRCLE, 5, 0, 10)
     assert obstacle_at((a, b), 4, 0).id == 5
     assert obstacle_at((b, a), 4, 0).id == 6
 

@@ -12,7 +12,7 @@ from simtools import push_at, with_rounds
 from pushlab.robots.drivers import Phase
 from pushlab.robots.rounds import run_rounds
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
-from pushlab.robots.simulation import Simulation
+from pushlab.robots.simulation import Approach, Simulation
 
 
 def claim_sim(config, claims_seed: int) -> Simulation:
@@ -27,14 +27,14 @@ def test_a_draw_decides_between_two_newcomers_and_the_one_standing_there_keeps_t
         same = push_at(0.0, 60.0)
         for driver in sim.drivers:
             driver.send(same)
-        sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=True)
+        sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, approach=Approach.PLACED)
         phases = [d.phase for d in sim.drivers]
         assert sorted(phases) == [Phase.BLOCKED, Phase.PUSH]
         winner = phases.index(Phase.PUSH)
         first_winners.add(winner)
         assert sim.drivers[1 - winner].feedback().mean_force_on_box == (0.0, 0.0)  # it pushed nothing
         for _ in range(3):  # the same claims again: the robot pushing from there keeps its spot
-            sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=True)
+            sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, approach=Approach.PLACED)
             assert sim.drivers[winner].phase == Phase.PUSH and sim.drivers[1 - winner].phase == Phase.BLOCKED
     assert first_winners == {0, 1}  # not the sequence's order
 

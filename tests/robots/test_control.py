@@ -26,9 +26,10 @@ from simtools import (
 
 from pushlab.robots.control import HOLD_ALL, ModelIdentifier, Selection, path_waypoint
 from pushlab.robots.drivers import HoldCommand, Phase
-from pushlab.robots.sim_driver import STEER_EVERY
 from pushlab.robots.rounds import Lab, round_seed
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
+from pushlab.robots.sim_driver import STEER_EVERY
+from pushlab.robots.simulation import Approach
 
 PERIOD_FRAMES = 15
 # How far a robot's disc may sink into the box: pymunk moves bodies before it resolves their
@@ -272,7 +273,7 @@ def test_simulated_robot_is_identified_on_line(paper_config):
     sim.drivers[1].send(HoldCommand(far))
     for alpha in (0.0, 2.0, -2.0, 1.0, -0.5):
         driver.send(push_at(alpha, 30.0))
-        sim.run_period(paper_config.rounds.approach_max_frames, paper_config.rounds.sweep_max_frames, placed=False)
+        sim.run_period(paper_config.rounds.approach_max_frames, paper_config.rounds.sweep_max_frames, approach=Approach.DRIVEN)
     assert driver.servo.model.mass == pytest.approx(p.robot_mass, rel=0.1)
     assert driver.servo.model.drag == pytest.approx(p.robot_drag, rel=0.1)
 

@@ -10,6 +10,7 @@ from simtools import make_sim, side_push
 
 from pushlab.robots.physics_checks import measure_push, physics_checks, reference_config, standard_pushes
 from pushlab.robots.scenario import load_scenario
+from pushlab.robots.simulation import Approach
 
 OPEN = load_scenario("open")
 BOX = (OPEN.box.width, OPEN.box.height)
@@ -115,5 +116,5 @@ def test_no_python_runs_between_the_frames_of_a_push(paper_config):
         driver.steer = counted_steer
     rounds = paper_config.rounds
     for _ in range(3):
-        sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, placed=True)
+        sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, approach=Approach.PLACED)
     assert calls == {"step": [paper_config.physics.frames_per_step] * 3, "steer": 0}

@@ -1,7 +1,7 @@
-"""Placed approach (robots/simulation.py ``run_period(placed=True)``, robots/sim_driver.py ``place``,
+"""Placed approach (robots/simulation.py ``run_period(approach=Approach.PLACED)``, robots/sim_driver.py ``place``,
 ``_claim_spots``; robots/world.py ``robot_fits``, ``put_robot``, ``bring_to_rest``).
 
-With ``placed=True`` step one of a period is not simulated: the box is brought to rest, and each
+With ``Approach.PLACED`` step one of a period is not simulated: the box is brought to rest, and each
 approaching pusher is put at its contact point unless its spot is taken or out of reach, in
 which case it drives there. Two robots never push from one spot. Everything runs in the real
 pymunk world; the only instrumentation is a spy around ``SimDriver.place`` that records what
@@ -16,8 +16,9 @@ import pytest
 from simtools import distance_to_box, make_sim, rotate, scenario_data, side_push, to_world, write_scenario
 
 from pushlab.robots.drivers import HoldCommand, Phase
-from pushlab.robots.sim_driver import PLACED_DEPTH
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
+from pushlab.robots.sim_driver import PLACED_DEPTH
+from pushlab.robots.simulation import Approach
 
 F_LOW, F_HIGH = 30.0, 60.0
 # Two distinct contact points on the box's left side (open: a 120 x 80 box), both pushing +x.
@@ -30,8 +31,8 @@ BOTTOM_MID = side_push((0, -40), (0, 1), F_HIGH)
 PLACED_TOLERANCE = 1.5  # a placed robot has pushed for one period: contact slop and the solver
 
 
-def run(sim, config, placed: bool = True) -> int:
-    return sim.run_period(config.rounds.approach_max_frames, config.rounds.sweep_max_frames, placed=placed)
+def run(sim, config, approach: Approach = Approach.PLACED) -> int:
+    return sim.run_period(config.rounds.approach_max_frames, config.rounds.sweep_max_frames, approach=approach)
 
 
 def standing_spot(pose, command, depth: float = 0.0):
@@ -122,17 +123,17 @@ def test_placed_pushers_stand_at_their_contact_points_facing_the_push(paper_conf
 
 def test_placed_approach_takes_far_fewer_frames_than_driving(paper_config):
     frames = {}
-    for placed in (True, False):
+    for approach in Approach:
         sim = make_sim(paper_config, load_scenario("open"))
         for driver, command in zip(sim.drivers, (LEFT_LOW, LEFT_HIGH)):
             driver.send(command)
-        frames[placed] = run(sim, paper_config, placed=placed)
-        assert [d.phase for d in sim.drivers] == [Phase.PUSH, Phase.PUSH], placed
+        frames[approach] = run(sim, paper_config, approach)
+        assert [d.phase for d in sim.drivers] == [Phase.PUSH, Phase.PUSH], approach
     period = paper_config.physics.frames_per_step
     # Placed: no frame to settle or to arrive, only the push period.
-    assert frames[True] == period
+    assert frames[Approach.PLACED] == period
     # Driven, the approach alone takes dozens of frames.
-    assert frames[False] - period > 50, frames
+    assert frames[Approach.DRIVEN] - period > 50, frames
 
 
 # -- 2. coming to rest ----------------------------------------------------------------------------

@@ -9,11 +9,16 @@ import math
 import statistics
 
 import pytest
+import yaml
 from simtools import scenario_data, with_rounds, write_scenario
 
+from pushlab.core.config import load_config
+from pushlab.core.schema import ConfigError, to_plain
 from pushlab.robots.agents import MessageKind, StepRecord
+from pushlab.robots.config import DEFAULT_CONFIG, LabConfig
 from pushlab.robots.rounds import Lab, RoundDiagnostics, RoundResult, round_seed, run_rounds, summarize, write_results
 from pushlab.robots.scenario import load_scenario
+from pushlab.robots.simulation import Approach
 
 CAP = 12
 
@@ -191,3 +196,18 @@ def test_the_world_keeps_simulated_time(short):
     result = lab.run()
     assert lab.sim.world.time == pytest.approx(lab.sim.frames * short.physics.dt, rel=1e-9)
     assert result.frames == lab.sim.frames > 0
+
+
+@pytest.mark.parametrize("word, mode", [("placed", Approach.PLACED), ("driven", Approach.DRIVEN)])
+def test_the_approach_is_read_as_its_mode_and_written_back_as_its_word(word, mode):
+    config = load_config(DEFAULT_CONFIG, LabConfig, [f"rounds.approach={word}"])
+    assert config.rounds.approach is mode
+    plain = to_plain(config)["rounds"]["approach"]
+    assert type(plain) is str and plain == word
+    assert f"approach: {word}\n" in yaml.safe_dump(to_plain(config))  # a recording's header, a saved config
+
+
+def test_an_unknown_approach_is_refused_naming_the_key_and_the_modes():
+    with pytest.raises(ConfigError) as caught:
+        load_config(DEFAULT_CONFIG, LabConfig, ["rounds.approach=teleported"])
+    assert str(caught.value) == "--set rounds.approach=teleported: rounds.approach: must be one of driven, placed, got 'teleported'"

@@ -12,8 +12,9 @@ import pytest
 import yaml
 from simtools import SHIPPED, circle_rectangle_gap, scenario_data, write_scenario
 
-from pushlab.core.schema import MAX_NODES, ConfigError
-from pushlab.robots.scenario import ROBOT_RADIUS, SCENARIOS, known_scenarios, load_scenario
+from pushlab.core.schema import MAX_NODES, ConfigError, build, to_plain
+from pushlab.core.world import Shape
+from pushlab.robots.scenario import ROBOT_RADIUS, SCENARIOS, Scenario, known_scenarios, load_scenario
 from pushlab.robots.world import SimWorld
 
 # -- the shipped scenarios ---------------------------------------------------------------------
@@ -36,7 +37,15 @@ def test_shipped_scenario_loads_with_its_file_values(name):
     assert len(sc.obstacles) == len(data.get("obstacles") or [])
     for entry, raw in zip(sc.obstacles, data.get("obstacles") or []):
         assert (entry.kind, entry.shape, entry.x, entry.y) == (raw["kind"], raw["shape"], raw["x"], raw["y"])
+        assert entry.shape is Shape(raw["shape"])
         assert entry.extent == raw.get("radius", raw.get("size"))
+
+
+def test_a_scenario_written_back_holds_the_shapes_as_words():
+    scenario = load_scenario("paper-8b")
+    plain = to_plain(scenario)
+    assert [(type(o["shape"]), o["shape"]) for o in plain["obstacles"]] == [(str, o.shape.value) for o in scenario.obstacles]
+    assert build(Scenario, yaml.safe_load(yaml.safe_dump(plain))) == scenario  # a saved floor reads back as it was
 
 
 def test_shipped_scenarios_by_file_path_equal_by_name():
@@ -71,7 +80,7 @@ def test_random_posts_come_from_the_scenario_seed_not_the_world_rng(paper_config
     c = SimWorld(load_scenario("random"), paper_config.physics, np.random.default_rng(3)).obstacles()
     assert len(a) == 8
     assert a == b == c
-    assert all(o.kind == "fixed" and o.shape == "circle" for o in a)
+    assert all(o.kind == "fixed" and o.shape is Shape.CIRCLE for o in a)
     spec = sc.random_obstacles
     assert all(spec.radius_min <= o.size <= spec.radius_max for o in a)
 
@@ -153,6 +162,9 @@ ERRORS = [
     ("mapping for a list", "paper-8a", lambda d: _set(d, ["robots"], {"r1": 1}), r"robots: must be a list, got a mapping"),
     ("number for a name", "paper-8a", lambda d: _set(d, ["name"], 5), r"name: must be a string, got 5"),
     ("unknown kind", "paper-8a", lambda d: _set(d, ["obstacles", 0, "kind"], "lava"), r"obstacles\[0\]\.kind: must be one of fixed, removable, got 'lava'"),
+    ("unknown shape", "paper-8a", lambda d: _set(d, ["obstacles", 0, "shape"], "hexagon"), r"obstacles\[0\]\.shape: must be one of circle, square, got 'hexagon'"),
+    ("shape in capitals", "paper-8a", lambda d: _set(d, ["obstacles", 0, "shape"], "CIRCLE"), r"obstacles\[0\]\.shape: must be one of circle, square, got 'CIRCLE'"),
+    ("number for a shape", "paper-8a", lambda d: _set(d, ["obstacles", 0, "shape"], 3), r"obstacles\[0\]\.shape: must be a string, got 3"),
     ("negative radius", "paper-8a", lambda d: _set(d, ["obstacles", 3, "radius"], -4), r"obstacles\[3\]\.radius: must be .*, got -4"),
     ("zero size", "paper-8a", lambda d: _set(d, ["obstacles", 2, "size"], 0), r"obstacles\[2\]\.size: must be .*, got 0"),
     ("circle with a size", "paper-8a", lambda d: _set(d, ["obstacles", 0, "size"], 10), r"obstacles\[0\]\.size: .*circle.*"),

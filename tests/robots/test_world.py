@@ -26,6 +26,7 @@ from simtools import (
 )
 
 from pushlab.core.schema import ConfigError
+from pushlab.core.world import Shape
 from pushlab.robots.agents import MessageKind
 from pushlab.robots.drivers import HoldCommand, Phase
 from pushlab.robots.rounds import Lab, round_seed
@@ -354,7 +355,7 @@ def test_blocks_appear_at_free_spots_at_a_high_rate(paper_config):
         for r in world.robots:
             assert circle_rectangle_gap(r.position, ROBOT_RADIUS, (b.x, b.y, 0.0), (b.size, b.size)) > 0
         for o in existing + new[:i]:
-            if o.shape == "circle":
+            if o.shape == Shape.CIRCLE:
                 assert circle_rectangle_gap((o.x, o.y), o.size, (b.x, b.y, 0.0), (b.size, b.size)) > 0
             else:  # both squares unrotated: separated along x or along y
                 reach = 0.5 * (b.size + o.size)
@@ -549,7 +550,7 @@ def test_random_blocks_and_posts_keep_the_goal_clear(paper_config):
         assert sum(i is not None for i in ids) >= 10  # enough of them to tell
         reach = _goal_reach(world)
         for o in world.obstacles():
-            if o.shape == "circle":
+            if o.shape == Shape.CIRCLE:
                 assert math.dist((o.x, o.y), world.goal) > reach + o.size, o
             else:
                 assert circle_rectangle_gap(world.goal, reach, (o.x, o.y, o.angle), (o.size, o.size)) > 0, o
