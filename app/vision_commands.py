@@ -21,6 +21,7 @@ import yaml
 from .config import load_app_config
 from ..core.errors import InputError
 from ..core.schema import to_plain
+from ..core.world import Shape
 from ..vision.calibration import Calibration, CalibrationError
 from ..vision.cameras import open_camera
 from ..vision.detector import BlobDetector, Detections
