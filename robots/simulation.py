@@ -4,14 +4,23 @@ from __future__ import annotations
 
 import itertools
 import math
+from enum import StrEnum
 
 import numpy as np
 
 from ..core.sampling import StepStreams
 from .control import ControlConfig
-from .drivers import PUSH, STEER_EVERY, SimDriver
+from .drivers import Phase
 from .scenario import ROBOT_RADIUS, Scenario
+from .sim_driver import STEER_EVERY, SimDriver
 from .world import PhysicsConfig, SimWorld
+
+
+class Approach(StrEnum):
+    """Step one of a period: how the pushers get to their contact points (config ``rounds.approach``)."""
+
+    DRIVEN = "driven"  # they drive there around the box
+    PLACED = "placed"  # they are put there at rest; one whose spot is taken drives
 
 
 class Simulation:
@@ -33,7 +42,7 @@ class Simulation:
         self.periods = 0
         self.frames = 0
 
-    def run_period(self, approach_max_frames: int, sweep_max_frames: int, *, placed: bool = False) -> int:
+    def run_period(self, approach_max_frames: int, sweep_max_frames: int, *, approach: Approach = Approach.DRIVEN) -> int:
         """Execute the commands of one step; returns the frames it took.
 
         Step one: the pushers go to their contact points (at most ``approach_max_frames``), and
@@ -42,7 +51,7 @@ class Simulation:
         ``sweep_max_frames``), while the others hold. Two robots cannot push from one spot: the
         second waits the period out (see ``_claim_spots``).
 
-        ``placed``: step one is not simulated. The box and blocks are brought to rest at once (on
+        ``Approach.PLACED``: step one is not simulated. The box and blocks are brought to rest at once (on
         the quasi-static floor the next frame would stop them), and each pusher is put at rest
         at its contact point; one whose spot is taken (a block, a wall, out of an arm's reach)
         drives there as usual.
@@ -55,7 +64,7 @@ class Simulation:
             driver.released = False
         self._claim_spots()
         start = world.frames
-        if placed and any(d.approaching for d in drivers):
+        if approach == Approach.PLACED and any(d.approaching for d in drivers):
             world.bring_to_rest()
             for driver in drivers:
                 driver.place()
@@ -90,7 +99,7 @@ class Simulation:
         spots = [(driver, driver.push_spot()) for driver in self.drivers]
         claims = [(d, spot) for d, spot in spots if spot is not None]
         tolerance = self.control.contact_tolerance
-        standing = [c for c in claims if c[0].phase == PUSH or math.dist(c[0].robot.position, c[1]) <= tolerance]
+        standing = [c for c in claims if c[0].phase == Phase.PUSH or math.dist(c[0].robot.position, c[1]) <= tolerance]
         coming = [c for c in claims if c not in standing]
         if any(math.dist(a[1], b[1]) < 2 * ROBOT_RADIUS for a, b in itertools.combinations(coming, 2)):
             order = self._claims.at(self.periods).permutation(len(coming)).tolist()

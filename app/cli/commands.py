@@ -26,7 +26,7 @@ from ...robots.experiment import Protocol
 from ...robots.results import write_results
 from ...robots.rounds import RoundResult, RoundsPlan
 from ...robots.scenario import known_scenarios, load_scenario, scenario_path
-from ...robots.world import raise_held, raise_when_safe
+from ...robots.signals import raise_held, raise_when_safe
 
 EXIT_USAGE = 2
 

@@ -1,4 +1,4 @@
-"""Low-level control (robots/control.py, robots/drivers.py, robots/kinds.py; docs/simulation.md).
+"""Low-level control (robots/control.py, robots/sim_driver.py, robots/kinds.py; docs/simulation.md).
 
 Force and position errors are measured in the real pymunk world through the drivers' own
 feedback (the force a robot exerts on the box, from contact impulses) and the bodies' poses.
@@ -25,9 +25,11 @@ from simtools import (
 )
 
 from pushlab.robots.control import HOLD_ALL, ModelIdentifier, Selection, path_waypoint
-from pushlab.robots.drivers import STEER_EVERY, HoldCommand
+from pushlab.robots.drivers import HoldCommand, Phase
 from pushlab.robots.rounds import Lab, round_seed
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
+from pushlab.robots.sim_driver import STEER_EVERY
+from pushlab.robots.simulation import Approach
 
 PERIOD_FRAMES = 15
 # How far a robot's disc may sink into the box: pymunk moves bodies before it resolves their
@@ -56,7 +58,7 @@ def test_force_error_on_a_box_that_does_not_move(paper_config, force):
     command = side_push((-60, 0), (1, 0), force)
     sim.drivers[1].send(command)
     forces = run_periods(sim, paper_config, 32)  # 8 s
-    assert sim.drivers[1].phase == "push"
+    assert sim.drivers[1].phase == Phase.PUSH
     pose = sim.world.box_pose()
     last = [force_along(f[1], pose, command.direction) for f in forces[-8:]]  # the last 2 s
     assert np.mean(last) == pytest.approx(force, rel=0.05)
@@ -92,7 +94,7 @@ def test_driver_keeps_executing_its_last_command(paper_config):
             driver.send(command)  # the same command again changes nothing
     steps = np.diff(xs[3:])
     assert (steps > 0.5).all(), xs
-    assert all(d.phase == "push" for d in sim.drivers)
+    assert all(d.phase == Phase.PUSH for d in sim.drivers)
 
 
 # -- position control ------------------------------------------------------------------------------
@@ -271,7 +273,7 @@ def test_simulated_robot_is_identified_on_line(paper_config):
     sim.drivers[1].send(HoldCommand(far))
     for alpha in (0.0, 2.0, -2.0, 1.0, -0.5):
         driver.send(push_at(alpha, 30.0))
-        sim.run_period(paper_config.rounds.approach_max_frames, paper_config.rounds.sweep_max_frames, placed=False)
+        sim.run_period(paper_config.rounds.approach_max_frames, paper_config.rounds.sweep_max_frames, approach=Approach.DRIVEN)
     assert driver.servo.model.mass == pytest.approx(p.robot_mass, rel=0.1)
     assert driver.servo.model.drag == pytest.approx(p.robot_drag, rel=0.1)
 

@@ -7,11 +7,16 @@ import itertools
 import math
 
 import pytest
+import yaml
 from simtools import scenario_data, with_rounds, write_scenario
 
-from pushlab.robots.agents import StepRecord
+from pushlab.core.config import load_config
+from pushlab.core.schema import ConfigError, to_plain
+from pushlab.robots.agents import MessageKind, StepRecord
+from pushlab.robots.config import DEFAULT_CONFIG, LabConfig
 from pushlab.robots.rounds import Lab, RoundResult, RoundsPlan, play_rounds, round_seed, run_rounds, train_rounds
 from pushlab.robots.scenario import load_scenario
+from pushlab.robots.simulation import Approach
 
 CAP = 12
 
@@ -87,7 +92,7 @@ def test_step_records_hold_state_actions_mechanism_reward_box_and_forces(short):
     # the forces are the robots' reported mean pushes over the last step
     last_feedback = {}
     for m in lab.bus.log:
-        if m.kind == "feedback" and m.recipient == "learning":
+        if m.kind == MessageKind.FEEDBACK and m.recipient == "learning":
             last_feedback[m.payload.name] = m.payload.mean_force_on_box
     assert records[-1].forces == pytest.approx(tuple(math.hypot(*last_feedback[n]) for n in ("r1", "r2")))
 
@@ -157,9 +162,9 @@ def test_stale_world_state_holds_the_robots_and_is_not_learned_from(short):
     assert [r.step for r in result.records] == list(range(CAP))
     assert lab.maker.step == CAP
     assert sum(lab.maker.counts.values()) == CAP + 1
-    stale = [m for m in lab.bus.log if m.kind == "stale"]
+    stale = [m for m in lab.bus.log if m.kind == MessageKind.STALE]
     assert len(stale) == 3 and all(m.sender == "vision" for m in stale)
-    holds = [m for m in lab.bus.log if m.kind == "command" and m.summary == "hold"]
+    holds = [m for m in lab.bus.log if m.kind == MessageKind.COMMAND and m.summary == "hold"]
     assert len(holds) >= 3 * 2
     # While held, nobody pushed: the box stood still (it had settled before the first stale look).
     assert math.dist(boxes_when_stale[1][:2], boxes_when_stale[2][:2]) < 0.05
@@ -220,3 +225,18 @@ def test_retune_reaches_the_running_lab(short):
     reading = lab.reading()
     assert reading.counts == {"rl": 0, "ga": 4} and reading.tuning.rl_probability == 0.0
     assert reading.tuning.tau == pytest.approx(0.25 * short.learning.tau_decay**3)
+
+
+@pytest.mark.parametrize("word, mode", [("placed", Approach.PLACED), ("driven", Approach.DRIVEN)])
+def test_the_approach_is_read_as_its_mode_and_written_back_as_its_word(word, mode):
+    config = load_config(DEFAULT_CONFIG, LabConfig, [f"rounds.approach={word}"])
+    assert config.rounds.approach is mode
+    plain = to_plain(config)["rounds"]["approach"]
+    assert type(plain) is str and plain == word
+    assert f"approach: {word}\n" in yaml.safe_dump(to_plain(config))  # a recording's header, a saved config
+
+
+def test_an_unknown_approach_is_refused_naming_the_key_and_the_modes():
+    with pytest.raises(ConfigError) as caught:
+        load_config(DEFAULT_CONFIG, LabConfig, ["rounds.approach=teleported"])
+    assert str(caught.value) == "--set rounds.approach=teleported: rounds.approach: must be one of driven, placed, got 'teleported'"

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import threading
 
 import numpy as np
 import pymunk
@@ -27,7 +26,9 @@ from simtools import (
 )
 
 from pushlab.core.schema import ConfigError
-from pushlab.robots.drivers import HoldCommand
+from pushlab.core.world import Shape
+from pushlab.robots.agents import MessageKind
+from pushlab.robots.drivers import HoldCommand, Phase
 from pushlab.robots.rounds import Lab, round_seed
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
 from pushlab.robots.world import Refused, SimWorld
@@ -354,7 +355,7 @@ def test_blocks_appear_at_free_spots_at_a_high_rate(paper_config):
         for r in world.robots:
             assert circle_rectangle_gap(r.position, ROBOT_RADIUS, (b.x, b.y, 0.0), (b.size, b.size)) > 0
         for o in existing + new[:i]:
-            if o.shape == "circle":
+            if o.shape == Shape.CIRCLE:
                 assert circle_rectangle_gap((o.x, o.y), o.size, (b.x, b.y, 0.0), (b.size, b.size)) > 0
             else:  # both squares unrotated: separated along x or along y
                 reach = 0.5 * (b.size + o.size)
@@ -409,7 +410,7 @@ def test_one_robot_at_f_high_does_not_slide_the_box(paper_config):
     rounds = paper_config.rounds
     for _ in range(8):
         sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames)
-    assert sim.drivers[1].phase == "push"
+    assert sim.drivers[1].phase == Phase.PUSH
     mid = sim.world.box_pose()
     for _ in range(8):  # two more seconds of pushing
         sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames)
@@ -471,7 +472,7 @@ def test_operator_drop_shows_in_the_next_world_state(tiny_config):
     code_before = lab.maker.encoder.encode(lab.sim.world.view()).code
     oid = lab.sim.world.add_obstacle("fixed", "circle", x, y + 40 + 30, 15)  # just above the box
     lab.step()
-    states = [m for m in lab.bus.log if m.kind == "world_state"]
+    states = [m for m in lab.bus.log if m.kind == MessageKind.WORLD_STATE]
     assert any(o.id == oid for o in states[-1].payload.obstacles)
     assert "1 obstacles" in states[-1].summary
     obs = lab.learning.decision.observation
@@ -485,7 +486,7 @@ def test_blocks_appear_while_a_round_runs(tiny_config):
         lab.step()
     blocks = [o for o in lab.sim.world.obstacles() if o.kind == "removable"]
     assert len(blocks) == 5
-    last_state = [m for m in lab.bus.log if m.kind == "world_state"][-1].payload
+    last_state = [m for m in lab.bus.log if m.kind == MessageKind.WORLD_STATE][-1].payload
     assert len([o for o in last_state.obstacles if o.kind == "removable"]) == 4  # seen before the 5th drop
 
 
@@ -513,45 +514,6 @@ def test_a_scenario_box_across_the_rail_is_a_config_error(paper_config, tmp_path
     scenario = load_scenario(str(write_scenario(tmp_path, data)))
     with pytest.raises(ConfigError, match=r"box: must keep physics.rail_gap \(12\) off the walls"):
         make_sim(paper_config, scenario)
-
-
-def test_a_signal_is_raised_at_once_while_pymunk_is_busy_in_another_thread():
-    """The console steps the world in a runner thread; Ctrl-C (handled in the main thread)
-    must not be held for it, nor handed to that thread."""
-    from pushlab.robots.world import raise_held, raise_when_safe, signals_held
-
-    inside, leave = threading.Event(), threading.Event()
-    raised_in_runner: list[BaseException] = []
-
-    def runner():
-        try:
-            with signals_held():
-                inside.set()
-                leave.wait(5)
-            raise_held()
-        except BaseException as error:  # noqa: BLE001 - what the runner would have received
-            raised_in_runner.append(error)
-
-    thread = threading.Thread(target=runner)
-    thread.start()
-    assert inside.wait(5)
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            raise_when_safe(KeyboardInterrupt())
-    finally:
-        leave.set()
-        thread.join(5)
-    assert raised_in_runner == []
-
-
-def test_a_signal_inside_pymunk_in_the_main_thread_is_held_until_pymunk_is_done():
-    from pushlab.robots.world import raise_when_safe, signals_held
-
-    with pytest.raises(KeyboardInterrupt):
-        with signals_held():
-            raise_when_safe(KeyboardInterrupt())
-            reached = True  # held: the block runs to its end
-    assert reached
 
 
 # -- the goal stays reachable -------------------------------------------------------------------------
@@ -588,7 +550,7 @@ def test_random_blocks_and_posts_keep_the_goal_clear(paper_config):
         assert sum(i is not None for i in ids) >= 10  # enough of them to tell
         reach = _goal_reach(world)
         for o in world.obstacles():
-            if o.shape == "circle":
+            if o.shape == Shape.CIRCLE:
                 assert math.dist((o.x, o.y), world.goal) > reach + o.size, o
             else:
                 assert circle_rectangle_gap(world.goal, reach, (o.x, o.y, o.angle), (o.size, o.size)) > 0, o
