@@ -29,8 +29,8 @@ from .export import ROUND_COLUMNS, round_row
 from .floor import Floor
 from .owner import Reply
 from .session import MAX_RECORDED_STEPS, SessionRecord, SessionRecording, start_time
-from .snapshot import GAView, Snapshot
-from .snapshot_builder import History, RunStatus, build_snapshot
+from .snapshot import GAView, RunStatus, Snapshot
+from .snapshot_builder import History, build_snapshot
 from ..vision_loop import camera_frame
 from ...core.files import write_atomically
 from ...core.knowledge import KnowledgeError, knowledge_path, known_knowledge_bases, load_knowledge, save_knowledge

@@ -23,8 +23,8 @@ from . import commands as cmd
 from .live import TRAIL_POINTS
 from .owner import OwnerThread, Reply
 from .replay_panel import ReplayPanel
-from .snapshot import Snapshot
-from .snapshot_builder import History, RunStatus, build_snapshot
+from .snapshot import RunStatus, Snapshot
+from .snapshot_builder import History, build_snapshot
 from ..recorded import RecordedRun
 from ...core.arbitration import GA, RL
 from ...core.qlearning import ALGORITHMS

@@ -61,9 +61,9 @@ class MessageLine:
 
 
 @dataclass(frozen=True)
-class Snapshot:
-    version: int
-    # the run
+class RunStatus:
+    """What runs and how: the status line and the run controls of the console."""
+
     scenario: str
     algorithm: str
     mode: str
@@ -72,6 +72,13 @@ class Snapshot:
     steps_per_s: float | None
     measured_steps_per_s: float
     random_blocks: bool
+
+
+@dataclass(frozen=True)
+class Snapshot(RunStatus):
+    """The run's status (``RunStatus``), and the lab, its learning and the console's menus at one instant."""
+
+    version: int
     rl_probability: float
     epsilon: float
     mu: float

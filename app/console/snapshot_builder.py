@@ -10,25 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .snapshot import GAView, MessageLine, QView, RobotState, Snapshot
+from .snapshot import GAView, MessageLine, QView, RobotState, RunStatus, Snapshot
 from ...core.qlearning import QBlock
 from ...core.sampling import boltzmann_probabilities
 from ...core.state import StateConfig, StateEncoder
 from ...robots.rounds import LabReading
-
-
-@dataclass(frozen=True)
-class RunStatus:
-    """What runs and how: the status line and the controls of the console."""
-
-    scenario: str
-    algorithm: str
-    mode: str
-    seed: int
-    running: bool
-    steps_per_s: float | None
-    measured_steps_per_s: float
-    random_blocks: bool
 
 
 @dataclass(frozen=True)
@@ -65,15 +51,8 @@ def build_snapshot(
     cell = StateEncoder(state_config).cell(reading.state)
     tuning = reading.tuning
     return Snapshot(
+        **vars(run),
         version=version,
-        scenario=run.scenario,
-        algorithm=run.algorithm,
-        mode=run.mode,
-        seed=run.seed,
-        running=run.running,
-        steps_per_s=run.steps_per_s,
-        measured_steps_per_s=run.measured_steps_per_s,
-        random_blocks=run.random_blocks,
         rl_probability=tuning.rl_probability,
         epsilon=tuning.epsilon,
         mu=tuning.mu,
