@@ -19,7 +19,7 @@ from collections import defaultdict
 import numpy as np
 
 from ..robots.physics_checks import physics_checks
-from ..robots.rounds import Lab, round_seed
+from ..robots.lab import Lab, round_seed
 from ..robots.scenario import Scenario, load_scenario
 from ..robots.simulation import Simulation
 

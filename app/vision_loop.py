@@ -2,7 +2,7 @@
 detector reads its frames, and the vision agent broadcasts what the camera saw.
 
 Only the application sees both sides: ``world_source`` turns the ``vision:`` section of the
-config into the ``world_source`` a ``robots.rounds.Lab`` takes.
+config into the ``world_source`` a ``robots.lab.Lab`` takes.
 
 Removable blocks are named by id when the learning agent sends a robot to sweep them, and the
 simulated sweeper finds a block by its id in the simulator. A new track therefore takes the id
@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from .config import AppConfig
-from ..robots.rounds import Lab, WorldSource
+from ..robots.lab import Lab, WorldSource
 from ..robots.scenario import ROBOT_RADIUS
 from ..robots.world import SimWorld
 from ..vision.detector import BlobDetector, ObstacleDetection

@@ -35,7 +35,8 @@ from ..core.arbitration import GA
 from .config import LabConfig
 from .experiment import TRAINED, UNTRAINED, chunks, confidence_interval
 from .injection import InjectionLog, Schedule
-from .rounds import RoundResult, RoundsPlan, run_rounds
+from .lab import RoundResult
+from .rounds import RoundsPlan, run_rounds
 from .scenario import Scenario
 
 CONDITIONS = (UNTRAINED, TRAINED)  # empty tables every round; the knowledge base reloaded every round

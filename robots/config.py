@@ -10,11 +10,24 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..core.config import ASSETS, Config, load_config
+from ..core.schema import bounded
 from .control import ControlConfig
-from .rounds import RoundConfig
+from .simulation import Approach
 from .world import PhysicsConfig
 
 DEFAULT_CONFIG = ASSETS / "configs" / "paper.yaml"
+
+
+@dataclass(frozen=True)
+class RoundConfig:
+    """How rounds run."""
+
+    step_cap: int = bounded(ge=1, le=10_000_000, doc="a round that has not reached the goal after this many steps fails")
+    approach: Approach = bounded(doc="robots drive around the box to their contact points, or are put there")
+    approach_max_frames: int = bounded(ge=0, le=1_000_000, doc="longest the robots may take to reach their contact points")
+    sweep_max_frames: int = bounded(ge=1, le=1_000_000, doc="longest a sweep may take, in physics frames")
+    message_log: int = bounded(ge=10, le=1_000_000, doc="messages kept in the bus's log")
+
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,8 @@ import numpy as np
 
 from ..core.knowledge import save_knowledge
 from .config import LabConfig
-from .rounds import RoundDiagnostics, RoundResult, RoundsPlan, play_rounds
+from .lab import RoundDiagnostics, RoundResult
+from .rounds import RoundsPlan, play_rounds
 from .scenario import Scenario
 
 UNTRAINED, TRAINING, TRAINED = "untrained", "training", "trained"

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.files import Content, csv_bytes, write_atomically
-from .rounds import RoundResult
+from .lab import RoundResult
 
 
 def summarize(results: list[RoundResult]) -> dict:

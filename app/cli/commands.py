@@ -24,7 +24,8 @@ from ...core.errors import InputError
 from ...core.files import Content, FileError, open_regular
 from ...robots.experiment import Protocol
 from ...robots.results import write_results
-from ...robots.rounds import RoundResult, RoundsPlan
+from ...robots.lab import RoundResult
+from ...robots.rounds import RoundsPlan
 from ...robots.scenario import known_scenarios, load_scenario, scenario_path
 from ...robots.signals import raise_held, raise_when_safe
 
@@ -213,7 +214,7 @@ def _evaluated(config, scenario, knowledge: str | None, algorithm: str | None) -
     if knowledge is None:
         return None
     from ...core.knowledge import fingerprint, meaning
-    from ...robots.rounds import Lab, round_seed
+    from ...robots.lab import Lab, round_seed
 
     lab = Lab(config, scenario, round_seed(0, 0), algorithm=algorithm, knowledge=knowledge)
     return {**file_record(knowledge), "fingerprint": fingerprint(meaning(lab.learner, config.state))}

@@ -39,7 +39,7 @@ from ...core.schema import ConfigError, to_plain
 from ...core.state import StateEncoder
 from ...core.world import FIXED, Shape
 from ...robots.injection import ADD, COLUMNS, CONSOLE, MOVE, REMOVE, InjectionLog, Injector
-from ...robots.rounds import Lab, WorldSource, round_seed
+from ...robots.lab import Lab, WorldSource, round_seed
 from ...robots.scenario import Scenario, load_scenario
 from ...robots.world import Refused
 

@@ -30,7 +30,7 @@ from ...core.arbitration import GA, RL
 from ...core.qlearning import ALGORITHMS
 from ...core.state import StateEncoder
 from ...robots.recording import EMPTY, QHistory, RecordingError, obstacles_at
-from ...robots.rounds import Lab, LabReading, RobotReading
+from ...robots.lab import Lab, LabReading, RobotReading
 
 SNAPSHOT_INTERVAL = 1 / 30  # s
 REPLAY = "replay"

@@ -14,7 +14,7 @@ from .snapshot import GAView, MessageLine, QView, RobotState, RunStatus, Snapsho
 from ...core.qlearning import QBlock
 from ...core.sampling import boltzmann_probabilities
 from ...core.state import StateConfig, StateEncoder
-from ...robots.rounds import LabReading
+from ...robots.lab import LabReading
 
 
 @dataclass(frozen=True)

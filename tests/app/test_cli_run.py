@@ -417,7 +417,7 @@ def one_run(config: Path, out: Path) -> dict:
     hidden temporary file of a killed write, which the next write removes), the round file and
     the summary agree, and the knowledge base loads and learned those rounds."""
     from pushlab.robots.config import load_lab_config
-    from pushlab.robots.rounds import Lab, round_seed
+    from pushlab.robots.lab import Lab, round_seed
     from pushlab.robots.scenario import load_scenario
 
     names = [p.name for p in out.iterdir()]

@@ -12,7 +12,7 @@ import pushlab.app.experiments.paper
 from pushlab.app.experiments.jobs import LocalBackend, RoundDone, make_backend, run_plan
 from pushlab.app.experiments.paper import RoundsDone, run_experiment
 from pushlab.robots.experiment import TRAINED, TRAINING, UNTRAINED, Job, JobResult, Plan, Protocol
-from pushlab.robots.rounds import RoundDiagnostics
+from pushlab.robots.lab import RoundDiagnostics
 from pushlab.robots.scenario import load_scenario
 
 

@@ -11,7 +11,8 @@ import pytest
 from pushlab.app.config import AppConfig, load_app_config
 from pushlab.app.vision_loop import camera_frame, world_source
 from pushlab.core.config import ASSETS
-from pushlab.robots.rounds import Lab, RoundsPlan, round_seed, train_rounds
+from pushlab.robots.lab import Lab, round_seed
+from pushlab.robots.rounds import RoundsPlan, train_rounds
 from pushlab.robots.scenario import load_scenario
 from pushlab.vision.loop import OK, VisionLoop
 from pushlab.vision.profile import VisionConfig

@@ -17,7 +17,7 @@ from pushlab.core.world import WorldView
 from pushlab.robots.agents import ROLES, AssistantAgent, MessageKind, PhysicalAgent, Strategy
 from pushlab.robots.bus import BROADCAST, MessageBus
 from pushlab.robots.drivers import HoldCommand, Phase, PushCommand, RobotDriver, RobotFeedback, SweepCommand
-from pushlab.robots.rounds import Lab, round_seed
+from pushlab.robots.lab import Lab, round_seed
 from pushlab.robots.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]

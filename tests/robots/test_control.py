@@ -26,7 +26,7 @@ from simtools import (
 
 from pushlab.robots.control import HOLD_ALL, ModelIdentifier, Selection, path_waypoint
 from pushlab.robots.drivers import HoldCommand, Phase
-from pushlab.robots.rounds import Lab, round_seed
+from pushlab.robots.lab import Lab, round_seed
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
 from pushlab.robots.sim_driver import STEER_EVERY
 from pushlab.robots.simulation import Approach

@@ -30,7 +30,8 @@ from pushlab.robots.experiment import (
     run_job,
     summarize_runs,
 )
-from pushlab.robots.rounds import RoundDiagnostics, RoundsPlan, train_rounds
+from pushlab.robots.lab import RoundDiagnostics
+from pushlab.robots.rounds import RoundsPlan, train_rounds
 from pushlab.robots.scenario import load_scenario
 
 CAP = 40  # short rounds: these tests check the plumbing, not what is learned

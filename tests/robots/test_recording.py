@@ -10,7 +10,8 @@ from pushlab.core.files import write_atomically
 from pushlab.core.knowledge import save_knowledge
 from pushlab.robots.injection import InjectionLog
 from pushlab.robots.recording import QHistory, Recorder, RecordingError, load_recording, obstacles_at
-from pushlab.robots.rounds import Lab, RoundsPlan, round_seed, run_rounds, train_rounds
+from pushlab.robots.lab import Lab, round_seed
+from pushlab.robots.rounds import RoundsPlan, run_rounds, train_rounds
 from pushlab.robots.scenario import load_scenario
 from tests.robots.simtools import with_rounds
 

@@ -10,7 +10,8 @@ import pytest
 from simtools import with_rounds
 
 from pushlab.robots.results import summarize, write_results
-from pushlab.robots.rounds import RoundDiagnostics, RoundResult, RoundsPlan, run_rounds
+from pushlab.robots.lab import RoundDiagnostics, RoundResult
+from pushlab.robots.rounds import RoundsPlan, run_rounds
 from pushlab.robots.scenario import load_scenario
 
 

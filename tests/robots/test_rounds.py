@@ -1,4 +1,4 @@
-"""Rounds (robots/rounds.py): reproducibility, the step cap, step records, the one loop of run and train."""
+"""Rounds (robots/lab.py, robots/rounds.py): reproducibility, the step cap, step records, the one loop of run and train."""
 
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ from pushlab.core.config import load_config
 from pushlab.core.schema import ConfigError, to_plain
 from pushlab.robots.agents import MessageKind, StepRecord
 from pushlab.robots.config import DEFAULT_CONFIG, LabConfig
-from pushlab.robots.rounds import Lab, RoundResult, RoundsPlan, play_rounds, round_seed, run_rounds, train_rounds
+from pushlab.robots.lab import Lab, RoundResult, round_seed
+from pushlab.robots.rounds import RoundsPlan, play_rounds, run_rounds, train_rounds
 from pushlab.robots.scenario import load_scenario
 from pushlab.robots.simulation import Approach
 

@@ -29,7 +29,7 @@ from pushlab.core.schema import ConfigError
 from pushlab.core.world import Shape
 from pushlab.robots.agents import MessageKind
 from pushlab.robots.drivers import HoldCommand, Phase
-from pushlab.robots.rounds import Lab, round_seed
+from pushlab.robots.lab import Lab, round_seed
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
 from pushlab.robots.world import Refused, SimWorld
 

@@ -1,0 +1,335 @@
+"""One round of box-pushing: from the scenario's start until the box is at the goal or a step cap.
+
+One step is one decision (paper sections 4.1-4.3) and its execution: the vision agent broadcasts the
+world state, the learning agent learns from the last step and decides, the assistants
+command the robots, the robots execute for one push period and report back. A ``Lab`` is one
+round's world, agents and learner; callers use its face (``step``, ``reading``, ``retune``,
+``change_floor``), not its insides. A series of rounds is ``robots/rounds.py``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core.arbitration import GA
+from ..core.decision import Decision, DecisionMaker, Tuning
+from ..core.knowledge import load_knowledge
+from ..core.qlearning import QBlock, QLearner
+from ..core.team import RobotSpec
+from ..core.world import Obstacle, WorldView
+from .agents import AssistantAgent, LearningAgent, PhysicalAgent, StepRecord, VisionAgent
+from .bus import Message, MessageBus
+from .config import LabConfig
+from .injection import InjectionLog, Injector, change_floor
+from .recording import Recorder
+from .scenario import Scenario
+from .simulation import Simulation
+from .world import SimWorld
+
+# Builds, from a round's simulated world, the vision agent's source of world states (None: no current one).
+WorldSource = Callable[[SimWorld], Callable[[], WorldView | None]]
+
+
+def round_seed(seed: int, round_index: int) -> np.random.SeedSequence:
+    """Round r of a run with seed s draws from its own stream: rounds are independent."""
+    return np.random.SeedSequence([seed, round_index])
+
+
+@dataclass(frozen=True)
+class RoundDiagnostics:
+    """What explains a round's step count (the experiment's diagnostics, docs/experiments.md), summed over its steps."""
+
+    steps: int  # decision steps of the round
+    same_spot_picks: int  # steps in which two robots picked the same contact spot
+    blocked_robot_periods: int  # robot-periods in which a robot pushed nothing because another held its spot
+    ga_steps: int  # steps won by the GA
+    still_steps: int  # steps in which the box did not move (net force below friction)
+    tau_sum: float  # sum over the steps of the Boltzmann temperature in force
+    coverage: tuple[float, ...]  # per robot table, at the round's end (``QTable.coverage``)
+
+    @classmethod
+    def of(cls, records: tuple[StepRecord, ...], learner: QLearner) -> RoundDiagnostics:
+        return cls(
+            steps=len(records),
+            same_spot_picks=sum(r.same_spot for r in records),
+            blocked_robot_periods=sum(r.blocked for r in records),
+            ga_steps=sum(r.mechanism == GA for r in records),
+            still_steps=sum(r.still for r in records),
+            tau_sum=float(sum(r.tau for r in records)),
+            coverage=tuple(table.coverage() for table in learner.tables),
+        )
+
+
+@dataclass(frozen=True)
+class RoundResult:
+    round: int
+    steps: int
+    total_reward: float
+    success: bool
+    frames: int
+    records: tuple[StepRecord, ...]
+    diagnostics: RoundDiagnostics
+
+
+@dataclass(frozen=True)
+class RobotReading:
+    """One robot as the lab reads it between steps: its body and its last feedback."""
+
+    name: str
+    kind: str
+    pose: tuple[float, float, float]  # x, y, heading
+    base: tuple[float, float] | None  # an arm's fixed base
+    force: tuple[float, float]  # its mean push on the box over the last push period
+    phase: str
+
+
+@dataclass(frozen=True)
+class LabReading:
+    """The lab between two steps (``Lab.reading``): plain data, safe to hand to another thread."""
+
+    round: int
+    step: int  # steps of this round learned from so far (the one running is learned from when it ends)
+    arena: tuple[float, float]
+    goal: tuple[float, float]
+    goal_tolerance: float
+    box: tuple[float, float, float]  # x, y, angle
+    box_size: tuple[float, float]
+    robots: tuple[RobotReading, ...]
+    obstacles: tuple[Obstacle, ...]
+    tuning: Tuning
+    last_reward: float  # of the last step learned from (0 before the first)
+    round_reward: float
+    state: int  # the last decision's state; before the first decision (or after a stale view) the state now
+    decision: Decision | None  # the last decision, while it is still to be learned from
+    mechanism: str | None  # who won the last decision
+    joint: tuple[int, ...] | None  # the last decision's discrete joint action
+    q: tuple[QBlock, ...]  # the tables' Q values in ``state``
+    sweep_ok: bool  # the sweep may be chosen in ``state``
+    sweep_action: int  # the sweep's index among the actions
+    actions: tuple[str, ...]  # each action's short name, by index
+    counts: Mapping[str, int]  # decisions of this lab won by RL and by GA
+    agents: tuple[str, ...]  # the agents on the bus
+    messages: tuple[Message, ...]  # the bus's last messages, oldest first
+
+
+class Lab:
+    """One round's world, agents and learner, wired through one message bus.
+
+    ``step()`` runs one decision step and returns what was learned in it; ``reading()`` reads
+    the lab between steps; ``retune`` changes the learning parameters while it runs,
+    ``change_floor`` and ``set_random_block_rate`` the floor. Callers need nothing of its insides.
+    """
+
+    def __init__(
+        self,
+        config: LabConfig,
+        scenario: Scenario,
+        seed: np.random.SeedSequence,
+        *,
+        algorithm: str | None = None,
+        knowledge: str | Path | None = None,
+        learned: QLearner | None = None,
+        world_source: WorldSource | None = None,
+        injector: Injector | None = None,
+        recorder: Recorder | None = None,
+        round_index: int = 0,
+    ):
+        """``knowledge``: a knowledge-base file to start from; ``learned``: a learner (of the last
+        round) whose tables, tau and step count this round takes over. Neither: empty tables.
+        ``world_source``: what the vision agent reads the world state from, built from the
+        world (e.g. a camera on it); default: the simulator's ground truth. ``injector``: the
+        round's scheduled injections, and the log of them and of the random blocks; ``recorder``:
+        is told of each step as it ends; ``round_index``: the round this lab runs, as readings and
+        ``run`` name it."""
+        self.round_index = round_index
+        self.injector = injector
+        self.recorder = recorder
+        self.config = config
+        self.scenario = scenario
+        world_seed, decision_seed, claims_seed = seed.spawn(3)
+        self.sim = Simulation(scenario, config.physics, config.control, np.random.default_rng(world_seed), claims_seed)
+        world = self.sim.world
+        robots = tuple(RobotSpec(d.name, d.kind, d.can_sweep) for d in self.sim.drivers)
+        self.maker = DecisionMaker(config, robots, *world.box_size, seed=decision_seed, algorithm=algorithm)
+        if knowledge is not None:
+            load_knowledge(knowledge, self.maker.learner, config.state)
+        if learned is not None:
+            self.maker.learner.continue_from(learned)
+        self.bus = MessageBus(config.rounds.message_log)
+        self.vision = VisionAgent(self.bus, world.view if world_source is None else world_source(world))
+        self.held_periods = 0  # push periods the robots held for want of a current world state
+        self.learning = LearningAgent(self.bus, self.maker, scenario.goal.tolerance, config.rounds.step_cap)
+        self.assistants = [AssistantAgent(self.bus, d.name, i, world.box_size) for i, d in enumerate(self.sim.drivers)]
+        self.physical = [PhysicalAgent(self.bus, d) for d in self.sim.drivers]
+        for agent in self.physical:
+            agent.report()
+
+    @property
+    def done(self) -> bool:
+        return self.learning.done
+
+    @property
+    def learner(self) -> QLearner:
+        """The learner (to save, to hand on to the next round, to fingerprint)."""
+        return self.maker.learner
+
+    @property
+    def decision(self) -> Decision | None:
+        """The last decision, while it is still to be learned from (None before the first, after a stale view, at the end)."""
+        return self.learning.decision
+
+    @property
+    def records(self) -> tuple[StepRecord, ...]:
+        """The steps of this round learned from so far."""
+        return tuple(self.learning.records)
+
+    @property
+    def learned_steps(self) -> int:
+        """How many steps of this round have been learned from."""
+        return len(self.learning.records)
+
+    @property
+    def upcoming_step(self) -> int:
+        """The step of this round the next decision belongs to."""
+        return self.learning.upcoming_step
+
+    def box_pose(self) -> tuple[float, float, float]:
+        """The box's centre and angle now."""
+        return self.sim.world.box_pose()
+
+    @property
+    def frames(self) -> int:
+        """Physics frames simulated in this round so far."""
+        return self.sim.frames
+
+    @property
+    def view_source(self) -> Callable[[], WorldView | None]:
+        """What the vision agent reads the world state from (the ground truth, or a camera)."""
+        return self.vision.source
+
+    @property
+    def scenario_obstacle_ids(self) -> list[int]:
+        """The world ids of the scenario's obstacles, in the scenario's order."""
+        return self.sim.world.scenario_obstacle_ids
+
+    @property
+    def random_block_rate(self) -> float:
+        """Random blocks dropped per 1000 steps, as the world drops them now."""
+        return self.sim.world.scenario.dynamic.removable_rate_per_1000_steps
+
+    def set_random_block_rate(self, rate: float) -> None:
+        """Random blocks drop at ``rate`` per 1000 steps from now on."""
+        world = self.sim.world
+        world.scenario = dataclasses.replace(world.scenario, dynamic=dataclasses.replace(world.scenario.dynamic, removable_rate_per_1000_steps=rate))
+
+    def retune(
+        self, *, epsilon: float | None = None, mu: float | None = None, tau: float | None = None, rl_probability: float | None = None
+    ) -> None:
+        """The learning parameters given, from the next decision on (``DecisionMaker.retune``)."""
+        self.maker.retune(epsilon=epsilon, mu=mu, tau=tau, rl_probability=rl_probability)
+
+    def change_floor(self, log: InjectionLog | None, source: str, action: str, **obstacle) -> int | None:
+        """``injection.change_floor`` on this lab's world now, logged at (round, upcoming step)."""
+        return change_floor(self.sim.world, log, (self.round_index, self.learning.upcoming_step), source, action, **obstacle)
+
+    def timed_parts(self) -> dict[str, tuple[object, str]]:
+        """The calls a step's time is spent in, for a profiler to wrap (``pushlab bench``): part ->
+        (owner, method name). ``world.step`` runs inside ``run_period``, ``encode`` inside
+        ``decide`` and ``learn``, ``ga`` inside ``decide``; ``view`` is the vision agent's source."""
+        sim, maker = self.sim, self.maker
+        return {
+            "world.step": (sim.world, "step"), "run_period": (sim, "run_period"), "drop": (sim, "maybe_drop_block"),
+            "encode": (maker.encoder, "encode"), "ga": (maker.ga, "search"), "decide": (maker, "decide"), "learn": (maker, "learn"),
+            "view": (self.vision, "source"),
+        }  # fmt: skip
+
+    def step(self) -> StepRecord | None:
+        """One decision step: observe (the learning agent learns from the last step, then
+        decides), execute for one push period, report.
+
+        Returns the record of the step learned from in this call: the one the last call
+        executed, whose outcome this call's observation shows. None when nothing was learned
+        from: the round's first call, a call whose world state was stale (or followed one), or
+        a call after the round was over. The records returned, in order, are ``run()``'s.
+        """
+        if self.learning.done:
+            return None
+        learned = len(self.learning.records)
+        step = self.bus.step = self.learning.upcoming_step
+        if self.injector is not None:
+            self.injector.before_step(self.sim.world, step)
+        seen = self.vision.observe() is not None
+        record = self.learning.records[-1] if len(self.learning.records) > learned else None
+        if self.learning.done:
+            return record
+        rounds = self.config.rounds
+        # Without a current world state the robots hold for a period (time goes on, so frames can return).
+        self.sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, approach=rounds.approach)
+        if self.recorder is not None:
+            self.recorder.after_step(self)
+        for agent in self.physical:
+            agent.report()
+        if seen:
+            block = self.sim.maybe_drop_block()
+            if block is not None and self.injector is not None:
+                self.injector.random_block(self.sim.world, self.learning.upcoming_step, block)
+        else:
+            self.held_periods += 1
+        return record
+
+    def reading(self, *, messages: int = 0) -> LabReading:
+        """The lab as it stands between steps; ``messages``: how many of the bus's last messages to include."""
+        world, maker, learning = self.sim.world, self.maker, self.learning
+        decision, records = learning.decision, learning.records
+        robots = []
+        for body, driver in zip(world.robots, self.sim.drivers):
+            fb = driver.feedback()
+            robots.append(RobotReading(body.name, body.kind, (*body.position, body.body.angle), body.base, fb.mean_force_on_box, fb.phase))
+        obs = decision.observation if decision is not None else maker.observe(world.view())
+        log = self.bus.log
+        return LabReading(
+            round=self.round_index,
+            step=len(records),
+            arena=(world.width, world.height),
+            goal=world.goal,
+            goal_tolerance=world.scenario.goal.tolerance,
+            box=world.box_pose(),
+            box_size=world.box_size,
+            robots=tuple(robots),
+            obstacles=world.obstacles(),
+            tuning=maker.tuning(),
+            last_reward=records[-1].reward if records else 0.0,
+            round_reward=float(sum(r.reward for r in records)),
+            state=obs.index,
+            decision=decision,
+            mechanism=decision.mechanism if decision is not None else None,
+            joint=decision.joint if decision is not None else None,
+            q=maker.learner.q_blocks_at(obs.index),
+            sweep_ok=maker.learner.sweep_ok(obs.removable_in_path),
+            sweep_action=maker.actions.sweep,
+            actions=maker.actions.names(),
+            counts=dict(maker.counts),
+            agents=tuple(self.bus.agents),
+            messages=tuple(log)[len(log) - min(messages, len(log)) :],
+        )
+
+    def run(self) -> RoundResult:
+        """Step to the round's end."""
+        while not self.learning.done:
+            self.step()
+        records = tuple(self.learning.records)
+        return RoundResult(
+            round=self.round_index,
+            steps=len(records),
+            total_reward=float(sum(r.reward for r in records)),
+            success=self.learning.success,
+            frames=self.sim.frames,
+            records=records,
+            diagnostics=RoundDiagnostics.of(records, self.maker.learner),
+        )
+
