@@ -20,7 +20,7 @@ from pushlab.robots.recording import load_recording
 from pushlab.robots.scenario import Scenario, load_scenario
 from pushlab.vision.calibration import Calibration
 from pushlab.vision.profile import load_profile
-from tests.app.test_cli import TINY, assert_usage_error, run
+from tests.app.cli.test_cli import TINY, assert_usage_error, run
 
 STEPS = 40
 BOX = load_profile().markers.box

@@ -16,7 +16,7 @@ from pushlab.app.console.replay import Recording, ReplayRunner
 from pushlab.core.arbitration import GA, RL
 from pushlab.core.errors import InputError
 from pushlab.robots.recording import RecordingError
-from tests.app.test_cli import TINY, assert_usage_error, run
+from tests.app.cli.test_cli import TINY, assert_usage_error, run
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import pytest
 
 from pushlab.app.cli.parser import parse_args
 from pushlab.app.config import load_app_config
-from tests.app.test_cli import TINY, assert_usage_error, run
+from tests.app.cli.test_cli import TINY, assert_usage_error, run
 
 
 def config_of(*argv: str):

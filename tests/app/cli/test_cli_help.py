@@ -16,7 +16,7 @@ from pushlab.app.cli.parser import build_parser
 from pushlab.robots.injection import load_schedule
 from pushlab.robots.scenario import known_scenarios, load_scenario
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def run(*args: str) -> subprocess.CompletedProcess:

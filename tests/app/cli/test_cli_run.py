@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 from pushlab.robots.recording import load_recording
-from tests.app.test_cli import TINY, assert_usage_error, run
+from tests.app.cli.test_cli import TINY, assert_usage_error, run
 
 # Short rounds keep these end-to-end runs quick: the tiny config with a small step cap.
 CAP = 60
@@ -446,7 +446,7 @@ def test_kill_9_while_train_writes_leaves_one_whole_run(quick_config, tmp_path):
         process = subprocess.Popen(
             [sys.executable, "-c", SLOW_DISK, "--config", str(quick_config), "train", "--scenario", "open", "--rounds", "2",
              "--seed", str(seed), "--out", str(out), "--force"],
-            cwd=Path(__file__).resolve().parents[2], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            cwd=Path(__file__).resolve().parents[3], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
         for line in process.stderr:  # the progress line of the last round: the writing begins
             if " 2/2 rounds" in line:

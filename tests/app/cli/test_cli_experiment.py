@@ -18,7 +18,7 @@ from importlib.metadata import version
 import numpy as np
 import pytest
 
-from tests.app.test_cli import ROOT, TINY, assert_usage_error
+from tests.app.cli.test_cli import ROOT, TINY, assert_usage_error
 
 CAP = 40  # short rounds: these runs check the commands, not what is learned
 

@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from pushlab.core.world import Box, Obstacle, WorldView
-from tests.app.test_cli import TINY, assert_usage_error, run
+from tests.app.cli.test_cli import TINY, assert_usage_error, run
 from pushlab.vision.calibration import Calibration
 from pushlab.vision.profile import DEFAULT_PROFILE, load_profile
 from pushlab.vision.virtual_camera import Scene, VirtualCamera

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 PAPER = ROOT / "assets" / "configs" / "paper.yaml"
 TINY = ROOT / "assets" / "configs" / "tiny.yaml"
 PUSHLAB = Path(sys.executable).parent / "pushlab"

@@ -23,8 +23,8 @@ from pushlab.robots.config import DEFAULT_CONFIG
 from pushlab.robots.injection import load_schedule
 from pushlab.robots.rounds import RoundsPlan, run_rounds
 from pushlab.robots.scenario import load_scenario
-from tests.app.test_cli import ROOT, TINY
-from tests.app.test_cli_experiment import results_without_time, round_files
+from tests.app.cli.test_cli import ROOT, TINY
+from tests.app.cli.test_cli_experiment import results_without_time, round_files
 
 CAP = "rounds.step_cap=600"  # untrained rounds stop here; trained ones reach the goal in about 400 steps
 CONDITIONS = ("untrained", "trained")

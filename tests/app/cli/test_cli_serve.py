@@ -6,7 +6,7 @@ import socket
 
 import pytest
 
-from tests.app.test_cli import TINY, assert_usage_error, run, serve_until_ready
+from tests.app.cli.test_cli import TINY, assert_usage_error, run, serve_until_ready
 
 
 @pytest.fixture
