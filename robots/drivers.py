@@ -13,7 +13,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from enum import StrEnum
 
-from .kinds import CAN_SWEEP
+from .scenario import CAN_SWEEP
 
 
 class Phase(StrEnum):

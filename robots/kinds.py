@@ -14,10 +14,9 @@ from __future__ import annotations
 
 import math
 
-from .scenario import ARM, MOBILE
+from .scenario import MOBILE
 from .world import PhysicsConfig, RobotBody
 
-CAN_SWEEP = {MOBILE: True, ARM: False}
 TURN_IN_PLACE = math.radians(30)  # a mobile robot further off its heading turns before it drives
 
 

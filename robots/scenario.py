@@ -18,6 +18,7 @@ from ..core.world import FIXED, REMOVABLE, Shape
 
 SCENARIOS = ASSETS / "scenarios"
 MOBILE, ARM = "mobile", "arm"
+CAN_SWEEP = {MOBILE: True, ARM: False}  # a mobile robot can leave the box to sweep a block; an arm cannot reach
 ROBOT_RADIUS = 5.0
 COORD = 1e5  # the largest arena side: positions and sizes are checked against the arena
 
