@@ -25,6 +25,7 @@ from ..core.world import Obstacle, WorldView
 from .agents import AssistantAgent, LearningAgent, PhysicalAgent, StepRecord, VisionAgent
 from .bus import Message, MessageBus
 from .config import LabConfig
+from .drivers import Phase
 from .injection import InjectionLog, Injector, change_floor
 from .recording import Recorder
 from .scenario import Scenario
@@ -85,7 +86,7 @@ class RobotReading:
     pose: tuple[float, float, float]  # x, y, heading
     base: tuple[float, float] | None  # an arm's fixed base
     force: tuple[float, float]  # its mean push on the box over the last push period
-    phase: str
+    phase: Phase | None  # what it is doing (None where it is not known: a replay)
 
 
 @dataclass(frozen=True)

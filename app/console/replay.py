@@ -74,7 +74,7 @@ class Recording(RecordedRun):
         state, tau = int(a["state"][row]), float(a["tau"][row])
         first = int(self.round_first[self.round_of(row)])
         robots = tuple(
-            RobotReading(r.name, r.kind, (float(x), float(y), float(h)), r.base, (float(fx), float(fy)), REPLAY)
+            RobotReading(r.name, r.kind, (float(x), float(y), float(h)), r.base, (float(fx), float(fy)), None)
             for r, (x, y, h), (fx, fy) in zip(setup.robots, a["robots"][row], a["forces"][row])
         )  # fmt: skip
         mechanisms = a["mechanism"][: row + 1]

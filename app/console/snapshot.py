@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...core.world import Obstacle
+from ...robots.drivers import Phase
 
 
 @dataclass(frozen=True)
@@ -22,7 +23,7 @@ class RobotState:
     heading: float
     base: tuple[float, float] | None  # an arm's fixed base
     force: tuple[float, float]  # its mean push on the box over the last step
-    phase: str
+    phase: Phase | None  # what it is doing (None in a replay)
 
 
 @dataclass(frozen=True)
