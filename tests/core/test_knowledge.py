@@ -920,6 +920,7 @@ def version_on_disk(target, versions) -> int:
     return learner.steps
 
 
+@pytest.mark.slow
 def test_sigkill_mid_save_leaves_a_complete_old_or_new_version(tmp_path, two_versions):
     target = tmp_path / "kb.npz"
     delays = random.Random(20240607)
@@ -945,6 +946,7 @@ def test_sigkill_mid_save_leaves_a_complete_old_or_new_version(tmp_path, two_ver
     assert version_on_disk(target, two_versions) == survivor.steps
 
 
+@pytest.mark.slow
 def test_sigterm_mid_save_leaves_no_temp_file(tmp_path, two_versions):
     target = tmp_path / "kb.npz"
     delays = random.Random(7)

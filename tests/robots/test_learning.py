@@ -8,6 +8,8 @@ from __future__ import annotations
 import itertools
 import statistics
 
+import pytest
+
 from pushlab.core.knowledge import save_knowledge
 from pushlab.robots.rounds import RoundsPlan, run_rounds, train_rounds
 from pushlab.robots.scenario import load_scenario
@@ -32,6 +34,7 @@ def mann_whitney_p(longer: list[int], shorter: list[int]) -> float:
     return at_least / len(splits)
 
 
+@pytest.mark.slow
 def test_trained_rounds_are_shorter_than_untrained_ones(paper_config, tmp_path):
     scenario = load_scenario("paper-8b")
     untrained = [r.steps for r in run_rounds(RoundsPlan(paper_config, scenario, rounds=8, seed=0))]

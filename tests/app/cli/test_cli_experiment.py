@@ -109,6 +109,7 @@ def experiment(config, out, *extra, timeout=300):
     return pushlab(config, "experiment", "paper", "--scenario", "open", "--scale", "0.004", "--seeds", "2", "--out", str(out), *extra, timeout=timeout)
 
 
+@pytest.mark.slow
 def test_experiment_writes_results_figures_and_report(quick_config, tmp_path):
     out = tmp_path / "exp"
     result = experiment(quick_config, out, "--workers", "2")
@@ -152,6 +153,7 @@ def round_files(out):
     return {p.relative_to(out): p.read_text() for p in sorted(out.rglob("*.csv"))}
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_the_worker_count(quick_config, tmp_path):
     one, two = tmp_path / "one", tmp_path / "two"
     assert experiment(quick_config, one, "--workers", "1").returncode == 0
@@ -160,6 +162,7 @@ def test_results_do_not_depend_on_the_worker_count(quick_config, tmp_path):
     assert round_files(one) == round_files(two)
 
 
+@pytest.mark.slow
 def test_ray_backend_gives_the_same_results(quick_config, tmp_path):
     pytest.importorskip("ray")
     local, ray = tmp_path / "local", tmp_path / "ray"
@@ -201,6 +204,7 @@ DIAGNOSTIC_KEYS = {
 }  # fmt: skip
 
 
+@pytest.mark.slow
 def test_the_rl_only_ablation_runs_beside_the_default_and_every_ratio_follows_from_the_round_files(reachable, tmp_path):
     out, plain = tmp_path / "ablation", tmp_path / "plain"
     run = ("experiment", "paper", "--scenario", str(reachable), "--scale", "0.004", "--seeds", "2", "--set", REACHABLE_CAP)
@@ -257,6 +261,7 @@ def test_the_rl_only_ablation_runs_beside_the_default_and_every_ratio_follows_fr
     assert not (plain / "rl-only").exists() and not (plain / "ablation_trained_steps.png").exists()
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_cleanly_and_keeps_what_finished(quick_config, tmp_path):
     out = tmp_path / "stopped"
     process = subprocess.Popen(
@@ -280,6 +285,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(quick_config, tmp_path):
     assert (out / "report.md").is_file()
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_training_keeps_the_finished_rounds_and_the_knowledge_base(quick_config, tmp_path):
     out = tmp_path / "train"
     process = subprocess.Popen(
@@ -301,6 +307,7 @@ def test_ctrl_c_during_training_keeps_the_finished_rounds_and_the_knowledge_base
     assert evaluated.returncode == 0, evaluated.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("delay", [0.05, 0.13, 0.29, 0.41, 0.67])
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_in_the_middle_of_physics_is_never_lost(quick_config, tmp_path, delay, signum):

@@ -48,6 +48,7 @@ def paper_run(tmp_path_factory):
     return pushlab(*args), out
 
 
+@pytest.mark.slow
 def test_the_injection_costs_steps_and_every_number_follows_from_the_rounds(paper_run):
     result, out = paper_run
     assert result.returncode == 0, result.stderr
@@ -122,6 +123,7 @@ def small(out, *extra):
             "--schedule", schedule, "--out", str(out), *extra)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_the_worker_count(tmp_path):
     one, two = tmp_path / "one", tmp_path / "two"
     for out, workers in ((one, "1"), (two, "2")):
@@ -131,6 +133,7 @@ def test_results_do_not_depend_on_the_worker_count(tmp_path):
     assert round_files(one) == round_files(two) and len(round_files(one)) == 2
 
 
+@pytest.mark.slow
 def test_ctrl_c_keeps_the_pairs_that_finished(tmp_path):
     out = tmp_path / "stopped"
     process = subprocess.Popen(

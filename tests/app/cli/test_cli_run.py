@@ -432,6 +432,7 @@ def one_run(config: Path, out: Path) -> dict:
     return summary
 
 
+@pytest.mark.slow
 def test_kill_9_while_train_writes_leaves_one_whole_run(quick_config, tmp_path):
     """20 runs, each killed at a random moment of its last half second or so: after the last
     round, while the outputs are written (the only time the folder changes; a kill earlier

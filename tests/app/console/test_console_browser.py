@@ -35,7 +35,10 @@ VIEW = {"width": 1100, "height": 680}  # small: software WebGL pays for every pi
 TINY = Path(__file__).resolve().parents[3] / "assets" / "configs" / "tiny.yaml"
 DEADLINE = 90.0  # s; software rendering is slow, but state arrives well within this
 
-pytestmark = pytest.mark.skipif(shutil.which("chromium") is None and not Path(CHROMIUM).exists(), reason="needs Debian's chromium")
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(shutil.which("chromium") is None and not Path(CHROMIUM).exists(), reason="needs Debian's chromium"),
+]
 
 
 def wait_for(predicate, what: str, timeout: float = DEADLINE, explain=None):

@@ -13,7 +13,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from pushlab.app.console import origin_guard
+
+pytestmark = pytest.mark.slow  # two minutes of a console under load
 
 SOAK = Path(__file__).resolve().parents[3] / "bench" / "soak_console.py"
 

@@ -141,6 +141,7 @@ def test_rounds_reported_after_their_jobs_result_are_not_counted_again():
     assert (done.rounds, done.steps) == (4, 65)
 
 
+@pytest.mark.slow
 def test_ray_tasks_report_every_round_before_their_jobs_result(tiny_config, tmp_path):
     pytest.importorskip("ray")
     backend = make_backend("ray", quick(tiny_config), load_scenario("open"), workers=2, address=None)
