@@ -391,6 +391,12 @@ def done(snap) -> int:
     return sum(snap.round_steps) + snap.step + (snap.mechanism is not None)
 
 
+def calls(snap) -> int:
+    """The lab's steps taken (``Lab.step`` calls): each decides a step, but the one that ends a
+    round only learns from the round's last step (the goal is reached or the cap), deciding none."""
+    return done(snap) + len(snap.round_steps)
+
+
 @pytest.fixture
 def running(config, tmp_path):
     runner = make_runner(config, tmp_path)
@@ -408,15 +414,16 @@ def test_run_pause_single_step(running):
     wait_for(runner, lambda s: s.running and done(s) >= 10)
     runner.submit(cmd.Pause(None))
     paused = wait_for(runner, lambda s: not s.running)
-    # Paused: a single step advances by exactly one, and the next command's effect is seen
-    # with no step in between (commands and steps go through the same loop, in order).
+    # Paused: a single step advances by exactly one (which ends the round if the pause came
+    # just before its end), and the next command's effect is seen with no step in between
+    # (commands and steps go through the same loop, in order).
     runner.submit(cmd.SingleStep(None))
     runner.submit(cmd.SetParameters(None, mu=0.77))
     stepped = wait_for(runner, lambda s: s.mu == 0.77)
-    assert done(stepped) == done(paused) + 1 and not stepped.running
+    assert calls(stepped) == calls(paused) + 1 and not stepped.running
     runner.submit(cmd.SetParameters(None, mu=0.66))
     later = wait_for(runner, lambda s: s.mu == 0.66)
-    assert done(later) == done(stepped)
+    assert calls(later) == calls(stepped)
 
 
 def test_speed_limit(running):
