@@ -68,10 +68,6 @@ class Observation:
     removable_ids: tuple[int, ...]
     nearest_obstacle: tuple[float, float] | None
 
-    def sectors(self, n_sectors: int) -> tuple[int, ...]:
-        """The bits b0 ... b(n-1) of the obstacle code."""
-        return tuple((self.code >> k) & 1 for k in range(n_sectors))
-
 
 def theta_bin(goal_angle: float, n_theta: int) -> int:
     """Bin of an angle in the box frame; bin 0 is centred on 0."""

@@ -56,7 +56,7 @@ def test_sector_of_an_obstacle_counts_counter_clockwise_from_box_x(encoder):
     r = 85.0
     obs = encoder.encode(view(post(400 + r * math.cos(math.radians(30)), 350 + r * math.sin(math.radians(30)), 3.0)))
     assert obs.code == 1 << 1
-    assert obs.sectors(16) == tuple(1 if k == 1 else 0 for k in range(16))
+    assert encoder.cell(obs.index).sectors == tuple(1 if k == 1 else 0 for k in range(16))
     assert obs.index == obs.theta_bin * 2**16 + obs.code
 
 
@@ -224,7 +224,7 @@ def test_a_state_index_decodes_into_its_goal_bin_and_sector_bits(encoder):
     at = [math.radians(a) for a in (30.0, 120.0)]  # sectors 1 and 5
     obs = encoder.encode(view(*(post(400 + r * math.cos(a), 350 + r * math.sin(a), 3.0, id=k) for k, a in enumerate(at)), goal=(400.0, 650.0)))
     cell = encoder.cell(obs.index)
-    assert (cell.theta_bin, cell.sectors, cell.occupied) == (obs.theta_bin, obs.sectors(16), 2)
+    assert (cell.theta_bin, cell.occupied) == (obs.theta_bin, 2) and sum(bit << k for k, bit in enumerate(cell.sectors)) == obs.code
     assert cell.theta_bin == 2 and [k for k, bit in enumerate(cell.sectors) if bit] == [1, 5]
     last = encoder.cell(encoder.config.n_states - 1)
     assert (last.theta_bin, last.sectors) == (encoder.config.n_theta - 1, (1,) * 16)
