@@ -280,7 +280,10 @@ def test_a_dropped_obstacle_stays_in_the_next_round_and_the_floor_saves_as_a_sce
     page.get_by_text("Obstacles", exact=True).click()
     page.get_by_role("button", name="Save this floor as a scenario").click()
     saved = tmp_path / "knowledge" / "floor.yaml"
-    wait_for(saved.is_file, "the scenario file")
+    wait_for(
+        saved.is_file, "the scenario file",
+        explain=lambda: f"in the folder: {sorted(p.name for p in saved.parent.glob('*'))}; replies: {[r.text for r in console.runner.replies]}",
+    )  # fmt: skip
     assert len(load_scenario(str(saved)).obstacles) == 1
     wait_for(lambda: str(saved) in console.panels[next(iter(console.panels))].scenario.options, "the floor in the scenario menu")
 
