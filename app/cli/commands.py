@@ -11,7 +11,7 @@ import argparse
 import json
 import signal
 import sys
-import threading
+import time
 from pathlib import Path
 
 from .outputs import INJECTIONS_FILE, KNOWLEDGE_FILE, create_folder, output_file, results_folder
@@ -107,7 +107,8 @@ def _run_console(args: argparse.Namespace, runner, token: str | None, what: str,
         if token is not None:
             print(f"operator token: {token}  (browsers without it can only watch)", flush=True)
         print(f"PushLab console: {console.url}  ({what}; Ctrl-C stops)", flush=True)
-        threading.Event().wait()
+        while True:  # waking now and then: Ctrl-C may land on a server thread, and only the main thread raises it
+            time.sleep(0.25)
     except KeyboardInterrupt:
         print("console stopped", file=sys.stderr)
     finally:

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import ctypes
+import os
+import signal
 import socket
+import subprocess
+import sys
 
 import pytest
 
-from tests.app.cli.test_cli import TINY, assert_usage_error, run, serve_until_ready
+from tests.app.cli.test_cli import ROOT, TINY, assert_usage_error, run, serve_until_ready
 
 
 @pytest.fixture
@@ -103,3 +108,25 @@ def test_an_ipv6_address_is_bracketed_in_the_url():
     code, output, err = serve_until_ready("serve", "--config", str(TINY), "--host", "::1")
     assert code == 0, err
     assert "PushLab console: http://[::1]:" in output
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="tgkill and /proc are Linux's")
+def test_ctrl_c_that_lands_on_a_server_thread_stops_the_console():
+    # The kernel hands a process's SIGINT to any of its threads; a main thread asleep on a lock
+    # without a timeout never learns of one that landed elsewhere, and the console hung.
+    process = subprocess.Popen(
+        [sys.executable, "-m", "pushlab", "serve", "--config", str(TINY), "--port", "0"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        for line in process.stdout:
+            if line.startswith("PushLab console: http://"):
+                break
+        threads = sorted(int(tid) for tid in os.listdir(f"/proc/{process.pid}/task") if int(tid) != process.pid)
+        assert threads, "the console runs server threads"
+        assert ctypes.CDLL(None, use_errno=True).tgkill(process.pid, threads[-1], signal.SIGINT) == 0
+        out, err = process.communicate(timeout=20)
+    finally:
+        process.kill()
+    assert process.returncode == 0, err
+    assert "console stopped" in err
