@@ -27,6 +27,7 @@ from .bus import Message, MessageBus
 from .config import LabConfig
 from .drivers import Phase
 from .injection import InjectionLog, Injector, change_floor
+from .plant import PlantMaker
 from .recording import Recorder
 from .scenario import Scenario
 from .simulation import Simulation
@@ -139,6 +140,7 @@ class Lab:
         injector: Injector | None = None,
         recorder: Recorder | None = None,
         round_index: int = 0,
+        plant: PlantMaker = Simulation.of_round,
     ):
         """``knowledge``: a knowledge-base file to start from; ``learned``: a learner (of the last
         round) whose tables, tau and step count this round takes over. Neither: empty tables.
@@ -146,27 +148,28 @@ class Lab:
         world (e.g. a camera on it); default: the simulator's ground truth. ``injector``: the
         round's scheduled injections, and the log of them and of the random blocks; ``recorder``:
         is told of each step as it ends; ``round_index``: the round this lab runs, as readings and
-        ``run`` name it."""
+        ``run`` name it; ``plant``: builds the round's robots and floor (default: simulated here)."""
         self.round_index = round_index
         self.injector = injector
         self.recorder = recorder
         self.config = config
         self.scenario = scenario
         world_seed, decision_seed, claims_seed = seed.spawn(3)
-        self.sim = Simulation(scenario, config.physics, config.control, np.random.default_rng(world_seed), claims_seed)
-        world = self.sim.world
-        robots = tuple(RobotSpec(d.name, d.kind, d.can_sweep) for d in self.sim.drivers)
-        self.maker = DecisionMaker(config, robots, *world.box_size, seed=decision_seed, algorithm=algorithm)
+        self.plant = plant(scenario, config, world_seed, claims_seed)
+        drivers = self.plant.drivers
+        robots = tuple(RobotSpec(d.name, d.kind, d.can_sweep) for d in drivers)
+        box_size = (scenario.box.width, scenario.box.height)
+        self.maker = DecisionMaker(config, robots, *box_size, seed=decision_seed, algorithm=algorithm)
         if knowledge is not None:
             load_knowledge(knowledge, self.maker.learner, config.state)
         if learned is not None:
             self.maker.learner.continue_from(learned)
         self.bus = MessageBus(config.rounds.message_log)
-        self.vision = VisionAgent(self.bus, world.view if world_source is None else world_source(world))
+        self.vision = VisionAgent(self.bus, self.plant.view_source(world_source))
         self.held_periods = 0  # push periods the robots held for want of a current world state
         self.learning = LearningAgent(self.bus, self.maker, scenario.goal.tolerance, config.rounds.step_cap)
-        self.assistants = [AssistantAgent(self.bus, d.name, i, world.box_size) for i, d in enumerate(self.sim.drivers)]
-        self.physical = [PhysicalAgent(self.bus, d) for d in self.sim.drivers]
+        self.assistants = [AssistantAgent(self.bus, d.name, i, box_size) for i, d in enumerate(drivers)]
+        self.physical = [PhysicalAgent(self.bus, d) for d in drivers]
         for agent in self.physical:
             agent.report()
 
@@ -201,12 +204,12 @@ class Lab:
 
     def box_pose(self) -> tuple[float, float, float]:
         """The box's centre and angle now."""
-        return self.sim.world.box_pose()
+        return self.plant.box_pose()
 
     @property
     def frames(self) -> int:
         """Physics frames simulated in this round so far."""
-        return self.sim.frames
+        return self.plant.frames
 
     @property
     def view_source(self) -> Callable[[], WorldView | None]:
@@ -216,16 +219,16 @@ class Lab:
     @property
     def scenario_obstacle_ids(self) -> list[int]:
         """The world ids of the scenario's obstacles, in the scenario's order."""
-        return self.sim.world.scenario_obstacle_ids
+        return self.plant.floor.scenario_obstacle_ids
 
     @property
     def random_block_rate(self) -> float:
         """Random blocks dropped per 1000 steps, as the world drops them now."""
-        return self.sim.world.scenario.dynamic.removable_rate_per_1000_steps
+        return self.plant.floor.scenario.dynamic.removable_rate_per_1000_steps
 
     def set_random_block_rate(self, rate: float) -> None:
         """Random blocks drop at ``rate`` per 1000 steps from now on."""
-        world = self.sim.world
+        world = self.plant.floor
         world.scenario = dataclasses.replace(world.scenario, dynamic=dataclasses.replace(world.scenario.dynamic, removable_rate_per_1000_steps=rate))
 
     def retune(
@@ -236,13 +239,13 @@ class Lab:
 
     def change_floor(self, log: InjectionLog | None, source: str, action: str, **obstacle) -> int | None:
         """``injection.change_floor`` on this lab's world now, logged at (round, upcoming step)."""
-        return change_floor(self.sim.world, log, (self.round_index, self.learning.upcoming_step), source, action, **obstacle)
+        return change_floor(self.plant.floor, log, (self.round_index, self.learning.upcoming_step), source, action, **obstacle)
 
     def timed_parts(self) -> dict[str, tuple[object, str]]:
         """The calls a step's time is spent in, for a profiler to wrap (``pushlab bench``): part ->
         (owner, method name). ``world.step`` runs inside ``run_period``, ``encode`` inside
         ``decide`` and ``learn``, ``ga`` inside ``decide``; ``view`` is the vision agent's source."""
-        sim, maker = self.sim, self.maker
+        sim, maker = self.plant, self.maker
         return {
             "world.step": (sim.world, "step"), "run_period": (sim, "run_period"), "drop": (sim, "maybe_drop_block"),
             "encode": (maker.encoder, "encode"), "ga": (maker.ga, "search"), "decide": (maker, "decide"), "learn": (maker, "learn"),
@@ -263,46 +266,46 @@ class Lab:
         learned = len(self.learning.records)
         step = self.bus.step = self.learning.upcoming_step
         if self.injector is not None:
-            self.injector.before_step(self.sim.world, step)
+            self.injector.before_step(self.plant.floor, step)
         seen = self.vision.observe() is not None
         record = self.learning.records[-1] if len(self.learning.records) > learned else None
         if self.learning.done:
             return record
         rounds = self.config.rounds
         # Without a current world state the robots hold for a period (time goes on, so frames can return).
-        self.sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, approach=rounds.approach)
+        self.plant.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, approach=rounds.approach)
         if self.recorder is not None:
             self.recorder.after_step(self)
         for agent in self.physical:
             agent.report()
         if seen:
-            block = self.sim.maybe_drop_block()
+            block = self.plant.maybe_drop_block()
             if block is not None and self.injector is not None:
-                self.injector.random_block(self.sim.world, self.learning.upcoming_step, block)
+                self.injector.random_block(self.plant.floor, self.learning.upcoming_step, block)
         else:
             self.held_periods += 1
         return record
 
     def reading(self, *, messages: int = 0) -> LabReading:
         """The lab as it stands between steps; ``messages``: how many of the bus's last messages to include."""
-        world, maker, learning = self.sim.world, self.maker, self.learning
+        plant, maker, learning, scenario = self.plant, self.maker, self.learning, self.scenario
         decision, records = learning.decision, learning.records
         robots = []
-        for body, driver in zip(world.robots, self.sim.drivers):
+        for (pose, base), driver in zip(plant.robot_poses(), plant.drivers):
             fb = driver.feedback()
-            robots.append(RobotReading(body.name, body.kind, (*body.position, body.body.angle), body.base, fb.mean_force_on_box, fb.phase))
-        obs = decision.observation if decision is not None else maker.observe(world.view())
+            robots.append(RobotReading(driver.name, driver.kind, pose, base, fb.mean_force_on_box, fb.phase))
+        obs = decision.observation if decision is not None else maker.observe(plant.view())
         log = self.bus.log
         return LabReading(
             round=self.round_index,
             step=len(records),
-            arena=(world.width, world.height),
-            goal=world.goal,
-            goal_tolerance=world.scenario.goal.tolerance,
-            box=world.box_pose(),
-            box_size=world.box_size,
+            arena=(scenario.arena.width, scenario.arena.height),
+            goal=(scenario.goal.x, scenario.goal.y),
+            goal_tolerance=scenario.goal.tolerance,
+            box=plant.box_pose(),
+            box_size=(scenario.box.width, scenario.box.height),
             robots=tuple(robots),
-            obstacles=world.obstacles(),
+            obstacles=plant.obstacles(),
             tuning=maker.tuning(),
             last_reward=records[-1].reward if records else 0.0,
             round_reward=float(sum(r.reward for r in records)),
@@ -329,7 +332,7 @@ class Lab:
             steps=len(records),
             total_reward=float(sum(r.reward for r in records)),
             success=self.learning.success,
-            frames=self.sim.frames,
+            frames=self.plant.frames,
             records=records,
             diagnostics=RoundDiagnostics.of(records, self.maker.learner),
         )

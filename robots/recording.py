@@ -132,12 +132,12 @@ class Recorder:
     def after_step(self, lab) -> None:
         """The step ``lab`` has just executed: its decision and everything's pose as it ends."""
         self.attach(lab)
-        world, decision = lab.sim.world, lab.learning.decision
+        plant, decision = lab.plant, lab.learning.decision
         if decision is None:
             return
-        robots = [v for robot in world.robots for v in (*robot.position, robot.body.angle)]
-        forces = [f for driver in lab.sim.drivers for f in driver.feedback().mean_force_on_box]
-        obstacles = [v for o in world.obstacles() for v in (o.id, o.kind != FIXED, o.shape == Shape.SQUARE, o.x, o.y, o.angle, o.size)]
+        robots = [v for pose, _ in plant.robot_poses() for v in pose]
+        forces = [f for driver in plant.drivers for f in driver.feedback().mean_force_on_box]
+        obstacles = [v for o in plant.obstacles() for v in (o.id, o.kind != FIXED, o.shape == Shape.SQUARE, o.x, o.y, o.angle, o.size)]
         self._pending[len(lab.learning.records)] = (decision.observation.removable_in_path, decision.joint, robots, forces, obstacles)
 
     def round_finished(self, round_index: int, records) -> None:
@@ -167,7 +167,7 @@ class Recorder:
 
     def content(self, header: dict, changes: InjectionLog) -> Content:
         """What writes the recording, for ``write_atomically``."""
-        robots = len(self._lab.sim.drivers) if self._lab is not None else 0
+        robots = len(self._lab.plant.drivers) if self._lab is not None else 0
         shapes = {
             "chosen": (-1, robots), "actions": (-1, robots), "box": (-1, 3), "robots": (-1, robots, 3), "forces": (-1, robots, 2),
             "obstacles": (-1, 7),

@@ -5,15 +5,21 @@ from __future__ import annotations
 import itertools
 import math
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.sampling import StepStreams
+from ..core.world import Obstacle, WorldView
 from .control import ControlConfig
 from .drivers import Phase
+from .plant import Plant, RobotPose, ViewSource
 from .scenario import ROBOT_RADIUS, Scenario
 from .sim_driver import STEER_EVERY, SimDriver
 from .world import PhysicsConfig, SimWorld
+
+if TYPE_CHECKING:  # (the lab config names this module's Approach)
+    from .config import LabConfig
 
 
 class Approach(StrEnum):
@@ -23,8 +29,8 @@ class Approach(StrEnum):
     PLACED = "placed"  # they are put there at rest; one whose spot is taken drives
 
 
-class Simulation:
-    """A scenario's world with a simulated driver per robot.
+class Simulation(Plant):
+    """A scenario's world with a simulated driver per robot: the plant in this process.
 
     ``rng`` draws the world's randomness (blocks that appear); ``claims`` seeds the draws that
     settle two robots' claims on one spot, one stream per period (default: seed 0).
@@ -41,6 +47,31 @@ class Simulation:
         self._claims = StepStreams(claims if claims is not None else np.random.SeedSequence(0))
         self.periods = 0
         self.frames = 0
+
+    @classmethod
+    def of_round(cls, scenario: Scenario, config: LabConfig, world_seed: np.random.SeedSequence, claims_seed: np.random.SeedSequence) -> Simulation:
+        """A round's simulation (the ``PlantMaker`` of a lab in this process)."""
+        return cls(scenario, config.physics, config.control, np.random.default_rng(world_seed), claims_seed)
+
+    @property
+    def floor(self) -> SimWorld:
+        return self.world
+
+    def box_pose(self) -> tuple[float, float, float]:
+        return self.world.box_pose()
+
+    def obstacles(self) -> tuple[Obstacle, ...]:
+        return self.world.obstacles()
+
+    def view(self) -> WorldView:
+        return self.world.view()
+
+    def robot_poses(self) -> tuple[RobotPose, ...]:
+        return tuple(RobotPose((*robot.position, robot.body.angle), robot.base) for robot in self.world.robots)
+
+    def view_source(self, world_source) -> ViewSource:
+        """The ground truth, or ``world_source(world)`` (a camera on the world)."""
+        return self.world.view if world_source is None else world_source(self.world)
 
     def run_period(self, approach_max_frames: int, sweep_max_frames: int, *, approach: Approach = Approach.DRIVEN) -> int:
         """Execute the commands of one step; returns the frames it took.

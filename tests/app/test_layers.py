@@ -1,5 +1,5 @@
 """app/ uses what the lab returns (``Lab.step``, ``Lab.reading``, ``Lab.retune``, ...), never its
-insides: no ``lab.maker``, ``lab.sim`` or the agents behind the lab, no decision maker's or
+insides: no ``lab.maker``, ``lab.plant`` or the agents behind the lab, no decision maker's or
 arbitrator's fields, no learner's fields (its methods are its face), and no state index decoded
 by hand (``StateEncoder.cell`` decodes it). Checked on the code, comments and strings left out."""
 
@@ -16,7 +16,7 @@ APP = Path(__file__).resolve().parents[2] / "app"
 
 REACHING_IN = {
     "the lab's decision maker": r"\blab\.maker\b",
-    "the lab's simulation": r"\blab\.sim\b",
+    "the lab's plant": r"\blab\.(sim|plant)\b",
     "the lab's agents and bus": r"\blab\.(learning|vision|bus|physical|assistants)\b",
     "a decision maker's insides": r"\bmaker\.\w",
     "an arbitrator's insides": r"\barbitrator\.\w",
@@ -54,7 +54,7 @@ def test_app_reaches_into_no_lab_internals():
     "line, what",
     [
         ("tau = runner.lab.maker.learner.tau", "the lab's decision maker"),
-        ("world = self.lab.sim.world", "the lab's simulation"),
+        ("world = self.lab.plant.world", "the lab's plant"),
         ("records = lab.learning.records", "the lab's agents and bus"),
         ("maker.arbitrator.rl_probability = 0.5", "a decision maker's insides"),
         ("p = arbitrator.rl_probability", "an arbitrator's insides"),
@@ -71,5 +71,5 @@ def test_a_planted_reach_is_found(line, what):
 
 
 def test_faces_comments_and_strings_pass():
-    source = 'lab.reading()  # not lab.sim.world\nlab.retune(tau=0.5)\nlearner.q_blocks(blocks)\ntext = "lab.maker.learner.tau"\n'
+    source = 'lab.reading()  # not lab.plant.world\nlab.retune(tau=0.5)\nlearner.q_blocks(blocks)\ntext = "lab.maker.learner.tau"\n'
     assert reaching_in(source, "x.py") == []

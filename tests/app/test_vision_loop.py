@@ -38,7 +38,7 @@ def test_the_camera_sees_the_simulated_world(config):
     source = lab.vision.source
     assert isinstance(source, VisionLoop)
     for _ in range(4):
-        truth = lab.sim.world.view()
+        truth = lab.plant.world.view()
         lab.step()
         seen = source.view
         assert source.status == OK
@@ -63,7 +63,7 @@ def test_same_seed_same_frames_and_the_simulation_draws_as_without_a_camera(conf
     for lab in (a, b, plain):
         lab.step()
     assert np.array_equal(a.vision.source.frame, b.vision.source.frame)
-    assert a.sim.rng.random() == b.sim.rng.random() == plain.sim.rng.random()
+    assert a.plant.rng.random() == b.plant.rng.random() == plain.plant.rng.random()
 
 
 def test_training_with_vision_in_the_loop(config):
@@ -101,9 +101,9 @@ def test_a_frozen_camera_stops_the_pushing_until_frames_return(config):
     assert statuses[:1] == ["ok"] and statuses[2:] == ["stale", "stale"]
     held = lab.held_periods
     assert held >= 2 and len(lab.learning.records) <= 3
-    box = lab.sim.world.box_pose()
+    box = lab.plant.world.box_pose()
     lab.step()
-    assert math.dist(lab.sim.world.box_pose()[:2], box[:2]) < 0.05  # held: the box stands still
+    assert math.dist(lab.plant.world.box_pose()[:2], box[:2]) < 0.05  # held: the box stands still
     frozen["on"] = False
     result = lab.run()
     assert result.steps == 6 and lab.held_periods == held + 1

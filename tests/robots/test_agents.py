@@ -85,7 +85,7 @@ def test_commands_carry_the_strategy(tiny_config):
     lab = lab_for(tiny_config, load_scenario("open"))
     run_steps(lab, 3)
     log = list(lab.bus.log)
-    box = lab.sim.world.box_size
+    box = lab.plant.world.box_size
     for i, m in enumerate(log):
         if m.kind != MessageKind.STRATEGY:
             continue
@@ -357,8 +357,8 @@ def _ga_only(config):
 def test_ga_picks_the_sweep_and_the_roles_follow(paper_config):
     config = _ga_only(paper_config)
     lab = lab_for(config, load_scenario("testbed"))
-    world = lab.sim.world
-    mobile_start = lab.sim.drivers[1].feedback().position
+    world = lab.plant.world
+    mobile_start = lab.plant.drivers[1].feedback().position
     lab.step()
     decision = lab.learning.decision
     assert decision.mechanism == "ga"
@@ -373,7 +373,7 @@ def test_ga_picks_the_sweep_and_the_roles_follow(paper_config):
     # the sweep ran within the step: the block is out of the way and the robot is back
     (block,) = world.obstacles()
     assert _corridor_distance(world, (block.x, block.y)) > world.box_radius
-    assert math.dist(lab.sim.drivers[1].feedback().position, mobile_start) < 5.0
+    assert math.dist(lab.plant.drivers[1].feedback().position, mobile_start) < 5.0
     lab.step()
     assert lab.learning.records[0].mechanism == "ga"
 

@@ -190,11 +190,11 @@ def _watch_frames(sim):
 @pytest.mark.parametrize("name", ["open", "paper-8b"])
 def test_no_robot_inside_the_box_during_a_round(paper_config, name):
     lab = Lab(paper_config, load_scenario(name), round_seed(3, 0))
-    worst = _watch_frames(lab.sim)
+    worst = _watch_frames(lab.plant)
     for _ in range(250):
         lab.step()
     assert len(lab.learning.records) >= 200
-    assert math.dist(lab.sim.world.box_pose()[:2], (150, 120)) > 50  # the box went places
+    assert math.dist(lab.plant.world.box_pose()[:2], (150, 120)) > 50  # the box went places
     assert worst["depth"] >= ROBOT_RADIUS - INSIDE_TOLERANCE, worst
 
 

@@ -87,7 +87,7 @@ def test_step_records_hold_state_actions_mechanism_reward_box_and_forces(short):
     assert {r.mechanism for r in records} == {"rl", "ga"}  # with p(RL) = 0.7 both show up in 12 steps
     assert max(max(r.forces) for r in records) > 10  # the robots did push
     # the last record is the world as it ended, and the rewards add up to the distance gained
-    x, y, a = lab.sim.world.box_pose()
+    x, y, a = lab.plant.world.box_pose()
     assert records[-1].box == pytest.approx((x, y, a))
     assert result.total_reward == pytest.approx(math.dist((scenario.box.x, scenario.box.y), goal) - math.dist((x, y), goal))
     # the forces are the robots' reported mean pushes over the last step
@@ -176,10 +176,10 @@ def test_stale_world_state_holds_the_robots_and_is_not_learned_from(short):
 
 def test_the_world_keeps_simulated_time(short):
     lab = Lab(short, load_scenario("open"), round_seed(1, 0))
-    assert lab.sim.world.time == 0.0
+    assert lab.plant.world.time == 0.0
     result = lab.run()
-    assert lab.sim.world.time == pytest.approx(lab.sim.frames * short.physics.dt, rel=1e-9)
-    assert result.frames == lab.sim.frames > 0
+    assert lab.plant.world.time == pytest.approx(lab.plant.frames * short.physics.dt, rel=1e-9)
+    assert result.frames == lab.plant.frames > 0
 
 
 def test_step_returns_the_records_run_keeps_each_when_its_outcome_is_seen(short):

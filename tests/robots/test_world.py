@@ -468,9 +468,9 @@ def test_friction_stops_a_sliding_body_completely(paper_config, what):
 def test_operator_drop_shows_in_the_next_world_state(tiny_config):
     lab = Lab(tiny_config, load_scenario("open"), round_seed(0, 0))
     lab.step()
-    x, y, _ = lab.sim.world.box_pose()
-    code_before = lab.maker.encoder.encode(lab.sim.world.view()).code
-    oid = lab.sim.world.add_obstacle("fixed", "circle", x, y + 40 + 30, 15)  # just above the box
+    x, y, _ = lab.plant.world.box_pose()
+    code_before = lab.maker.encoder.encode(lab.plant.world.view()).code
+    oid = lab.plant.world.add_obstacle("fixed", "circle", x, y + 40 + 30, 15)  # just above the box
     lab.step()
     states = [m for m in lab.bus.log if m.kind == MessageKind.WORLD_STATE]
     assert any(o.id == oid for o in states[-1].payload.obstacles)
@@ -484,7 +484,7 @@ def test_blocks_appear_while_a_round_runs(tiny_config):
     lab = Lab(tiny_config, scenario, round_seed(0, 0))
     for _ in range(5):
         lab.step()
-    blocks = [o for o in lab.sim.world.obstacles() if o.kind == "removable"]
+    blocks = [o for o in lab.plant.world.obstacles() if o.kind == "removable"]
     assert len(blocks) == 5
     last_state = [m for m in lab.bus.log if m.kind == MessageKind.WORLD_STATE][-1].payload
     assert len([o for o in last_state.obstacles if o.kind == "removable"]) == 4  # seen before the 5th drop

@@ -27,7 +27,7 @@ def options(tmp_path, scenario="open"):
 
 
 def boxes(lab: LiveLab) -> tuple:
-    return (lab.round, len(lab.lab.learning.records), tuple(np.round(lab.lab.sim.world.box_pose(), 9)))
+    return (lab.round, len(lab.lab.learning.records), tuple(np.round(lab.lab.plant.world.box_pose(), 9)))
 
 
 def test_each_lab_runs_as_it_would_alone(config, tmp_path):
@@ -51,11 +51,11 @@ def test_a_dropped_obstacle_is_in_both_labs_from_the_same_step(config, tmp_path)
     pair.apply(cmd.AddObstacle(4, "removable", 700.0, 500.0, 20.0))
     assert pair.replies[-1].ok and len(pair.replies) == 1
     for lab in (pair.first, pair.partner):
-        (block,) = lab.lab.sim.world.obstacles()
+        (block,) = lab.lab.plant.world.obstacles()
         assert (block.id, block.kind, round(block.x), round(block.y)) == (0, "removable", 700, 500)
     assert len(pair.first.lab.learning.records) == len(pair.partner.lab.learning.records) == 6  # the 7th ends when the 8th starts
     pair.apply(cmd.RemoveObstacle(4, 0))
-    assert pair.first.lab.sim.world.obstacles() == () and pair.partner.lab.sim.world.obstacles() == ()
+    assert pair.first.lab.plant.world.obstacles() == () and pair.partner.lab.plant.world.obstacles() == ()
     (session,) = (tmp_path / "kb" / "sessions").iterdir()  # one record, a folder per lab
     assert session.name.endswith("-compare") and sorted(p.name for p in session.iterdir()) == ["sequential", "single"]
     for lab in ("sequential", "single"):
@@ -65,10 +65,10 @@ def test_a_dropped_obstacle_is_in_both_labs_from_the_same_step(config, tmp_path)
 
 def test_a_command_refused_by_the_first_lab_is_not_carried_out_in_the_second(config, tmp_path):
     pair = PairedLabs(config, load_scenario("open"), **options(tmp_path))
-    bx, by, _ = pair.first.lab.sim.world.box_pose()
+    bx, by, _ = pair.first.lab.plant.world.box_pose()
     pair.apply(cmd.AddObstacle(2, "fixed", bx, by, 10.0))
     assert [r.ok for r in pair.replies] == [False] and "overlap the box" in pair.replies[-1].text
-    assert pair.partner.lab.sim.world.obstacles() == ()
+    assert pair.partner.lab.plant.world.obstacles() == ()
 
 
 def test_a_command_refused_by_the_second_lab_is_told(config, tmp_path):

@@ -163,7 +163,7 @@ def test_click_drops_an_obstacle_that_physics_and_every_browser_see(browser, con
     second = open_page(browser, contexts, console)
     x, y = FREE_SPOT
     sx, sy = to_screen(console, x, y)
-    world = console.runner.live.lab.sim.world
+    world = console.runner.live.lab.plant.world
     wait_for(lambda: len(console.panels) == 2, "both browsers connected")
     first.mouse.click(sx, sy)
     dropped = wait_for(lambda: world.obstacles(), "the obstacle in the world")
@@ -188,7 +188,7 @@ def test_refused_drops_show_the_reason_and_change_nothing(browser, contexts, con
     software = page.locator(".mantine-Notification-root", has_text="Software WebGL")  # viser's, here only
     if software.count():
         software.get_by_role("button").click()
-    world = console.runner.live.lab.sim.world
+    world = console.runner.live.lab.plant.world
     bx, by, _ = console.runner.snapshot().box
     page.mouse.click(*to_screen(console, bx, by))
     wait_for(lambda: page.get_by_text("it would overlap the box").count() > 0, "the reason shown")
@@ -219,7 +219,7 @@ def test_viewer_without_the_token_cannot_change_anything(browser, contexts, tmp_
         assert seed_button.is_disabled()
         page.mouse.click(*to_screen(console, *FREE_SPOT))
         wait_for(lambda: page.get_by_text("Watching only").count() > 0, "the watcher told why")
-        assert console.runner.live.lab.sim.world.obstacles() == ()
+        assert console.runner.live.lab.plant.world.obstacles() == ()
         assert not console.runner.snapshot().running
         # A watcher that forges a click on a control gets nothing either: the server checks.
         panel = next(iter(console.panels.values()))
@@ -271,10 +271,10 @@ def test_a_dropped_obstacle_stays_in_the_next_round_and_the_floor_saves_as_a_sce
     x, y = FREE_SPOT
     sx, sy = to_screen(console, x, y)
     page.mouse.click(sx, sy)
-    wait_for(lambda: console.runner.live.lab.sim.world.obstacles(), "the obstacle in the world")
+    wait_for(lambda: console.runner.live.lab.plant.world.obstacles(), "the obstacle in the world")
     page.get_by_role("button", name="Reset round").click()
     wait_for(lambda: page.get_by_text("restarted").count() > 0, "the round restarted")
-    (kept,) = console.runner.live.lab.sim.world.obstacles()  # the new round's world: the block is in it
+    (kept,) = console.runner.live.lab.plant.world.obstacles()  # the new round's world: the block is in it
     assert kept.kind == "removable" and math.dist((kept.x, kept.y), (x, y)) < 8.0
     wait_for(lambda: colour_near(page, sx, sy, REMOVABLE_BLOCK), "the block drawn in the new round")
     page.get_by_text("Obstacles", exact=True).click()
@@ -352,9 +352,9 @@ def test_compare_mode_shows_two_labs_and_drops_in_both(browser, contexts, tmp_pa
         sx, sy = to_screen(console, x + offset, y)  # a click on the second arena
         page.mouse.click(sx, sy)
         labs = (console.runner.live.first, console.runner.live.partner)
-        wait_for(lambda: all(lab.lab.sim.world.obstacles() for lab in labs), "the block in both labs")
+        wait_for(lambda: all(lab.lab.plant.world.obstacles() for lab in labs), "the block in both labs")
         for lab in labs:
-            (block,) = lab.lab.sim.world.obstacles()
+            (block,) = lab.lab.plant.world.obstacles()
             assert math.dist((block.x, block.y), (x, y)) < 8.0
         for at in (to_screen(console, x, y), (sx, sy)):
             wait_for(lambda at=at: colour_near(page, *at, REMOVABLE_BLOCK), "the block drawn in both arenas")

@@ -28,7 +28,7 @@ def step_watching(runner, steps: int) -> list[tuple]:
         runner.live.step()
         if runner.live.lab is lab and lab.learning.decision is not None:
             state = lab.learning.decision.observation.index
-            seen.append((state, [t.get(state).copy() for t in lab.maker.learner.tables], lab.sim.world.box_pose()))
+            seen.append((state, [t.get(state).copy() for t in lab.maker.learner.tables], lab.plant.world.box_pose()))
     return seen
 
 

@@ -117,14 +117,14 @@ def test_learning_within_an_evaluate_round_changes_its_tables(config, tmp_path):
 
 def test_reset_round_starts_the_round_again_keeping_what_was_learned(config, tmp_path):
     runner = make_runner(config, tmp_path)
-    start = runner.live.lab.sim.world.box_pose()
+    start = runner.live.lab.plant.world.box_pose()
     for _ in range(6):
         runner.live.step()
     learned = tables(runner.live.lab.maker.learner)
     tau = runner.live.lab.maker.learner.tau
-    assert runner.live.lab.sim.world.box_pose() != start
+    assert runner.live.lab.plant.world.box_pose() != start
     runner.apply(cmd.ResetRound(None))
-    assert runner.live.round == 0 and runner.live.lab.sim.world.box_pose() == start
+    assert runner.live.round == 0 and runner.live.lab.plant.world.box_pose() == start
     assert same_tables(tables(runner.live.lab.maker.learner), learned) and runner.live.lab.maker.learner.tau == tau
 
 
@@ -145,7 +145,7 @@ def test_the_visited_map_counts_each_state_once(config, tmp_path):
 
 def test_add_obstacle_is_in_the_physics_and_the_next_observation(config, tmp_path):
     runner, twin = make_runner(config, tmp_path), make_runner(config, tmp_path)
-    world = runner.live.lab.sim.world
+    world = runner.live.lab.plant.world
     before = len(world.obstacles())
     x, y, r = POST_NEAR_BOX
     runner.apply(cmd.AddObstacle(7, "fixed", x, y, r))
@@ -172,7 +172,7 @@ def test_add_obstacle_is_in_the_physics_and_the_next_observation(config, tmp_pat
 )  # fmt: skip
 def test_refused_drops_change_nothing(config, tmp_path, drop, reason):
     runner = make_runner(config, tmp_path)
-    world = runner.live.lab.sim.world
+    world = runner.live.lab.plant.world
     obstacles, shapes = world.obstacles(), len(world.space.shapes)
     runner.apply(cmd.AddObstacle(4, "removable", *drop))
     reply = last_reply(runner)
@@ -182,7 +182,7 @@ def test_refused_drops_change_nothing(config, tmp_path, drop, reason):
 
 def test_drops_over_the_cap_refused(config, tmp_path):
     runner = make_runner(with_physics(config, max_obstacles=2), tmp_path)
-    world = runner.live.lab.sim.world
+    world = runner.live.lab.plant.world
     for x in (500.0, 600.0):
         runner.apply(cmd.AddObstacle(None, "fixed", x, 500.0, 10.0))
         assert last_reply(runner).ok
@@ -194,7 +194,7 @@ def test_drops_over_the_cap_refused(config, tmp_path):
 
 def test_remove_and_move(config, tmp_path):
     runner = make_runner(config, tmp_path)
-    world = runner.live.lab.sim.world
+    world = runner.live.lab.plant.world
     runner.apply(cmd.AddObstacle(None, "removable", 500.0, 400.0, 20.0))
     (block,) = world.obstacles()
     runner.apply(cmd.MoveObstacle(None, block.id, 520.0, 410.0))
@@ -208,7 +208,7 @@ def test_remove_and_move(config, tmp_path):
 
 def test_unknown_ids_and_bad_moves_refused(config, tmp_path):
     runner = make_runner(config, tmp_path, scenario="paper-8b")
-    world = runner.live.lab.sim.world
+    world = runner.live.lab.plant.world
     obstacles, shapes = world.obstacles(), len(world.space.shapes)
     for command in (cmd.RemoveObstacle(2, 99), cmd.MoveObstacle(2, 99, 500.0, 500.0)):
         runner.apply(command)
@@ -260,7 +260,7 @@ def test_parameters_left_out_stay(config, tmp_path):
     "command, check",
     [
         (cmd.SetAlgorithm(1, "single"), lambda r: r.live.algorithm == "single" and r.live.lab.maker.learner.algorithm == "single"),
-        (cmd.SetScenario(1, "paper-8b", SCENARIOS), lambda r: r.live.scenario_name == "paper-8b" and len(r.live.lab.sim.world.obstacles()) == 8),
+        (cmd.SetScenario(1, "paper-8b", SCENARIOS), lambda r: r.live.scenario_name == "paper-8b" and len(r.live.lab.plant.world.obstacles()) == 8),
         (cmd.SetSeed(1, 11), lambda r: r.live.seed == 11),
     ],
 )
@@ -478,7 +478,7 @@ def test_the_runner_outlives_a_command_that_fails_unexpectedly(running, monkeypa
 
 def test_a_drop_on_the_goal_is_refused(config, tmp_path):
     runner = make_runner(config, tmp_path)
-    world = runner.live.lab.sim.world
+    world = runner.live.lab.plant.world
     runner.apply(cmd.AddObstacle(4, "fixed", *world.goal, 10.0))
     assert last_reply(runner) == type(last_reply(runner))(4, False, "it would block the goal")
     assert world.obstacles() == ()
@@ -524,7 +524,7 @@ def test_q_views(config, tmp_path, algorithm, shapes):
 
 def placed(runner: LabRunner) -> list[tuple]:
     """The obstacles of the round running now, as (kind, shape, x, y, size), in id order."""
-    return [(o.kind, o.shape, round(o.x, 3), round(o.y, 3), o.size) for o in runner.live.lab.sim.world.obstacles()]
+    return [(o.kind, o.shape, round(o.x, 3), round(o.y, 3), o.size) for o in runner.live.lab.plant.world.obstacles()]
 
 
 def test_the_operators_obstacles_stay_in_the_next_rounds(config, tmp_path):
@@ -544,18 +544,18 @@ def test_the_operators_obstacles_stay_in_the_next_rounds(config, tmp_path):
 
 def test_a_kept_obstacle_keeps_its_id_so_a_command_naming_it_finds_it_after_a_restart(config, tmp_path):
     runner = make_runner(config, tmp_path, scenario="paper-8b")
-    ids = [o.id for o in runner.live.lab.sim.world.obstacles()]
+    ids = [o.id for o in runner.live.lab.plant.world.obstacles()]
     runner.apply(cmd.RemoveObstacle(None, ids[0]))
     runner.apply(cmd.AddObstacle(None, "removable", 925.0, 30.0, 20.0))
-    dropped = max(o.id for o in runner.live.lab.sim.world.obstacles())
+    dropped = max(o.id for o in runner.live.lab.plant.world.obstacles())
     assert dropped == max(ids) + 1
     runner.apply(cmd.SetSeed(None, 3))  # a restart: round 0 is built from the floor as left
     step_rounds(runner, 1)
-    assert [o.id for o in runner.live.lab.sim.world.obstacles()] == [*ids[1:], dropped]
+    assert [o.id for o in runner.live.lab.plant.world.obstacles()] == [*ids[1:], dropped]
     runner.apply(cmd.RemoveObstacle(None, dropped))
     assert runner.replies[-1].ok, runner.replies[-1].text
     runner.apply(cmd.AddObstacle(None, "removable", 925.0, 30.0, 20.0))
-    assert max(o.id for o in runner.live.lab.sim.world.obstacles()) == dropped + 1  # ids are not reused
+    assert max(o.id for o in runner.live.lab.plant.world.obstacles()) == dropped + 1  # ids are not reused
 
 
 def test_without_keeping_the_next_round_has_the_scenarios_obstacles(config, tmp_path):
