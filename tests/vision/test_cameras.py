@@ -64,6 +64,16 @@ def test_video_file_frames_in_order_then_the_last_repeats_with_its_stamp(video):
     assert [fresh.is_fresh(f) for f in frames] == [True, True, True, False, False]
 
 
+def test_age_is_none_before_the_first_frame_then_counts_from_the_newest(video):
+    camera = VideoCaptureCamera(str(video), open_timeout_s=2)
+    try:
+        assert camera.age_s is None
+        camera.read()
+        assert 0 <= camera.age_s < 1.0
+    finally:
+        camera.close()
+
+
 def test_image_folder_in_name_order_then_frames_stop(tmp_path):
     for name, value in (("b.png", 20), ("a.png", 60), ("c.jpg", 100)):
         cv2.imwrite(str(tmp_path / name), _image(value))
