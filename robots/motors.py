@@ -43,3 +43,9 @@ class MotorBackend(ABC):
         call; a back end that knows its own (the plant's lockstep) says so."""
         start = self.__dict__.setdefault("_clock_start", time.monotonic())
         return int((time.monotonic() - start) / self.period_s)
+
+    def period_running(self) -> bool:
+        """Whether a period is under way now. The wall clock's always is, so an act given now
+        ends with the period after this one; a lockstep back end that runs a period only when
+        its acts are in says False between periods, and an act given then ends with the next."""
+        return True

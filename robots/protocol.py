@@ -8,8 +8,10 @@ clock, seconds); a reply carries ``re``, the ``seq`` it answers. Lengths are sce
 forces the scenario's force units, times seconds.
 
 ``parse`` checks a line's frame (size, UTF-8, JSON, an object, a known op, seq and t);
-``command_of`` checks an ``act``'s fields and turns them into the driver command they name.
-Both raise ``ProtocolError`` with a code and a reason the other side is told.
+``command_of`` checks an ``act``'s fields and turns them into the driver command they name;
+``hello_of``, ``act_of``, ``welcome_of``, ``done_of`` and ``state_of`` read the other messages'
+fields into plain data. All raise ``ProtocolError`` with a code and a reason the other side is
+told. ``Caps.clamp`` is the robot's side of the Safety section: a command brought within caps.
 """
 
 from __future__ import annotations
@@ -20,10 +22,14 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 from .drivers import Command, HoldCommand, Phase, PushCommand, RobotFeedback, SweepCommand
+from .scenario import CAN_SWEEP
 
 PROTO = "pushlab-robot/1"
 MAX_LINE = 64 * 1024  # bytes of one message, its newline included
 MAX_BLOCKS = 64  # removable blocks one sweep may name
+MAX_NAME = 64  # characters of a client's or robot's name
+MAX_ACT_S = 3600.0  # the longest an act may be given to run
+MAX_FAULTS = 16  # fault strings one state may carry
 
 
 class Op(StrEnum):
@@ -66,6 +72,7 @@ class Code(StrEnum):
     ORDER = "order"  # a message out of turn (an act before hello, from an observer, a seq not increasing)
     STALE = "stale"  # an act whose t + max_s has passed
     ESTOP = "estop"  # an act while the e-stop is latched
+    SILENT = "silent"  # a connection that sent nothing for too long: the robot closes it
 
 
 class ProtocolError(Exception):
@@ -84,6 +91,20 @@ class Caps:
     speed_max: float  # units per second
     workspace: tuple[float, float, float, float]  # x_min, y_min, x_max, y_max: where it may be sent
     can_sweep: bool
+
+    def clamp(self, command: Command) -> Command:
+        """The command within caps: a push force at most ``force_max``, world points (hold
+        position, sweep goal and return point) moved to the nearest point of ``workspace``."""
+        if isinstance(command, PushCommand):
+            return command if command.force <= self.force_max else PushCommand(command.contact, command.normal, command.direction, self.force_max)
+        if isinstance(command, SweepCommand):
+            back = None if command.return_to is None else self._inside(command.return_to)
+            return SweepCommand(command.block_ids, self._inside(command.goal), back)
+        return command if command.position is None else HoldCommand(self._inside(command.position))
+
+    def _inside(self, point: tuple[float, float]) -> tuple[float, float]:
+        x_min, y_min, x_max, y_max = self.workspace
+        return min(max(point[0], x_min), x_max), min(max(point[1], y_min), y_max)
 
     def to_wire(self) -> dict:
         return {"force_max": self.force_max, "speed_max": self.speed_max, "workspace": list(self.workspace), "can_sweep": self.can_sweep}
@@ -168,6 +189,132 @@ def command_of(primitive: object, params: object, re: int | None = None) -> Comm
     return HoldCommand(None if position is None else _numbers(position, "params.position", 2, re))
 
 
+@dataclass(frozen=True)
+class Hello:
+    """A client's ``hello``: who it is and what it may do."""
+
+    client: str
+    role: Role
+
+
+@dataclass(frozen=True)
+class Welcome:
+    """A robot's ``welcome``: who it is, what it can do and how it keeps time."""
+
+    robot: str
+    kind: str  # "mobile" or "arm"
+    caps: Caps
+    watchdog_s: float
+    period_s: float
+    state_hz: float
+    session: str  # changes each time the robot server starts
+
+
+@dataclass(frozen=True)
+class Act:
+    """An ``act``: the command it names and how long it may run."""
+
+    command: Command
+    max_s: float
+
+
+@dataclass(frozen=True)
+class Done:
+    """A robot's ``done``: how the act it answers ended."""
+
+    re: int
+    ok: bool
+    reason: str
+    executed: Command  # after clamping; for a refused act, the hold it did
+    feedback: RobotFeedback
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """A robot's ``state``."""
+
+    seq_exec: int | None  # the act in force
+    phase: Phase
+    force_on_box: tuple[float, float]
+    position: tuple[float, float]
+    faults: tuple[str, ...]
+    clamped: int
+    estop: bool
+    trips: int
+
+
+def hello_of(message: dict) -> Hello:
+    """A parsed ``hello``'s fields (ProtocolError VERSION for another protocol)."""
+    re = message["seq"]
+    if message.get("proto") != PROTO:
+        raise ProtocolError(Code.VERSION, f"this robot speaks {PROTO}, the client {_show(message.get('proto'))}", re)
+    try:
+        role = Role(message.get("role"))
+    except ValueError:
+        raise ProtocolError(Code.FIELD, f"role: must be one of {', '.join(Role)}, got {_show(message.get('role'))}", re) from None
+    return Hello(_name(message.get("client"), "client", re), role)
+
+
+def act_of(message: dict) -> Act:
+    """A parsed ``act``'s command and ``max_s``, every field checked."""
+    re = message["seq"]
+    max_s = _number(message.get("max_s"), "max_s", low=0.0, high=MAX_ACT_S, re=re)
+    if max_s <= 0.0:
+        raise ProtocolError(Code.FIELD, f"max_s: must be > 0, got {max_s}", re)
+    return Act(command_of(message.get("primitive"), message.get("params"), re), max_s)
+
+
+def welcome_of(message: dict) -> Welcome:
+    """A parsed ``welcome``'s fields."""
+    re = message["seq"]
+    if message.get("proto") != PROTO:
+        raise ProtocolError(Code.VERSION, f"the robot speaks {_show(message.get('proto'))}, this client {PROTO}", re)
+    kind = message.get("kind")
+    if kind not in CAN_SWEEP:
+        raise ProtocolError(Code.FIELD, f"kind: must be one of {', '.join(CAN_SWEEP)}, got {_show(kind)}", re)
+    session = message.get("session")
+    if not isinstance(session, str) or not 0 < len(session) <= MAX_NAME:
+        raise ProtocolError(Code.FIELD, f"session: must be a string of 1 to {MAX_NAME} characters, got {_show(session)}", re)
+    return Welcome(
+        _name(message.get("robot"), "robot", re), kind, Caps.from_wire(message.get("caps")),
+        _positive(message.get("watchdog_s"), "watchdog_s", re), _positive(message.get("period_s"), "period_s", re),
+        _positive(message.get("state_hz"), "state_hz", re), session,
+    )  # fmt: skip
+
+
+def done_of(name: str, message: dict) -> Done:
+    """A parsed ``done``'s fields, for the robot called ``name``."""
+    re = message.get("re")
+    if not _is_int(re):
+        raise ProtocolError(Code.FIELD, "re: a done answers an act: it must carry re", message["seq"])
+    ok = _bool(message.get("ok"), "ok", re)
+    reason = message.get("reason")
+    if not isinstance(reason, str) or len(reason) > MAX_LINE:
+        raise ProtocolError(Code.FIELD, f"reason: must be a string, got {_show(reason)}", re)
+    executed = _object(message.get("executed"), "executed", re)
+    command = command_of(executed.get("primitive"), executed.get("params"), re)
+    return Done(re, ok, reason, command, feedback_from_wire(name, message.get("feedback"), re))
+
+
+def state_of(message: dict) -> Telemetry:
+    """A parsed ``state``'s fields."""
+    re = message["seq"]
+    seq_exec = message.get("seq_exec")
+    if seq_exec is not None and (not _is_int(seq_exec) or seq_exec < 0):
+        raise ProtocolError(Code.FIELD, f"seq_exec: must be null or an integer >= 0, got {_show(seq_exec)}", re)
+    try:
+        phase = Phase(message.get("phase"))
+    except ValueError:
+        raise ProtocolError(Code.FIELD, f"phase: must be one of {', '.join(Phase)}, got {_show(message.get('phase'))}", re) from None
+    faults = message.get("faults")
+    if not isinstance(faults, list) or len(faults) > MAX_FAULTS or not all(isinstance(f, str) and len(f) <= MAX_NAME for f in faults):
+        raise ProtocolError(Code.FIELD, f"faults: must be a list of at most {MAX_FAULTS} short strings", re)
+    return Telemetry(
+        seq_exec, phase, _numbers(message.get("force_on_box"), "force_on_box", 2, re), _numbers(message.get("position"), "position", 2, re),
+        tuple(faults), _count(message.get("clamped"), "clamped", re), _bool(message.get("estop"), "estop", re), _count(message.get("trips"), "trips", re),
+    )  # fmt: skip
+
+
 def feedback_to_wire(feedback: RobotFeedback) -> dict:
     return {
         "position": list(feedback.position), "force_on_box": list(feedback.force_on_box),
@@ -218,6 +365,25 @@ def _unit(value: object, field: str, re: int | None) -> tuple[float, float]:
     if abs(length - 1.0) > 1e-3:
         raise ProtocolError(Code.FIELD, f"{field}: must be a unit vector, got length {length:.4g}", re)
     return x / length, y / length
+
+
+def _positive(value: object, field: str, re: int | None) -> float:
+    number = _number(value, field, low=0.0, re=re)
+    if number <= 0.0:
+        raise ProtocolError(Code.FIELD, f"{field}: must be > 0, got {number}", re)
+    return number
+
+
+def _count(value: object, field: str, re: int | None) -> int:
+    if not _is_int(value) or value < 0:
+        raise ProtocolError(Code.FIELD, f"{field}: must be an integer >= 0, got {_show(value)}", re)
+    return value
+
+
+def _name(value: object, field: str, re: int | None) -> str:
+    if not isinstance(value, str) or not 0 < len(value) <= MAX_NAME or not value.isprintable():
+        raise ProtocolError(Code.FIELD, f"{field}: must be a printable string of 1 to {MAX_NAME} characters, got {_show(value)}", re)
+    return value
 
 
 def _bool(value: object, field: str, re: int | None = None) -> bool:
