@@ -14,7 +14,6 @@ robot, having stopped on the closed connection, holds until the next act.
 
 from __future__ import annotations
 
-import math
 import select
 import socket
 import threading
@@ -23,7 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from ..core.errors import InputError
-from .drivers import Command, HoldCommand, Phase, RobotDriver, RobotFeedback
+from .drivers import Command, HoldCommand, RobotDriver, RobotFeedback
 from .protocol import (
     MAX_LINE, PROTO, Code, Done, Op, ProtocolError, Role, Telemetry, Welcome, act_params, done_of, encode, parse, state_of, welcome_of,
 )  # fmt: skip
