@@ -17,7 +17,9 @@ from .config import LabConfig
 from .injection import InjectionLog, Schedule, round_injector
 from .lab import Lab, RoundResult, WorldSource, round_seed
 from .recording import Recorder
+from .plant import PlantMaker
 from .scenario import Scenario
+from .simulation import Simulation
 
 
 @dataclass(frozen=True)
@@ -28,7 +30,8 @@ class RoundsPlan:
     ``algorithm``: the learner's (None: the config's); ``knowledge``: the knowledge base rounds
     start from (None: empty tables); ``world_source``: what the vision agent reads (``Lab``);
     ``schedule``: injections carried out, logged with the random blocks in ``injections``;
-    ``recorder``: told of every step and every finished round.
+    ``recorder``: told of every step and every finished round; ``plant``: builds each round's
+    robots and floor (default: simulated in this process; ``NetworkRobots``: over the network).
     """
 
     config: LabConfig
@@ -43,6 +46,7 @@ class RoundsPlan:
     schedule: Schedule | None = None
     injections: InjectionLog | None = None
     recorder: Recorder | None = None
+    plant: PlantMaker = Simulation.of_round
 
 
 def play_rounds(plan: RoundsPlan, *, continuous: bool) -> Iterator[tuple[RoundResult, QLearner]]:
@@ -58,6 +62,7 @@ def play_rounds(plan: RoundsPlan, *, continuous: bool) -> Iterator[tuple[RoundRe
             plan.config, plan.scenario, round_seed(plan.seed, r), algorithm=plan.algorithm,
             knowledge=plan.knowledge if learned is None else None, learned=learned, world_source=plan.world_source,
             injector=round_injector(plan.schedule, r, plan.injections), recorder=plan.recorder, round_index=r,
+            plant=plan.plant,
         )  # fmt: skip
         result, ended = lab.run(), lab.learner
         if plan.recorder is not None:

@@ -12,6 +12,8 @@ for ``viewer_timeout_s`` is dropped. Endpoints (GET and HEAD; other methods get 
 - ``/snapshot.jpg``: the newest frame, 503 before the first;
 - ``/healthz``: 200 ``ok``;
 - ``/status``: ``status()`` as JSON;
+- the ``api``'s routes, JSON in and out (GET, and POST with a JSON body of at most MAX_BODY
+  bytes): what a server built on the camera adds (the plant's control, app/plant.py);
 - anything else: 404.
 
 The ``Host`` guard is the console's (DNS rebinding: a name rebound to 127.0.0.1 reaches a
@@ -30,7 +32,7 @@ import socket
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -49,6 +51,10 @@ EVERY_ADDRESS = ("0.0.0.0", "::")
 LOG_LINES = 10  # per LOG_WINDOW_S; the rest are counted and reported in the next window
 LOG_WINDOW_S = 60.0
 BOUNDARY = "frame"
+MAX_BODY = 64 * 1024  # bytes of a POST's JSON body
+
+# An api route: (the request's JSON body, None for a GET; its headers) -> (HTTP status, a JSON-able reply).
+ApiRoute = Callable[[object, Mapping[str, str]], tuple[int, object]]
 
 
 class CameraServerError(InputError):
@@ -79,11 +85,13 @@ class CameraServer:
         allow_hosts: tuple[str, ...] = (),
         viewer_timeout_s: float = VIEWER_TIMEOUT_S,
         log: Callable[[str], None] | None = None,
+        api: Mapping[tuple[str, str], ApiRoute] | None = None,
     ):
         """``frame``: the newest BGR (or grey) uint8 image, or None when there is none yet; it may be
         slow. ``status``: what ``/status`` shows, JSON-serialisable (called on the request's thread). ``allow_hosts``: more names
         clients may reach the server by. ``viewer_timeout_s``: how long a viewer (or a request) may
-        make no progress before it is dropped. ``log``: one-line notices."""
+        make no progress before it is dropped. ``log``: one-line notices. ``api``: (method, path) ->
+        route, served besides the camera's endpoints."""
         if not (_is_number(fps) and 0 < fps <= 120):
             raise CameraServerError(f"camera server: fps must be in (0, 120], got {fps!r}")
         if not (_is_number(quality) and isinstance(quality, int) and 1 <= quality <= 100):
@@ -96,6 +104,7 @@ class CameraServer:
             raise CameraServerError(f"camera server: host must be an address or name, like 127.0.0.1, got {host!r}")
         self.frame = frame
         self.status = status
+        self.api = dict(api or {})
         self.host = host
         self.port = port
         self.period_s = 1.0 / fps
@@ -107,6 +116,7 @@ class CameraServer:
         self._newest: EncodedFrame | None = None
         self._changed = threading.Condition()
         self._stopping = threading.Event()
+        self._wake = threading.Event()  # a frame is due now (``nudge``, or closing)
         self._viewers = threading.BoundedSemaphore(MAX_VIEWERS)
         self._server: _Server | None = None
         self._threads: list[threading.Thread] = []
@@ -133,6 +143,7 @@ class CameraServer:
         if self._stopping.is_set():
             return
         self._stopping.set()
+        self._wake.set()
         with self._changed:
             self._changed.notify_all()
         server = self._server
@@ -196,7 +207,16 @@ class CameraServer:
                     self._changed.notify_all()
             # A slow frame() delays the next call; the producer never bursts to catch up.
             due = max(due + self.period_s, time.monotonic())
-            self._stopping.wait(max(0.0, due - time.monotonic()))
+            self._wake.wait(max(0.0, due - time.monotonic()))
+            self._wake.clear()
+
+    def nudge(self) -> None:
+        """The scene has changed: produce a frame now rather than at the next tick."""
+        self._wake.set()
+
+    def published_after(self, number: int, timeout_s: float) -> bool:
+        """Wait until a frame later than frame ``number`` is being served (False: none within ``timeout_s``)."""
+        return self._wait_newer(number, timeout_s) is not None
 
     def _encode(self, number: int) -> EncodedFrame | None:
         try:
@@ -266,13 +286,40 @@ class _Handler(BaseHTTPRequestHandler):
             camera.notices(f"camera server: refused {self.command} {self.path[:60]!r} from {self.client_address[0]}: {why}")
             self._send(HTTPStatus.FORBIDDEN, f"Forbidden: {why}.\n")
             return
-        route = ROUTES.get(urlsplit(self.path).path)
-        if route is None:
-            self._send(HTTPStatus.NOT_FOUND, f"Not found: this camera serves {', '.join(ROUTES)}.\n")
-            return
-        route(self, camera)
+        path = urlsplit(self.path).path
+        route = ROUTES.get(path)
+        if route is not None:
+            route(self, camera)
+        elif ("GET", path) in camera.api:
+            self._answer(camera.api["GET", path], None)
+        else:
+            self._send(HTTPStatus.NOT_FOUND, f"Not found: this camera serves {', '.join([*ROUTES, *(p for _, p in camera.api)])}.\n")
 
     do_HEAD = do_GET
+
+    def do_POST(self) -> None:
+        camera = self.server.camera
+        why = camera._refusal(self.headers.get_all("Host") or [])
+        route = camera.api.get(("POST", urlsplit(self.path).path))
+        if why is not None:
+            self._send(HTTPStatus.FORBIDDEN, f"Forbidden: {why}.\n")
+        elif route is None:
+            self._not_allowed()
+        else:
+            length = self.headers.get("Content-Length", "")
+            if not length.isdigit() or int(length) > MAX_BODY:
+                self._send(HTTPStatus.BAD_REQUEST, f"Bad request: a JSON body of at most {MAX_BODY} bytes, with its Content-Length.\n")
+                return
+            try:
+                body = json.loads(self.rfile.read(int(length)))
+            except (ValueError, RecursionError):
+                self._send(HTTPStatus.BAD_REQUEST, "Bad request: the body is not JSON.\n")
+                return
+            self._answer(route, body)
+
+    def _answer(self, route: ApiRoute, body: object) -> None:
+        status, reply = route(body, self.headers)
+        self._send(HTTPStatus(status), json.dumps(reply, allow_nan=False) + "\n", content_type="application/json")
 
     def __getattr__(self, name: str):
         # BaseHTTPRequestHandler answers a method it has no do_ for with 501; every method but GET and HEAD gets 405.

@@ -163,6 +163,7 @@ def _play(args: argparse.Namespace, *, continuous: bool) -> int:
     from ...core.knowledge import knowledge_content
     from ...robots.injection import InjectionLog
     from ...robots.rounds import play_rounds
+    from ...robots.simulation import Simulation
 
     config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
@@ -175,10 +176,12 @@ def _play(args: argparse.Namespace, *, continuous: bool) -> int:
     progress = Progress("train" if continuous else "run", args.rounds)
     results: list[RoundResult] = []
     steps, learner = 0, None
+    robots = _robots(args, scenario)
     try:
         plan = RoundsPlan(
             config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, knowledge=knowledge,
-            world_source=world_source(config), schedule=schedule, injections=injections, recorder=recorder,
+            world_source=None if robots else world_source(config), schedule=schedule, injections=injections, recorder=recorder,
+            plant=robots or Simulation.of_round,
         )  # fmt: skip
         for result, learner in play_rounds(plan, continuous=continuous):
             results.append(result)
@@ -186,6 +189,8 @@ def _play(args: argparse.Namespace, *, continuous: bool) -> int:
             progress.update(len(results), steps)
     finally:
         progress.close()
+        if robots is not None:
+            robots.close()
         files = _logs(args, injections, recorder, what_ran, config, scenario)
         if continuous and learner is not None:
             # Interrupted, the tables hold the finished rounds and what the last one had learned.
@@ -194,6 +199,15 @@ def _play(args: argparse.Namespace, *, continuous: bool) -> int:
     if continuous:
         print(f"knowledge base in {out / KNOWLEDGE_FILE}")
     return 0
+
+
+def _robots(args: argparse.Namespace, scenario):
+    """The robots of ``--robots FILE``, connected (None without it: simulated here)."""
+    if args.robots is None:
+        return None
+    from ..networked import connect_robots
+
+    return connect_robots(args.robots, scenario)
 
 
 def _schedule(name_or_file: str | None, rounds: int, config, scenario):

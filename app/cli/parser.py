@@ -13,6 +13,7 @@ import sys
 
 from .later import Later
 from .outputs import KNOWLEDGE_FILE
+from .robots_parser import add_robot_commands
 from .vision_parser import add_vision_commands
 from ..console.access import MIN_TOKEN
 from ..console.addresses import allowed_host, allowed_origin
@@ -159,6 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="compare mode: a sequential and a single lab side by side on the same scenario and seed, stepped together",
     )  # fmt: skip
     serve.add_argument("--knowledge-dir", default="knowledge", metavar="DIR", help="where the console saves and loads knowledge bases")
+    _add_robots_option(serve)
     serve.set_defaults(run=_command("serve"))
 
     # What `run` and `train` share: which rounds, of which algorithm.
@@ -175,6 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--inject", metavar="FILE", help="a schedule of obstacle injections (YAML, docs/injections.md) carried out while the rounds run "
         "(default: none; random blocks and injections are logged in injections.csv either way)",
     )  # fmt: skip
+    _add_robots_option(rounds)
 
     run = commands.add_parser(
         "run", parents=[common, rounds], help="run independent rounds of box-pushing, headless",
@@ -275,7 +278,15 @@ def build_parser() -> argparse.ArgumentParser:
     replay.set_defaults(run=_command("replay"))
 
     add_vision_commands(commands, _examples)
+    add_robot_commands(commands, _examples, common=common, port=_port, seed=_seed)
     return parser
+
+
+def _add_robots_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--robots", metavar="FILE", help="drive the robots of FILE (robots.yaml, docs/robot-protocol.md) over the network, watched by its camera, "
+        "instead of simulating them (default: simulated here)",
+    )  # fmt: skip
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

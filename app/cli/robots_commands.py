@@ -1,0 +1,87 @@
+"""What `pushlab plant serve`, `pushlab plant status` and `pushlab robot serve` do (their
+options are app/cli/robots_parser.py's)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import urllib.error
+import urllib.request
+
+from ..config import load_app_config
+from ...core.errors import InputError
+from ...core.files import write_atomic
+from ...robots.robots_file import parse_address
+from ...robots.scenario import load_scenario
+
+STATUS_COLUMNS = ("robot", "address", "link", "phase", "last act", "force", "trips")
+
+
+def plant_serve(args: argparse.Namespace) -> int:
+    """`pushlab plant serve`: the scenario's floor as the lab, until Ctrl-C."""
+    from ..console.access import needs_token, new_token
+    from ..plant import LOCKSTEP, REALTIME, Plant, PlantServer
+    from ...vision.profile import load_profile
+
+    config = load_app_config(args.config, args.overrides)
+    scenario = load_scenario(args.scenario)
+    token = (args.token or new_token()) if needs_token(args.host) else None
+    if token is None and args.token is not None:
+        raise InputError("--token: only needed with a --host other than loopback (on 127.0.0.1 everyone here operates)")
+    ports = [args.port + 1 + i if args.port else 0 for i in range(len(scenario.robots))]
+    plant = Plant(config, scenario, load_profile(config.vision_profile), mode=REALTIME if args.realtime else LOCKSTEP, seed=args.seed, host=args.host, ports=ports)
+    server = PlantServer(plant, host=args.host, port=args.port, token=token)
+    try:
+        server.start()
+        if args.write_robots is not None:
+            write_atomic(args.write_robots, server.robots_yaml().encode())
+        if token is not None:
+            print(f"plant token: {token}  (floor changes and rounds need it)", flush=True)
+        for robot in server.plant.servers:
+            host, port = robot.address
+            print(f"robot {robot.status().name}: {_address(host, port)}", flush=True)
+        print(f"camera: {server.url('/camera.mjpg')}", flush=True)
+        written = f"; robots file {args.write_robots}" if args.write_robots else ""
+        print(f"PushLab plant: {server.url('')}  ({scenario.name}, {plant.mode}{written}; Ctrl-C stops)", flush=True)
+        while True:  # waking now and then: Ctrl-C may land on a server thread, and only the main thread raises it
+            time.sleep(0.25)
+    except KeyboardInterrupt:
+        print("plant stopped", file=sys.stderr)
+    finally:
+        server.close()
+    return 0
+
+
+def plant_status(args: argparse.Namespace) -> int:
+    """`pushlab plant status ADDR`: each robot of the plant, one line each (or JSON)."""
+    host, port = parse_address(args.address, "address")
+    url = f"http://{_address(host, port)}/status"
+    try:
+        with urllib.request.urlopen(url, timeout=5.0) as reply:
+            status = json.loads(reply.read(1 << 20))
+        robots = status["robots"]
+    except (urllib.error.URLError, OSError) as error:
+        raise InputError(f"plant {args.address}: cannot be reached ({getattr(error, 'reason', error)})") from None
+    except (ValueError, KeyError, TypeError):
+        raise InputError(f"plant {args.address}: /status is not a plant's status") from None
+    if args.json:
+        print(json.dumps(status, indent=2))
+        return 0
+    print(f"plant {args.address}: {status.get('scenario')}, {status.get('mode')}, round {status.get('round')}, {status.get('periods')} periods")
+    rows = [STATUS_COLUMNS]
+    for r in robots:
+        link = r["controller"] and f"controlled by {r['controller']}" or "no controller"
+        if r["observers"]:
+            link += f", {r['observers']} observing"
+        force = (r["force"][0] ** 2 + r["force"][1] ** 2) ** 0.5
+        rows.append((r["name"], _address(*r["address"]), link + (", E-STOP" if r["estop"] else ""), r["phase"], r["last_act"] or "-", f"{force:.0f}", str(r["trips"])))
+    widths = [max(len(row[i]) for row in rows) for i in range(len(STATUS_COLUMNS))]
+    for row in rows:
+        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip())
+    return 0
+
+
+def _address(host: str, port: int) -> str:
+    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"

@@ -1,0 +1,99 @@
+"""The plant (`pushlab plant serve`) driven over the network as the lab: the coordinator's
+rounds on networked robots against the same rounds in one process."""
+
+from __future__ import annotations
+
+import json
+import math
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pushlab.app.config import load_app_config
+from pushlab.app.networked import connect_robots
+from pushlab.app.plant import LOCKSTEP, Plant, PlantServer
+from pushlab.robots.lab import Lab, round_seed
+from pushlab.robots.plant_control import PlantControl, PlantError
+from pushlab.robots.rounds import RoundsPlan, run_rounds
+from pushlab.robots.scenario import load_scenario
+from pushlab.robots.world import Refused
+from pushlab.vision.profile import load_profile
+
+TINY = Path(__file__).resolve().parents[2] / "assets" / "configs" / "tiny.yaml"
+
+
+@pytest.fixture
+def setup():
+    config = load_app_config(TINY, ["rounds.step_cap=60"])
+    return config, load_scenario("open")
+
+
+@pytest.fixture
+def plant_server(setup):
+    config, scenario = setup
+    server = PlantServer(Plant(config, scenario, load_profile(config.vision_profile), mode=LOCKSTEP), fps=20.0)
+    server.start()
+    yield server
+    server.close()
+
+
+def robots_file(server: PlantServer, tmp_path: Path, *, ground_truth: bool) -> Path:
+    path = tmp_path / "robots.yaml"
+    text = server.robots_yaml()
+    if ground_truth:
+        text = text.replace(f"source: {server.url('/camera.mjpg')}", "ground_truth: true")
+    path.write_text(text)
+    return path
+
+
+def test_rounds_over_the_network_on_the_plants_ground_truth_are_the_rounds_in_one_process(setup, plant_server, tmp_path):
+    config, scenario = setup
+    robots = connect_robots(str(robots_file(plant_server, tmp_path, ground_truth=True)), scenario)
+    try:
+        networked = run_rounds(RoundsPlan(config, scenario, rounds=2, seed=3, plant=robots))
+    finally:
+        robots.close()
+    here = run_rounds(RoundsPlan(config, scenario, rounds=2, seed=3))
+    assert [r.steps for r in networked] == [r.steps for r in here]
+    assert all(r.steps > 5 for r in here)
+    for a, b in zip(networked, here):
+        assert a.records == b.records  # every state, action, reward, box pose and force, to the last bit
+    status = plant_server.status()
+    assert status["periods"] >= sum(r.steps for r in here)
+    assert [r["trips"] for r in status["robots"]] == [0, 0]
+
+
+def test_the_plants_status_lists_its_robots(plant_server):
+    with urllib.request.urlopen(plant_server.url("/status"), timeout=5) as reply:
+        status = json.loads(reply.read())
+    assert status["scenario"] == "open" and status["mode"] == "lockstep"
+    assert [r["name"] for r in status["robots"]] == [r.name for r in plant_server.plant.scenario.robots]
+    assert all(r["controller"] is None and r["phase"] == "hold" for r in status["robots"])
+
+
+def test_floor_changes_reach_the_plant_and_bad_ones_are_refused(plant_server):
+    control = PlantControl(plant_server.url("").rstrip("/"))
+    oid = control.change_floor("add", kind="fixed", shape="circle", x=600.0, y=150.0, size=10.0)
+    assert any(o.id == oid and math.dist((o.x, o.y), (600, 150)) < 1e-9 for o in control.world().obstacles)
+    with pytest.raises(Refused, match="no obstacle with id 999"):
+        control.change_floor("remove", id=999)
+    with pytest.raises(PlantError, match="400"):
+        control.change_floor("explode", id=1)
+
+
+def test_a_new_round_starts_the_plants_floor_from_the_seeds_given(setup, plant_server):
+    config, scenario = setup
+    control = PlantControl(plant_server.url("").rstrip("/"))
+    world_seed, _, claims_seed = round_seed(5, 2).spawn(3)
+    control.new_round(2, world_seed, claims_seed)
+    here = Lab(config, scenario, round_seed(5, 2))
+    assert control.world() == here.plant.view()
+    assert plant_server.status()["round"] == 2
+
+
+def test_a_plant_that_is_not_there_is_one_line():
+    control = PlantControl("http://127.0.0.1:9", timeout_s=1.0)
+    with pytest.raises(PlantError, match=r"^plant http://127.0.0.1:9/world.json: cannot be reached"):
+        control.world()
