@@ -21,7 +21,6 @@ import dataclasses
 import hmac
 import threading
 import time
-from collections.abc import Callable
 from http import HTTPStatus
 
 import numpy as np
@@ -94,7 +93,7 @@ class Plant:
         self.profile = profile
         self.sim: Simulation | None = None
         self._camera: VirtualCamera | None = None
-        self.on_period: Callable[[], None] = lambda: None  # after each period, before its acts are done
+        self.camera_server: CameraServer | None = None  # serves ``frame``: told when the floor has changed
         world_seed, _, claims_seed = round_seed(seed, 0).spawn(3)
         self.new_round(world_seed, claims_seed, round_index=0)
         ports = ports or [0] * len(scenario.robots)
@@ -130,6 +129,15 @@ class Plant:
             self._camera = VirtualCamera(scene, self.profile.markers, self.profile.virtual_camera, rng, clock=lambda: world.time)
             self.round = round_index
             self._acted.clear()
+
+    def publish(self) -> None:
+        """In lockstep, a period's acts are done (and a round begun) only once the camera serves a frame of it."""
+        camera = self.camera_server
+        if camera is None or self.mode != LOCKSTEP:
+            return
+        newest = camera.newest()
+        camera.nudge()
+        camera.published_after(newest.number if newest is not None else 0, 2.0)
 
     def change_floor(self, action: str, **obstacle) -> int | None:
         """A floor change from the coordinator (``injection.change_floor`` on the world), or ``Refused``."""
@@ -172,9 +180,11 @@ class Plant:
                 self.sim.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, approach=rounds.approach)
                 self.sim.maybe_drop_block()
                 self._acted.clear()
-            self.on_period()
+            self.publish()
             with self._lock:
                 self.periods += 1
+            if self.camera_server is not None and self.mode == LOCKSTEP:
+                self.camera_server.nudge()  # and one more frame: the coordinator waits for one that comes after the dones
             if self.mode == REALTIME:
                 next_at += period_s
                 time.sleep(max(0.0, next_at - time.monotonic()))
@@ -191,8 +201,7 @@ class PlantServer:
         self.token = token
         api = {("GET", "/world.json"): self._world, ("POST", "/round"): self._round, ("POST", "/floor"): self._floor}
         self.camera = CameraServer(plant.frame, status=self.status, host=host, port=port, fps=fps, api=api)
-        if plant.mode == LOCKSTEP:
-            plant.on_period = self._publish_period
+        plant.camera_server = self.camera
 
     def start(self) -> None:
         self.camera.start()
@@ -222,12 +231,6 @@ class PlantServer:
         data = {"robots": robots, "camera": {"source": self.url("/camera.mjpg")}, "plant": self.url("").rstrip("/")}
         return "# The robots of a PushLab plant and its camera (pushlab plant serve --write-robots).\n" + yaml.safe_dump(data, sort_keys=False)
 
-    def _publish_period(self) -> None:
-        """Lockstep: a period's acts are done only once the camera serves a frame of its end."""
-        newest = self.camera.newest()
-        self.camera.nudge()
-        self.camera.published_after(newest.number if newest is not None else 0, 2.0)
-
     # -- the control -------------------------------------------------------------------------------
 
     def _allowed(self, headers) -> bool:
@@ -249,6 +252,7 @@ class PlantServer:
         except ValueError as error:
             return HTTPStatus.BAD_REQUEST, {"error": str(error)}
         self.plant.new_round(world_seed, claims_seed, round_index=body["round"])
+        self.plant.publish()
         return HTTPStatus.OK, {"round": body["round"]}
 
     def _floor(self, body, headers) -> tuple[int, object]:

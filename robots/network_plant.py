@@ -169,6 +169,7 @@ class NetworkRobots:
     def __call__(self, scenario: Scenario, config, world_seed, claims_seed) -> NetworkPlant:
         if self.control is not None:
             self.control.new_round(self._rounds, world_seed, claims_seed)
+        self._settle(time.monotonic())  # the round's first world state is a frame of the floor as it now is
         self._rounds += 1
         for driver in self.drivers:
             driver.send(HoldCommand(None))  # a round starts with every robot stopped, as the floor was reset

@@ -173,10 +173,10 @@ def _play(args: argparse.Namespace, *, continuous: bool) -> int:
     schedule, injections, recorder = _schedule(args.inject, args.rounds, config, scenario), InjectionLog(), _recorder(args)
     what_ran = _what_ran(args, config, scenario, evaluated)
     create_folder(out)
+    robots = _robots(args, scenario)
     progress = Progress("train" if continuous else "run", args.rounds)
     results: list[RoundResult] = []
     steps, learner = 0, None
-    robots = _robots(args, scenario)
     try:
         plan = RoundsPlan(
             config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, knowledge=knowledge,

@@ -9,10 +9,12 @@ import sys
 import time
 import urllib.error
 import urllib.request
+from pathlib import Path
 
+from .outputs import output_file
 from ..config import load_app_config
 from ...core.errors import InputError
-from ...core.files import write_atomic
+from ...core.files import write_atomically
 from ...robots.robots_file import parse_address
 from ...robots.scenario import load_scenario
 
@@ -30,13 +32,15 @@ def plant_serve(args: argparse.Namespace) -> int:
     token = (args.token or new_token()) if needs_token(args.host) else None
     if token is None and args.token is not None:
         raise InputError("--token: only needed with a --host other than loopback (on 127.0.0.1 everyone here operates)")
+    if args.write_robots is not None:
+        output_file("--write-robots", args.write_robots)
     ports = [args.port + 1 + i if args.port else 0 for i in range(len(scenario.robots))]
     plant = Plant(config, scenario, load_profile(config.vision_profile), mode=REALTIME if args.realtime else LOCKSTEP, seed=args.seed, host=args.host, ports=ports)
     server = PlantServer(plant, host=args.host, port=args.port, token=token)
     try:
         server.start()
         if args.write_robots is not None:
-            write_atomic(args.write_robots, server.robots_yaml().encode())
+            write_atomically({Path(args.write_robots): server.robots_yaml().encode()})
         if token is not None:
             print(f"plant token: {token}  (floor changes and rounds need it)", flush=True)
         for robot in server.plant.servers:

@@ -37,7 +37,7 @@ def add_robot_commands(commands, examples: Callable[..., str], *, common, port, 
     serve.add_argument("--write-robots", metavar="FILE", help="write the robots.yaml that reaches this plant's robots and camera (default: none)")
     serve.add_argument("--host", default="127.0.0.1", help="address to listen on; another than loopback needs a token for floor changes and rounds")
     serve.add_argument("--token", help="the plant's token for --host other than loopback (default: a new one, printed)")
-    serve.set_defaults(run=Later(COMMANDS, "plant_serve"))
+    serve.set_defaults(run=Later(COMMANDS, "plant_serve"), realtime=False)
 
     status = group.add_parser(
         "status", help="each robot of a plant: address, link, phase, last act, force, watchdog trips",
