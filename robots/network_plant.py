@@ -35,7 +35,7 @@ class SeenFloor:
 
     def __init__(self, scenario: Scenario, clock: Callable[[], float], control: Callable[..., int | None] | None):
         self.scenario = scenario
-        self.scenario_obstacle_ids = [o.id for o in scenario.obstacles if o.id is not None]
+        self.scenario_obstacle_ids = scenario.obstacle_ids
         self._clock = clock
         self._start = clock()
         self._control = control

@@ -126,6 +126,19 @@ class Scenario:
     dynamic: DynamicSpec = bounded(default=DynamicSpec())
     description: str = bounded(default="", doc="one line for `pushlab scenarios`")
 
+    @property
+    def obstacle_ids(self) -> list[int]:
+        """The world ids of the obstacles, in their order: the ids they name, the next free ones for the others."""
+        next_id = max((o.id for o in self.obstacles if o.id is not None), default=-1) + 1
+        ids = []
+        for o in self.obstacles:
+            if o.id is None:
+                o_id, next_id = next_id, next_id + 1
+            else:
+                o_id = o.id
+            ids.append(o_id)
+        return ids
+
     def validate(self) -> None:
         if "\n" in self.description:
             raise ConfigError("description", "must be one line")

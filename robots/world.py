@@ -140,7 +140,6 @@ class SimWorld:
         self.space.iterations = physics.iterations
         self.space.damping = physics.space_damping
         self._obstacles: dict[int, _ObstacleBody] = {}
-        self._next_id = max((o.id for o in scenario.obstacles if o.id is not None), default=-1) + 1
         self.time = 0.0  # simulated seconds: the clock a camera on this world stamps its frames with
         self.frames = 0  # physics frames run so far
         self._add_walls()
@@ -153,9 +152,10 @@ class SimWorld:
         self.box_state = self.box_pose()
         self._check_rail(scenario)
         self.robots = [self._add_robot(i, r) for i, r in enumerate(scenario.robots)]
-        # The world ids of the scenario's obstacles, in its order: the ids it names, the next free
-        # ones for the others.
-        self.scenario_obstacle_ids = [self._create_obstacle(o.kind, o.shape, o.x, o.y, o.extent, o.id) for o in scenario.obstacles]
+        self.scenario_obstacle_ids = scenario.obstacle_ids
+        for o, oid in zip(scenario.obstacles, self.scenario_obstacle_ids):
+            self._create_obstacle(o.kind, o.shape, o.x, o.y, o.extent, oid)
+        self._next_id = max(self.scenario_obstacle_ids, default=-1) + 1
         self._place_random_posts()
 
     # -- construction -------------------------------------------------------------------

@@ -66,6 +66,8 @@ def serve(args: argparse.Namespace) -> int:
     token = _console_token(args)
     if args.compare and args.algorithm is not None:
         raise InputError("--algorithm: compare mode runs sequential and single side by side; leave it out with --compare")
+    if args.compare and args.robots is not None:
+        raise InputError("--robots: compare mode runs two simulated labs side by side; a lab has one set of robots")
     from ..console.compare import PairedRunner
     from ..console.runner import LabRunner
     from ..vision_loop import world_source
@@ -74,9 +76,19 @@ def serve(args: argparse.Namespace) -> int:
         "scenario_name": args.scenario, "scenarios": tuple(dict.fromkeys([*known_scenarios(), args.scenario])), "seed": args.seed,
         "knowledge": knowledge, "knowledge_dir": Path(args.knowledge_dir), "world_source": world_source(config),
     }  # fmt: skip
-    runner = PairedRunner(config, scenario, **options) if args.compare else LabRunner(config, scenario, algorithm=args.algorithm, **options)
-    labs = "sequential and single side by side" if args.compare else runner.snapshot().algorithm
-    return _run_console(args, runner, token, f"{args.scenario}, {labs}, {runner.snapshot().mode}, seed {args.seed}")
+    if args.compare:
+        runner = PairedRunner(config, scenario, **options)
+        return _run_console(args, runner, token, f"{args.scenario}, sequential and single side by side, {runner.snapshot().mode}, seed {args.seed}")
+    robots = _robots(args, scenario)
+    try:
+        if robots is not None:
+            options.update(world_source=None, robots=robots)
+        runner = LabRunner(config, scenario, algorithm=args.algorithm, **options)
+        where = f", {len(robots.drivers)} robots over the network" if robots is not None else ""
+        return _run_console(args, runner, token, f"{args.scenario}, {runner.snapshot().algorithm}, {runner.snapshot().mode}, seed {args.seed}{where}")
+    finally:
+        if robots is not None:
+            robots.close()
 
 
 def _console_token(args: argparse.Namespace) -> str | None:

@@ -40,7 +40,10 @@ from ...core.state import StateEncoder
 from ...core.world import FIXED, Shape
 from ...robots.injection import ADD, COLUMNS, CONSOLE, MOVE, REMOVE, InjectionLog, Injector
 from ...robots.lab import Lab, WorldSource, round_seed
+from ...robots.network_driver import RobotLinkError
+from ...robots.network_plant import NetworkRobots
 from ...robots.scenario import Scenario, load_scenario
+from ...robots.simulation import Simulation
 from ...robots.world import Refused
 
 TRAIL_POINTS = 600
@@ -70,6 +73,7 @@ class LiveLab:
         world_source: WorldSource | None = None,
         algorithm_fixed: bool = False,
         session: Path | None = None,
+        robots: NetworkRobots | None = None,
     ):
         """``knowledge``: a knowledge base to start from (the console then starts in evaluate
         mode, under the algorithm whose tables it holds unless ``algorithm_fixed``);
@@ -77,8 +81,11 @@ class LiveLab:
         ``sessions/<start time>/`` records this session (``session``: another folder for it):
         its rounds and injections, appended as they happen;
         ``world_source``: where the vision agent reads the world state (default: the simulator's
-        ground truth; ``app.vision_loop.world_source`` puts the camera in the loop)."""
+        ground truth; ``app.vision_loop.world_source`` puts the camera in the loop);
+        ``robots``: robots over the network to run the rounds on, watched by their camera
+        (default: simulated here)."""
         self.world_source = world_source
+        self.robots = robots
         self.config = config
         self.encoder = StateEncoder(config.state)
         self.scenario = scenario
@@ -132,9 +139,15 @@ class LiveLab:
     # -- stepping -------------------------------------------------------------------------------
 
     def advance(self) -> None:
-        """``step``, using up a single step asked for, if one is waiting."""
+        """``step``, using up a single step asked for, if one is waiting. A robot gone from the
+        network pauses the lab and says so: the round goes on when the operator runs it again."""
         self.pending_steps = max(0, self.pending_steps - 1)
-        self.step()
+        try:
+            self.step()
+        except RobotLinkError as error:
+            self.running, self.pending_steps = False, 0
+            self.replies.append(Reply(None, False, f"{error}: paused"))
+            self.dirty = True
 
     def step(self) -> None:
         """One decision step of the current round; a finished round is recorded and the next begins."""
@@ -184,6 +197,7 @@ class LiveLab:
         self.lab = Lab(
             self.config, self._live_scenario(self.floor.scenario), round_seed(self.seed, self.round), algorithm=self.algorithm,
             learned=learned, world_source=self.world_source, injector=Injector(None, self.round, self.injections), round_index=self.round,
+            plant=self.robots or Simulation.of_round,
         )  # fmt: skip
         if self.recording is not None:
             self.recording.lab_replaced(self.lab, self.round)

@@ -29,6 +29,7 @@ class OwnerThread:
 
     thread_name = "pushlab-console"
     busy = "the lab is busy; try again"
+    robots = None  # robots over the network it drives (``NetworkRobots``): the console shows their links and an E-STOP
 
     def __init__(self):
         self.replies: deque[Reply] = deque(maxlen=100)

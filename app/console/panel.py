@@ -30,6 +30,7 @@ from ...core.qlearning import ALGORITHMS
 FASTEST = "as fast as possible"
 KEEP_OBSTACLES = "keep dropped obstacles in the next rounds"
 SAVE_FLOOR = "Save this floor as a scenario"
+ESTOP, CLEAR_ESTOP = "E-STOP", "Clear E-STOP"
 KB_LOAD, KB_SAVE = "Load and evaluate", "Save the tables as they are"
 NO_KNOWLEDGE_BASE = "(none yet)"
 KB_MENU_HINT = "ready-trained demos (trained under the shipped paper.yaml), then the files saved in the knowledge folder"
@@ -246,6 +247,38 @@ class ControlPanel(BrowserPanel):
         self.sync(snapshot)
 
     # -- sending commands ---------------------------------------------------------------------------
+
+    def add_robots(self, robots) -> None:
+        """The Robots folder, for robots over the network: each one's link, and the E-STOP.
+
+        The E-STOP goes to the robots from here, at once, not behind the lab's step (which may
+        be waiting on a robot); it latches every robot's e-stop and pauses the lab. Clear
+        unlatches them; the robots stay stopped until the lab runs again."""
+        self.robots = robots
+        gui = self.client.gui
+        with gui.add_folder("Robots", order=0.5):
+            self.estop = gui.add_button(ESTOP, color="red", icon=viser.Icon.HAND_STOP, hint="stop every robot now (latched until cleared)")
+            self.estop.on_click(from_browser(lambda _: self._estop()))
+            self.clear_estop = gui.add_button(CLEAR_ESTOP, hint="unlatch the robots' e-stop; they stay stopped until the lab runs")
+            self.clear_estop.on_click(from_browser(lambda _: self._clear_estop()))
+            self.links = gui.add_markdown("")
+        self.inputs += [self.estop, self.clear_estop]
+        self._lock_inputs(self._locked)
+
+    def _estop(self) -> None:
+        if self.allowed():
+            self.robots.estop()
+            self.submit(cmd.Pause(self.id))
+
+    def _clear_estop(self) -> None:
+        if self.allowed():
+            self.robots.clear()
+
+    def show_links(self) -> None:
+        """Each robot's link as it is now (called by the console a few times a second)."""
+        text = "\n".join(f"- **{d.name}**: {d.describe()}" for d in self.robots.drivers)
+        if self.links.content != text:
+            self.links.content = text
 
     def _lock_inputs(self, locked: bool) -> None:
         super()._lock_inputs(locked)

@@ -26,6 +26,7 @@ class LabRunner(OwnerThread):
         super().__init__()
         self.config = config
         self.live = self.runs(config, scenario, **options)
+        self.robots = options.get("robots")  # robots over the network (None: simulated here)
         self.replies = self.live.replies
         self._snapshot_at = 0.0
         self._menu_checked_at = 0.0

@@ -89,10 +89,13 @@ def control_panel(console: Console, client: viser.ClientHandle, address: str | N
     """The live lab's panel."""
     runner = console.runner
     snapshot = runner.snapshot()
-    return ControlPanel(
+    panel = ControlPanel(
         client, submit=runner.submit, access=console.access, scenarios=snapshot.scenarios, snapshot=snapshot,
         max_obstacle_size=runner.config.physics.max_obstacle_size, address=address,
     )  # fmt: skip
+    if runner.robots is not None:
+        panel.add_robots(runner.robots)
+    return panel
 
 
 class Console:
@@ -279,7 +282,7 @@ class Console:
 
     def _publish_loop(self) -> None:
         scene_versions = views_versions = ()
-        views_at = 0.0
+        views_at = links_at = 0.0
         while not self._stop.is_set():
             started = time.perf_counter()
             snaps = self.runner.snapshots()
@@ -302,6 +305,12 @@ class Console:
                 for panel in panels:
                     panel.sync(snap)
                 views_versions, views_at = versions, started
+            if self.runner.robots is not None and started - links_at >= 1.0 / VIEWS_HZ:  # links change while the lab waits on them
+                with self._panels_lock:
+                    panels = list(self.panels.values())
+                for panel in panels:
+                    panel.show_links()
+                links_at = started
             self._send_replies()
             self._stop.wait(max(0.0, 1.0 / self.scene_hz() - (time.perf_counter() - started)))
 
