@@ -278,7 +278,9 @@ def test_a_dropped_obstacle_stays_in_the_next_round_and_the_floor_saves_as_a_sce
     assert kept.kind == "removable" and math.dist((kept.x, kept.y), (x, y)) < 8.0
     wait_for(lambda: colour_near(page, sx, sy, REMOVABLE_BLOCK), "the block drawn in the new round")
     page.get_by_text("Obstacles", exact=True).click()
-    page.get_by_role("button", name="Save this floor as a scenario").click()
+    # Clicked in the page: the folder opens with an animation that software WebGL slows to a
+    # crawl, and a pointer click aimed while it moves lands beside the button (2 runs in 12).
+    page.get_by_role("button", name="Save this floor as a scenario").evaluate("button => button.click()")
     saved = tmp_path / "knowledge" / "floor.yaml"
     wait_for(
         saved.is_file, "the scenario file",
