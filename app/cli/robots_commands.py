@@ -4,12 +4,16 @@ options are app/cli/robots_parser.py's)."""
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
+import os
 import sys
 import time
 import urllib.error
 import urllib.request
 from pathlib import Path
+
+import yaml
 
 from .outputs import output_file
 from ..config import load_app_config
@@ -85,6 +89,55 @@ def plant_status(args: argparse.Namespace) -> int:
     for row in rows:
         print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip())
     return 0
+
+
+def robot_serve(args: argparse.Namespace) -> int:
+    """`pushlab robot serve`: one robot of the lab's own on the protocol, until Ctrl-C."""
+    from ...robots.motors import MotorBackend
+    from ...robots.robot_server import RobotServer
+
+    backend_class = _backend_class(args.backend, MotorBackend)
+    params = {}
+    for text in args.param:
+        key, sep, value = text.partition("=")
+        if not sep or not key.isidentifier():
+            raise InputError(f"--param {text!r}: must be KEY=VALUE with KEY a Python name")
+        params[key] = yaml.safe_load(value)
+    try:
+        backend = backend_class(**params)
+    except TypeError as error:
+        raise InputError(f"--backend {args.backend}: {error}") from None
+    server = RobotServer(backend, host=args.host, port=args.port, watchdog_s=args.watchdog)
+    try:
+        server.start()
+    except OSError as error:
+        raise InputError(f"--host {args.host} --port {args.port}: {error.strerror or error}") from None
+    try:
+        print(f"robot {backend.name} ({backend.kind}): {_address(*server.address)}  (pushlab-robot/1, watchdog {args.watchdog:g} s; Ctrl-C stops)", flush=True)
+        while True:  # waking now and then: Ctrl-C may land on the server's thread
+            time.sleep(0.25)
+    except KeyboardInterrupt:
+        print("robot stopped", file=sys.stderr)
+    finally:
+        server.close()
+    return 0
+
+
+def _backend_class(spec: str, base: type) -> type:
+    """The class ``MODULE:CLASS`` names, a subclass of ``base``, or one line saying why not."""
+    module_name, sep, class_name = spec.partition(":")
+    if not sep or not module_name or not class_name:
+        raise InputError(f"--backend {spec!r}: must be MODULE:CLASS, e.g. my_lab.motors:ArmOne")
+    if os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())  # a lab's module in the folder it is run from, as `python -m` finds it
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as error:
+        raise InputError(f"--backend {spec}: cannot import {module_name} ({error})") from None
+    found = getattr(module, class_name, None)
+    if not (isinstance(found, type) and issubclass(found, base)):
+        raise InputError(f"--backend {spec}: {module_name} has no MotorBackend subclass {class_name}")
+    return found
 
 
 def _address(host: str, port: int) -> str:
