@@ -149,3 +149,107 @@ def test_a_coordinator_killed_mid_push_leaves_every_robot_stopped_within_its_wat
             coordinator.kill()
             coordinator.wait(timeout=10.0)
         server.close()
+
+
+# -- 4. one controller at a time --------------------------------------------------------------
+
+
+@pytest.fixture
+def tiny_plant():
+    server = start_plant(TINY, "open", ["rounds.step_cap=60"])
+    yield server
+    server.close()
+
+
+def test_a_second_coordinator_is_told_the_robots_are_busy_and_by_whom(tiny_plant, tmp_path):
+    path = write_robots(tiny_plant, tmp_path / "robots.yaml")
+    scenario = load_scenario("open")
+    first = connect_robots(str(path), scenario)
+    try:
+        wait_for(lambda: all(r["controller"] == CLIENT for r in tiny_plant.status()["robots"]), 10.0, "the first coordinator in control")
+        with pytest.raises(RobotLinkError) as refused:
+            connect_robots(str(path), scenario)
+        line = str(refused.value)
+        host, port = tiny_plant.plant.servers[0].address
+        assert line == f"robot r1 at {host}:{port}: busy: another controller ({CLIENT}) has it"
+        assert "\n" not in line
+        # the first keeps its robots: each still has one controller, and it is the first's
+        assert all(d.link.connected for d in first.drivers)
+        assert [r["controller"] for r in tiny_plant.status()["robots"]] == [CLIENT, CLIENT]
+    finally:
+        first.close()
+    wait_for(lambda: all(r["controller"] is None for r in tiny_plant.status()["robots"]), 10.0, "the robots free once it said bye")
+    connect_robots(str(path), scenario).close()  # and now a second one gets them
+
+
+# -- 5. bad robots files ----------------------------------------------------------------------
+
+CAMERA = {"source": "http://127.0.0.1:9/camera.mjpg"}  # never opened: the robots fail first
+ROBOTS = [{"name": "r1", "kind": "mobile", "address": "127.0.0.1:{port}"}, {"name": "r2", "kind": "mobile", "address": "127.0.0.1:{port}"}]
+
+
+@pytest.fixture
+def silent_port():
+    """A port that takes connections and never says a word (a robot that hangs)."""
+    listener = socket.create_server(("127.0.0.1", 0))
+    yield listener.getsockname()[1]
+    listener.close()
+
+
+@pytest.fixture
+def closed_port() -> int:
+    """A port nothing listens on (a robot that is off): bound, never listened on."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        yield sock.getsockname()[1]
+
+
+def robots_data(port: int, **changes) -> dict:
+    robots = [{**r, "address": r["address"].format(port=port)} for r in ROBOTS]
+    return {"robots": robots, "camera": CAMERA, "network": {"connect_timeout_s": 0.5}, **changes}
+
+
+def run_on(tmp_path: Path, data: dict) -> subprocess.CompletedProcess:
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    args = ("run", "--robots", str(path), "--config", str(TINY), "--scenario", "open", "--out", str(tmp_path / "out"))
+    return subprocess.run(pushlab(*args), cwd=ROOT, capture_output=True, text=True, timeout=60)
+
+
+@pytest.mark.parametrize(
+    "change, fragments",
+    [
+        (lambda d: d.pop("robots"), ["bad.yaml: robots: missing required key"]),
+        (lambda d: d["robots"].reverse() or d["robots"][0].update(name="r9"), ["bad.yaml", "robots: must be the scenario's 'open' robots in its order", "r9"]),
+        (lambda d: d["robots"][1].update(kind="arm"), ["robots: must be the scenario's", "('r2', 'arm')"]),
+        (lambda d: d["robots"][0].update(address="127.0.0.1"), ["robots[0].address: must be HOST:PORT", "'127.0.0.1'"]),
+        (lambda d: d["robots"][1].update(address="127.0.0.1:70000"), ["robots[1].address: must be HOST:PORT", "'127.0.0.1:70000'"]),
+        (lambda d: d.update(network={"connect_timeout_s": -1}), ["network.connect_timeout_s: must be in (0, 60], got -1"]),
+    ],
+    ids=["missing-robots", "not-the-scenarios-robots", "wrong-kind", "address-without-port", "port-out-of-range", "bad-timeout"],
+)
+def test_a_bad_robots_file_is_one_line(tmp_path, closed_port, change, fragments):
+    data = robots_data(closed_port)
+    change(data)
+    result = run_on(tmp_path, data)
+    assert result.returncode == 2, result.stderr
+    one_error_line(result.stderr, *fragments)
+    assert not (tmp_path / "out" / "rounds.csv").exists()
+
+
+def test_a_robot_that_is_off_is_one_line_naming_it(tmp_path, closed_port):
+    result = run_on(tmp_path, robots_data(closed_port))
+    assert result.returncode == 2
+    one_error_line(result.stderr, f"robot r1 at 127.0.0.1:{closed_port}: cannot connect")
+
+
+def test_a_robot_that_does_not_answer_is_one_line_within_its_connect_timeout(tmp_path, silent_port):
+    result = run_on(tmp_path, robots_data(silent_port))
+    assert result.returncode == 2
+    one_error_line(result.stderr, f"robot r1 at 127.0.0.1:{silent_port}: no answer within 0.5 s")
+    path = tmp_path / "bad.yaml"  # the file run_on wrote; here the time it takes, without a process's start-up
+    started = time.monotonic()
+    with pytest.raises(RobotLinkError, match="no answer within 0.5 s"):
+        connect_robots(str(path), load_scenario("open"))
+    elapsed = time.monotonic() - started
+    assert 0.5 <= elapsed < 0.5 + 1.0, elapsed
