@@ -25,6 +25,7 @@ import yaml
 
 from pushlab.app.config import load_app_config
 from pushlab.app.networked import CLIENT, connect_robots
+from pushlab.core.knowledge import knowledge_path
 from pushlab.app.plant import LOCKSTEP, Plant, PlantServer
 from pushlab.robots.network_driver import RobotLinkError
 from pushlab.robots.rounds import RoundsPlan, run_rounds
@@ -94,6 +95,13 @@ def one_error_line(stderr: str, *fragments: str) -> str:
     return lines[0]
 
 
+@pytest.fixture
+def tiny_plant():
+    server = start_plant(TINY, "open", ["rounds.step_cap=60"])
+    yield server
+    server.close()
+
+
 # -- 1. the coordinator killed mid-push -------------------------------------------------------
 
 
@@ -151,14 +159,95 @@ def test_a_coordinator_killed_mid_push_leaves_every_robot_stopped_within_its_wat
         server.close()
 
 
-# -- 4. one controller at a time --------------------------------------------------------------
+# -- 2. a link cut for 2 s mid-round ---------------------------------------------------------
+
+CUT_S = 2.0
+ACT_MAX_S = 0.5  # a held period lasts this long: an act not done by then is not waited for
+CUT_AFTER_PERIODS = 20
+SEED = 1  # its round reaches the goal in 305 steps in one process
+STEP_CAP = 2000  # far beyond it: the round ends at the goal
+
+
+class PeriodCounter:
+    """A round's recorder that counts what its lab did: the push periods run (one per step
+    executed, ``after_step``), and those held for want of a world state (the lab's own count)."""
+
+    def __init__(self):
+        self.periods = 0
+        self.held = 0
+        self.hold_runs = 0  # runs of consecutive held periods
+        self.last_held_at = -1  # the period (counted from 1) last held
+
+    def after_step(self, lab) -> None:
+        self.periods += 1
+        if lab.held_periods > self.held:
+            if self.last_held_at != self.periods - 1:
+                self.hold_runs += 1
+            self.held, self.last_held_at = lab.held_periods, self.periods
+
+    def round_finished(self, round_index: int, records) -> None:
+        """Nothing to keep: the records come back in the round's result."""
 
 
 @pytest.fixture
-def tiny_plant():
-    server = start_plant(TINY, "open", ["rounds.step_cap=60"])
+def paper_plant():
+    server = start_plant(PAPER, "paper-8b")
     yield server
     server.close()
+
+
+@pytest.mark.slow
+def test_a_link_cut_for_2_s_mid_round_holds_the_team_and_the_round_goes_on_to_the_goal(paper_plant, tmp_path):
+    target = paper_plant.plant.servers[1].address
+    proxy = FaultProxy(*target)
+    try:
+        proxy_address = "{}:{}".format(*proxy.address)
+        path = write_robots(paper_plant, tmp_path / "robots.yaml", network={"act_max_s": ACT_MAX_S}, address=lambda i, given: proxy_address if i == 1 else given)
+        config = load_app_config(PAPER, [f"rounds.step_cap={STEP_CAP}"])
+        scenario = load_scenario("paper-8b")
+        robots = connect_robots(str(path), scenario)
+        cut_at_period: list[int] = []
+
+        def cut_after_some_periods() -> None:
+            deadline = time.monotonic() + 60.0
+            while paper_plant.plant.periods < CUT_AFTER_PERIODS and time.monotonic() < deadline:
+                time.sleep(0.005)
+            cut_at_period.append(paper_plant.plant.periods)
+            proxy.cut(CUT_S)
+
+        counter = PeriodCounter()
+        cutter = threading.Thread(target=cut_after_some_periods, daemon=True)
+        try:
+            cutter.start()
+            started = time.monotonic()
+            (result,) = run_rounds(RoundsPlan(config, scenario, rounds=1, seed=SEED, knowledge=str(knowledge_path("paper-8b-sequential")), plant=robots, recorder=counter))
+            elapsed = time.monotonic() - started
+            links = [d.link for d in robots.drivers]
+        finally:
+            robots.close()
+            cutter.join(timeout=70.0)
+        assert cut_at_period and CUT_AFTER_PERIODS <= cut_at_period[0] < result.steps, (cut_at_period, result.steps)
+        (here,) = run_rounds(RoundsPlan(config, scenario, rounds=1, seed=SEED, knowledge=str(knowledge_path("paper-8b-sequential"))))
+        assert here.success and result.success  # in one process this round reaches the goal, and so it does after the cut
+        assert [link.reconnects for link in links] == [0, 1]
+        assert proxy.accepted == 2  # the first connection and the one after the cut; those tried while cut were refused
+        # While cut the team held: each held period waited out its act's ACT_MAX_S, and the link was
+        # down for at least CUT_S, so at least CUT_S / ACT_MAX_S - 1 periods were held.
+        assert counter.held >= CUT_S / ACT_MAX_S - 1, counter.held
+        # None was learned from, nor the first period after each run of them (no decision to learn from):
+        # the periods run are the steps learned from, plus those.
+        assert counter.hold_runs >= 1
+        assert counter.periods - len(result.records) == counter.held + counter.hold_runs, (counter.periods, result.steps, counter.held)
+        assert elapsed >= CUT_S
+        # only the cut robot saw its controller's connection close with an act in force: one trip
+        assert [r["trips"] for r in paper_plant.status()["robots"]] == [0, 1]
+        print(f"cut at period {cut_at_period[0]}: {result.steps} steps to the goal ({here.steps} in one process), "
+              f"{counter.periods} periods, {counter.held} held in {counter.hold_runs} run(s), {elapsed:.1f} s")  # fmt: skip
+    finally:
+        proxy.close()
+
+
+# -- 4. one controller at a time --------------------------------------------------------------
 
 
 def test_a_second_coordinator_is_told_the_robots_are_busy_and_by_whom(tiny_plant, tmp_path):
