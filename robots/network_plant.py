@@ -141,8 +141,10 @@ class NetworkPlant(Plant):
 
     def _check_links(self) -> None:
         for driver in self.drivers:
-            if driver.link.gone:
-                raise RobotLinkError(f"robot {driver.name}: {driver.link.last_error or 'link lost'}; giving up")
+            link = driver.link
+            if link.gone:  # its last error names the robot and says where it is
+                why = link.last_error or f"robot {driver.name}: the link was lost"
+                raise RobotLinkError(f"{why}; down for over {driver.give_up_after_s:g} s, giving up")
 
 
 class NetworkRobots:
