@@ -85,10 +85,11 @@ def plant_address(server: PlantServer) -> str:
 
 
 def one_error_line(stderr: str, *fragments: str) -> str:
-    """The one line on stderr, which starts with "error: " and holds every fragment; no traceback."""
+    """The one line on stderr besides the progress lines ("run [...] 1/3 rounds ..."), which is the
+    last, starts with "error: " and holds every fragment; no traceback."""
     assert "Traceback" not in stderr, stderr
-    lines = stderr.splitlines()
-    assert len(lines) == 1, stderr
+    lines = [line for line in stderr.splitlines() if not line.startswith("run [")]
+    assert len(lines) == 1 and stderr.endswith(lines[0] + "\n"), stderr
     assert lines[0].startswith("error: "), lines[0]
     for fragment in fragments:
         assert fragment in lines[0], f"{fragment!r} not in {lines[0]!r}"
@@ -245,6 +246,46 @@ def test_a_link_cut_for_2_s_mid_round_holds_the_team_and_the_round_goes_on_to_th
               f"{counter.periods} periods, {counter.held} held in {counter.hold_runs} run(s), {elapsed:.1f} s")  # fmt: skip
     finally:
         proxy.close()
+
+
+# -- 3. a robot gone for good ----------------------------------------------------------------
+
+GIVE_UP_S = 1.0
+
+
+def test_a_robot_gone_past_give_up_after_s_ends_the_run_with_one_line_and_keeps_the_finished_rounds(tiny_plant, tmp_path):
+    path = write_robots(tiny_plant, tmp_path / "robots.yaml", network={"give_up_after_s": GIVE_UP_S, "act_max_s": ACT_MAX_S})
+    out = tmp_path / "out"
+    args = ("run", "--robots", str(path), "--config", str(TINY), "--set", "rounds.step_cap=20", "--scenario", "open", "--rounds", "3", "--seed", "3", "--out", str(out))
+    with open(tmp_path / "coordinator.err", "w+") as err:
+        coordinator = subprocess.Popen(pushlab(*args), cwd=ROOT, stdout=subprocess.PIPE, stderr=err, text=True)
+        try:
+            def second_round() -> bool:
+                assert coordinator.poll() is None, (tmp_path / "coordinator.err").read_text()
+                return tiny_plant.status()["round"] == 1  # the coordinator began round 1: round 0 is over
+
+            wait_for(second_round, 60.0, "the coordinator's second round", every_s=0.005)
+            r2 = tiny_plant.plant.servers[1]
+            host, port = r2.address
+            r2.close()  # robot r2 is gone: its port refuses from now on
+            gone = time.monotonic()
+            stdout, _ = coordinator.communicate(timeout=60.0)
+            ended_after = time.monotonic() - gone
+        finally:
+            if coordinator.poll() is None:
+                coordinator.kill()
+                coordinator.wait(timeout=10.0)
+        err.seek(0)
+        stderr = err.read()
+    assert coordinator.returncode == 2, stderr
+    line = one_error_line(stderr, f"error: robot r2 at {host}:{port}: cannot connect", f"down for over {GIVE_UP_S:g} s, giving up")
+    # it gave up once the link had been down for give_up_after_s, not before, and not much after
+    assert GIVE_UP_S <= ended_after < GIVE_UP_S + 5.0, ended_after
+    rows = (out / "rounds.csv").read_text().splitlines()
+    assert rows[0].split(",")[:2] == ["round", "steps"] and [row.split(",")[0] for row in rows[1:]] == ["0"], rows
+    assert json.loads((out / "summary.json").read_text())["complete"] is False
+    assert "(interrupted, of 3)" in stdout
+    print(line, f"({ended_after:.2f} s after the robot went)")
 
 
 # -- 4. one controller at a time --------------------------------------------------------------
