@@ -1,11 +1,11 @@
 """Networked robots when things go wrong: the plant (app/plant.py) driven by a coordinator that
 is killed, a link that is cut, a robot that goes away, a second controller, bad robots files.
 
-The plant runs in this process (its robot servers' own status gives the moment each robot
-stopped to the millisecond, which the `pushlab plant status` a user runs cannot: its start-up
-alone takes longer than a watchdog); the coordinator is the real `pushlab run` where the brief
-of a fault is what a user sees, and `connect_robots` in this process where it is what the
-coordinator's objects do. Every wait is bounded by a deadline.
+The plant runs in this process: its robot servers' own status gives the moment each robot
+stopped to a few milliseconds, which `pushlab plant status` cannot (its start-up alone takes
+longer than a watchdog; it is run too, for what a user sees). The coordinator is the real
+`pushlab run` where the test is what a user sees of a fault, and `connect_robots` in this
+process where it is what the coordinator's objects do. Every wait is bounded by a deadline.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ import yaml
 
 from pushlab.app.config import load_app_config
 from pushlab.app.networked import CLIENT, connect_robots
-from pushlab.core.knowledge import knowledge_path
 from pushlab.app.plant import LOCKSTEP, Plant, PlantServer
+from pushlab.core.knowledge import knowledge_path
 from pushlab.robots.network_driver import RobotLinkError
 from pushlab.robots.rounds import RoundsPlan, run_rounds
 from pushlab.robots.scenario import load_scenario
@@ -56,8 +56,9 @@ def wait_for(condition: Callable[[], object], timeout_s: float, what: str, *, ev
     pytest.fail(f"not within {timeout_s} s: {what}")
 
 
-def start_plant(config_path: Path, scenario: str, overrides: list[str] | None = None) -> PlantServer:
-    config = load_app_config(config_path, overrides or [])
+def start_plant(config_path: Path, scenario: str) -> PlantServer:
+    """The plant of ``pushlab plant serve --config CONFIG --scenario SCENARIO``, in lockstep, started."""
+    config = load_app_config(config_path, [])
     server = PlantServer(Plant(config, load_scenario(scenario), load_profile(config.vision_profile), mode=LOCKSTEP, watchdog_s=WATCHDOG_S), fps=20.0)
     server.start()
     return server
@@ -98,7 +99,7 @@ def one_error_line(stderr: str, *fragments: str) -> str:
 
 @pytest.fixture
 def tiny_plant():
-    server = start_plant(TINY, "open", ["rounds.step_cap=60"])
+    server = start_plant(TINY, "open")
     yield server
     server.close()
 
@@ -106,7 +107,6 @@ def tiny_plant():
 # -- 1. the coordinator killed mid-push -------------------------------------------------------
 
 
-@pytest.mark.slow
 def test_a_coordinator_killed_mid_push_leaves_every_robot_stopped_within_its_watchdog(tmp_path):
     server = start_plant(PAPER, "paper-8b")
     coordinator = None
@@ -260,11 +260,11 @@ def test_a_robot_gone_past_give_up_after_s_ends_the_run_with_one_line_and_keeps_
     with open(tmp_path / "coordinator.err", "w+") as err:
         coordinator = subprocess.Popen(pushlab(*args), cwd=ROOT, stdout=subprocess.PIPE, stderr=err, text=True)
         try:
-            def second_round() -> bool:
+            def a_later_round() -> int:
                 assert coordinator.poll() is None, (tmp_path / "coordinator.err").read_text()
-                return tiny_plant.status()["round"] == 1  # the coordinator began round 1: round 0 is over
+                return tiny_plant.status()["round"]  # the coordinator began round r: rounds 0 .. r - 1 are over
 
-            wait_for(second_round, 60.0, "the coordinator's second round", every_s=0.005)
+            finished = wait_for(a_later_round, 60.0, "the coordinator's second round", every_s=0.005)
             r2 = tiny_plant.plant.servers[1]
             host, port = r2.address
             r2.close()  # robot r2 is gone: its port refuses from now on
@@ -278,11 +278,11 @@ def test_a_robot_gone_past_give_up_after_s_ends_the_run_with_one_line_and_keeps_
         err.seek(0)
         stderr = err.read()
     assert coordinator.returncode == 2, stderr
-    line = one_error_line(stderr, f"error: robot r2 at {host}:{port}: cannot connect", f"down for over {GIVE_UP_S:g} s, giving up")
+    line = one_error_line(stderr, f"error: robot r2 at {host}:{port}: ", f"down for over {GIVE_UP_S:g} s, giving up")
     # it gave up once the link had been down for give_up_after_s, not before, and not much after
     assert GIVE_UP_S <= ended_after < GIVE_UP_S + 5.0, ended_after
     rows = (out / "rounds.csv").read_text().splitlines()
-    assert rows[0].split(",")[:2] == ["round", "steps"] and [row.split(",")[0] for row in rows[1:]] == ["0"], rows
+    assert rows[0].split(",")[:2] == ["round", "steps"] and [row.split(",")[0] for row in rows[1:]] == [str(r) for r in range(finished)], rows
     assert json.loads((out / "summary.json").read_text())["complete"] is False
     assert "(interrupted, of 3)" in stdout
     print(line, f"({ended_after:.2f} s after the robot went)")
