@@ -29,6 +29,7 @@ MAX_LINE = 64 * 1024  # bytes of one message, its newline included
 MAX_BLOCKS = 64  # removable blocks one sweep may name
 MAX_NAME = 64  # characters of a client's or robot's name
 MAX_ACT_S = 3600.0  # the longest an act may be given to run
+UNIT_ROUNDING = 1e-9  # how far from 1 the length of a unit vector computed in floating point may be
 MAX_FAULTS = 16  # fault strings one state may carry
 
 
@@ -364,6 +365,8 @@ def _unit(value: object, field: str, re: int | None) -> tuple[float, float]:
     length = math.hypot(x, y)
     if abs(length - 1.0) > 1e-3:
         raise ProtocolError(Code.FIELD, f"{field}: must be a unit vector, got length {length:.4g}", re)
+    if abs(length - 1.0) <= UNIT_ROUNDING:
+        return x, y  # a unit vector up to rounding is executed as sent: the robot does what the simulator would, to the bit
     return x / length, y / length
 
 
