@@ -391,8 +391,11 @@ class RobotServer:
     def _end_act_if_over(self, now: float) -> None:
         pending = self._pending
         over = self.backend.periods() >= pending.ends_after
-        if over and isinstance(pending.executed, SweepCommand):
-            over = self.backend.read().sweep_done  # a sweep runs on until the sweeper is back
+        if over and isinstance(pending.executed, SweepCommand) and self.backend.period_running():
+            # A sweep runs on until the sweeper is back where periods run on their own. A lockstep
+            # back end runs no period until its acts are in: there the sweep's act ends with its
+            # period, as a step does in the simulator, or no robot would be given its next act.
+            over = self.backend.read().sweep_done
         if over or now >= pending.deadline:
             self._end_pending(True, "")
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 
@@ -10,7 +11,7 @@ import pytest
 from kinematic_robot import CAPS, KinematicRobot
 from wire_client import WireClient
 
-from pushlab.robots.drivers import HoldCommand, Phase, PushCommand
+from pushlab.robots.drivers import HoldCommand, Phase, PushCommand, RobotFeedback, SweepCommand
 from pushlab.robots.protocol import MAX_LINE, PROTO, Code
 from pushlab.robots.robot_server import RobotServer
 
@@ -337,3 +338,47 @@ def test_a_silent_client_does_not_stall_the_others(server, robot, clients):
         states += client.next()["op"] == "state"
     assert states >= 6
     assert not robot.moving()  # the watchdog, on time, for a controller that stopped speaking
+
+
+class UnfinishedSweeper(KinematicRobot):
+    """A robot whose sweeps are never over: the sweeper is never back."""
+
+    def read(self) -> RobotFeedback:
+        feedback = super().read()
+        return dataclasses.replace(feedback, sweep_done=False) if isinstance(self.command, SweepCommand) else feedback
+
+
+SWEEP = {"block_ids": [3], "goal": [700.0, 300.0], "return_to": [100.0, 200.0]}
+
+
+def test_a_sweep_on_a_lockstep_robot_ends_with_its_period_and_on_a_wall_clock_one_runs_on():
+    lockstep = UnfinishedSweeper(manual=True)
+    server = RobotServer(lockstep, watchdog_s=5.0)
+    server.start()
+    client = WireClient(server.address)
+    try:
+        client.hello()
+        seq = client.send("act", primitive="sweep", params=SWEEP, max_s=30.0)
+        wait_until(lambda: isinstance(lockstep.command, SweepCommand))
+        lockstep.advance()
+        start = time.monotonic()
+        done = client.reply()
+        assert done["re"] == seq and done["ok"] and done["feedback"]["sweep_done"] is False and done["feedback"]["phase"] == "sweep"
+        assert time.monotonic() - start < 5.0  # its period's end, not its max_s
+    finally:
+        client.close()
+        server.close()
+    wall_clock = UnfinishedSweeper(period_s=0.02)
+    server = RobotServer(wall_clock, watchdog_s=5.0)
+    server.start()
+    client = WireClient(server.address)
+    try:
+        client.hello()
+        start = time.monotonic()
+        seq = client.send("act", primitive="sweep", params=SWEEP, max_s=0.5)
+        done = client.reply()
+        assert done["re"] == seq and done["ok"] and done["feedback"]["sweep_done"] is False
+        assert time.monotonic() - start >= 0.45  # over many periods, until its max_s: the sweeper is not back
+    finally:
+        client.close()
+        server.close()
