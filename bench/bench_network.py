@@ -1,6 +1,6 @@
 """Benchmark of the robots on the network: what the wire costs, and what a round costs over it.
 
-    python bench/bench_network.py [--seconds S] [--json] [--rounds R] [--repetitions N] [--plant subprocess|thread]
+    python bench/bench_network.py [--seconds S] [--json] [--acts N] [--rounds R] [--repetitions K] [--seed S] [--plant subprocess|thread]
 
 Everything runs on this machine, over loopback (127.0.0.1), on free ports.
 
@@ -367,6 +367,7 @@ def summarise(runs: dict[str, list[Run]], rounds: int) -> dict:
         plant_cpu = [r.plant_cpu_s / max(sum(r.steps), 1) for r in reps if r.plant_cpu_s is not None]
         variants[variant] = {
             "steps_per_s": statistics.median(sum(r.steps) / r.wall_s for r in reps),
+            "steps_per_s_per_repetition": [sum(r.steps) / r.wall_s for r in reps],
             "ms_per_step": 1000 * median(lambda r: r.wall_s),
             "cpu_ms_per_step": 1000 * median(lambda r: r.cpu_s),
             "acts_ms_per_step": 1000 * median(lambda r: r.acts_s) if variant != VARIANTS[0] else None,
@@ -399,7 +400,8 @@ def opt(value: float | None) -> str:
 def table(result: dict) -> str:
     wire, frame, steps, setup = result["wire"], result["camera_frame"], result["steps"], result["setup"]
     lines = [
-        f"PushLab on the network: loopback, {setup['cpus']} CPUs, plant {setup['plant']}",
+        f"PushLab on the network: loopback, {setup['cpus']} CPUs (load {setup['load_average_1min']['before']:.1f} before, "
+        f"{setup['load_average_1min']['after']:.1f} after), plant {setup['plant']}",
         "",
         "the wire (a robot server over a back end whose period takes no time)",
         f"  act -> done      {wire['act_to_done']['n']:4d} acts   median {wire['act_to_done']['median_ms']:6.3f} ms   p99 {wire['act_to_done']['p99_ms']:6.3f} ms",
@@ -442,7 +444,7 @@ def main() -> int:
     for name in ("seconds", "acts", "rounds", "repetitions"):
         if not getattr(args, name) > 0:
             parser.error(f"--{name} must be > 0, got {getattr(args, name)}")
-    start = time.monotonic()
+    start, load_before = time.monotonic(), os.getloadavg()[0]
     try:
         config = load_app_config(DEFAULT_CONFIG)
         wire = bench_wire(args.acts, args.seconds)
@@ -455,7 +457,9 @@ def main() -> int:
         print("bench_network: interrupted", file=sys.stderr)
         return 130
     where = "in a subprocess (python -m pushlab plant serve)" if args.plant == "subprocess" else "in this process (threads)"
-    setup = {"cpus": os.cpu_count(), "plant": where, "seed": args.seed, "rounds": args.rounds, "repetitions": args.repetitions}
+    # the machine may be shared: its load says how far to trust the wall-clock figures
+    load = {"before": load_before, "after": os.getloadavg()[0]}
+    setup = {"cpus": os.cpu_count(), "load_average_1min": load, "plant": where, "seed": args.seed, "rounds": args.rounds, "repetitions": args.repetitions}
     result = {"setup": setup, "wire": wire, "camera_frame": frame, "steps": steps, "seconds": time.monotonic() - start}
     print(json.dumps(result, indent=2) if args.json else table(result))
     return 0
