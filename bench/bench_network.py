@@ -29,7 +29,7 @@ The plant's virtual camera renders a frame in tens of milliseconds, and in locks
 dones wait for a frame of it (app/plant.py, ``publish``), so the plant's rendering bounds (b) and
 (c); the render and JPEG times of one frame are printed with the rest.
 
-Prints a table (``--json``: JSON). The default run takes about four minutes on two cores.
+Prints a table (``--json``: JSON). The default run takes two to three minutes on two cores.
 """
 
 from __future__ import annotations
