@@ -131,13 +131,12 @@ class Plant:
             self._acted.clear()
 
     def publish(self) -> None:
-        """In lockstep, a period's acts are done (and a round begun) only once the camera serves a frame of it."""
+        """In lockstep, a period's acts are done (and a round begun) only once the camera serves a
+        frame taken after it, when anyone watches the stream."""
         camera = self.camera_server
-        if camera is None or self.mode != LOCKSTEP:
+        if camera is None or self.mode != LOCKSTEP or not camera.viewers:
             return
-        newest = camera.newest()
-        camera.nudge()
-        camera.published_after(newest.number if newest is not None else 0, 2.0)
+        camera.taken_after(time.monotonic(), 2.0)
 
     def change_floor(self, action: str, **obstacle) -> int | None:
         """A floor change from the coordinator (``injection.change_floor`` on the world), or ``Refused``."""
@@ -183,7 +182,7 @@ class Plant:
             self.publish()
             with self._lock:
                 self.periods += 1
-            if self.camera_server is not None and self.mode == LOCKSTEP:
+            if self.camera_server is not None and self.mode == LOCKSTEP and self.camera_server.viewers:
                 self.camera_server.nudge()  # and one more frame: the coordinator waits for one that comes after the dones
             if self.mode == REALTIME:
                 next_at += period_s

@@ -63,11 +63,13 @@ class CameraServerError(InputError):
 
 @dataclass(frozen=True)
 class EncodedFrame:
-    """One frame as served: its JPEG, the multipart part that carries it, and its number (from 1)."""
+    """One frame as served: its JPEG, the multipart part that carries it, its number (from 1),
+    and when ``frame()`` was called for it (monotonic clock)."""
 
     jpeg: bytes
     part: bytes
     number: int
+    taken: float
 
 
 class CameraServer:
@@ -118,6 +120,7 @@ class CameraServer:
         self._stopping = threading.Event()
         self._wake = threading.Event()  # a frame is due now (``nudge``, or closing)
         self._viewers = threading.BoundedSemaphore(MAX_VIEWERS)
+        self._viewer_count = 0
         self._server: _Server | None = None
         self._threads: list[threading.Thread] = []
 
@@ -214,11 +217,21 @@ class CameraServer:
         """The scene has changed: produce a frame now rather than at the next tick."""
         self._wake.set()
 
-    def published_after(self, number: int, timeout_s: float) -> bool:
-        """Wait until a frame later than frame ``number`` is being served (False: none within ``timeout_s``)."""
-        return self._wait_newer(number, timeout_s) is not None
+    def taken_after(self, moment: float, timeout_s: float) -> bool:
+        """Wait until the frame served was taken after ``moment`` (monotonic clock): it shows the
+        scene as it was then or later. False: none within ``timeout_s``."""
+        self.nudge()
+        with self._changed:
+            return self._changed.wait_for(lambda: self._stopping.is_set() or (self._newest is not None and self._newest.taken > moment), timeout_s)
+
+    @property
+    def viewers(self) -> int:
+        """Stream viewers now."""
+        with self._changed:
+            return self._viewer_count
 
     def _encode(self, number: int) -> EncodedFrame | None:
+        taken = time.monotonic()
         try:
             image = self.frame()
         except Exception as e:  # the plant's trouble, not the server's: say so and keep serving
@@ -235,7 +248,7 @@ class CameraServer:
             return None
         jpeg = data.tobytes()
         head = f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n\r\n".encode("ascii")
-        return EncodedFrame(jpeg, head + jpeg + b"\r\n", number)
+        return EncodedFrame(jpeg, head + jpeg + b"\r\n", number, taken)
 
     # -- requests --------------------------------------------------------------------------------
 
@@ -258,9 +271,15 @@ class CameraServer:
 
     def _take_viewer(self) -> bool:
         """A place for one more stream viewer, if there is one (give it back with ``_leave_viewer``)."""
-        return self._viewers.acquire(blocking=False)
+        taken = self._viewers.acquire(blocking=False)
+        if taken:
+            with self._changed:
+                self._viewer_count += 1
+        return taken
 
     def _leave_viewer(self) -> None:
+        with self._changed:
+            self._viewer_count -= 1
         self._viewers.release()
 
 
