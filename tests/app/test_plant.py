@@ -97,3 +97,19 @@ def test_a_plant_that_is_not_there_is_one_line():
     control = PlantControl("http://127.0.0.1:9", timeout_s=1.0)
     with pytest.raises(PlantError, match=r"^plant http://127.0.0.1:9/world.json: cannot be reached"):
         control.world()
+
+
+def test_a_floor_change_on_a_networked_lab_reaches_the_plant(setup, plant_server, tmp_path):
+    config, scenario = setup
+    robots = connect_robots(str(robots_file(plant_server, tmp_path, ground_truth=True)), scenario)
+    try:
+        lab = Lab(config, scenario, round_seed(0, 0), plant=robots)
+        oid = lab.change_floor(None, "console", "add", kind="removable", shape="square", x=500.0, y=300.0, size=20.0)
+        (block,) = [o for o in plant_server.plant.view().obstacles if o.id == oid]
+        assert (block.kind, block.x, block.y, block.size) == ("removable", 500.0, 300.0, 20.0)
+        with pytest.raises(Refused, match="no obstacle with id 4242"):
+            lab.change_floor(None, "console", "remove", oid=4242)
+        lab.step()  # the camera (here the ground truth) then shows it to the lab
+        assert any(o.id == oid for o in lab.reading().obstacles)
+    finally:
+        robots.close()
