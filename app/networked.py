@@ -41,19 +41,22 @@ def connect_robots(path: str, scenario: Scenario, *, token: str | None = None) -
             )  # fmt: skip
             driver.connect()
             drivers.append(driver)
-        camera_for_round, settle, close_camera = _camera(robots, path, scenario, control)
+        camera_for_round, settle, close_camera, describe_camera = _camera(robots, path, scenario, control)
     except BaseException:
         for driver in drivers:
             driver.close()
         raise
-    return NetworkRobots(drivers, camera_for_round, settle, act_max_s=robots.network.act_max_s, control=control, close_camera=close_camera)
+    return NetworkRobots(
+        drivers, camera_for_round, settle, act_max_s=robots.network.act_max_s, control=control, close_camera=close_camera,
+        describe_camera=describe_camera,
+    )  # fmt: skip
 
 
 def _camera(robots: RobotsFile, path: str, scenario: Scenario, control: PlantControl | None):
-    """(a round's world-state source, settle, close) for the file's camera."""
+    """(a round's world-state source, settle, close, describe) for the file's camera."""
     if robots.camera.ground_truth:
         control.world()  # reachable, and a world state: or one line now
-        return (lambda: control.world), lambda t: None, lambda: None
+        return (lambda: control.world), lambda t: None, lambda: None, lambda: f"the ground truth of {control.url}"
     profile_path = Path(path).parent / robots.camera.profile if robots.camera.profile is not None else DEFAULT_PROFILE
     profile = load_profile(profile_path)
     camera = VideoCaptureCamera(robots.camera.source, open_timeout_s=profile.camera.open_timeout_s)
@@ -74,5 +77,9 @@ def _camera(robots: RobotsFile, path: str, scenario: Scenario, control: PlantCon
                 return
             time.sleep(0.002)
 
-    return for_round, settle, camera.close
+    def describe() -> str:
+        age = camera.age_s
+        return f"{robots.camera.source}, " + ("no frame yet" if age is None else f"newest frame {age:.2f} s old")
+
+    return for_round, settle, camera.close, describe
 

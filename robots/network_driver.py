@@ -209,6 +209,8 @@ class NetworkDriver(RobotDriver):
         if link.degraded:
             return f"degraded: no telemetry for {link.telemetry_age_s or 0.0:.1f} s"
         words = "connected" if link.round_trip_s is None else f"connected, {1000 * link.round_trip_s:.1f} ms"
+        if link.trips:
+            words += f", {link.trips} watchdog trip{'s' if link.trips > 1 else ''}"
         return words + (", e-stop latched" if link.estop else "")
 
     # -- the connection ---------------------------------------------------------------------

@@ -158,9 +158,11 @@ class NetworkRobots:
 
     def __init__(
         self, drivers: Sequence[NetworkDriver], camera_for_round: Callable[[], ViewSource], settle: Callable[[float], None], *,
-        act_max_s: float, control=None, close_camera: Callable[[], None] = lambda: None,
+        act_max_s: float, control=None, close_camera: Callable[[], None] = lambda: None, describe_camera: Callable[[], str] = lambda: "",
     ):  # fmt: skip
+        """``describe_camera()``: the camera in a few words, e.g. how old its newest frame is (for the console)."""
         self.drivers = list(drivers)
+        self.describe_camera = describe_camera
         self._camera_for_round = camera_for_round
         self._settle = settle
         self._act_max_s = act_max_s

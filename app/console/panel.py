@@ -275,8 +275,9 @@ class ControlPanel(BrowserPanel):
             self.robots.clear()
 
     def show_links(self) -> None:
-        """Each robot's link as it is now (called by the console a few times a second)."""
-        text = "\n".join(f"- **{d.name}**: {d.describe()}" for d in self.robots.drivers)
+        """Each robot's link and the camera as they are now (called by the console a few times a second)."""
+        lines = [f"- **{d.name}**: {d.describe()}" for d in self.robots.drivers]
+        text = "\n".join([*lines, f"- **camera**: {self.robots.describe_camera()}"])
         if self.links.content != text:
             self.links.content = text
 

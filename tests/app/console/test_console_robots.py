@@ -59,6 +59,7 @@ def test_the_links_are_shown_and_the_e_stop_stops_every_robot_within_0_2_s(netwo
             page.goto(console.url)
             for name in ("r1", "r2"):
                 page.get_by_text(f"{name}: connected", exact=False).wait_for()
+            page.get_by_text("camera: the ground truth of http://", exact=False).wait_for()
             page.get_by_role("button", name="Run", exact=True).click()
             wait_for(lambda: plant.plant.periods >= 5, "the lab running on the plant's robots")
             assert all(s.status().controller is not None for s in plant.plant.servers)
