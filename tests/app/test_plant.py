@@ -113,3 +113,27 @@ def test_a_floor_change_on_a_networked_lab_reaches_the_plant(setup, plant_server
         assert any(o.id == oid for o in lab.reading().obstacles)
     finally:
         robots.close()
+
+
+@pytest.mark.slow
+def test_rounds_over_the_network_on_camera_frames_reach_the_goal_in_about_the_steps_of_one_process(tmp_path):
+    # The vision agent reads only the plant's MJPEG camera through the blob detector; the
+    # camera's noise and the detector's errors make the rounds differ, not by much.
+    from pushlab.core.knowledge import knowledge_path
+
+    config, scenario = load_app_config(), load_scenario("paper-8b")
+    knowledge = str(knowledge_path("paper-8b-sequential"))
+    server = PlantServer(Plant(config, scenario, load_profile(config.vision_profile)), fps=20.0)
+    server.start()
+    try:
+        robots = connect_robots(str(robots_file(server, tmp_path, ground_truth=False)), scenario)
+        try:
+            networked = run_rounds(RoundsPlan(config, scenario, rounds=4, seed=11, knowledge=knowledge, plant=robots))
+        finally:
+            robots.close()
+    finally:
+        server.close()
+    here = run_rounds(RoundsPlan(config, scenario, rounds=4, seed=11, knowledge=knowledge))
+    assert all(r.success for r in networked) and all(r.success for r in here)
+    mean_networked, mean_here = np.mean([r.steps for r in networked]), np.mean([r.steps for r in here])
+    assert abs(mean_networked / mean_here - 1) < 0.15, (mean_networked, mean_here)
