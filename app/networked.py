@@ -26,12 +26,12 @@ from ..vision.tracking import ObstacleTracker
 CLIENT = "pushlab coordinator"
 
 
-def connect_robots(path: str, scenario: Scenario, *, token: str | None = None) -> NetworkRobots:
+def connect_robots(path: str, scenario: Scenario) -> NetworkRobots:
     """The robots and camera of the robots file at ``path``, connected, checked against the
     scenario; an ``InputError`` (one line) when any cannot be reached, and nothing left open."""
     robots = load_robots_file(path)
     robots.check_against(scenario, path)
-    control = PlantControl(robots.plant, token=token, timeout_s=robots.network.connect_timeout_s + 3.0) if robots.plant else None
+    control = PlantControl(robots.plant, token=robots.plant_token, timeout_s=robots.network.connect_timeout_s + 3.0) if robots.plant else None
     drivers: list[NetworkDriver] = []
     try:
         for entry in robots.robots:

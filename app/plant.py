@@ -228,6 +228,8 @@ class PlantServer:
             {"name": robot.name, "kind": robot.kind, "address": _address(*server.address)} for robot, server in zip(self.plant.robots, self.plant.servers)
         ]
         data = {"robots": robots, "camera": {"source": self.url("/camera.mjpg")}, "plant": self.url("").rstrip("/")}
+        if self.token is not None:
+            data["plant_token"] = self.token
         return "# The robots of a PushLab plant and its camera (pushlab plant serve --write-robots).\n" + yaml.safe_dump(data, sort_keys=False)
 
     # -- the control -------------------------------------------------------------------------------

@@ -57,6 +57,7 @@ class RobotsFile:
     robots: tuple[RobotAddress, ...] = bounded(min_len=1, doc="in the order of the sequence")
     camera: CameraEntry = bounded(doc="what watches the floor")
     plant: str | None = bounded(default=None, doc="the plant's control (http://HOST:PORT): rounds from this run's seeds, floor changes")
+    plant_token: str | None = bounded(default=None, doc="the plant's token, when it listens beyond loopback")
     network: NetworkEntry = NetworkEntry()
 
     def __post_init__(self):

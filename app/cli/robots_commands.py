@@ -27,7 +27,7 @@ STATUS_COLUMNS = ("robot", "address", "link", "phase", "last act", "force", "tri
 
 def plant_serve(args: argparse.Namespace) -> int:
     """`pushlab plant serve`: the scenario's floor as the lab, until Ctrl-C."""
-    from ..console.access import needs_token, new_token
+    from ..console.access import MIN_TOKEN, needs_token, new_token
     from ..plant import LOCKSTEP, REALTIME, Plant, PlantServer
     from ...vision.profile import load_profile
 
@@ -36,6 +36,8 @@ def plant_serve(args: argparse.Namespace) -> int:
     token = (args.token or new_token()) if needs_token(args.host) else None
     if token is None and args.token is not None:
         raise InputError("--token: only needed with a --host other than loopback (on 127.0.0.1 everyone here operates)")
+    if token is not None and len(token) < MIN_TOKEN:
+        raise InputError(f"--token: must be at least {MIN_TOKEN} characters, got {len(token)} (leave it out for a new random one)")
     if args.write_robots is not None:
         output_file("--write-robots", args.write_robots)
     ports = [args.port + 1 + i if args.port else 0 for i in range(len(scenario.robots))]

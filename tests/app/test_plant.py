@@ -137,3 +137,27 @@ def test_rounds_over_the_network_on_camera_frames_reach_the_goal_in_about_the_st
     assert all(r.success for r in networked) and all(r.success for r in here)
     mean_networked, mean_here = np.mean([r.steps for r in networked]), np.mean([r.steps for r in here])
     assert abs(mean_networked / mean_here - 1) < 0.15, (mean_networked, mean_here)
+
+
+def test_a_plant_with_a_token_refuses_changes_without_it_and_its_robots_file_carries_it(setup, tmp_path):
+    config, scenario = setup
+    server = PlantServer(Plant(config, scenario, load_profile(config.vision_profile)), token="s3cret-of-the-plant")
+    server.start()
+    try:
+        url = server.url("").rstrip("/")
+        with pytest.raises(PlantError, match="401"):
+            PlantControl(url).change_floor("add", kind="fixed", shape="circle", x=600.0, y=150.0, size=10.0)
+        with pytest.raises(PlantError, match="401"):
+            PlantControl(url, token="wrong-token-wrong-token").new_round(0, *round_seed(0, 0).spawn(3)[::2])
+        assert PlantControl(url).world().box.x == scenario.box.x  # reading the floor needs no token
+        path = tmp_path / "robots.yaml"
+        path.write_text(server.robots_yaml())
+        assert "plant_token: s3cret-of-the-plant" in path.read_text()
+        robots = connect_robots(str(path), scenario)
+        try:
+            oid = robots.control.change_floor("add", kind="fixed", shape="circle", x=600.0, y=150.0, size=10.0)
+            assert any(o.id == oid for o in server.plant.view().obstacles)
+        finally:
+            robots.close()
+    finally:
+        server.close()
