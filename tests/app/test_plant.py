@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 import urllib.request
 from pathlib import Path
 
@@ -14,6 +15,7 @@ import pytest
 from pushlab.app.config import load_app_config
 from pushlab.app.networked import connect_robots
 from pushlab.app.plant import LOCKSTEP, Plant, PlantServer
+from pushlab.robots.drivers import HoldCommand
 from pushlab.robots.lab import Lab, round_seed
 from pushlab.robots.plant_control import PlantControl, PlantError
 from pushlab.robots.rounds import RoundsPlan, run_rounds
@@ -157,6 +159,31 @@ def test_a_plant_with_a_token_refuses_changes_without_it_and_its_robots_file_car
         try:
             oid = robots.control.change_floor("add", kind="fixed", shape="circle", x=600.0, y=150.0, size=10.0)
             assert any(o.id == oid for o in server.plant.view().obstacles)
+        finally:
+            robots.close()
+    finally:
+        server.close()
+
+
+def test_a_realtime_plant_runs_its_periods_by_the_clock_and_acts_end_within_two(setup, tmp_path):
+    from pushlab.app.plant import REALTIME
+
+    config, scenario = setup
+    server = PlantServer(Plant(config, scenario, load_profile(config.vision_profile), mode=REALTIME))
+    period_s = config.physics.frames_per_step * config.physics.dt
+    server.start()
+    try:
+        started = server.plant.periods
+        time.sleep(4 * period_s)
+        assert 2 <= server.plant.periods - started <= 6  # no act given: the floor's time goes on
+        robots = connect_robots(str(robots_file(server, tmp_path, ground_truth=True)), scenario)
+        try:
+            driver = robots.drivers[0]
+            driver.send(HoldCommand(None))
+            sent = time.monotonic()
+            driver.start_act(10.0)
+            assert driver.wait_done(sent + 10.0)
+            assert time.monotonic() - sent < 2 * period_s + 0.25  # the end of the first period that began after it
         finally:
             robots.close()
     finally:
