@@ -21,6 +21,7 @@ import dataclasses
 import hmac
 import threading
 import time
+from enum import StrEnum
 from http import HTTPStatus
 
 import numpy as np
@@ -42,7 +43,11 @@ from ..vision.mjpeg import CameraServer
 from ..vision.profile import VisionProfile
 from ..vision.virtual_camera import Scene, VirtualCamera
 
-LOCKSTEP, REALTIME = "lockstep", "realtime"
+class Pace(StrEnum):
+    """How the plant's periods follow one another (``plant serve --lockstep | --realtime``)."""
+
+    LOCKSTEP = "lockstep"  # a period when every robot has its act: reproducible
+    REALTIME = "realtime"  # one after the other at wall-clock speed, as hardware runs
 
 
 class PlantRobot(MotorBackend):
@@ -71,14 +76,14 @@ class PlantRobot(MotorBackend):
 
     def period_running(self) -> bool:
         # In lockstep a period runs only once every act is in: an act never arrives mid-period.
-        return self.plant.mode == REALTIME
+        return self.plant.mode == Pace.REALTIME
 
 
 class Plant:
     """The simulated floor, its robots behind robot servers and its camera; one round at a time."""
 
     def __init__(
-        self, config: LabConfig, scenario: Scenario, profile: VisionProfile, *, mode: str = LOCKSTEP, seed: int = 0,
+        self, config: LabConfig, scenario: Scenario, profile: VisionProfile, *, mode: Pace = Pace.LOCKSTEP, seed: int = 0,
         host: str = "127.0.0.1", ports: list[int] | None = None, watchdog_s: float = 0.5,
     ):  # fmt: skip
         """``ports``: one per robot (default: free ones)."""
@@ -134,7 +139,7 @@ class Plant:
         """In lockstep, a period's acts are done (and a round begun) only once the camera serves a
         frame taken after it, when anyone watches the stream."""
         camera = self.camera_server
-        if camera is None or self.mode != LOCKSTEP or not camera.viewers:
+        if camera is None or self.mode != Pace.LOCKSTEP or not camera.viewers:
             return
         camera.taken_after(time.monotonic(), 2.0)
 
@@ -172,7 +177,7 @@ class Plant:
         next_at = time.monotonic()
         while True:
             with self._lock:
-                if self.mode == LOCKSTEP:
+                if self.mode == Pace.LOCKSTEP:
                     self._lock.wait_for(lambda: not self._running or len(self._acted) == len(self.sim.drivers))
                 if not self._running:
                     return
@@ -182,9 +187,9 @@ class Plant:
             self.publish()
             with self._lock:
                 self.periods += 1
-            if self.camera_server is not None and self.mode == LOCKSTEP and self.camera_server.viewers:
+            if self.camera_server is not None and self.mode == Pace.LOCKSTEP and self.camera_server.viewers:
                 self.camera_server.nudge()  # and one more frame: the coordinator waits for one that comes after the dones
-            if self.mode == REALTIME:
+            if self.mode == Pace.REALTIME:
                 next_at += period_s
                 time.sleep(max(0.0, next_at - time.monotonic()))
 

@@ -56,7 +56,7 @@ import yaml
 
 from pushlab.app.config import load_app_config
 from pushlab.app.networked import connect_robots
-from pushlab.app.plant import LOCKSTEP, Plant, PlantServer
+from pushlab.app.plant import Pace, Plant, PlantServer
 from pushlab.core.errors import InputError
 from pushlab.core.knowledge import knowledge_path
 from pushlab.robots.config import DEFAULT_CONFIG
@@ -238,7 +238,7 @@ class PlantThreads:
 
     def __init__(self, folder: Path, config):
         scenario = load_scenario(SCENARIO)
-        self._server = PlantServer(Plant(config, scenario, load_profile(config.vision_profile), mode=LOCKSTEP))
+        self._server = PlantServer(Plant(config, scenario, load_profile(config.vision_profile), mode=Pace.LOCKSTEP))
         self._server.start()
         self.robots_file = folder / "robots.yaml"
         self.robots_file.write_text(self._server.robots_yaml())
@@ -316,7 +316,7 @@ def wait_released(plant_url: str) -> None:
 
 def camera_frame_ms(config) -> dict:
     """What one frame of the plant's virtual camera costs on paper-8b: render and JPEG encoding."""
-    plant = Plant(config, load_scenario(SCENARIO), load_profile(config.vision_profile), mode=LOCKSTEP)
+    plant = Plant(config, load_scenario(SCENARIO), load_profile(config.vision_profile), mode=Pace.LOCKSTEP)
     plant.start()
     try:
         render, jpeg = [], []

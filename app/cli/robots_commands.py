@@ -28,7 +28,7 @@ STATUS_COLUMNS = ("robot", "address", "link", "phase", "last act", "force", "tri
 def plant_serve(args: argparse.Namespace) -> int:
     """`pushlab plant serve`: the scenario's floor as the lab, until Ctrl-C."""
     from ..console.access import MIN_TOKEN, needs_token, new_token
-    from ..plant import LOCKSTEP, REALTIME, Plant, PlantServer
+    from ..plant import Pace, Plant, PlantServer
     from ...vision.profile import load_profile
 
     config = load_app_config(args.config, args.overrides)
@@ -41,7 +41,10 @@ def plant_serve(args: argparse.Namespace) -> int:
     if args.write_robots is not None:
         output_file("--write-robots", args.write_robots)
     ports = [args.port + 1 + i if args.port else 0 for i in range(len(scenario.robots))]
-    plant = Plant(config, scenario, load_profile(config.vision_profile), mode=REALTIME if args.realtime else LOCKSTEP, seed=args.seed, host=args.host, ports=ports)
+    plant = Plant(
+        config, scenario, load_profile(config.vision_profile), mode=Pace.REALTIME if args.realtime else Pace.LOCKSTEP, seed=args.seed,
+        host=args.host, ports=ports,
+    )  # fmt: skip
     server = PlantServer(plant, host=args.host, port=args.port, token=token)
     try:
         server.start()

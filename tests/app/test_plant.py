@@ -14,7 +14,7 @@ import pytest
 
 from pushlab.app.config import load_app_config
 from pushlab.app.networked import connect_robots
-from pushlab.app.plant import LOCKSTEP, Plant, PlantServer
+from pushlab.app.plant import Pace, Plant, PlantServer
 from pushlab.robots.drivers import HoldCommand
 from pushlab.robots.lab import Lab, round_seed
 from pushlab.robots.plant_control import PlantControl, PlantError
@@ -35,7 +35,7 @@ def setup():
 @pytest.fixture
 def plant_server(setup):
     config, scenario = setup
-    server = PlantServer(Plant(config, scenario, load_profile(config.vision_profile), mode=LOCKSTEP), fps=20.0)
+    server = PlantServer(Plant(config, scenario, load_profile(config.vision_profile), mode=Pace.LOCKSTEP), fps=20.0)
     server.start()
     yield server
     server.close()
@@ -166,10 +166,8 @@ def test_a_plant_with_a_token_refuses_changes_without_it_and_its_robots_file_car
 
 
 def test_a_realtime_plant_runs_its_periods_by_the_clock_and_acts_end_within_two(setup, tmp_path):
-    from pushlab.app.plant import REALTIME
-
     config, scenario = setup
-    server = PlantServer(Plant(config, scenario, load_profile(config.vision_profile), mode=REALTIME))
+    server = PlantServer(Plant(config, scenario, load_profile(config.vision_profile), mode=Pace.REALTIME))
     period_s = config.physics.frames_per_step * config.physics.dt
     server.start()
     try:

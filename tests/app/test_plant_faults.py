@@ -25,7 +25,7 @@ import yaml
 
 from pushlab.app.config import load_app_config
 from pushlab.app.networked import CLIENT, connect_robots
-from pushlab.app.plant import LOCKSTEP, Plant, PlantServer
+from pushlab.app.plant import Pace, Plant, PlantServer
 from pushlab.core.knowledge import knowledge_path
 from pushlab.robots.network_driver import RobotLinkError
 from pushlab.robots.rounds import RoundsPlan, run_rounds
@@ -59,7 +59,7 @@ def wait_for(condition: Callable[[], object], timeout_s: float, what: str, *, ev
 def start_plant(config_path: Path, scenario: str) -> PlantServer:
     """The plant of ``pushlab plant serve --config CONFIG --scenario SCENARIO``, in lockstep, started."""
     config = load_app_config(config_path, [])
-    server = PlantServer(Plant(config, load_scenario(scenario), load_profile(config.vision_profile), mode=LOCKSTEP, watchdog_s=WATCHDOG_S), fps=20.0)
+    server = PlantServer(Plant(config, load_scenario(scenario), load_profile(config.vision_profile), mode=Pace.LOCKSTEP, watchdog_s=WATCHDOG_S), fps=20.0)
     server.start()
     return server
 
