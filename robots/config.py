@@ -7,15 +7,22 @@ physics and control settings the simulation needs.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 
 from ..core.config import ASSETS, Config, load_config
 from ..core.schema import bounded
 from .control import ControlConfig
-from .simulation import Approach
 from .world import PhysicsConfig
 
 DEFAULT_CONFIG = ASSETS / "configs" / "paper.yaml"
+
+
+class Approach(StrEnum):
+    """Step one of a period: how the pushers get to their contact points (config ``rounds.approach``)."""
+
+    DRIVEN = "driven"  # they drive there around the box
+    PLACED = "placed"  # they are put there at rest; one whose spot is taken drives
 
 
 @dataclass(frozen=True)
@@ -27,7 +34,6 @@ class RoundConfig:
     approach_max_frames: int = bounded(ge=0, le=1_000_000, doc="longest the robots may take to reach their contact points")
     sweep_max_frames: int = bounded(ge=1, le=1_000_000, doc="longest a sweep may take, in physics frames")
     message_log: int = bounded(ge=10, le=1_000_000, doc="messages kept in the bus's log")
-
 
 
 @dataclass(frozen=True)

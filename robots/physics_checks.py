@@ -28,7 +28,8 @@ import pymunk
 from ..core.actions import contact_point
 from .drivers import PushCommand
 from .scenario import Scenario
-from .simulation import Approach, Simulation
+from .config import Approach
+from .simulation import Simulation
 from .world import BOX_TYPE, SimWorld
 
 REFERENCE_DT = 1 / 240

@@ -15,16 +15,14 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from ..core.world import Obstacle, WorldView
+from .config import LabConfig
 from .drivers import RobotDriver
 from .scenario import Scenario
-
-if TYPE_CHECKING:  # (the lab config names the simulation's options, and the simulation is a plant)
-    from .config import LabConfig
 
 # What the vision agent reads the world state from, built on a plant's floor (None: no current one).
 ViewSource = Callable[[], WorldView | None]
@@ -76,4 +74,4 @@ class Plant(ABC):
 
 
 # Builds one round's plant: (scenario, config, world seed, claims seed) -> Plant.
-PlantMaker = Callable[[Scenario, "LabConfig", np.random.SeedSequence, np.random.SeedSequence], Plant]
+PlantMaker = Callable[[Scenario, LabConfig, np.random.SeedSequence, np.random.SeedSequence], Plant]

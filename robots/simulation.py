@@ -4,29 +4,18 @@ from __future__ import annotations
 
 import itertools
 import math
-from enum import StrEnum
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.sampling import StepStreams
 from ..core.world import Obstacle, WorldView
+from .config import Approach, LabConfig
 from .control import ControlConfig
 from .drivers import Phase
 from .plant import Plant, RobotPose, ViewSource
 from .scenario import ROBOT_RADIUS, Scenario
 from .sim_driver import STEER_EVERY, SimDriver
 from .world import PhysicsConfig, SimWorld
-
-if TYPE_CHECKING:  # (the lab config names this module's Approach)
-    from .config import LabConfig
-
-
-class Approach(StrEnum):
-    """Step one of a period: how the pushers get to their contact points (config ``rounds.approach``)."""
-
-    DRIVEN = "driven"  # they drive there around the box
-    PLACED = "placed"  # they are put there at rest; one whose spot is taken drives
 
 
 class Simulation(Plant):

@@ -12,7 +12,8 @@ from simtools import push_at, with_rounds
 from pushlab.robots.drivers import Phase
 from pushlab.robots.rounds import RoundsPlan, run_rounds
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
-from pushlab.robots.simulation import Approach, Simulation
+from pushlab.robots.config import Approach
+from pushlab.robots.simulation import Simulation
 
 
 def claim_sim(config, claims_seed: int) -> Simulation:

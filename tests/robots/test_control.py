@@ -29,7 +29,7 @@ from pushlab.robots.drivers import HoldCommand, Phase
 from pushlab.robots.lab import Lab, round_seed
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
 from pushlab.robots.sim_driver import STEER_EVERY
-from pushlab.robots.simulation import Approach
+from pushlab.robots.config import Approach
 
 PERIOD_FRAMES = 15
 # How far a robot's disc may sink into the box: pymunk moves bodies before it resolves their

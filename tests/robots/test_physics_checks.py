@@ -10,7 +10,7 @@ from simtools import make_sim, side_push
 
 from pushlab.robots.physics_checks import measure_push, physics_checks, reference_config, standard_pushes
 from pushlab.robots.scenario import load_scenario
-from pushlab.robots.simulation import Approach
+from pushlab.robots.config import Approach
 
 OPEN = load_scenario("open")
 BOX = (OPEN.box.width, OPEN.box.height)

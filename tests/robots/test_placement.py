@@ -18,7 +18,7 @@ from simtools import distance_to_box, make_sim, rotate, scenario_data, side_push
 from pushlab.robots.drivers import HoldCommand, Phase
 from pushlab.robots.scenario import ROBOT_RADIUS, load_scenario
 from pushlab.robots.sim_driver import PLACED_DEPTH
-from pushlab.robots.simulation import Approach
+from pushlab.robots.config import Approach
 
 F_LOW, F_HIGH = 30.0, 60.0
 # Two distinct contact points on the box's left side (open: a 120 x 80 box), both pushing +x.

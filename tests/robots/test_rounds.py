@@ -17,7 +17,7 @@ from pushlab.robots.config import DEFAULT_CONFIG, LabConfig
 from pushlab.robots.lab import Lab, RoundResult, round_seed
 from pushlab.robots.rounds import RoundsPlan, play_rounds, run_rounds, train_rounds
 from pushlab.robots.scenario import load_scenario
-from pushlab.robots.simulation import Approach
+from pushlab.robots.config import Approach
 
 CAP = 12
 
