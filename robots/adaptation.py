@@ -247,9 +247,9 @@ class AdaptationPlan:
 def adaptation_summary(per_seed: list[list[Pair]]) -> dict:
     """What ``results.json`` reports of one condition, over the seeds given (one seed: its own
     numbers). Means over the measured pairs; ``extra_steps`` is the mean of the per-seed means,
-    with the 95 % interval over them (``confidence_interval``: none for one seed), and the
-    median over the pairs (a few rounds that lose their way and end at the step cap pull the
-    mean far up)."""
+    with the 95 % interval over them (``confidence_interval``: none for fewer than three
+    seeds), and the median over the pairs (a few rounds that lose their way and end at the
+    step cap pull the mean far up)."""
     pairs = [p for seed in per_seed for p in seed]
     measured = [p for p in pairs if p.status == MEASURED]
     seed_means = [float(np.mean([p.extra_steps for p in seed if p.status == MEASURED])) for seed in per_seed
@@ -261,7 +261,7 @@ def adaptation_summary(per_seed: list[list[Pair]]) -> dict:
         REFUSED: sum(p.status == REFUSED for p in pairs),
         "extra_steps": {
             "mean": float(np.mean(seed_means)) if seed_means else None,
-            "ci95": confidence_interval(seed_means),
+            "ci95": confidence_interval(seed_means),  # not cut at 0: an injection may shorten a round
             "per_seed": seed_means,
             "median": float(np.median([p.extra_steps for p in measured])) if measured else None,
         },

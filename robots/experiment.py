@@ -30,6 +30,9 @@ UNTRAINED, TRAINING, TRAINED = "untrained", "training", "trained"
 PHASES = (UNTRAINED, TRAINING, TRAINED)
 CHUNK = 25  # rounds per job: small enough for steady progress, large enough to keep workers busy
 
+# Fewest seeds an interval is given for. With two, Student's t is 12.7 and the interval spans
+# far beyond anything seen (a mean of 534 steps: -1048 to 2116); a report says "not enough seeds".
+INTERVAL_SEEDS = 3
 # Two-sided 95 % quantiles of Student's t for 1 .. 30 degrees of freedom; beyond, the normal's.
 _T975 = (
     12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
@@ -252,14 +255,21 @@ class Plan:
 # -- statistics -----------------------------------------------------------------------------------
 
 
-def confidence_interval(per_seed: list[float]) -> list[float] | None:
-    """95 % interval of the mean over seeds (Student's t); None with fewer than two seeds."""
+def confidence_interval(per_seed: list[float], *, least: float | None = None) -> list[float] | None:
+    """95 % interval of the mean over seeds (Student's t); None with fewer than ``INTERVAL_SEEDS``.
+    ``least``: the smallest value the quantity can take (0 for steps and their ratios; None for
+    a difference, which may be negative), where the interval is cut."""
     n = len(per_seed)
-    if n < 2:
+    if n < INTERVAL_SEEDS:
         return None
     values = np.asarray(per_seed, dtype=float)
     half = (_T975[n - 2] if n - 1 <= len(_T975) else 1.96) * values.std(ddof=1) / math.sqrt(n)
-    return [float(values.mean() - half), float(values.mean() + half)]
+    low, high = float(values.mean() - half), float(values.mean() + half)
+    if least is not None:
+        # The true mean never lies below ``least``, so the cut drops only values it cannot take:
+        # the interval holds it exactly as often as before (95 %), and reads without a negative count.
+        low = max(low, least)
+    return [low, high]
 
 
 def phase_summary(per_seed: list[dict]) -> dict:
@@ -276,7 +286,7 @@ def phase_summary(per_seed: list[dict]) -> dict:
             "median": float(np.median(steps)),
             "std": float(steps.std()),
             "std_ddof": 0,  # the rounds' own spread; ci95 uses the per-seed means' sample std (ddof 1)
-            "ci95": confidence_interval(means),
+            "ci95": confidence_interval(means, least=0.0),
         },
         "success_rate": float(successes.mean()),
         "reward_per_step": float(rewards.sum() / steps.sum()),
@@ -320,7 +330,7 @@ def ratio(numerators: list[dict], denominators: list[dict]) -> dict | None:
     if not pairs:
         return None
     per_seed = [float(np.mean(n) / np.mean(d)) for n, d in pairs]
-    return {"value": float(np.mean(per_seed)), "ci95": confidence_interval(per_seed), "per_seed": per_seed}
+    return {"value": float(np.mean(per_seed)), "ci95": confidence_interval(per_seed, least=0.0), "per_seed": per_seed}
 
 
 def summarize_runs(runs: dict) -> tuple[dict, dict]:

@@ -2,9 +2,10 @@
 
 ``results`` is the dict written to results.json: the run's settings, per algorithm and phase
 a summary of steps per round and diagnostics, the two ratios the paper's claims rest on, and
-the same for each ablation. Any value may be null (one seed gives no interval, a missing
-phase gives no ratio): it prints as "n/a". A ratio is never shown without its 95 % interval,
-and with fewer than ``CONCLUSIVE_SEEDS`` seeds the report says the comparison is not conclusive.
+the same for each ablation. Any value may be null (a missing phase gives no ratio): it prints
+as "n/a". An interval is null with fewer than ``INTERVAL_SEEDS`` seeds: it prints as "not
+enough seeds". A ratio is never shown without its 95 % interval, and with fewer than
+``INTERVAL_SEEDS`` seeds the report says the comparison is not conclusive.
 
 ``adaptation_markdown`` writes the report of `pushlab experiment inject` the same way.
 """
@@ -13,10 +14,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from ...robots.experiment import ABLATIONS, PHASES
+from ...robots.experiment import ABLATIONS, INTERVAL_SEEDS, PHASES
 
 MISSING = "n/a"
-CONCLUSIVE_SEEDS = 3  # fewer seeds give intervals too wide (or none) to set a ratio against the paper's
+NOT_ENOUGH_SEEDS = "not enough seeds"  # in place of an interval, from fewer than INTERVAL_SEEDS
 FIGURE_CAPTIONS = {
     "fig9_steps_density.png": "Steps per round, untrained vs trained (Fig. 9)",
     "fig10_reward_per_round.png": "Average reward per step during training (Fig. 10)",
@@ -188,25 +189,25 @@ def _ablation_section(name: str, ablation: dict, results: dict) -> str:
 
 
 def _ratio_with_interval(found: dict | None) -> str:
-    """A ratio with its 95 % interval; without an interval (one seed) the ratio is not shown,
-    since a lone value beside the paper's would read as a result."""
+    """A ratio with its 95 % interval; without an interval (too few seeds) the ratio is not
+    shown, since a lone value beside the paper's would read as a result."""
     if found is None or found.get("value") is None:
         return MISSING
     if found.get("ci95") is None:
-        return f"{MISSING} (no 95 % CI from one seed)"
+        return f"{MISSING} ({NOT_ENOUGH_SEEDS} for a 95 % CI)"
     return _with_interval(found["value"], found["ci95"], _ratio)
 
 
 def _inconclusive(ratios: dict | None) -> list[str]:
-    """The warning lines when the ratios rest on fewer than ``CONCLUSIVE_SEEDS`` seeds (none otherwise)."""
+    """The warning lines when the ratios rest on fewer than ``INTERVAL_SEEDS`` seeds (none otherwise)."""
     counts = [len(found.get("per_seed") or []) for found in (ratios or {}).values() if found]
-    if not counts or min(counts) >= CONCLUSIVE_SEEDS:
+    if not counts or min(counts) >= INTERVAL_SEEDS:
         return []
     seeds = min(counts)
     return [
         "",
         f"> **Not conclusive:** the ratios rest on {seeds} seed{'s' if seeds != 1 else ''}; "
-        f"at least {CONCLUSIVE_SEEDS} are needed before they can be compared with the paper's or with each other.",
+        f"at least {INTERVAL_SEEDS} are needed before they can be compared with the paper's or with each other.",
     ]
 
 
@@ -238,14 +239,14 @@ def _ratio(value: float | None) -> str:
 
 
 def _interval(ci: list[float] | None, show: Callable[[float], str]) -> str:
-    return MISSING if ci is None else f"{show(ci[0])}–{show(ci[1])}"
+    return NOT_ENOUGH_SEEDS if ci is None else f"{show(ci[0])}–{show(ci[1])}"
 
 
 def _with_interval(value: float | None, ci: list[float] | None, show: Callable[[float], str]) -> str:
-    """``value`` followed by its 95 % interval when there is one."""
+    """``value`` followed by its 95 % interval, or by why there is none."""
     if value is None:
         return MISSING
-    return show(value) if ci is None else f"{show(value)} (95 % CI {_interval(ci, show)})"
+    return f"{show(value)} ({NOT_ENOUGH_SEEDS} for a 95 % CI)" if ci is None else f"{show(value)} (95 % CI {_interval(ci, show)})"
 
 
 def _duration(seconds: float | None) -> str:
@@ -332,13 +333,13 @@ def extra_steps_text(found: dict) -> str:
     mean, ci = found.get("mean"), found.get("ci95")
     if mean is None:
         return MISSING
-    return f"{mean:+.0f}" + ("" if ci is None else f" (95 % CI {ci[0]:+.0f} to {ci[1]:+.0f})")
+    return f"{mean:+.0f}" + (f" ({NOT_ENOUGH_SEEDS} for a 95 % CI)" if ci is None else f" (95 % CI {ci[0]:+.0f} to {ci[1]:+.0f})")
 
 
 def _adaptation_legend() -> str:
     return "\n".join([
         "- *extra steps*: steps of a round with the injection minus steps of the same round (same random streams) without it; "
-        "the mean of the per-seed means, with the 95 % interval over them (none from one seed); "
+        f"the mean of the per-seed means, with the 95 % interval over them (none from fewer than {INTERVAL_SEEDS} seeds); "
         "rounds that lose their way and end at the step cap pull it up, the median much less.",
         "- *recovery*: decision steps from the injection step until the box's distance to the goal falls below its value at "
         "that step; without the injection, measured from the same step (how fast the box gains ground anyway). "

@@ -99,10 +99,12 @@ def test_the_summary_pairs_rounds_and_counts_the_unmeasured_apart():
     summary = adaptation_summary([seed0, seed1])
     assert (summary["pairs"], summary[MEASURED], summary[ENDED_BEFORE], summary[REFUSED]) == (5, 3, 1, 1)
     per_seed = [statistics.mean([40, 30]), -10.0]
-    mean, half = statistics.mean(per_seed), 12.706 * statistics.stdev(per_seed) / math.sqrt(2)
     assert summary["extra_steps"]["per_seed"] == per_seed
-    assert summary["extra_steps"]["mean"] == pytest.approx(mean)
-    assert summary["extra_steps"]["ci95"] == pytest.approx([mean - half, mean + half])
+    assert summary["extra_steps"]["mean"] == pytest.approx(statistics.mean(per_seed))
+    assert summary["extra_steps"]["ci95"] is None  # two seeds: not enough for an interval
+    thrice = adaptation_summary([seed0, seed1, seed0])["extra_steps"]  # per seed 35, -10, 35
+    half = 4.303 * statistics.stdev([35, -10, 35]) / math.sqrt(3)
+    assert thrice["ci95"] == pytest.approx([20 - half, 20 + half]) and thrice["ci95"][0] < 0  # a difference: not cut at 0
     assert summary["extra_steps"]["median"] == 30  # of 40, 30 and -10
     assert summary["steps"] == {"without": pytest.approx((110 + 60 + 210) / 3), "with": pytest.approx((150 + 90 + 200) / 3)}
     assert summary["success_rate"] == {"without": 1.0, "with": pytest.approx(2 / 3)}

@@ -175,6 +175,25 @@ def test_confidence_interval_uses_students_t():
     assert confidence_interval([4.0]) is None
 
 
+def test_two_seeds_give_no_interval():
+    # t = 12.7 for two seeds: the mean 534 of 409 and 659 would get -1054 to 2122.
+    assert confidence_interval([409.0, 659.0]) is None and confidence_interval([409.0, 659.0], least=0.0) is None
+    assert phase_summary([run_of([409]), run_of([659])])["steps"]["ci95"] is None
+    assert ratio([run_of([100]), run_of([100])], [run_of([50]), run_of([200])])["ci95"] is None
+
+
+def test_an_interval_of_what_cannot_be_negative_is_cut_at_zero():
+    values = [10.0, 20.0, 400.0]  # mean 143.3, half-width 4.303 * 222.3 / sqrt(3) = 552.4
+    half = 4.303 * np.std(values, ddof=1) / math.sqrt(3)
+    assert confidence_interval(values) == pytest.approx([143.333 - half, 143.333 + half], rel=1e-4)  # a difference: as it is
+    assert confidence_interval(values)[0] == pytest.approx(-409.0, abs=0.1)
+    assert confidence_interval(values, least=0.0) == pytest.approx([0.0, 143.333 + half], rel=1e-4)
+    steps = phase_summary([run_of([10]), run_of([20]), run_of([400])])["steps"]
+    assert steps["ci95"] == pytest.approx([0.0, 695.7], abs=0.1)
+    ratios = ratio([run_of([10]), run_of([20]), run_of([400])], [run_of([100])] * 3)  # per seed 0.1, 0.2, 4.0
+    assert ratios["ci95"][0] == 0.0 and ratios["ci95"][1] == pytest.approx(4.3 / 3 + 4.303 * np.std([0.1, 0.2, 4.0], ddof=1) / math.sqrt(3))
+
+
 def run_of(steps, reward_per_step=0.5):
     return {
         "steps": list(steps), "reward": [s * reward_per_step for s in steps], "success": [True] * len(steps),

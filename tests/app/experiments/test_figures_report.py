@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from pushlab.app.experiments.figures import figure_files
-from pushlab.app.experiments.report import report_markdown
+from pushlab.app.experiments.report import extra_steps_text, report_markdown
+from pushlab.robots.experiment import phase_summary
 from pushlab.core.files import write_atomically
 
 FIGURES = ("fig9_steps_density.png", "fig10_reward_per_round.png", "fig11_steps_density_seq_vs_single.png", "learning_curve.png")
@@ -214,10 +215,28 @@ def test_phase_table_rounds_steps_to_whole_numbers(results):
     assert _cells(_section(text, "## Steps per round"), "sequential", "trained") == ["150", "512", "492", "150", "480–545", "96.0%"]
 
 
-def test_phase_table_prints_a_null_interval_as_na(results):
+def test_phase_table_says_not_enough_seeds_for_a_null_interval(results):
     text = report(results)
 
-    assert _cells(_section(text, "## Steps per round"), "single", "trained")[4] == "n/a"
+    assert _cells(_section(text, "## Steps per round"), "single", "trained")[4] == "not enough seeds"
+
+
+def test_two_seeds_far_apart_give_not_enough_seeds_rather_than_a_negative_interval(results):
+    # Mean steps 534 from seeds of 409 and 659: Student's t for two seeds would print -1054–2122.
+    per_seed = [{"steps": [steps], "reward": [1.0], "success": [True], "diagnostics": []} for steps in (409, 659)]
+    results["algorithms"]["sequential"]["untrained"] = phase_summary(per_seed)
+
+    text = report(results)
+
+    assert _cells(_section(text, "## Steps per round"), "sequential", "untrained") == ["2", "534", "534", "125", "not enough seeds", "100.0%"]
+    assert _cells(text, "Fig. 9 untrained mean steps") == ["about 1500", "534 (not enough seeds for a 95 % CI)"]
+    assert "1054" not in text and "2122" not in text
+
+
+def test_extra_steps_say_when_there_are_too_few_seeds_for_an_interval():
+    assert extra_steps_text({"mean": 35.0, "ci95": None, "per_seed": [40.0, 30.0]}) == "+35 (not enough seeds for a 95 % CI)"
+    assert extra_steps_text({"mean": 20.0, "ci95": [-44.5, 84.5], "per_seed": [35.0, -10.0, 35.0]}) == "+20 (95 % CI -44 to +84)"
+    assert extra_steps_text({"mean": None, "ci95": None, "per_seed": []}) == "n/a"
 
 
 def test_diagnostics_table_gives_every_figure_per_algorithm_and_phase_and_says_what_it_means(results):
@@ -238,7 +257,7 @@ def test_beside_the_paper_gives_paper_values_and_ours(results):
     assert _cells(text, "Fig. 9 trained mean steps") == ["about 500", "512 (95 % CI 480–545)"]
     assert _cells(text, "trained / untrained") == ["about 1/3 = 0.33", "0.35 (95 % CI 0.31–0.38)"]
     assert _cells(text, "Fig. 11 sequential trained mean steps") == ["about 500", "512 (95 % CI 480–545)"]
-    assert _cells(text, "Fig. 11 single trained mean steps") == ["about 1050", "1064"]
+    assert _cells(text, "Fig. 11 single trained mean steps") == ["about 1050", "1064 (not enough seeds for a 95 % CI)"]
     assert "the ratios are what" in text
 
 
@@ -246,7 +265,7 @@ def test_a_ratio_is_never_beside_the_papers_without_its_interval(results):
     text = report(results)
 
     # One seed behind single / sequential: no interval, so no bare value beside the paper's 2.1.
-    assert _cells(text, "single / sequential") == ["about 2.1", "n/a (no 95 % CI from one seed)"]
+    assert _cells(text, "single / sequential") == ["about 2.1", "n/a (not enough seeds for a 95 % CI)"]
     assert "2.08" not in text
 
 
@@ -271,7 +290,7 @@ def test_an_ablation_gets_its_ratios_beside_the_defaults_and_its_own_tables(resu
 
     assert "- Ablations: rl-only" in text
     assert "the GA never executes" in section and "`rl-only/`" in section
-    assert _cells(section, "single / sequential") == ["about 2.1", "n/a (no 95 % CI from one seed)", "1.43 (95 % CI 1.20–1.70)"]
+    assert _cells(section, "single / sequential") == ["about 2.1", "n/a (not enough seeds for a 95 % CI)", "1.43 (95 % CI 1.20–1.70)"]
     assert _cells(section, "trained / untrained") == ["about 1/3 = 0.33", *["0.35 (95 % CI 0.31–0.38)"] * 2]
     assert _cells(_section(text, "### Steps per round (rl-only)"), "sequential", "trained")[1] == "512"
     assert _cells(_section(text, "### What the robots did (rl-only)"), "sequential", "trained")[2] == "0.0%"
