@@ -42,6 +42,7 @@ from ..core.arbitration import GA
 from ..core.errors import InputError
 from ..core.world import FIXED, REMOVABLE, Obstacle, Shape
 from ..core.files import Content, FileError, open_regular
+from ..core.knowledge import ZIP_MAGIC
 from .injection import COLUMNS, InjectionLog
 
 FORMAT, VERSION = "pushlab-recording", 2
@@ -193,20 +194,26 @@ def load_recording(path: str | Path) -> tuple[dict, dict[str, np.ndarray], dict]
     obstacle changes of the recording at ``path``;
     a file that is not one, or is damaged, is a one-line ``RecordingError``."""
     try:
-        with open_regular(path) as f, np.load(f, allow_pickle=False) as archive:
-            names = set(archive.files)
-            if not {"header", "changes"} <= names:
-                raise RecordingError(f"{path}: not a PushLab recording")
-            header = json.loads(archive["header"].tobytes().decode())
-            if not isinstance(header, dict) or header.get("format") != FORMAT:
-                raise RecordingError(f"{path}: not a PushLab recording")
-            if header.get("version") != VERSION:
-                raise RecordingError(f"{path}: recording version {header.get('version')!r}, this PushLab reads version {VERSION}")
-            needed = {*PER_STEP, *Q_WRITES, "obstacles", "obstacle_start", "segment_first_row", "segment_base"}
-            if not needed <= names:
-                raise RecordingError(f"{path}: corrupt recording (it lacks {', '.join(sorted(needed - names))})")
-            arrays = {name: archive[name] for name in names - {"header", "changes"}}
-            changes = json.loads(archive["changes"].tobytes().decode())
+        with open_regular(path) as f:
+            # Not a zip at all (a text, an .npy, an empty file) is not a recording, rather than a
+            # damaged one; np.load would read an .npy as an array, or call it pickled data.
+            if f.read(len(ZIP_MAGIC)) != ZIP_MAGIC:
+                raise _not_a_recording(path)
+            f.seek(0)
+            with np.load(f, allow_pickle=False) as archive:
+                names = set(archive.files)
+                if not {"header", "changes"} <= names:
+                    raise _not_a_recording(path)
+                header = json.loads(archive["header"].tobytes().decode())
+                if not isinstance(header, dict) or header.get("format") != FORMAT:
+                    raise _not_a_recording(path)
+                if header.get("version") != VERSION:
+                    raise RecordingError(f"{path}: recording version {header.get('version')!r}, this PushLab reads version {VERSION}")
+                needed = {*PER_STEP, *Q_WRITES, "obstacles", "obstacle_start", "segment_first_row", "segment_base"}
+                if not needed <= names:
+                    raise RecordingError(f"{path}: corrupt recording (it lacks {', '.join(sorted(needed - names))})")
+                arrays = {name: archive[name] for name in names - {"header", "changes"}}
+                changes = json.loads(archive["changes"].tobytes().decode())
     except RecordingError:
         raise
     except FileError as err:
@@ -216,6 +223,10 @@ def load_recording(path: str | Path) -> tuple[dict, dict[str, np.ndarray], dict]
     if not _fits(arrays):
         raise RecordingError(f"{path}: corrupt recording (its arrays do not fit together)")
     return header, arrays, changes
+
+
+def _not_a_recording(path: str | Path) -> RecordingError:
+    return RecordingError(f"{path} is not a PushLab recording: make one with pushlab run --record FILE or the console's Record button")
 
 
 def _fits(a: dict[str, np.ndarray]) -> bool:

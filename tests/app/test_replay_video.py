@@ -187,7 +187,7 @@ def same(recording: Path, folder: Path) -> Path:
 
 BAD = {
     "truncated": (truncated, [], "half.npz: corrupt or truncated recording"),
-    "foreign": (foreign, [], "weights.npz: not a PushLab recording"),
+    "foreign": (foreign, [], "weights.npz is not a PushLab recording: make one with pushlab run --record FILE or the console's Record button"),
     "damaged header": (bad_scenario, [], "damaged.npz (its scenario): box.width: must be > 0, got -1"),
     "arrays unlike the scenario": (three_robots, [], "damaged.npz: corrupt recording (its arrays do not fit its scenario of 2 robots)"),
     "--to beyond": (same, ["--to", str(STEPS)], f"--to {STEPS}: {{recording}} holds {STEPS} steps, rows 0 to {STEPS - 1}"),

@@ -84,10 +84,14 @@ def test_a_foreign_or_damaged_file_is_one_line(config, tmp_path):
     (tmp_path / "half.npz").write_bytes(good[: len(good) // 2])
     np.savez(tmp_path / "other.npz", weights=np.zeros(3))
     (tmp_path / "text.npz").write_text("hello")
-    for name, reason in (("half.npz", "corrupt or truncated recording"), ("other.npz", "not a PushLab recording"), ("text.npz", "corrupt or truncated recording")):
+    np.save(tmp_path / "array.npy", np.zeros(3))
+    (tmp_path / "empty.npz").write_bytes(b"")
+    not_one = " is not a PushLab recording: make one with pushlab run --record FILE or the console's Record button"
+    cases = {"half.npz": ": corrupt or truncated recording", "other.npz": not_one, "text.npz": not_one, "array.npy": not_one, "empty.npz": not_one}
+    for name, reason in cases.items():
         with pytest.raises(RecordingError) as refused:
             load_recording(tmp_path / name)
-        assert str(refused.value) == f"{tmp_path / name}: {reason}"
+        assert str(refused.value) == f"{tmp_path / name}{reason}"
     with pytest.raises(RecordingError):
         load_recording(tmp_path)  # a folder
 

@@ -96,7 +96,8 @@ def test_what_is_not_a_recording_is_one_line(recorded, tmp_path):
     (tmp_path / "half.npz").write_bytes(good[: len(good) // 3])
     (tmp_path / "notes.txt").write_text("not a recording\n")
     np.savez(tmp_path / "weights.npz", weights=np.zeros(3))
-    cases = {"half.npz": "corrupt or truncated recording", "notes.txt": "corrupt or truncated recording", "weights.npz": "not a PushLab recording", "none.npz": ""}
+    not_one = "is not a PushLab recording: make one with pushlab run --record FILE or the console's Record button"
+    cases = {"half.npz": "corrupt or truncated recording", "notes.txt": not_one, "weights.npz": not_one, "none.npz": "no such file"}
     for name, reason in cases.items():
         line = assert_usage_error(run("replay", str(tmp_path / name), "--port", "0"))
         assert str(tmp_path / name) in line and reason in line
