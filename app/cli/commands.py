@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -179,11 +180,11 @@ def _play(args: argparse.Namespace, *, continuous: bool) -> int:
 
     config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
-    out = results_folder(args.out, args.force, *((KNOWLEDGE_FILE, "a knowledge base") if continuous else ("rounds.csv", "results")))
+    out = results_folder(args.out, args.force)
     knowledge = None if continuous else _knowledge_file(args.kb)
-    evaluated = _evaluated(config, scenario, knowledge, args.algorithm)
+    algorithm, evaluated = _evaluated(config, scenario, knowledge, args.algorithm)
     schedule, injections, recorder = _schedule(args.inject, args.rounds, config, scenario), InjectionLog(), _recorder(args)
-    what_ran = _what_ran(args, config, scenario, evaluated)
+    what_ran = _what_ran(args, scenario, algorithm, evaluated)
     create_folder(out)
     robots = _robots(args, scenario)
     progress = Progress("train" if continuous else "run", args.rounds)
@@ -191,7 +192,7 @@ def _play(args: argparse.Namespace, *, continuous: bool) -> int:
     steps, learner = 0, None
     try:
         plan = RoundsPlan(
-            config, scenario, rounds=args.rounds, seed=args.seed, algorithm=args.algorithm, knowledge=knowledge,
+            config, scenario, rounds=args.rounds, seed=args.seed, algorithm=algorithm, knowledge=knowledge,
             world_source=None if robots else world_source(config), schedule=schedule, injections=injections, recorder=recorder,
             plant=robots or Simulation.of_round,
         )  # fmt: skip
@@ -207,7 +208,7 @@ def _play(args: argparse.Namespace, *, continuous: bool) -> int:
         if continuous and learner is not None:
             # Interrupted, the tables hold the finished rounds and what the last one had learned.
             files[KNOWLEDGE_FILE] = knowledge_content(learner, config.state, what_ran["provenance"])  # the knowledge base last
-        _finish(out, results, args.rounds, what_ran, files)
+        _finish(out, results, args.rounds, what_ran, files, inferred=algorithm != (args.algorithm or config.learning.algorithm))
     if continuous:
         print(f"knowledge base in {out / KNOWLEDGE_FILE}")
     return 0
@@ -234,17 +235,32 @@ def _schedule(name_or_file: str | None, rounds: int, config, scenario):
     return schedule
 
 
-def _evaluated(config, scenario, knowledge: str | None, algorithm: str | None) -> dict | None:
-    """The provenance record of the knowledge base rounds start from (None: none), once it is
-    known to load into this setup's learner: a bad file, or one learned by another algorithm,
-    fails here, before any output."""
+def _evaluated(config, scenario, knowledge: str | None, algorithm: str | None) -> tuple[str, dict | None]:
+    """The algorithm the rounds run and the provenance record of the knowledge base they start
+    from (None: none), once it is known to load into that algorithm's learner: a bad file fails
+    here, before any output.
+
+    Without ``algorithm`` (--algorithm) a knowledge base brings its own: the first of the
+    config's and the others whose tables it holds, as ``serve`` finds it. One that holds
+    another algorithm's tables than ``algorithm`` names is refused naming both."""
+    chosen = algorithm or config.learning.algorithm
     if knowledge is None:
-        return None
-    from ...core.knowledge import fingerprint, meaning
+        return chosen, None
+    from ...core.knowledge import KnowledgeError, fingerprint, meaning
+    from ...core.qlearning import ALGORITHMS
     from ...robots.lab import Lab, round_seed
 
-    lab = Lab(config, scenario, round_seed(0, 0), algorithm=algorithm, knowledge=knowledge)
-    return {**file_record(knowledge), "fingerprint": fingerprint(meaning(lab.learner, config.state))}
+    refusals = {}
+    for candidate in dict.fromkeys([chosen, *ALGORITHMS]):
+        try:
+            lab = Lab(config, scenario, round_seed(0, 0), algorithm=candidate, knowledge=knowledge)
+        except KnowledgeError as refusal:
+            refusals[candidate] = refusal
+            continue
+        if algorithm is not None and candidate != algorithm:
+            raise InputError(f"--algorithm {algorithm}: {knowledge} holds {candidate}'s tables; give --algorithm {candidate}, or leave it out")
+        return candidate, {**file_record(knowledge), "fingerprint": fingerprint(meaning(lab.learner, config.state))}
+    raise refusals[chosen]  # it fits no algorithm: why it does not fit the one asked for
 
 
 def _recorder(args: argparse.Namespace):
@@ -270,24 +286,24 @@ def _logs(args: argparse.Namespace, injections, recorder, what_ran: dict, config
     return files
 
 
-def _what_ran(args: argparse.Namespace, config, scenario, knowledge: dict | None = None) -> dict:
+def _what_ran(args: argparse.Namespace, scenario, algorithm: str, knowledge: dict | None = None) -> dict:
     """What summary.json records of a run's inputs; the overrides as given, to rerun it."""
-    algorithm = args.algorithm or config.learning.algorithm
     return {
         "scenario": scenario.name, "algorithm": algorithm, "seed": args.seed, "overrides": list(args.overrides),
         "provenance": provenance(args.argv, args.config, scenario_path(args.scenario), knowledge),
     }  # fmt: skip
 
 
-def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict, files: dict[str, Content] | None = None) -> None:
+def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict, files: dict[str, Content] | None = None, *, inferred: bool) -> None:
     """Write what finished (also when interrupted), then ``files`` (name -> content, the
-    knowledge base last), and say so."""
+    knowledge base last), and say so; ``inferred``: the algorithm is the knowledge base's."""
     if not results:
         return
     complete = len(results) == planned
     summary = write_results(out, results, {**extra, "complete": complete}, files)
+    algorithm = extra["algorithm"] + (" (the knowledge base's)" if inferred else "")
     print(
-        f"{summary['rounds']} rounds on {extra['scenario']}{'' if complete else f' (interrupted, of {planned})'}: "
+        f"{_counted(summary['rounds'], 'round')} on {extra['scenario']}, {algorithm}{'' if complete else f' (interrupted, of {planned})'}: "
         f"success {summary['success_rate']:.0%}, steps mean {summary['steps']['mean']:.0f} "
         f"(median {summary['steps']['median']:.0f}); results in {out}/rounds.csv and {out}/summary.json"
     )
@@ -302,11 +318,11 @@ def _experiment_config(args: argparse.Namespace):
 
 def experiment_paper(args: argparse.Namespace) -> int:
     """`pushlab experiment paper`: the paper's protocol, sequential against single."""
-    from ..experiments.paper import MARKER, run_experiment
+    from ..experiments.paper import run_experiment
 
     config = _experiment_config(args)
     scenario = load_scenario(args.scenario)
-    out = results_folder(args.out, args.force, MARKER, "another experiment")
+    out = results_folder(args.out, args.force)
     if args.address and args.backend != "ray":
         raise InputError("--address is for --backend ray")
     algorithms = ("sequential", "single") + (("team",) if args.team else ())
@@ -338,19 +354,18 @@ def _ratio_text(ratio: dict | None) -> str:
 def experiment_inject(args: argparse.Namespace) -> int:
     """`pushlab experiment inject`: adaptation to a schedule of injections."""
     from ..experiments.inject import run_adaptation
-    from ..experiments.paper import MARKER
     from ..experiments.report import extra_steps_text
     from ...robots.injection import schedule_path
 
     config = _experiment_config(args)
     scenario = load_scenario(args.scenario)
-    out = results_folder(args.out, args.force, MARKER, "another experiment")
+    out = results_folder(args.out, args.force)
     schedule = _schedule(args.schedule, args.rounds, config, scenario)
     knowledge = _knowledge_file(args.kb)
-    evaluated = _evaluated(config, scenario, knowledge, args.algorithm)
+    algorithm, evaluated = _evaluated(config, scenario, knowledge, args.algorithm)
     settings = {
         "scenario": scenario.name,
-        "algorithm": args.algorithm or config.learning.algorithm,
+        "algorithm": algorithm,
         "schedule": {**file_record(schedule_path(args.schedule)), "description": schedule.description},
         "overrides": list(args.overrides),
         "tau_on_load": config.learning.tau_on_load,
@@ -359,7 +374,7 @@ def experiment_inject(args: argparse.Namespace) -> int:
     create_folder(out)
     results = run_adaptation(
         config, scenario, out, schedule=schedule, rounds=args.rounds, seeds=tuple(range(args.seeds)), knowledge=knowledge,
-        algorithm=args.algorithm, workers=args.workers, settings=settings,
+        algorithm=algorithm, workers=args.workers, settings=settings,
     )  # fmt: skip
     extra = ", ".join(
         f"{name} {extra_steps_text(found['overall']['extra_steps'])} over {_counted(found['overall']['measured'], 'pair')}"
@@ -430,10 +445,21 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda signum, frame: raise_when_safe(SystemExit(128 + signum)))
     signal.signal(signal.SIGINT, lambda signum, frame: raise_when_safe(KeyboardInterrupt()))
     try:
-        args = parse_args(argv)
+        try:
+            args = parse_args(argv)
+        except SystemExit:  # --help and --version print, then exit
+            sys.stdout.flush()
+            raise
         code = args.run(args)
         raise_held()  # a signal that came while pymunk was cleaning up after the last round
+        sys.stdout.flush()  # a reader gone shows here, where it can be handled, not at the interpreter's exit
         return code
+    except BrokenPipeError:
+        # stdout's reader has gone (`pushlab scenarios | head -3`): it took what it wanted.
+        # stdout is pointed at devnull, so that the interpreter's own flush at exit finds no
+        # pipe to fail on. The commands' sockets handle their own broken pipes.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_USAGE

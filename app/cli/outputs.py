@@ -6,19 +6,29 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..experiments import EXPERIMENT_FILE
 from ...core.errors import InputError
 
 KNOWLEDGE_FILE = "knowledge.npz"
 INJECTIONS_FILE = "injections.csv"
+# The files that make a folder some command's results, and what they are. Every command
+# refuses a folder holding any of them, not only its own: each overwrites some of another's
+# (train writes run's rounds.csv and summary.json), and a folder that mixes the two would
+# describe neither.
+RESULTS_FILES = {
+    KNOWLEDGE_FILE: "a knowledge base", "rounds.csv": "results", "summary.json": "results", EXPERIMENT_FILE: "an experiment",
+}  # fmt: skip
 
 
-def results_folder(out: str, force: bool, marker: str, what: str) -> Path:
-    """The --out folder, refused when it holds ``marker`` (results of ``what``) unless --force."""
+def results_folder(out: str, force: bool) -> Path:
+    """The --out folder, refused when it holds results of any command (``RESULTS_FILES``) unless --force."""
     folder = Path(out)
     if folder.exists() and not folder.is_dir():
         raise InputError(f"--out {folder}: exists and is not a folder")
-    if (folder / marker).exists() and not force:
-        raise InputError(f"--out {folder}: already holds {what} ({marker}); use --force to overwrite")
+    held = [name for name in RESULTS_FILES if (folder / name).exists()]
+    if held and not force:
+        what = " and ".join(dict.fromkeys(RESULTS_FILES[name] for name in held))
+        raise InputError(f"--out {folder}: already holds {what} ({', '.join(held)}); use --force to overwrite")
     return folder
 
 

@@ -12,9 +12,10 @@ import json
 import time
 from pathlib import Path
 
+from . import EXPERIMENT_FILE
 from .figures import DPI, adaptation_figure
 from .jobs import make_backend
-from .paper import MARKER, run_jobs
+from .paper import run_jobs
 from .report import adaptation_markdown
 from ...core.files import csv_bytes, write_atomically
 from ...robots.adaptation import AFTER, ARMS, BEFORE, WITH, WITHOUT, AdaptationPlan, Pair, adaptation_summary, condition_folder, condition_windows
@@ -48,7 +49,7 @@ def run_adaptation(
         run_jobs(plan, runner, "inject")
     finally:
         write_outputs(out, plan, {**settings, "rounds": rounds}, time.perf_counter() - started)
-    return json.loads((out / MARKER).read_text())
+    return json.loads((out / EXPERIMENT_FILE).read_text())
 
 
 def write_outputs(out: Path, plan: AdaptationPlan, settings: dict, elapsed: float) -> None:
@@ -80,7 +81,7 @@ def write_outputs(out: Path, plan: AdaptationPlan, settings: dict, elapsed: floa
     figure = adaptation_figure(windows, BEFORE)
     files[out / FIGURE] = lambda f: figure.savefig(f, dpi=DPI, format="png")
     files[out / "report.md"] = adaptation_markdown(results, FIGURE)
-    files[out / MARKER] = (json.dumps(results, indent=2) + "\n").encode()
+    files[out / EXPERIMENT_FILE] = (json.dumps(results, indent=2) + "\n").encode()
     for path in files:
         path.parent.mkdir(parents=True, exist_ok=True)
     write_atomically(files)

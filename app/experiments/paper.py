@@ -14,6 +14,7 @@ import json
 import time
 from pathlib import Path
 
+from . import EXPERIMENT_FILE
 from .figures import figure_files
 from .jobs import RoundDone, make_backend, run_plan
 from .report import report_markdown
@@ -23,7 +24,6 @@ from ...robots.config import LabConfig
 from ...robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, seed_folder, summarize_runs
 from ...robots.scenario import Scenario
 
-MARKER = "results.json"  # what makes a folder an experiment's
 
 
 def run_experiment(
@@ -64,7 +64,7 @@ def run_experiment(
         run_jobs(plan, runner, "experiment")
     finally:
         write_outputs(out, plan, settings, time.perf_counter() - started)
-    return json.loads((out / MARKER).read_text())
+    return json.loads((out / EXPERIMENT_FILE).read_text())
 
 
 def run_jobs(plan, runner, label: str) -> None:
@@ -155,7 +155,7 @@ def write_outputs(out: Path, plan: Plan, settings: dict, elapsed: float) -> None
     figures = figure_files(runs[""], ablations)
     files.update({out / name: content for name, content in figures.items()})
     files[out / "report.md"] = report_markdown(results, list(figures))
-    files[out / MARKER] = (json.dumps(results, indent=2) + "\n").encode()
+    files[out / EXPERIMENT_FILE] = (json.dumps(results, indent=2) + "\n").encode()
     write_atomically(files)
 
 

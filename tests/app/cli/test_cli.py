@@ -178,3 +178,35 @@ def test_console_script_behaves_the_same(bad_config):
     assert assert_usage_error(run("serve", "--config", str(bad_config), command=(str(PUSHLAB),))) == assert_usage_error(
         run("serve", "--config", str(bad_config))
     )
+
+
+@pytest.mark.parametrize(
+    "args",
+    [("scenarios",), ("--help",), ("--version",), ("run", "--scenario", "open", "--rounds", "1", "--out", "{tmp}/run")],
+    ids=["scenarios", "help", "version", "run"],
+)
+def test_a_reader_that_goes_away_ends_the_command_quietly(tmp_path, args):
+    """`pushlab scenarios | head -3`: the pipe's reader is gone before the command writes (it
+    is closed at once here, so that the write surely finds it closed): exit 0, nothing said."""
+    command = [sys.executable, "-m", "pushlab", "--config", str(TINY), *(a.replace("{tmp}", str(tmp_path)) for a in args)]
+    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        process.stdout.close()
+        _, err = process.communicate(timeout=60)
+    finally:
+        process.kill()
+        process.wait()
+    assert process.returncode == 0, err
+    assert "Error" not in err and "Traceback" not in err and "Exception" not in err, err
+    if args[0] == "run":
+        assert (tmp_path / "run" / "summary.json").is_file()  # the results were written before the line about them
+
+
+@pytest.mark.parametrize("gif", [False, True], ids=["console", "gif"])
+def test_replay_of_a_file_that_is_not_a_recording_says_how_to_make_one(tmp_path, gif):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("not a recording\n")
+    options = ("--gif", str(tmp_path / "out.gif")) if gif else ("--port", "0")
+    line = assert_usage_error(run("replay", str(notes), *options))
+    assert line == f"error: {notes} is not a PushLab recording: make one with pushlab run --record FILE or the console's Record button"
+    assert not (tmp_path / "out.gif").exists()

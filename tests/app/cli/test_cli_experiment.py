@@ -65,7 +65,7 @@ def test_train_writes_the_knowledge_base_and_rounds(quick_config, tmp_path):
     assert made_by["pushlab_version"] == version("pushlab") and made_by["command"].startswith("pushlab --config ")
 
     again = pushlab(quick_config, "train", "--scenario", "open", "--rounds", "1", "--out", str(out))
-    assert_usage_error(again, "already holds a knowledge base", "--force")
+    assert_usage_error(again, "already holds a knowledge base and results (knowledge.npz, rounds.csv, summary.json)", "--force")
     forced = pushlab(quick_config, "train", "--scenario", "open", "--rounds", "1", "--out", str(out), "--force")
     assert forced.returncode == 0, forced.stderr
     assert len(rows(out / "rounds.csv")) == 1
@@ -75,7 +75,8 @@ def test_evaluating_a_knowledge_base_of_another_algorithm_is_refused(quick_confi
     out = tmp_path / "single"
     assert pushlab(quick_config, "train", "--scenario", "open", "--algorithm", "single", "--out", str(out)).returncode == 0
     result = pushlab(quick_config, "run", "--scenario", "open", "--algorithm", "sequential", "--kb", str(out / "knowledge.npz"), "--out", str(tmp_path / "e"))
-    assert_usage_error(result, "learned under another setup", "algorithm")
+    line = assert_usage_error(result, "--algorithm sequential: ")
+    assert line.endswith(f"{out / 'knowledge.npz'} holds single's tables; give --algorithm single, or leave it out")
     assert not (tmp_path / "e" / "rounds.csv").exists()
 
 
@@ -138,7 +139,7 @@ def test_experiment_writes_results_figures_and_report(quick_config, tmp_path):
     assert "rounds" in result.stderr and "ETA" in result.stderr
 
     again = experiment(quick_config, out)
-    assert_usage_error(again, "already holds another experiment", "--force")
+    assert_usage_error(again, "already holds an experiment (results.json)", "--force")
 
 
 def results_without_time(out):

@@ -196,7 +196,7 @@ def test_an_out_folder_holding_results_is_refused_and_paper_refuses_inject_optio
     out.mkdir()
     (out / "results.json").write_text("{}")
     assert main(["experiment", "inject", "--schedule", "passage-narrowed", "--out", str(out)]) == 2
-    assert capsys.readouterr().err == f"error: --out {out}: already holds another experiment (results.json); use --force to overwrite\n"
+    assert capsys.readouterr().err == f"error: --out {out}: already holds an experiment (results.json); use --force to overwrite\n"
     assert [p.name for p in out.iterdir()] == ["results.json"] and (out / "results.json").read_text() == "{}"
     assert main(["experiment", "paper", "--schedule", "passage-narrowed", "--out", str(tmp_path / "paper")]) == 2
     assert capsys.readouterr().err == "error: pushlab: experiment paper: --schedule is an option of experiment inject only\n"

@@ -72,6 +72,43 @@ def test_run_refuses_to_overwrite_without_force(quick_config, tmp_path):
     assert run_rounds(quick_config, tmp_path, "--force").returncode == 0
 
 
+def test_train_and_experiments_refuse_a_folder_holding_a_runs_results_without_force(quick_config, tmp_path):
+    assert run_rounds(quick_config, tmp_path).returncode == 0
+    before = contents(tmp_path)
+    refusal = f"error: --out {tmp_path}: already holds results (rounds.csv, summary.json); use --force to overwrite"
+    assert assert_usage_error(train(quick_config, tmp_path)) == refusal
+    inject = run("--config", str(quick_config), "experiment", "inject", "--schedule", "passage-narrowed", "--out", str(tmp_path))
+    assert assert_usage_error(inject) == refusal
+    assert contents(tmp_path) == before
+    assert train(quick_config, tmp_path, "--force").returncode == 0
+    assert (tmp_path / "knowledge.npz").is_file() and contents(tmp_path)["rounds.csv"] != before["rounds.csv"]
+
+
+def test_run_refuses_a_folder_holding_what_train_left_without_force(quick_config, tmp_path):
+    assert train(quick_config, tmp_path).returncode == 0
+    line = assert_usage_error(run_rounds(quick_config, tmp_path))
+    assert line == f"error: --out {tmp_path}: already holds a knowledge base and results (knowledge.npz, rounds.csv, summary.json); use --force to overwrite"
+
+
+def test_run_takes_the_algorithm_from_the_knowledge_base_as_serve_does(tmp_path):
+    """paper.yaml's algorithm is sequential; the shipped paper-8b-single holds single's tables."""
+    out = tmp_path / "d"
+    result = run("run", "--scenario", "paper-8b", "--kb", "paper-8b-single", "--rounds", "1", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("1 round on paper-8b, single (the knowledge base's): success ")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["algorithm"] == "single" and summary["provenance"]["knowledge"]["path"].endswith("paper-8b-single.npz")
+
+    named = run("run", "--scenario", "paper-8b", "--kb", "paper-8b-single", "--algorithm", "single", "--rounds", "1", "--out", str(tmp_path / "e"))
+    assert named.returncode == 0, named.stderr
+    assert named.stdout.startswith("1 round on paper-8b, single: success ")
+    assert (tmp_path / "e" / "rounds.csv").read_bytes() == (out / "rounds.csv").read_bytes()
+
+    other = run("run", "--scenario", "paper-8b", "--kb", "paper-8b-single", "--algorithm", "sequential", "--out", str(tmp_path / "f"))
+    line = assert_usage_error(other, "--algorithm sequential: ", "paper-8b-single.npz holds single's tables")
+    assert line.endswith("; give --algorithm single, or leave it out") and not (tmp_path / "f").exists()
+
+
 @pytest.mark.parametrize(
     "args, fragment",
     [
