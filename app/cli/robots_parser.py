@@ -61,7 +61,7 @@ def add_robot_commands(commands, examples: Callable[..., str], *, common, port, 
         ),
     )  # fmt: skip
     serve_robot.add_argument("--backend", required=True, metavar="MODULE:CLASS", help="your MotorBackend subclass (robots/motors.py), importable here")
-    serve_robot.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="a keyword argument of the class, YAML-read (repeatable)")
+    serve_robot.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="a keyword argument of the class, YAML-read (repeatable; default: none)")
     serve_robot.add_argument("--host", default="127.0.0.1", help="address to listen on")
     serve_robot.add_argument("--port", type=port, default=47001, help="port to listen on (0: a free one)")
     serve_robot.add_argument("--watchdog", type=_watchdog, default=0.5, metavar="S", help="stop the robot this long after its controller's last message")
