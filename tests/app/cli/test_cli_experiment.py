@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import math
 import re
 import shlex
 import signal
@@ -127,7 +126,7 @@ def test_experiment_writes_results_figures_and_report(quick_config, tmp_path):
         for phase, count in results["rounds"].items():
             summary = results["algorithms"][algorithm][phase]
             assert summary["rounds"] == 2 * count
-            assert summary["steps"]["mean"] <= CAP and len(summary["steps"]["ci95"]) == 2
+            assert summary["steps"]["mean"] <= CAP and summary["steps"]["ci95"] is None  # two seeds: not enough for an interval
             for seed in (0, 1):
                 assert len(rows(out / algorithm / f"seed{seed}" / f"{phase}.csv")) == count
         assert (out / algorithm / "seed1" / "knowledge.npz").is_file()
@@ -189,14 +188,13 @@ def reachable(tmp_path_factory):
 
 
 def expected_ratio(folder, numerator: tuple[str, str], denominator: tuple[str, str]) -> dict:
-    """A ratio of mean steps recomputed from the per-seed round files, with its 95 % interval for two seeds."""
+    """A ratio of mean steps recomputed from the per-seed round files; two seeds give no 95 % interval."""
 
     def mean_steps(algorithm: str, phase: str, seed: int) -> float:
         return statistics.mean(int(row["steps"]) for row in rows(folder / algorithm / f"seed{seed}" / f"{phase}.csv"))
 
     per_seed = [mean_steps(*numerator, seed) / mean_steps(*denominator, seed) for seed in (0, 1)]
-    mean, half = statistics.mean(per_seed), 12.706 * statistics.stdev(per_seed) / math.sqrt(2)
-    return {"value": mean, "ci95": [mean - half, mean + half], "per_seed": per_seed}
+    return {"value": statistics.mean(per_seed), "ci95": None, "per_seed": per_seed}
 
 
 DIAGNOSTIC_KEYS = {
@@ -234,7 +232,7 @@ def test_the_rl_only_ablation_runs_beside_the_default_and_every_ratio_follows_fr
             expected = expected_ratio(folder, numerator, denominator)
             assert found["ratios"][name]["per_seed"] == pytest.approx(expected["per_seed"])
             assert found["ratios"][name]["value"] == pytest.approx(expected["value"])
-            assert found["ratios"][name]["ci95"] == pytest.approx(expected["ci95"], rel=1e-3)
+            assert found["ratios"][name]["ci95"] is expected["ci95"] is None
     # Without the GA the robots take other paths: the ablation's rounds are its own.
     assert ablation["ratios"]["single_over_sequential"]["per_seed"] != results["ratios"]["single_over_sequential"]["per_seed"]
 
