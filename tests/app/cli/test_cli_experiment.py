@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import math
 import re
 import shlex
 import signal
@@ -65,7 +64,7 @@ def test_train_writes_the_knowledge_base_and_rounds(quick_config, tmp_path):
     assert made_by["pushlab_version"] == version("pushlab") and made_by["command"].startswith("pushlab --config ")
 
     again = pushlab(quick_config, "train", "--scenario", "open", "--rounds", "1", "--out", str(out))
-    assert_usage_error(again, "already holds a knowledge base", "--force")
+    assert_usage_error(again, "already holds a knowledge base and results (knowledge.npz, rounds.csv, summary.json)", "--force")
     forced = pushlab(quick_config, "train", "--scenario", "open", "--rounds", "1", "--out", str(out), "--force")
     assert forced.returncode == 0, forced.stderr
     assert len(rows(out / "rounds.csv")) == 1
@@ -75,7 +74,8 @@ def test_evaluating_a_knowledge_base_of_another_algorithm_is_refused(quick_confi
     out = tmp_path / "single"
     assert pushlab(quick_config, "train", "--scenario", "open", "--algorithm", "single", "--out", str(out)).returncode == 0
     result = pushlab(quick_config, "run", "--scenario", "open", "--algorithm", "sequential", "--kb", str(out / "knowledge.npz"), "--out", str(tmp_path / "e"))
-    assert_usage_error(result, "learned under another setup", "algorithm")
+    line = assert_usage_error(result, "--algorithm sequential: ")
+    assert line.endswith(f"{out / 'knowledge.npz'} holds single's tables; give --algorithm single, or leave it out")
     assert not (tmp_path / "e" / "rounds.csv").exists()
 
 
@@ -126,7 +126,7 @@ def test_experiment_writes_results_figures_and_report(quick_config, tmp_path):
         for phase, count in results["rounds"].items():
             summary = results["algorithms"][algorithm][phase]
             assert summary["rounds"] == 2 * count
-            assert summary["steps"]["mean"] <= CAP and len(summary["steps"]["ci95"]) == 2
+            assert summary["steps"]["mean"] <= CAP and summary["steps"]["ci95"] is None  # two seeds: not enough for an interval
             for seed in (0, 1):
                 assert len(rows(out / algorithm / f"seed{seed}" / f"{phase}.csv")) == count
         assert (out / algorithm / "seed1" / "knowledge.npz").is_file()
@@ -138,7 +138,7 @@ def test_experiment_writes_results_figures_and_report(quick_config, tmp_path):
     assert "rounds" in result.stderr and "ETA" in result.stderr
 
     again = experiment(quick_config, out)
-    assert_usage_error(again, "already holds another experiment", "--force")
+    assert_usage_error(again, "already holds an experiment (results.json)", "--force")
 
 
 def results_without_time(out):
@@ -188,14 +188,13 @@ def reachable(tmp_path_factory):
 
 
 def expected_ratio(folder, numerator: tuple[str, str], denominator: tuple[str, str]) -> dict:
-    """A ratio of mean steps recomputed from the per-seed round files, with its 95 % interval for two seeds."""
+    """A ratio of mean steps recomputed from the per-seed round files; two seeds give no 95 % interval."""
 
     def mean_steps(algorithm: str, phase: str, seed: int) -> float:
         return statistics.mean(int(row["steps"]) for row in rows(folder / algorithm / f"seed{seed}" / f"{phase}.csv"))
 
     per_seed = [mean_steps(*numerator, seed) / mean_steps(*denominator, seed) for seed in (0, 1)]
-    mean, half = statistics.mean(per_seed), 12.706 * statistics.stdev(per_seed) / math.sqrt(2)
-    return {"value": mean, "ci95": [mean - half, mean + half], "per_seed": per_seed}
+    return {"value": statistics.mean(per_seed), "ci95": None, "per_seed": per_seed}
 
 
 DIAGNOSTIC_KEYS = {
@@ -233,7 +232,7 @@ def test_the_rl_only_ablation_runs_beside_the_default_and_every_ratio_follows_fr
             expected = expected_ratio(folder, numerator, denominator)
             assert found["ratios"][name]["per_seed"] == pytest.approx(expected["per_seed"])
             assert found["ratios"][name]["value"] == pytest.approx(expected["value"])
-            assert found["ratios"][name]["ci95"] == pytest.approx(expected["ci95"], rel=1e-3)
+            assert found["ratios"][name]["ci95"] is expected["ci95"] is None
     # Without the GA the robots take other paths: the ablation's rounds are its own.
     assert ablation["ratios"]["single_over_sequential"]["per_seed"] != results["ratios"]["single_over_sequential"]["per_seed"]
 

@@ -176,7 +176,8 @@ def restore_signals():
         (lambda tmp: ["--schedule", schedule_file(tmp, [{**POST, "x": 2000}])], ("outside the arena",)),
         (lambda tmp: ["--schedule", schedule_file(tmp, [{**POST, "round": 5}]), "--rounds", "3"], ("round 5 never comes", "rounds 0-2")),
         (lambda tmp: ["--schedule", "passage-narrowed", "--kb", str(tmp / "missing.npz")], ("--kb", "no such file")),
-        (lambda tmp: ["--schedule", "passage-narrowed", "--kb", "paper-8b-sequential", "--algorithm", "single"], ("learned under another setup",)),
+        (lambda tmp: ["--schedule", "passage-narrowed", "--kb", "paper-8b-sequential", "--algorithm", "single"],
+         ("--algorithm single: ", "paper-8b-sequential.npz holds sequential's tables; give --algorithm sequential, or leave it out")),
         (lambda tmp: ["--schedule", "passage-narrowed", "--scale", "0.1"], ("--scale is an option of experiment paper only",)),
         (lambda tmp: ["--schedule", "passage-narrowed", "--rounds", "0"], ("--rounds", "at least 1")),
     ],
@@ -196,7 +197,7 @@ def test_an_out_folder_holding_results_is_refused_and_paper_refuses_inject_optio
     out.mkdir()
     (out / "results.json").write_text("{}")
     assert main(["experiment", "inject", "--schedule", "passage-narrowed", "--out", str(out)]) == 2
-    assert capsys.readouterr().err == f"error: --out {out}: already holds another experiment (results.json); use --force to overwrite\n"
+    assert capsys.readouterr().err == f"error: --out {out}: already holds an experiment (results.json); use --force to overwrite\n"
     assert [p.name for p in out.iterdir()] == ["results.json"] and (out / "results.json").read_text() == "{}"
     assert main(["experiment", "paper", "--schedule", "passage-narrowed", "--out", str(tmp_path / "paper")]) == 2
     assert capsys.readouterr().err == "error: pushlab: experiment paper: --schedule is an option of experiment inject only\n"
