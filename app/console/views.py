@@ -20,17 +20,27 @@ from ...core.arbitration import GA, RL
 
 BLANK = np.full((10, 10, 3), 255, np.uint8)
 MOVING_AVERAGE = 10  # rounds
-# uPlot reads x as time unless told otherwise; the rounds charts count rounds.
-ROUND_SCALES = {"x": {"time": False}}
-ROUND_AXES = ({"label": "round"}, {"label": "steps"})
+# Steps between the round axis's ticks: whole rounds only.
+ROUND_TICKS = (1, 2, 5, 10, 20, 50, 100, 200, 500, 1_000, 2_000, 5_000, 10_000, 20_000, 50_000, 100_000)
+ROUND_AXIS = {"label": "round", "incrs": ROUND_TICKS}
+AVERAGE = f"mean of the last {MOVING_AVERAGE}"  # a moving average's label, drawn once two rounds are there to average
 STEPS_SERIES = (
     {"label": "round"},
     {"label": "steps", "stroke": "#1f6fd1", "points": {"show": True, "size": 4}, "width": 1},
-    {"label": f"mean of the last {MOVING_AVERAGE}", "stroke": "#111111", "width": 2},
+    {"label": AVERAGE, "stroke": "#111111", "width": 2},
     {"label": "untrained mean", "stroke": "#999999", "dash": [6, 4], "width": 2, "show": False},
 )
 REWARD_SERIES = ({"label": "round"}, {"label": "reward per step", "stroke": "#2a9d3a", "points": {"show": True, "size": 4}})
 COMPARE_COLOURS = ("#1f6fd1", "#d1491f")  # the first lab's, the second's
+
+
+def round_scales(rounds: int) -> dict:
+    """The rounds charts' x scale for ``rounds`` finished rounds: round numbers, not time (uPlot's
+    default), over a range the console sets. Left to itself, viser's chart keeps the x range
+    relative to the data it first drew; a chart first drawn with no round yet (its tab opened
+    at round 0, or drawn while hidden) keeps a NaN range for good and shows one point, or none.
+    A range given here turns that off: the chart is redrawn over it whenever a round is added."""
+    return {"x": {"time": False, "range": (0.5, max(rounds, 1) + 0.5)}}
 
 
 def compare_series(algorithms: tuple[str, str], quantity: str, average: bool) -> tuple[dict, ...]:
@@ -39,10 +49,22 @@ def compare_series(algorithms: tuple[str, str], quantity: str, average: bool) ->
     for name, colour in zip(algorithms, COMPARE_COLOURS):
         series.append({"label": f"{name}: {quantity}", "stroke": colour, "points": {"show": True, "size": 3}, "width": 1})
         if average:
-            series.append({"label": f"{name}: mean of the last {MOVING_AVERAGE}", "stroke": colour, "width": 3})
+            series.append({"label": f"{name}: {AVERAGE}", "stroke": colour, "width": 3})
     return tuple(series)
 
 
+def averages_shown(series: tuple[dict, ...], rounds: int) -> tuple[dict, ...]:
+    """``series`` with their moving averages drawn only from two rounds on: over one round there
+    is nothing to average."""
+    return tuple({**s, "show": rounds >= 2} if s["label"].endswith(AVERAGE) else s for s in series)
+
+
+NO_CAMERA = (
+    "No camera frame to show: vision is not in the loop, so the agents read the simulator's ground truth. "
+    "To put the camera in the loop, start the console with the config's `vision.in_loop: true` "
+    "(for instance `pushlab serve --set vision.in_loop=true`), or drive real robots, watched by their camera, "
+    "with `pushlab serve --robots FILE` (see `docs/real-robots.md`)."
+)
 EMPTY_FIGURE = '{"data":[],"layout":{}}'
 Q_HELP = (
     "A push is named by its side of the box, its point on that side and its force; then sweep and hold. "
@@ -87,19 +109,23 @@ class LearningViews:
             steps_series, reward_series = STEPS_SERIES, REWARD_SERIES
             if compare:
                 steps_series, reward_series = compare_series(COMPARED, "steps", True), compare_series(COMPARED, "reward per step", False)
+            self._steps_series = steps_series = averages_shown(steps_series, 0)
             empty = tuple(np.zeros(0) for _ in steps_series)
-            self.steps_chart = gui.add_uplot(empty, steps_series, title="steps per round", scales=ROUND_SCALES, axes=ROUND_AXES, aspect=2.0)
+            self.steps_chart = gui.add_uplot(
+                empty, steps_series, title="steps per round", scales=round_scales(0), axes=(ROUND_AXIS, {"label": "steps"}), aspect=2.0,
+            )  # fmt: skip
             self.reward_chart = gui.add_uplot(
-                tuple(np.zeros(0) for _ in reward_series), reward_series, title="reward per step", scales=ROUND_SCALES,
-                axes=({"label": "round"}, {"label": "reward per step"}), aspect=2.0,
+                tuple(np.zeros(0) for _ in reward_series), reward_series, title="reward per step", scales=round_scales(0),
+                axes=(ROUND_AXIS, {"label": "reward per step"}), aspect=2.0,
             )  # fmt: skip
         with tabs.add_tab("Agents"):
             self.agents = gui.add_markdown("")
         with tabs.add_tab("Camera"):
-            self.camera_caption = gui.add_markdown("Vision is not in the loop: the agents read the simulator's ground truth.")
+            self.camera_caption = gui.add_markdown(NO_CAMERA)
             self.camera = gui.add_image(BLANK, label="camera, with the detections", format="jpeg", jpeg_quality=80, visible=False)
         self._rounds_shown = -1
         self._ga_step = None
+        self._replay = False  # what the legend's how-to is for
 
     def update(self, snap: Snapshot, twin: Snapshot | None = None) -> None:
         """Show ``snap``; in compare mode ``twin`` is the second lab's."""
@@ -154,20 +180,25 @@ class LearningViews:
             self.rounds_caption.content = _rounds_caption(snap)
             self._rounds_charts(snap)
         self.agents.content = _agents_markdown(snap)
+        replay = snap.replay is not None
+        if replay != self._replay:
+            self.legend.content = legend_markdown(replay=replay)
+            self._replay = replay
         if snap.camera is not None:
             self.camera.image = snap.camera
             self.camera.visible = True
             self.camera_caption.content = f"Vision in the loop: {snap.vision}"
+        elif replay:
+            self.camera_caption.content = "A recording holds no camera frames: the replay shows the floor as the run had it."
+        elif snap.vision is not None:
+            self.camera_caption.content = f"Vision in the loop: {snap.vision}; no frame from the camera yet."
 
     def _rounds_charts(self, snap: Snapshot) -> None:
         if len(snap.round_steps) != self._rounds_shown:
             data = rounds_series(snap.round_steps, snap.round_untrained)
             reference = bool(data[3].size) and not np.isnan(data[3][0])
-            if reference != self.steps_chart.series[3].get("show"):
-                self.steps_chart.series = (*STEPS_SERIES[:3], {**STEPS_SERIES[3], "show": reference})
-            self.steps_chart.data = (*data[:3], np.nan_to_num(data[3], nan=0.0))
-            self.reward_chart.data = (data[0], reward_per_step(snap))
-            self._rounds_shown = len(snap.round_steps)
+            self._show_series(averages_shown((*STEPS_SERIES[:3], {**STEPS_SERIES[3], "show": reference}), len(data[0])))
+            self._draw_rounds((*data[:3], np.nan_to_num(data[3], nan=0.0)), (data[0], reward_per_step(snap)))
 
     def _compare_charts(self, snap: Snapshot, twin: Snapshot) -> None:
         """Both labs' rounds over one x axis: the rounds both have finished (the faster lab's
@@ -180,8 +211,19 @@ class LearningViews:
             rounds, lab_steps, moving, _ = rounds_series(lab.round_steps[:n], lab.round_untrained[:n])
             steps += [lab_steps, moving]
             rewards.append(reward_per_step(lab)[:n])
-        self.steps_chart.data = (rounds, *steps)
-        self.reward_chart.data = (rounds, *rewards)
+        self._show_series(averages_shown(self._steps_series, n))
+        self._draw_rounds((rounds, *steps), (rounds, *rewards))
+
+    def _show_series(self, series: tuple[dict, ...]) -> None:
+        if series != tuple(self.steps_chart.series):
+            self.steps_chart.series = series
+
+    def _draw_rounds(self, steps: tuple[np.ndarray, ...], rewards: tuple[np.ndarray, ...]) -> None:
+        """Both rounds charts, over the rounds in ``steps[0]``: their x range first, then the data."""
+        n = len(steps[0])
+        for chart, data in ((self.steps_chart, steps), (self.reward_chart, rewards)):
+            chart.scales = round_scales(n)
+            chart.data = data
         self._rounds_shown = n
 
 
@@ -222,10 +264,17 @@ def _rounds_caption(snap: Snapshot) -> str:
     now = f"this round: {snap.step} steps so far"
     if not snap.round_steps:
         return f"No round finished yet ({now}). Each finished round adds a point."
+    finished = len(snap.round_steps)
     last = snap.round_steps[-MOVING_AVERAGE:]
+    if finished == 1:
+        steps = f"1 round finished, in {last[0]} steps"
+    elif finished <= MOVING_AVERAGE:
+        steps = f"{finished} rounds finished, {np.mean(last):.0f} steps on average"
+    else:
+        steps = f"{finished} rounds finished; the last {len(last)}: {np.mean(last):.0f} steps on average"
     untrained = [s for s, u in zip(snap.round_steps, snap.round_untrained) if u]
-    reference = f"; untrained rounds: {np.mean(untrained):.0f} steps on average ({len(untrained)})" if untrained else ""
-    return f"{len(snap.round_steps)} rounds finished; last {len(last)}: {np.mean(last):.0f} steps on average{reference}; {now}."
+    reference = f"; untrained rounds: {np.mean(untrained):.0f} steps on average ({len(untrained)})" if untrained and finished > 1 else ""
+    return f"{steps}{reference}; {now}."
 
 
 def _compare_caption(snap: Snapshot, twin: Snapshot) -> str:

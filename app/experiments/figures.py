@@ -15,6 +15,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from ...core.files import Content
 from ...core.qlearning import ALGORITHMS
@@ -147,7 +148,8 @@ def _training_curves(runs: dict, series: Callable[[dict], np.ndarray], *, title:
             label=f"{algorithm}: min..max over {seeds} seeds",
         )
     axes.set_xlabel("training round")
-    axes.set_ylabel(f"{quantity}\n(moving average over {window} rounds)")
+    axes.xaxis.set_major_locator(MaxNLocator(integer=True))  # rounds are counted: no round 2.5
+    axes.set_ylabel(f"{quantity}\n(moving average over {window} rounds)" if window > 1 else quantity)
     axes.legend(fontsize="small")
     return figure
 
