@@ -60,6 +60,11 @@ class RecordedRun:
         """The index of the recorded round ``row`` is in."""
         return int(np.searchsorted(self.round_first, row, side="right")) - 1
 
+    def rounds_in_words(self) -> str:
+        """How many rounds it holds, as a sentence says it: "1 round", "12 rounds"."""
+        n = len(self.round_first)
+        return f"{n} round{'' if n == 1 else 's'}"
+
     def where(self, row: int) -> str:
         """Row ``row`` as an audience counts it: its round, and its step in that round from 0."""
         return f"round {self.arrays['round'][row]} step {self.arrays['step'][row]}"

@@ -3,8 +3,9 @@
 Each frame is one recorded decision step: the scene as that step ended (the box, the robots
 as discs, every obstacle where it then was, from ``robots/recording.py``) rendered by the
 simulator's overhead camera with the recording's own vision profile, then, for an audience,
-the goal zone, the box's path through the round so far, the robots' names (an arm's base
-and its line to the end effector too) and a caption drawn on top. The camera itself is left as vision uses it; only its degradations are off
+the arena's walls and the goal zone (in the console's colours), the box's path through the
+round so far, the robots' names (an arm's base and its line to the end effector too) and a
+caption drawn on top. The camera itself is left as vision uses it; only its degradations are off
 (no noise, blur, uneven light or tilt): slides want the floor sharp and true, and without
 noise no random draw enters at all, so the same recording gives the same bytes.
 
@@ -30,6 +31,7 @@ import cv2
 import numpy as np
 from PIL import GifImagePlugin, Image
 
+from .console.scene import GOAL, WALL
 from .recorded import RecordedRun
 from ..core.errors import InputError
 from ..core.files import write_atomically
@@ -41,8 +43,8 @@ from ..vision.profile import load_profile
 from ..vision.virtual_camera import Scene, VirtualCamera
 
 BANNER_BGR, TEXT_BGR, BANNER_OPACITY = (45, 45, 45), (255, 255, 255), 5 / 7  # the palette's shades are sevenths
-GOAL_BGR = (40, 40, 210)  # red: no marker class is red, so the goal never reads as a body
-PATH_BGR = NAME_BGR = (60, 60, 60)
+GOAL_BGR = GOAL[::-1]  # the console's goal and walls: a film and the console read alike
+WALL_BGR = PATH_BGR = NAME_BGR = WALL[::-1]  # one grey for the lines and names: the GIF's palette holds 256 colours
 MECHANISMS = ("RL", "GA")  # the recording's mechanism codes
 BLEND_LEVELS = 6  # shades between any two of the film's colours, for the edges: 9 colours, 225 in all
 
@@ -85,6 +87,9 @@ class Replay(RecordedRun):
         thick = 1 + width // 800
         font = 0.45 + 0.15 * width / 950
         unit = float(np.linalg.norm(self._to_pixels([[1.0, 0.0]]) - self._to_pixels([[0.0, 0.0]])))
+        # The walls on the arena's edges; the frame ends there, so half of each line is in it.
+        corners = self._to_pixels([[0.0, 0.0], [s.arena.width, s.arena.height]])
+        cv2.rectangle(image, _px(corners[0]), _px(corners[1]), WALL_BGR, 2 * (thick + 1))
         goal = self._to_pixels([[s.goal.x, s.goal.y]])[0]
         cv2.circle(image, _px(goal), max(3, round(s.goal.tolerance * unit)), GOAL_BGR, thick + 1, cv2.LINE_AA)
         cv2.drawMarker(image, _px(goal), GOAL_BGR, cv2.MARKER_CROSS, 4 * thick + 6, thick, cv2.LINE_AA)
@@ -116,7 +121,7 @@ class Replay(RecordedRun):
         """The film's colours, RGB: the floor, the markers and the overlay's, and the shades
         between any two of them (where a marker's edge covers part of a pixel)."""
         m = self.markers
-        bgr = [m.floor_bgr, m.box.paint_bgr, m.robot.paint_bgr, m.fixed.paint_bgr, m.removable.paint_bgr, BANNER_BGR, TEXT_BGR, GOAL_BGR, PATH_BGR]
+        bgr = [m.floor_bgr, m.box.paint_bgr, m.robot.paint_bgr, m.fixed.paint_bgr, m.removable.paint_bgr, BANNER_BGR, TEXT_BGR, GOAL_BGR, WALL_BGR]
         base = np.array(list(dict.fromkeys(tuple(c[::-1]) for c in bgr)), dtype=float)
         shades = [a + (b - a) * k / (BLEND_LEVELS + 1) for a, b in itertools.combinations(base, 2) for k in range(1, BLEND_LEVELS + 1)]
         colours = [tuple(int(round(v)) for v in c) for c in (*base, *shades)]

@@ -105,7 +105,7 @@ class Recording(RecordedRun):
         return build_snapshot(
             version, self.reading(row), cfg.state, run, history,
             trail=np.asarray(a["box"][max(first, row + 1 - TRAIL_POINTS) : row + 1, :2], dtype=float),
-            replay=f"{self.path.name} (step {row:,} of 0-{self.rows - 1:,}, over all its rounds)", replay_row=row,
+            replay=f"{self.path.name} (step {row:,} of 0-{self.rows - 1:,}, over its {self.rounds_in_words()})", replay_row=row,
         )  # fmt: skip
 
 
