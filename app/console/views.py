@@ -191,7 +191,9 @@ class LearningViews:
         elif replay:
             self.camera_caption.content = "A recording holds no camera frames: the replay shows the floor as the run had it."
         elif snap.vision is not None:
-            self.camera_caption.content = f"Vision in the loop: {snap.vision}; no frame from the camera yet."
+            self.camera_caption.content = f"Vision in the loop: {snap.vision}; waiting for the camera's frame."
+        else:
+            self.camera_caption.content = NO_CAMERA
 
     def _rounds_charts(self, snap: Snapshot) -> None:
         if len(snap.round_steps) != self._rounds_shown:

@@ -13,6 +13,7 @@ import pytest
 from PIL import Image
 
 from pushlab.app.config import AppConfig, load_app_config
+from pushlab.app.console.scene import GOAL, WALL
 from pushlab.app.replay_video import Replay, write_videos
 from pushlab.core.errors import InputError
 from pushlab.core.schema import build, to_plain
@@ -268,3 +269,25 @@ def test_a_render_that_fails_half_way_leaves_no_file_and_no_scratch(recording, t
     if raised is InputError:
         assert str(caught.value).startswith(f"cannot write the films in {scratch}/") and str(caught.value).endswith("(No space left on device)")
     assert list(tmp_path.iterdir()) == [scratch] and list(scratch.iterdir()) == []
+
+
+def colour_mask(frame_bgr: np.ndarray, rgb: tuple[int, int, int], tolerance: int = 20) -> np.ndarray:
+    return np.all(np.abs(frame_bgr.astype(int) - np.array(rgb[::-1])) <= tolerance, axis=-1)
+
+
+def test_the_film_draws_the_goal_in_the_consoles_colour_and_the_arenas_walls(recording):
+    replay = Replay(recording)
+    frame = replay.frame(0)
+    w = frame.shape[1]
+    goal = replay.scenario.goal
+    gx, gy = Calibration.whole_frame(950, 700, 950, 700).to_pixels([[goal.x, goal.y]])[0]
+    ys, xs = np.nonzero(colour_mask(frame, GOAL))
+    assert xs.size > 200  # the ring, the cross and the word
+    near = np.hypot(xs - gx, ys - gy) < goal.tolerance + 60  # the ring's radius, and the word beside it
+    assert near.all(), (xs[~near], ys[~near])
+    assert not colour_mask(frame, (210, 40, 40)).any()  # the old red goal is gone
+    walls = colour_mask(frame, WALL, tolerance=10)
+    top = walls[:3, w // 2 :]  # right of the caption's banner, which is see-through
+    for edge in (top, walls[-3:, :], walls[:, :3], walls[:, -3:]):
+        assert edge.mean() > 0.9, edge.mean()  # each wall along its edge (a robot or the box may cover a little)
+    assert walls[10:-10, 10:-10].mean() < 0.01  # and the inside is floor

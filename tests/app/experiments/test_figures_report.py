@@ -8,7 +8,7 @@ import re
 import numpy as np
 import pytest
 
-from pushlab.app.experiments.figures import figure_files
+from pushlab.app.experiments.figures import _learning_curve, figure_files
 from pushlab.app.experiments.report import report_markdown
 from pushlab.core.files import write_atomically
 
@@ -173,6 +173,19 @@ def test_an_ablation_adds_a_figure_of_trained_steps_beside_the_default(tmp_path,
     assert [path.name for path in written] == [*FIGURES, "ablation_trained_steps.png"]
     assert _png_size((tmp_path / "ablation_trained_steps.png").read_bytes()) == (770, 495)
     assert write_figures(tmp_path / "none", runs, {"rl-only": {}}) == [tmp_path / "none" / name for name in FIGURES]
+
+
+@pytest.mark.parametrize(("rounds", "ylabel"), [(3, "steps per round"), (40, "steps per round"), (120, "steps per round\n(moving average over 2 rounds)")])
+def test_the_learning_curve_counts_whole_rounds_and_names_an_average_only_over_two_or_more(rounds, ylabel):
+    rng = np.random.default_rng(1)
+    runs = {"sequential": {"training": [_phase(rng, np.linspace(1500, 500, rounds)) for _ in range(SEEDS)]}}
+
+    axes = _learning_curve(runs).axes[0]
+
+    ticks = [t for t in axes.get_xticks() if axes.get_xlim()[0] <= t <= axes.get_xlim()[1]]
+    assert len(ticks) >= 2 and all(t == round(t) for t in ticks), ticks  # no round 1.5
+    assert axes.get_ylabel() == ylabel
+    assert axes.lines[0].get_xdata()[0] == (1 if rounds < 100 else 2)  # a point per round, or per full window
 
 
 def test_empty_runs_write_nothing(tmp_path):
