@@ -138,7 +138,7 @@ def _replay_in_console(args: argparse.Namespace) -> int:
     token = _console_token(args)
     recording = Recording(args.file)
     runner = ReplayRunner(recording)
-    what = f"replay of {args.file}: {recording.rows:,} steps in {len(recording.round_first)} rounds on {recording.scenario.name}, {recording.algorithm}"
+    what = f"replay of {args.file}: {recording.rows:,} steps in {recording.rounds_in_words()} on {recording.scenario.name}, {recording.algorithm}"
     return _run_console(args, runner, token, what, make_panel=replay_panel)
 
 
