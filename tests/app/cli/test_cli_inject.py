@@ -48,13 +48,16 @@ def paper_run(tmp_path_factory):
     return pushlab(*args), out
 
 
+ONE_SEED = re.escape("(not enough seeds for a 95 % CI)")  # one seed gives no interval
+
+
 @pytest.mark.slow
 def test_the_injection_costs_steps_and_every_number_follows_from_the_rounds(paper_run):
     result, out = paper_run
     assert result.returncode == 0, result.stderr
     assert re.fullmatch(
-        rf"inject experiment on paper-8b, 1 seed x 2 rounds changed by the schedule: extra steps untrained [+-]\d+ over 2 pairs, "
-        rf"trained \+\d+ over 2 pairs; \d+ s; results in {out}/results.json, report in {out}/report.md\n",
+        rf"inject experiment on paper-8b, 1 seed x 2 rounds changed by the schedule: extra steps untrained [+-]\d+ {ONE_SEED} over 2 pairs, "
+        rf"trained \+\d+ {ONE_SEED} over 2 pairs; \d+ s; results in {out}/results.json, report in {out}/report.md\n",
         result.stdout,
     ), result.stdout
     results = json.loads((out / "results.json").read_text())
