@@ -36,6 +36,7 @@ from ..robots.plant_control import seed_from_wire, view_to_wire
 from ..robots.motors import MotorBackend
 from ..robots.protocol import Caps
 from ..robots.robot_server import RobotServer
+from ..robots.robots_file import format_address
 from ..robots.scenario import CAN_SWEEP, ROBOT_RADIUS, Scenario
 from ..robots.simulation import Simulation
 from ..robots.world import Refused
@@ -230,7 +231,7 @@ class PlantServer:
     def robots_yaml(self) -> str:
         """A robots file that reaches this plant's robots and camera (``--robots``)."""
         robots = [
-            {"name": robot.name, "kind": robot.kind, "address": _address(*server.address)} for robot, server in zip(self.plant.robots, self.plant.servers)
+            {"name": robot.name, "kind": robot.kind, "address": format_address(*server.address)} for robot, server in zip(self.plant.robots, self.plant.servers)
         ]
         data = {"robots": robots, "camera": {"source": self.url("/camera.mjpg")}, "plant": self.url("").rstrip("/")}
         if self.token is not None:
@@ -274,7 +275,3 @@ class PlantServer:
         except (TypeError, ValueError) as error:
             return HTTPStatus.BAD_REQUEST, {"error": str(error)}
         return HTTPStatus.OK, {"id": oid}
-
-
-def _address(host: str, port: int) -> str:
-    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"

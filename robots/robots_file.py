@@ -23,6 +23,11 @@ def parse_address(text: str, path: str) -> tuple[str, int]:
     return host, int(port)
 
 
+def format_address(host: str, port: int) -> str:
+    """``HOST:PORT`` as ``parse_address`` reads it (an IPv6 host in brackets)."""
+    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+
+
 @dataclass(frozen=True)
 class RobotAddress:
     name: str = bounded(doc="the scenario's robot of this name")

@@ -120,8 +120,7 @@ def _run_console(args: argparse.Namespace, runner, token: str | None, what: str,
         if token is not None:
             print(f"operator token: {token}  (browsers without it can only watch)", flush=True)
         print(f"PushLab console: {console.url}  ({what}; Ctrl-C stops)", flush=True)
-        while True:  # waking now and then: Ctrl-C may land on a server thread, and only the main thread raises it
-            time.sleep(0.25)
+        until_ctrl_c()
     except KeyboardInterrupt:
         print("console stopped", file=sys.stderr)
     finally:
@@ -129,6 +128,13 @@ def _run_console(args: argparse.Namespace, runner, token: str | None, what: str,
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         console.stop()
     return 0
+
+
+def until_ctrl_c() -> None:
+    """Sleep until Ctrl-C (KeyboardInterrupt), waking now and then: the kernel may hand SIGINT to
+    a server thread, and a main thread asleep on a lock without a timeout would never raise it."""
+    while True:
+        time.sleep(0.25)
 
 
 def _replay_in_console(args: argparse.Namespace) -> int:

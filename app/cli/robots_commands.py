@@ -8,18 +8,18 @@ import importlib
 import json
 import os
 import sys
-import time
 import urllib.error
 import urllib.request
 from pathlib import Path
 
 import yaml
 
+from .commands import until_ctrl_c
 from .outputs import output_file
 from ..config import load_app_config
 from ...core.errors import InputError
 from ...core.files import write_atomically
-from ...robots.robots_file import parse_address
+from ...robots.robots_file import format_address, parse_address
 from ...robots.scenario import load_scenario
 
 STATUS_COLUMNS = ("robot", "address", "link", "phase", "last act", "force", "trips")
@@ -54,12 +54,11 @@ def plant_serve(args: argparse.Namespace) -> int:
             print(f"plant token: {token}  (floor changes and rounds need it)", flush=True)
         for robot in server.plant.servers:
             host, port = robot.address
-            print(f"robot {robot.status().name}: {_address(host, port)}", flush=True)
+            print(f"robot {robot.status().name}: {format_address(host, port)}", flush=True)
         print(f"camera: {server.url('/camera.mjpg')}", flush=True)
         written = f"; robots file {args.write_robots}" if args.write_robots else ""
         print(f"PushLab plant: {server.url('')}  ({scenario.name}, {plant.mode}{written}; Ctrl-C stops)", flush=True)
-        while True:  # waking now and then: Ctrl-C may land on a server thread, and only the main thread raises it
-            time.sleep(0.25)
+        until_ctrl_c()
     except KeyboardInterrupt:
         print("plant stopped", file=sys.stderr)
     finally:
@@ -70,7 +69,7 @@ def plant_serve(args: argparse.Namespace) -> int:
 def plant_status(args: argparse.Namespace) -> int:
     """`pushlab plant status ADDR`: each robot of the plant, one line each (or JSON)."""
     host, port = parse_address(args.address, "address")
-    url = f"http://{_address(host, port)}/status"
+    url = f"http://{format_address(host, port)}/status"
     try:
         with urllib.request.urlopen(url, timeout=5.0) as reply:
             status = json.loads(reply.read(1 << 20))
@@ -89,7 +88,7 @@ def plant_status(args: argparse.Namespace) -> int:
         if r["observers"]:
             link += f", {r['observers']} observing"
         force = (r["force"][0] ** 2 + r["force"][1] ** 2) ** 0.5
-        rows.append((r["name"], _address(*r["address"]), link + (", E-STOP" if r["estop"] else ""), r["phase"], r["last_act"] or "-", f"{force:.0f}", str(r["trips"])))
+        rows.append((r["name"], format_address(*r["address"]), link + (", E-STOP" if r["estop"] else ""), r["phase"], r["last_act"] or "-", f"{force:.0f}", str(r["trips"])))
     widths = [max(len(row[i]) for row in rows) for i in range(len(STATUS_COLUMNS))]
     for row in rows:
         print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip())
@@ -118,9 +117,8 @@ def robot_serve(args: argparse.Namespace) -> int:
     except OSError as error:
         raise InputError(f"--host {args.host} --port {args.port}: {error.strerror or error}") from None
     try:
-        print(f"robot {backend.name} ({backend.kind}): {_address(*server.address)}  (pushlab-robot/1, watchdog {args.watchdog:g} s; Ctrl-C stops)", flush=True)
-        while True:  # waking now and then: Ctrl-C may land on the server's thread
-            time.sleep(0.25)
+        print(f"robot {backend.name} ({backend.kind}): {format_address(*server.address)}  (pushlab-robot/1, watchdog {args.watchdog:g} s; Ctrl-C stops)", flush=True)
+        until_ctrl_c()
     except KeyboardInterrupt:
         print("robot stopped", file=sys.stderr)
     finally:
@@ -143,7 +141,3 @@ def _backend_class(spec: str, base: type) -> type:
     if not (isinstance(found, type) and issubclass(found, base)):
         raise InputError(f"--backend {spec}: {module_name} has no MotorBackend subclass {class_name}")
     return found
-
-
-def _address(host: str, port: int) -> str:
-    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"

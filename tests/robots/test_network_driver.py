@@ -11,6 +11,7 @@ import time
 import pytest
 from fault_proxy import FaultProxy
 from kinematic_robot import CAPS, KinematicRobot
+from wire_client import wait_until
 
 from pushlab.robots.drivers import HoldCommand, Phase, PushCommand
 from pushlab.robots.network_driver import NetworkDriver, RobotLinkError
@@ -45,13 +46,6 @@ def drivers():
     for driver in opened:
         driver.close()
 
-
-def wait_until(condition, deadline_s: float = 10.0) -> float:
-    start = time.monotonic()
-    while not condition():
-        assert time.monotonic() - start < deadline_s, f"not within {deadline_s} s"
-        time.sleep(0.01)
-    return time.monotonic() - start
 
 
 class ScriptedRobot:

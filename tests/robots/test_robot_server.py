@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 from kinematic_robot import CAPS, KinematicRobot
-from wire_client import WireClient
+from wire_client import WireClient, wait_until
 
 from pushlab.robots.drivers import HoldCommand, Phase, PushCommand, RobotFeedback, SweepCommand
 from pushlab.robots.protocol import MAX_LINE, PROTO, Code
@@ -43,14 +43,6 @@ def clients(server):
     for client in opened:
         client.close()
 
-
-def wait_until(condition, deadline_s: float = 5.0) -> float:
-    """Seconds until ``condition()`` held (it is polled; AssertionError past the deadline)."""
-    start = time.monotonic()
-    while not condition():
-        assert time.monotonic() - start < deadline_s, f"not within {deadline_s} s"
-        time.sleep(0.002)
-    return time.monotonic() - start
 
 
 def test_welcome_states_the_robot_and_it_starts_stopped(server, robot, clients):

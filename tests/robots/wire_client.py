@@ -73,3 +73,12 @@ class WireClient:
         if abrupt:  # a reset, as a killed process's socket would give: no goodbye
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
         self.sock.close()
+
+
+def wait_until(condition, deadline_s: float = 10.0) -> float:
+    """Seconds until ``condition()`` held (it is polled; AssertionError past the deadline)."""
+    start = time.monotonic()
+    while not condition():
+        assert time.monotonic() - start < deadline_s, f"not within {deadline_s} s"
+        time.sleep(0.002)
+    return time.monotonic() - start
