@@ -64,7 +64,7 @@ def camera_message() -> bytes:
 
 def total_steps(runner: LabRunner) -> int:
     snap = runner.snapshot()
-    return sum(snap.round_steps) + snap.step
+    return sum(snap.rounds.steps) + snap.step
 
 
 def thread_clocks() -> dict[str, list[int]]:

@@ -1,6 +1,8 @@
-"""Does the console hold up for a long session under load? Prints JSON figures.
+"""Does the console hold up for a long session under load, and a demo screen left on for a day?
+Prints JSON figures.
 
     python bench/soak_console.py [--minutes N] [--span S] [--config FILE] [--scenario NAME]
+    python bench/soak_console.py --demo [--compare] [--minutes N] [--readers R]
 
 The console runs with an operator token and the lab as fast as it can. For N minutes it
 serves ten reading browsers (a child process), one browser that stopped reading, a watcher
@@ -18,6 +20,12 @@ Figures, and the aims they are checked against (``aims_met``):
   applied. Aim: every one within 0.5 s.
 - ``rss_mb``: this process's resident memory, sampled every 5 s. Aim: it grows less than
   10 % after the first minute.
+
+With ``--demo``, the console runs as ``pushlab serve --run --fast`` (``--compare``: compare mode's
+two labs) for N minutes, never restarted, read by R browsers and operated by nobody: a screen
+left on at an open day. Figures: ``rss_mb`` sampled every 5 s (aim: it grows less than 10 %
+after the first 10 minutes); the rounds finished and the most the Rounds chart drew (aim: no more
+than ``rounds.HISTORY_ROUNDS`` however many rounds finished); the steps a second, each minute.
 
 None of the watcher's presses may reach the lab. The stalled browser is reported, not
 required: it stays connected while the server's sends to it are stuck, and websockets drops
@@ -44,6 +52,8 @@ from viser import _messages
 
 from bench_console import SUBPROTOCOL, Readers, camera_message, measure, stalled_client, wait_until
 from pushlab.app.console import commands as cmd
+from pushlab.app.console.compare import PairedRunner
+from pushlab.app.console.rounds import HISTORY_ROUNDS
 from pushlab.app.console.server import Console
 from pushlab.app.console.runner import LabRunner
 from pushlab.robots.config import DEFAULT_CONFIG, load_lab_config
@@ -54,6 +64,7 @@ CORNER = (925.0, 30.0)  # world units, paper-8b: far from the box's path to the 
 IDLE_SPANS = 3  # before the soak and again after it
 SAMPLE_S = 5.0
 AIM_SLOWDOWN_PERCENT, AIM_OPERATOR_S, AIM_RSS_GROWTH_PERCENT = 10.0, 0.5, 10.0
+DEMO_SETTLED_S = 600.0  # a demo's memory is compared from its first 10 minutes on
 
 
 def drain(ws) -> None:
@@ -278,8 +289,7 @@ def soak(config_path: str, scenario: str, minutes: float, span: float, seed: int
             console.stop()
     idle_median, loaded_median = statistics.median(idle), statistics.median(loaded)
     slowdown = round(100.0 * (1.0 - loaded_median / idle_median), 1)
-    after_first_minute = [mb for at, mb in rss if at >= 60.0]
-    growth = round(100.0 * (max(after_first_minute) / after_first_minute[0] - 1.0), 1) if after_first_minute else None
+    growth = rss_growth_percent(rss, 60.0)
     latencies = sorted(operator.latencies)
     worst = max(latencies) if latencies else None
     return {
@@ -317,6 +327,72 @@ def soak(config_path: str, scenario: str, minutes: float, span: float, seed: int
     }
 
 
+def rss_growth_percent(rss: list[tuple[float, float]], after_s: float) -> float | None:
+    """How much the resident memory grew from its first sample at ``after_s`` to its highest after it."""
+    settled = [mb for at, mb in rss if at >= after_s]
+    return round(100.0 * (max(settled) / settled[0] - 1.0), 1) if settled else None
+
+
+def demo_soak(config_path: str, scenario: str, minutes: float, seed: int, *, compare: bool, readers: int) -> dict:
+    """A screen left on: the console as `pushlab serve --run --fast` makes it, read, never operated."""
+    config = load_lab_config(config_path)
+    rss, pace, finished, drawn = [], [], [], 0
+
+    def minute(runner) -> None:
+        snaps = runner.snapshots()
+        pace.append(round(snaps[0].measured_steps_per_s, 1))
+        finished.append([snap.rounds.finished for snap in snaps])
+    with tempfile.TemporaryDirectory() as knowledge:
+        options = dict(scenario_name=scenario, scenarios=tuple(known_scenarios()), seed=seed, knowledge_dir=Path(knowledge))
+        runner = PairedRunner(config, load_scenario(scenario), **options) if compare else LabRunner(config, load_scenario(scenario), **options)
+        console = Console(runner, host="127.0.0.1", port=0)
+        runner.submit(cmd.SetSpeed(None, None))
+        runner.submit(cmd.Run(None))
+        console.start()
+        try:
+            watching = Readers(console.port, readers)
+            wait_until(lambda: len(console.panels) == readers, 30, "the readers to register")
+            watching.mark()
+            began = time.perf_counter()
+            next_minute = next_sample = began
+            while (now := time.perf_counter()) < began + 60.0 * minutes:
+                if now >= next_sample:
+                    rss.append((round(now - began, 1), round(rss_mb(), 1)))
+                    drawn = max(drawn, len(console.views.steps_chart.data[0]))
+                    next_sample += SAMPLE_S
+                if now >= next_minute:
+                    minute(runner)
+                    next_minute += 60.0
+                time.sleep(0.1)
+            minute(runner)
+            read = watching.finish()
+            still_running = runner.snapshot().running
+        finally:
+            console.stop()
+    growth = rss_growth_percent(rss, DEMO_SETTLED_S)
+    return {
+        "demo": "compare" if compare else "one lab",
+        "scenario": scenario,
+        "config": str(config_path),
+        "seed": seed,
+        "minutes": minutes,
+        "reading_browsers": readers,
+        "load_average_1min": round(os.getloadavg()[0], 2),
+        "rounds_finished": finished[-1] if finished else None,
+        "rounds_finished_each_minute": finished,
+        "most_rounds_drawn": drawn,
+        "steps_per_s_each_minute": pace,
+        "rss_mb": {"samples": rss, "growth_after_first_10_minutes_percent": growth},
+        "reading_browsers_bytes_per_s": round(sum(read["bytes"]) / len(read["bytes"]) / read["seconds"]),
+        "still_running": still_running,
+        "aims_met": {
+            "rss": growth is not None and growth < AIM_RSS_GROWTH_PERCENT,
+            "rounds_drawn": drawn <= HISTORY_ROUNDS,
+            "running": still_running,
+        },
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--minutes", type=float, default=30.0)
@@ -324,13 +400,19 @@ def main() -> None:
     parser.add_argument("--config", default=str(DEFAULT_CONFIG))
     parser.add_argument("--scenario", default="paper-8b")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--demo", action="store_true", help="a screen left on: running as fast as it can, read, never operated")
+    parser.add_argument("--compare", action="store_true", help="with --demo: compare mode's two labs")
+    parser.add_argument("--readers", type=int, default=3, help="with --demo: how many browsers read it")
     parser.add_argument("--flood", type=int, help=argparse.SUPPRESS)  # the watcher's child process
     args = parser.parse_args()
     if args.flood is not None:
         flood(args.flood)
         return
     with contextlib.redirect_stdout(sys.stderr):  # viser's banner: stdout carries the JSON only
-        result = soak(args.config, args.scenario, args.minutes, args.span, args.seed)
+        if args.demo:
+            result = demo_soak(args.config, args.scenario, args.minutes, args.seed, compare=args.compare, readers=args.readers)
+        else:
+            result = soak(args.config, args.scenario, args.minutes, args.span, args.seed)
     print(json.dumps(result, indent=2))
 
 

@@ -78,18 +78,38 @@ def serve(args: argparse.Namespace) -> int:
         "knowledge": knowledge, "knowledge_dir": Path(args.knowledge_dir), "world_source": world_source(config),
     }  # fmt: skip
     if args.compare:
-        runner = PairedRunner(config, scenario, **options)
-        return _run_console(args, runner, token, f"{args.scenario}, sequential and single side by side, {runner.snapshot().mode}, seed {args.seed}")
+        runner = _started(args, PairedRunner(config, scenario, **options))
+        return _run_console(args, runner, token, f"{args.scenario}, sequential and single side by side, {runner.snapshot().mode}, seed {args.seed}{_pace(args)}")
     robots = _robots(args, scenario)
     try:
         if robots is not None:
             options.update(world_source=None, robots=robots)
-        runner = LabRunner(config, scenario, algorithm=args.algorithm, **options)
+        runner = _started(args, LabRunner(config, scenario, algorithm=args.algorithm, **options))
         where = f", {len(robots.drivers)} robots over the network" if robots is not None else ""
-        return _run_console(args, runner, token, f"{args.scenario}, {runner.snapshot().algorithm}, {runner.snapshot().mode}, seed {args.seed}{where}")
+        return _run_console(args, runner, token, f"{args.scenario}, {runner.snapshot().algorithm}, {runner.snapshot().mode}, seed {args.seed}{where}{_pace(args)}")
     finally:
         if robots is not None:
             robots.close()
+
+
+def _started(args: argparse.Namespace, runner):
+    """``runner`` as ``--fast`` and ``--run`` ask: as fast as possible, running from the start.
+    Its thread applies them before its first step, as it would a browser's presses."""
+    from ..console import commands as cmd
+
+    if args.fast:
+        runner.submit(cmd.SetSpeed(None, None))
+    if args.start_running:
+        runner.submit(cmd.Run(None))
+    return runner
+
+
+def _pace(args: argparse.Namespace) -> str:
+    """How the lab starts, for the console's address line."""
+    from ..console.live import WATCHING_PACE
+
+    speed = "as fast as possible" if args.fast else f"at {WATCHING_PACE:g} steps a second"
+    return f", running {speed}" if args.start_running else (f", runs {speed}" if args.fast else "")
 
 
 def _console_token(args: argparse.Namespace) -> str | None:

@@ -144,7 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     serve = commands.add_parser(
         "serve", parents=[common], help="start the browser lab console",
-        epilog=_examples("pushlab serve --kb paper-8b-sequential", "pushlab serve --compare --kb paper-8b-sequential"),
+        epilog=_examples("pushlab serve --kb paper-8b-sequential", "pushlab serve --compare --kb paper-8b-sequential", "pushlab serve --compare --run --fast"),
     )  # fmt: skip
     serve.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE", help="scenario to start with")
     serve.add_argument(
@@ -160,6 +160,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="compare mode: a sequential and a single lab side by side on the same scenario and seed, stepped together",
     )  # fmt: skip
     serve.add_argument("--knowledge-dir", default="knowledge", metavar="DIR", help="where the console saves and loads knowledge bases")
+    serve.add_argument("--run", action="store_true", dest="start_running", help="start the lab running at once, for a screen left on (a demo, an open day)")
+    serve.add_argument("--fast", action="store_true", help="run as fast as the machine can (default: 10 steps a second, to watch)")
     _add_robots_option(serve)
     serve.set_defaults(run=_command("serve"))
 

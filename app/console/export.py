@@ -23,9 +23,11 @@ def round_row(number: int, steps: int, reward: float, untrained: bool) -> list:
 
 
 def rounds_csv(snap: Snapshot) -> bytes:
-    """One row per finished round of this run."""
-    rows = zip(snap.round_steps, snap.round_rewards, snap.round_untrained)
-    return csv_bytes([list(ROUND_COLUMNS), *(round_row(i, *row) for i, row in enumerate(rows, start=1))])
+    """One row per finished round of this run that the console keeps (the last
+    ``rounds.HISTORY_ROUNDS``; the session's own rounds.csv on disk has every one)."""
+    rounds = snap.rounds
+    rows = zip(rounds.steps, rounds.rewards, rounds.untrained)
+    return csv_bytes([list(ROUND_COLUMNS), *(round_row(i, *row) for i, row in enumerate(rows, start=rounds.first))])
 
 
 def send_scene_png(client: viser.ClientHandle, on_failure) -> None:

@@ -28,6 +28,7 @@ from . import commands as cmd
 from .export import ROUND_COLUMNS, round_row
 from .floor import Floor
 from .owner import Reply
+from .rounds import RoundLog
 from .session import MAX_RECORDED_STEPS, SessionRecord, SessionRecording, start_time
 from .snapshot import GAView, RunStatus, Snapshot
 from .snapshot_builder import History, build_snapshot
@@ -52,6 +53,7 @@ RANDOM_BLOCK_RATE = 2.0  # per 1000 steps, when an operator turns random blocks 
 
 log = logging.getLogger("pushlab.console")
 
+WATCHING_PACE = 10.0  # steps a second a lab starts at: slow enough to watch each push
 
 class LiveLab:
     """The console's rounds and their operator's commands, without a thread: ``step``,
@@ -103,7 +105,7 @@ class LiveLab:
         self.mode = cmd.TRAIN
         self.knowledge: QLearner | None = None  # what evaluate mode starts every round from
         self.running = False
-        self.steps_per_s: float | None = 10.0
+        self.steps_per_s: float | None = WATCHING_PACE
         self.pending_steps = 0  # single steps asked for and not yet made
         self._version = 0
         self.knowledge_bases: tuple[str, ...] = ()
@@ -111,9 +113,7 @@ class LiveLab:
         self.refresh_menu()
         self._step_times: deque[float] = deque(maxlen=50)
         self.round = 0
-        self.round_steps: list[int] = []
-        self.round_rewards: list[float] = []
-        self.round_untrained: list[bool] = []  # per finished round: did it start from empty tables
+        self.rounds = RoundLog()
         self.visited: set[int] = set()
         self._visited_grid = np.zeros((config.state.n_theta, config.state.n_sectors + 1), dtype=int)
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_POINTS)
@@ -164,10 +164,9 @@ class LiveLab:
         self._trail.append(lab.box_pose()[:2])
         if lab.done:
             records = lab.records
-            self.round_steps.append(len(records))
-            self.round_rewards.append(float(sum(r.reward for r in records)))
-            self.round_untrained.append(self._starts_untrained)
-            self.record.append("rounds.csv", ROUND_COLUMNS, round_row(len(self.round_steps), len(records), self.round_rewards[-1], self._starts_untrained))
+            reward = float(sum(r.reward for r in records))
+            self.rounds.add(len(records), reward, self._starts_untrained)
+            self.record.append("rounds.csv", ROUND_COLUMNS, round_row(self.rounds.finished, len(records), reward, self._starts_untrained))
             self._carry_floor()
             self.round += 1
             self._start_round(self._next_learner(lab.learner))
@@ -230,9 +229,7 @@ class LiveLab:
 
     def _clear_history(self) -> None:
         self.round = 0
-        self.round_steps.clear()
-        self.round_rewards.clear()
-        self.round_untrained.clear()
+        self.rounds.clear()
         self.visited.clear()
         self._visited_grid[:] = 0
         self._last_ga = None
@@ -468,7 +465,7 @@ class LiveLab:
             self.scenario_name, self.algorithm, self.mode, self.seed, self.running, self.steps_per_s,
             len(times) / sum(times) if times and sum(times) > 0 else 0.0, self.random_blocks,
         )  # fmt: skip
-        history = History(tuple(self.round_steps), tuple(self.round_rewards), tuple(self.round_untrained), self._visited_grid.copy())
+        history = History(self.rounds.so_far, self._visited_grid.copy())
         return build_snapshot(
             self._version, lab.reading(messages=MESSAGES_SHOWN), self.config.state, run, history,
             trail=np.array(self._trail, dtype=float).reshape(-1, 2), ga=self._last_ga, keep_obstacles=self.keep_obstacles,

@@ -23,6 +23,7 @@ from . import commands as cmd
 from .live import TRAIL_POINTS
 from .owner import OwnerThread, Reply
 from .replay_panel import ReplayPanel
+from .rounds import RoundsSoFar
 from .snapshot import RunStatus, Snapshot
 from .snapshot_builder import History, build_snapshot
 from ..recorded import RecordedRun
@@ -98,10 +99,8 @@ class Recording(RecordedRun):
         np.add.at(visited, (seen[:, 0], seen[:, 1]), 1)
         finished = slice(0, k)
         run = RunStatus(self.scenario.name, self.algorithm, REPLAY, self.seed, playing, speed, pace, False)
-        history = History(
-            tuple((self.round_last[finished] - self.round_first[finished] + 1).tolist()), tuple(self.round_reward[finished].tolist()),
-            tuple(self.round_untrained[finished].tolist()), visited,
-        )  # fmt: skip
+        steps = self.round_last[finished] - self.round_first[finished] + 1
+        history = History(RoundsSoFar.of(steps.tolist(), self.round_reward[finished].tolist(), self.round_untrained[finished].tolist()), visited)
         return build_snapshot(
             version, self.reading(row), cfg.state, run, history,
             trail=np.asarray(a["box"][max(first, row + 1 - TRAIL_POINTS) : row + 1, :2], dtype=float),

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .rounds import RoundsSoFar
 from ...core.world import Obstacle
 from ...robots.drivers import Phase
 
@@ -108,9 +109,7 @@ class Snapshot(RunStatus):
     current_cell: tuple[int, int] | None
     ga: GAView | None
     counts: dict
-    round_steps: tuple[int, ...]
-    round_rewards: tuple[float, ...]
-    round_untrained: tuple[bool, ...]  # per finished round: it started from empty tables
+    rounds: RoundsSoFar  # the rounds finished so far, the last ones each and totals over all
     keep_obstacles: bool  # the next rounds keep the obstacles as the operator left them
     recording: int | None  # steps recorded so far, while Record is on
     recording_saved: str | None  # where the last recording went, and its steps

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .rounds import RoundsSoFar
 from .snapshot import GAView, MessageLine, QView, RobotState, RunStatus, Snapshot
 from ...core.qlearning import QBlock
 from ...core.sampling import boltzmann_probabilities
@@ -21,9 +22,7 @@ from ...robots.lab import LabReading
 class History:
     """The rounds finished so far and the states seen in them."""
 
-    round_steps: tuple[int, ...]
-    round_rewards: tuple[float, ...]
-    round_untrained: tuple[bool, ...]  # per finished round: it started from empty tables
+    rounds: RoundsSoFar
     visited: np.ndarray  # n_theta x (n_sectors + 1): visited states by goal bin and occupied sectors
 
 
@@ -79,9 +78,7 @@ def build_snapshot(
         current_cell=(cell.theta_bin, cell.occupied),
         ga=ga,
         counts=dict(reading.counts),
-        round_steps=history.round_steps,
-        round_rewards=history.round_rewards,
-        round_untrained=history.round_untrained,
+        rounds=history.rounds,
         keep_obstacles=keep_obstacles,
         recording=recording,
         recording_saved=recording_saved,

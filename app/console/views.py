@@ -15,7 +15,9 @@ from .compare import COMPARED
 from .heatmaps import ga_image, visited_image
 from .legend import legend_markdown
 from .q_plots import q_figure_json
+from .rounds import RoundsSoFar
 from .snapshot import Snapshot
+from .verdict import paired_rounds, verdict
 from ...core.arbitration import GA, RL
 
 BLANK = np.full((10, 10, 3), 255, np.uint8)
@@ -34,13 +36,14 @@ REWARD_SERIES = ({"label": "round"}, {"label": "reward per step", "stroke": "#2a
 COMPARE_COLOURS = ("#1f6fd1", "#d1491f")  # the first lab's, the second's
 
 
-def round_scales(rounds: int) -> dict:
-    """The rounds charts' x scale for ``rounds`` finished rounds: round numbers, not time (uPlot's
+def round_scales(x: np.ndarray) -> dict:
+    """The rounds charts' x scale for the rounds numbered ``x``: round numbers, not time (uPlot's
     default), over a range the console sets. Left to itself, viser's chart keeps the x range
     relative to the data it first drew; a chart first drawn with no round yet (its tab opened
     at round 0, or drawn while hidden) keeps a NaN range for good and shows one point, or none.
     A range given here turns that off: the chart is redrawn over it whenever a round is added."""
-    return {"x": {"time": False, "range": (0.5, max(rounds, 1) + 0.5)}}
+    low, high = (float(x[0]), float(x[-1])) if len(x) else (1.0, 1.0)
+    return {"x": {"time": False, "range": (low - 0.5, high + 0.5)}}
 
 
 def compare_series(algorithms: tuple[str, str], quantity: str, average: bool) -> tuple[dict, ...]:
@@ -105,6 +108,7 @@ class LearningViews:
             self.ga_caption = gui.add_markdown("")
             self.ga = gui.add_image(BLANK, label="fitness", format="png")
         with tabs.add_tab("Rounds"):
+            self.verdict = gui.add_markdown("", visible=compare)
             self.rounds_caption = gui.add_markdown("")
             steps_series, reward_series = STEPS_SERIES, REWARD_SERIES
             if compare:
@@ -112,10 +116,10 @@ class LearningViews:
             self._steps_series = steps_series = averages_shown(steps_series, 0)
             empty = tuple(np.zeros(0) for _ in steps_series)
             self.steps_chart = gui.add_uplot(
-                empty, steps_series, title="steps per round", scales=round_scales(0), axes=(ROUND_AXIS, {"label": "steps"}), aspect=2.0,
+                empty, steps_series, title="steps per round", scales=round_scales(np.zeros(0)), axes=(ROUND_AXIS, {"label": "steps"}), aspect=2.0,
             )  # fmt: skip
             self.reward_chart = gui.add_uplot(
-                tuple(np.zeros(0) for _ in reward_series), reward_series, title="reward per step", scales=round_scales(0),
+                tuple(np.zeros(0) for _ in reward_series), reward_series, title="reward per step", scales=round_scales(np.zeros(0)),
                 axes=(ROUND_AXIS, {"label": "reward per step"}), aspect=2.0,
             )  # fmt: skip
         with tabs.add_tab("Agents"):
@@ -123,7 +127,7 @@ class LearningViews:
         with tabs.add_tab("Camera"):
             self.camera_caption = gui.add_markdown(NO_CAMERA)
             self.camera = gui.add_image(BLANK, label="camera, with the detections", format="jpeg", jpeg_quality=80, visible=False)
-        self._rounds_shown = -1
+        self._rounds_shown: tuple[int, ...] = ()  # the finished rounds the charts show
         self._ga_step = None
         self._replay = False  # what the legend's how-to is for
 
@@ -196,25 +200,31 @@ class LearningViews:
             self.camera_caption.content = NO_CAMERA
 
     def _rounds_charts(self, snap: Snapshot) -> None:
-        if len(snap.round_steps) != self._rounds_shown:
-            data = rounds_series(snap.round_steps, snap.round_untrained)
-            reference = bool(data[3].size) and not np.isnan(data[3][0])
-            self._show_series(averages_shown((*STEPS_SERIES[:3], {**STEPS_SERIES[3], "show": reference}), len(data[0])))
-            self._draw_rounds((*data[:3], np.nan_to_num(data[3], nan=0.0)), (data[0], reward_per_step(snap)))
+        rounds = snap.rounds
+        if (rounds.finished,) == self._rounds_shown:
+            return
+        x, steps, moving, reference = rounds_series(rounds)
+        shown = bool(reference.size) and not np.isnan(reference[0])
+        self._show_series(averages_shown((*STEPS_SERIES[:3], {**STEPS_SERIES[3], "show": shown}), rounds.finished))
+        self._draw_rounds((x, steps, moving, np.nan_to_num(reference, nan=0.0)), (x, reward_per_step(rounds)))
+        self._rounds_shown = (rounds.finished,)
 
     def _compare_charts(self, snap: Snapshot, twin: Snapshot) -> None:
-        """Both labs' rounds over one x axis: the rounds both have finished (the faster lab's
-        later ones come as the other catches up)."""
-        n = min(len(snap.round_steps), len(twin.round_steps))
-        if n == self._rounds_shown:
+        """Both labs' rounds over one x axis, as ``verdict.paired_rounds`` sets them side by side
+        (the faster lab's later rounds come as the other catches up)."""
+        paired = paired_rounds(snap.rounds, twin.rounds)
+        self.verdict.content = verdict(paired, (snap.algorithm, twin.algorithm))
+        shown = (snap.rounds.finished, twin.rounds.finished)
+        if shown == self._rounds_shown:
             return
         steps, rewards = [], []
-        for lab in (snap, twin):
-            rounds, lab_steps, moving, _ = rounds_series(lab.round_steps[:n], lab.round_untrained[:n])
+        for lab in paired.labs:
+            _, lab_steps, moving, _ = rounds_series(lab, x=paired.x)
             steps += [lab_steps, moving]
-            rewards.append(reward_per_step(lab)[:n])
-        self._show_series(averages_shown(self._steps_series, n))
-        self._draw_rounds((rounds, *steps), (rounds, *rewards))
+            rewards.append(reward_per_step(lab))
+        self._show_series(averages_shown(self._steps_series, paired.count))
+        self._draw_rounds((paired.x, *steps), (paired.x, *rewards))
+        self._rounds_shown = shown
 
     def _show_series(self, series: tuple[dict, ...]) -> None:
         if series != tuple(self.steps_chart.series):
@@ -222,31 +232,28 @@ class LearningViews:
 
     def _draw_rounds(self, steps: tuple[np.ndarray, ...], rewards: tuple[np.ndarray, ...]) -> None:
         """Both rounds charts, over the rounds in ``steps[0]``: their x range first, then the data."""
-        n = len(steps[0])
         for chart, data in ((self.steps_chart, steps), (self.reward_chart, rewards)):
-            chart.scales = round_scales(n)
+            chart.scales = round_scales(steps[0])
             chart.data = data
-        self._rounds_shown = n
 
 
-def reward_per_step(snap: Snapshot) -> np.ndarray:
-    """Each finished round's reward divided by its steps (eq. 2: a step's reward is the distance it gained)."""
-    return np.array(snap.round_rewards, dtype=float) / np.maximum(np.array(snap.round_steps, dtype=float), 1.0)
+def reward_per_step(rounds: RoundsSoFar) -> np.ndarray:
+    """Each round's reward divided by its steps (eq. 2: a step's reward is the distance it gained)."""
+    return np.array(rounds.rewards, dtype=float) / np.maximum(np.array(rounds.steps, dtype=float), 1.0)
 
 
-def rounds_series(steps, untrained) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The steps chart's data: round numbers from 1, steps, their mean over the last
-    MOVING_AVERAGE rounds, and the mean of the rounds that started from empty tables, once a
-    round has learned from earlier ones (NaN before: nothing to compare with)."""
-    steps = np.asarray(steps, dtype=float)
-    untrained = np.asarray(untrained, dtype=bool)
-    rounds = np.arange(1, len(steps) + 1, dtype=float)
+def rounds_series(rounds: RoundsSoFar, x: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The steps chart's data: the rounds' numbers (``x``, or as they are numbered), steps, their
+    mean over the last MOVING_AVERAGE rounds, and the mean of all the rounds that started from
+    empty tables, once a round has learned from earlier ones (NaN before: nothing to compare with)."""
+    steps = np.asarray(rounds.steps, dtype=float)
+    numbers = np.arange(rounds.first, rounds.first + len(steps), dtype=float) if x is None else x
     sums = np.cumsum(np.concatenate(([0.0], steps)))
     first = np.maximum(np.arange(len(steps)) + 1 - MOVING_AVERAGE, 0)
     moving = (sums[1:] - sums[first]) / (np.arange(len(steps)) + 1 - first)
-    learned_from = untrained.any() and not untrained.all()
-    reference = np.full(len(steps), steps[untrained].mean() if learned_from else np.nan)
-    return rounds, steps, moving, reference
+    learned_from = 0 < rounds.untrained_rounds < rounds.finished
+    reference = np.full(len(steps), rounds.untrained_mean if learned_from else np.nan)
+    return numbers, steps, moving, reference
 
 
 def state_in_words(snap: Snapshot) -> str:
@@ -264,29 +271,27 @@ def state_in_words(snap: Snapshot) -> str:
 
 def _rounds_caption(snap: Snapshot) -> str:
     now = f"this round: {snap.step} steps so far"
-    if not snap.round_steps:
+    rounds = snap.rounds
+    if not rounds.finished:
         return f"No round finished yet ({now}). Each finished round adds a point."
-    finished = len(snap.round_steps)
-    last = snap.round_steps[-MOVING_AVERAGE:]
+    finished = rounds.finished
+    last = rounds.steps[-MOVING_AVERAGE:]
     if finished == 1:
         steps = f"1 round finished, in {last[0]} steps"
     elif finished <= MOVING_AVERAGE:
         steps = f"{finished} rounds finished, {np.mean(last):.0f} steps on average"
     else:
-        steps = f"{finished} rounds finished; the last {len(last)}: {np.mean(last):.0f} steps on average"
-    untrained = [s for s, u in zip(snap.round_steps, snap.round_untrained) if u]
-    reference = f"; untrained rounds: {np.mean(untrained):.0f} steps on average ({len(untrained)})" if untrained and finished > 1 else ""
-    return f"{steps}{reference}; {now}."
+        steps = f"{finished:,} rounds finished; the last {len(last)}: {np.mean(last):.0f} steps on average"
+    untrained = rounds.untrained_mean
+    reference = f"; untrained rounds: {untrained:.0f} steps on average ({rounds.untrained_rounds})" if untrained is not None and finished > 1 else ""
+    kept = f" The chart shows the last {len(rounds.steps):,}." if rounds.first > 1 else ""
+    return f"{steps}{reference}; {now}.{kept}"
 
 
 def _compare_caption(snap: Snapshot, twin: Snapshot) -> str:
-    finished = min(len(snap.round_steps), len(twin.round_steps))
-    if not finished:
-        return f"Compare mode: no round finished by both labs yet ({snap.algorithm}: {len(snap.round_steps)}, {twin.algorithm}: {len(twin.round_steps)})."
-    means = ", ".join(f"{lab.algorithm} {np.mean(lab.round_steps[:finished]):.0f}" for lab in (snap, twin))
     return (
-        f"Compare mode: the first {finished} rounds of each lab, same scenario and seed; steps per round on average: {means} "
-        f"(finished: {snap.algorithm} {len(snap.round_steps)}, {twin.algorithm} {len(twin.round_steps)})."
+        f"Compare mode: both labs on the same scenario, each round from the same seed; rounds finished: "
+        f"{snap.algorithm} {snap.rounds.finished:,}, {twin.algorithm} {twin.rounds.finished:,}."
     )
 
 

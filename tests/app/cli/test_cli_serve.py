@@ -8,6 +8,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -130,3 +131,32 @@ def test_ctrl_c_that_lands_on_a_server_thread_stops_the_console():
         process.kill()
     assert process.returncode == 0, err
     assert "console stopped" in err
+
+
+def test_a_demo_console_starts_running_as_fast_as_it_can(tmp_path):
+    from pushlab.app.cli.commands import _started
+    from pushlab.app.cli.parser import build_parser
+    from pushlab.app.console.runner import LabRunner
+    from pushlab.robots.config import load_lab_config
+    from pushlab.robots.scenario import load_scenario
+
+    code, output, err = serve_until_ready("serve", "--config", str(TINY), "--scenario", "open", "--run", "--fast")
+    assert code == 0, err
+    assert "(open, sequential, train, seed 0, running as fast as possible; Ctrl-C stops)" in output
+    code, output, err = serve_until_ready("serve", "--config", str(TINY), "--scenario", "open", "--compare", "--run")
+    assert code == 0, err
+    assert "side by side, train, seed 0, running at 10 steps a second;" in output
+
+    args = build_parser().parse_args(["serve", "--run", "--fast"])
+    runner = _started(args, LabRunner(load_lab_config(TINY), load_scenario("open"), scenario_name="open", scenarios=("open",), knowledge_dir=tmp_path))
+    runner.start()
+    try:
+        deadline = time.monotonic() + 60
+        while not (runner.snapshot().running and runner.snapshot().step >= 20) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        snap = runner.snapshot()
+        assert snap.running and snap.steps_per_s is None and snap.step >= 20
+    finally:
+        runner.stop()
+    idle = _started(build_parser().parse_args(["serve"]), LabRunner(load_lab_config(TINY), load_scenario("open"), scenario_name="open", scenarios=("open",), knowledge_dir=tmp_path))
+    assert not idle.snapshot().running and idle.snapshot().steps_per_s == 10.0 and idle._commands.empty()  # nothing asked of it

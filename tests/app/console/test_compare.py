@@ -39,7 +39,7 @@ def test_each_lab_runs_as_it_would_alone(config, tmp_path):
             runner.step()
     assert (pair.first.algorithm, pair.partner.algorithm) == ("sequential", "single")
     assert boxes(pair.first) == boxes(alone["sequential"]) and boxes(pair.partner) == boxes(alone["single"])
-    assert pair.first.round_steps == alone["sequential"].round_steps and pair.partner.round_steps == alone["single"].round_steps
+    assert pair.first.rounds.so_far == alone["sequential"].rounds.so_far and pair.partner.rounds.so_far == alone["single"].rounds.so_far
     first, second = (s.algorithm for s in pair.snapshots())
     assert (first, second) == ("sequential", "single")
 

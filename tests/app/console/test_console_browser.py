@@ -304,7 +304,7 @@ def test_the_legend_and_the_exports(browser, contexts, console):
     lines = Path(download.value.path()).read_text().splitlines()
     assert download.value.suggested_filename == "rounds.csv"
     assert lines[0] == "round,steps,total_reward,reward_per_step,started_untrained"
-    assert [int(line.split(",")[1]) for line in lines[1:]] == console.runner.live.round_steps[: len(lines) - 1] and len(lines) >= 2
+    assert [int(line.split(",")[1]) for line in lines[1:]] == console.list(runner.live.rounds.so_far.steps)[: len(lines) - 1] and len(lines) >= 2
     with page.expect_download(timeout=DEADLINE * 1000) as download:
         page.get_by_role("button", name="Scene (PNG)").click()
     image = cv2.imread(download.value.path(), cv2.IMREAD_COLOR)
@@ -371,7 +371,7 @@ def test_compare_mode_shows_two_labs_and_drops_in_both(browser, contexts, tmp_pa
             "sequential: steps", "sequential: mean of the last 10", "single: steps", "single: mean of the last 10",
         ]  # fmt: skip
         n = len(chart.data[0])
-        assert n >= 1 and list(chart.data[1]) == console.runner.live.first.round_steps[:n] and list(chart.data[3]) == console.runner.live.partner.round_steps[:n]
+        assert n >= 1 and list(chart.data[1]) == console.list(runner.live.first.rounds.so_far.steps)[:n] and list(chart.data[3]) == console.list(runner.live.partner.rounds.so_far.steps)[:n]
     finally:
         console.stop()
 

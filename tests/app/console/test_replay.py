@@ -44,9 +44,9 @@ def test_a_recording_replays_to_the_run_that_made_it(recorded):
         assert snap.mechanism == (GA if arrays["mechanism"][row] else RL)
     # At the end, the rounds before the last are finished, as rounds.csv has them; the tables are the saved knowledge base's.
     last = recording.snapshot(recording.rows - 1, 0, playing=False, speed=10.0, pace=0.0)
-    assert list(last.round_steps) == [int(r["steps"]) for r in rounds[:-1]]
-    np.testing.assert_allclose(last.round_rewards, [float(r["total_reward"]) for r in rounds[:-1]], atol=1e-2)
-    assert last.round_untrained == (True, False) and sum(last.counts.values()) == recording.rows
+    assert list(last.rounds.steps) == [int(r["steps"]) for r in rounds[:-1]]
+    np.testing.assert_allclose(last.rounds.rewards, [float(r["total_reward"]) for r in rounds[:-1]], atol=1e-2)
+    assert last.rounds.untrained == (True, False) and sum(last.counts.values()) == recording.rows
     assert last.q[1].values.shape == (recording.learner.actions.size,) * 2 and last.q[0].chosen == (int(arrays["chosen"][-1][0]),)
     assert int(last.visited.sum()) == len(np.unique(arrays["state"]))
 

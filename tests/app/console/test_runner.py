@@ -77,9 +77,9 @@ def test_train_mode_rounds_are_train_rounds(config, open_floor, tmp_path):
     runner = make_runner(config, tmp_path)
     step_rounds(runner, 3)
     results, learner = train_rounds(RoundsPlan(config, open_floor, rounds=3, seed=SEED))
-    assert runner.live.round_steps == [r.steps for r in results]
-    assert runner.live.round_rewards == [r.total_reward for r in results]
-    assert len(set(runner.live.round_rewards)) == 3  # three different rounds, not one repeated
+    assert list(runner.live.rounds.so_far.steps) == [r.steps for r in results]
+    assert list(runner.live.rounds.so_far.rewards) == [r.total_reward for r in results]
+    assert len(set(list(runner.live.rounds.so_far.rewards))) == 3  # three different rounds, not one repeated
     assert same_tables(tables(runner.live.lab.maker.learner), tables(learner))  # round 3 starts where training ended
     assert runner.live.lab.maker.learner.tau == learner.tau and runner.live.lab.maker.learner.steps == learner.steps == 3 * CAP
 
@@ -101,8 +101,8 @@ def test_evaluate_mode_starts_every_round_from_the_knowledge_base(config, open_f
     assert same_tables(tables(runner.live.knowledge), saved)  # learning within a round leaves the base alone
     # The same rounds as `pushlab run --kb` from the file saved.
     expected = run_rounds(RoundsPlan(config, open_floor, rounds=2, seed=SEED, knowledge=tmp_path / "kb" / "kb.npz", first=first))
-    assert runner.live.round_rewards[first:] == [r.total_reward for r in expected]
-    assert runner.live.round_steps[first:] == [r.steps for r in expected]
+    assert list(runner.live.rounds.so_far.rewards)[first:] == [r.total_reward for r in expected]
+    assert list(runner.live.rounds.so_far.steps)[first:] == [r.steps for r in expected]
 
 
 def test_learning_within_an_evaluate_round_changes_its_tables(config, tmp_path):
@@ -273,11 +273,11 @@ def test_restarts_at_round_zero_with_empty_tables(config, tmp_path, command, che
     runner.apply(command)
     assert last_reply(runner).ok and "empty tables, round 0" in last_reply(runner).text
     assert check(runner)
-    assert runner.live.round == 0 and runner.live.round_steps == [] and runner.live.round_rewards == [] and runner.live.visited == set()
+    assert runner.live.round == 0 and list(runner.live.rounds.so_far.steps) == [] and list(runner.live.rounds.so_far.rewards) == [] and runner.live.visited == set()
     assert all(len(t) == 0 for t in runner.live.lab.maker.learner.tables) and runner.live.lab.learning.records == []
     assert runner.live.mode == cmd.TRAIN and runner.live.knowledge is None
     snap = runner.live.build_snapshot()
-    assert (snap.round, snap.step, snap.round_steps) == (0, 0, ())
+    assert (snap.round, snap.step, snap.rounds.steps) == (0, 0, ())
 
 
 def test_new_seed_gives_that_seeds_rounds(config, open_floor, tmp_path):
@@ -286,7 +286,7 @@ def test_new_seed_gives_that_seeds_rounds(config, open_floor, tmp_path):
     runner.apply(cmd.SetSeed(None, 12))
     step_rounds(runner, 2)
     results, _ = train_rounds(RoundsPlan(config, open_floor, rounds=2, seed=12))
-    assert runner.live.round_rewards == [r.total_reward for r in results]
+    assert list(runner.live.rounds.so_far.rewards) == [r.total_reward for r in results]
 
 
 # -- knowledge -----------------------------------------------------------------------------------
@@ -333,7 +333,7 @@ def test_another_algorithms_tables_load_under_their_algorithm(config, tmp_path):
     step_rounds(runner, 1)
     runner.apply(cmd.LoadKnowledge(3, "team.npz"))
     assert last_reply(runner).ok and "(team)" in last_reply(runner).text
-    assert (runner.live.algorithm, runner.live.mode, runner.live.round, runner.live.round_steps) == ("team", cmd.EVALUATE, 0, [])  # its own history
+    assert (runner.live.algorithm, runner.live.mode, runner.live.round, list(runner.live.rounds.so_far.steps)) == ("team", cmd.EVALUATE, 0, [])  # its own history
     assert same_tables(tables(runner.live.lab.maker.learner), saved) and runner.live.build_snapshot().algorithm == "team"
 
 
@@ -388,13 +388,13 @@ def wait_for(runner: LabRunner, condition, timeout: float = 20.0):
 def done(snap) -> int:
     """Decision steps made: the finished rounds', this round's recorded ones, and the one
     decided but not yet recorded (a round's first step is recorded when its second begins)."""
-    return sum(snap.round_steps) + snap.step + (snap.mechanism is not None)
+    return sum(snap.rounds.steps) + snap.step + (snap.mechanism is not None)
 
 
 def calls(snap) -> int:
     """The lab's steps taken (``Lab.step`` calls): each decides a step, but the one that ends a
     round only learns from the round's last step (the goal is reached or the cap), deciding none."""
-    return done(snap) + len(snap.round_steps)
+    return done(snap) + len(snap.rounds.steps)
 
 
 @pytest.fixture
@@ -604,7 +604,7 @@ def test_the_session_is_recorded_as_it_happens(config, tmp_path):
     assert logged[1]["reason"] == "outside the arena" and float(logged[0]["x"]) == 925.0
     step_rounds(runner, 2)
     rounds = list(csv.DictReader((folder / "rounds.csv").open()))
-    assert [int(r["steps"]) for r in rounds] == runner.live.round_steps and [r["round"] for r in rounds] == ["1", "2"]
+    assert [int(r["steps"]) for r in rounds] == list(runner.live.rounds.so_far.steps) and [r["round"] for r in rounds] == ["1", "2"]
 
 
 def test_every_command_has_its_handler():

@@ -15,6 +15,7 @@ import viser
 from pushlab.app.console import commands as cmd
 from pushlab.app.console.legend import REPLAY_HOW_TO
 from pushlab.app.console.replay import Recording
+from pushlab.app.console.rounds import RoundsSoFar
 from pushlab.app.console.views import AVERAGE, MOVING_AVERAGE, NO_CAMERA, LearningViews, rounds_series, state_in_words
 from tests.app.cli.test_cli import TINY, run
 from tests.app.console.test_runner import config, make_runner, step_rounds  # noqa: F401 - config is a fixture
@@ -24,7 +25,7 @@ __all__ = ["config"]
 
 def test_rounds_are_numbered_from_1_with_a_moving_average():
     steps = [100, 80, 60, 40, 20] * 3
-    rounds, shown, moving, reference = rounds_series(steps, [False] * len(steps))
+    rounds, shown, moving, reference = rounds_series(RoundsSoFar.of(steps, steps, [False] * len(steps)))
     assert rounds.tolist() == list(range(1, 16)) and shown.tolist() == steps
     assert moving[0] == 100 and moving[1] == 90 and moving[4] == 60
     assert moving[-1] == pytest.approx(np.mean(steps[-MOVING_AVERAGE:]))
@@ -32,9 +33,9 @@ def test_rounds_are_numbered_from_1_with_a_moving_average():
 
 
 def test_the_untrained_mean_is_drawn_once_a_round_has_learned_from_earlier_ones():
-    untrained_only = rounds_series([300, 500], [True, True])[3]
+    untrained_only = rounds_series(RoundsSoFar.of([300, 500], [0, 0], [True, True]))[3]
     assert np.isnan(untrained_only).all()
-    reference = rounds_series([300, 500, 200, 100], [True, True, False, False])[3]
+    reference = rounds_series(RoundsSoFar.of([300, 500, 200, 100], [0] * 4, [True, True, False, False]))[3]
     assert reference.tolist() == [400.0] * 4
 
 
@@ -59,13 +60,13 @@ def test_the_rounds_tab_counts_rounds_not_time(config, tmp_path, server):  # noq
     step_rounds(runner, 3)
     views.update(runner.live.build_snapshot())
     x, steps, moving, reference = views.steps_chart.data
-    assert x.tolist() == [1.0, 2.0, 3.0] and steps.tolist() == runner.live.round_steps
-    assert moving[-1] == pytest.approx(np.mean(runner.live.round_steps))
+    assert x.tolist() == [1.0, 2.0, 3.0] and steps.tolist() == list(runner.live.rounds.so_far.steps)
+    assert moving[-1] == pytest.approx(np.mean(list(runner.live.rounds.so_far.steps)))
     rewards = views.reward_chart.data[1]
-    assert rewards.tolist() == pytest.approx([r / s for r, s in zip(runner.live.round_rewards, runner.live.round_steps)])
+    assert rewards.tolist() == pytest.approx([r / s for r, s in zip(list(runner.live.rounds.so_far.rewards), list(runner.live.rounds.so_far.steps))])
     # Round 1 started from empty tables, rounds 2 and 3 from what it learned: the reference is round 1.
-    assert runner.live.round_untrained == [True, False, False]
-    assert views.steps_chart.series[3]["show"] is True and reference.tolist() == [runner.live.round_steps[0]] * 3
+    assert list(runner.live.rounds.so_far.untrained) == [True, False, False]
+    assert views.steps_chart.series[3]["show"] is True and reference.tolist() == [list(runner.live.rounds.so_far.steps)[0]] * 3
     assert "3 rounds finished" in views.rounds_caption.content
 
     runner.apply(cmd.SetSeed(None, 11))  # a new run: history cleared
@@ -97,7 +98,7 @@ def test_the_rounds_charts_span_the_rounds_in_whole_rounds_and_average_from_two_
     step_rounds(runner, 1)
     views.update(runner.live.build_snapshot())
     assert views.steps_chart.scales["x"]["range"] == (0.5, 1.5) and averages() == [False]  # one round: nothing to average
-    steps = runner.live.round_steps[0]
+    steps = list(runner.live.rounds.so_far.steps)[0]
     assert views.rounds_caption.content.startswith(f"1 round finished, in {steps} steps; this round:"), views.rounds_caption.content
 
     step_rounds(runner, 2)
@@ -105,7 +106,7 @@ def test_the_rounds_charts_span_the_rounds_in_whole_rounds_and_average_from_two_
     for chart in (views.steps_chart, views.reward_chart):
         assert chart.scales["x"] == {"time": False, "range": (0.5, 3.5)} and chart.data[0].tolist() == [1.0, 2.0, 3.0]
     assert averages() == [True]
-    assert views.rounds_caption.content.startswith(f"3 rounds finished, {np.mean(runner.live.round_steps):.0f} steps on average; untrained")
+    assert views.rounds_caption.content.startswith(f"3 rounds finished, {np.mean(list(runner.live.rounds.so_far.steps)):.0f} steps on average; untrained")
 
 
 def test_compare_charts_average_each_lab_from_two_rounds_on(server):

@@ -36,7 +36,7 @@ def test_the_rounds_charts_are_right_when_their_tab_is_opened_after_rounds_finis
     page.get_by_role("tab", name="Legend").click()
     wait_for(lambda: all(c["width"] == 0 for c in charts(page).values()), "the charts hidden", explain=lambda: charts(page))
     step_until_round(console, 4)
-    steps = console.runner.live.round_steps
+    steps = console.list(runner.live.rounds.so_far.steps)
     n = len(steps)
     rounds = [float(r) for r in range(1, n + 1)]
     wait_for(lambda: charts(page).get("steps per round", {}).get("xs") == rounds, f"the {n} rounds in the hidden chart", explain=lambda: charts(page))
