@@ -38,6 +38,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import logging
 import os
 import statistics
 import subprocess
@@ -333,10 +334,35 @@ def rss_growth_percent(rss: list[tuple[float, float]], after_s: float) -> float 
     return round(100.0 * (max(settled) / settled[0] - 1.0), 1) if settled else None
 
 
+class FailedPublishes(logging.Handler):
+    """Counts the publishes the console logged as failed (and carried on after)."""
+
+    def __init__(self):
+        super().__init__(logging.ERROR)
+        self.count = 0
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.count += "publish failed" in record.getMessage()
+
+
+def views_fresh(console: Console, runner) -> bool:
+    """The views show the lab's round as it is now: the publisher still publishes."""
+    def shown() -> bool:
+        return f"round {runner.snapshot().round}," in console.views.status.content
+
+    deadline = time.monotonic() + 10
+    while not shown() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return shown()
+
+
 def demo_soak(config_path: str, scenario: str, minutes: float, seed: int, *, compare: bool, readers: int) -> dict:
     """A screen left on: the console as `pushlab serve --run --fast` makes it, read, never operated."""
     config = load_lab_config(config_path)
     rss, pace, finished, drawn = [], [], [], 0
+
+    failed = FailedPublishes()
+    logging.getLogger("pushlab.console").addHandler(failed)
 
     def minute(runner) -> None:
         snaps = runner.snapshots()
@@ -367,6 +393,7 @@ def demo_soak(config_path: str, scenario: str, minutes: float, seed: int, *, com
             minute(runner)
             read = watching.finish()
             still_running = runner.snapshot().running
+            publishing = console._thread.is_alive() and views_fresh(console, runner)
         finally:
             console.stop()
     growth = rss_growth_percent(rss, DEMO_SETTLED_S)
@@ -385,10 +412,12 @@ def demo_soak(config_path: str, scenario: str, minutes: float, seed: int, *, com
         "rss_mb": {"samples": rss, "growth_after_first_10_minutes_percent": growth},
         "reading_browsers_bytes_per_s": round(sum(read["bytes"]) / len(read["bytes"]) / read["seconds"]),
         "still_running": still_running,
+        "still_publishing": publishing,
+        "failed_publishes": failed.count,
         "aims_met": {
             "rss": growth is not None and growth < AIM_RSS_GROWTH_PERCENT,
             "rounds_drawn": drawn <= HISTORY_ROUNDS,
-            "running": still_running,
+            "running": still_running and publishing,
         },
     }
 

@@ -14,6 +14,7 @@ rebound host names get 403), and what a browser sends is handled on viser's even
 from __future__ import annotations
 
 import contextlib
+import logging
 import errno
 import io
 import math
@@ -21,6 +22,7 @@ import socket
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import viser
@@ -32,6 +34,8 @@ from .panel import BrowserPanel, ControlPanel
 from .owner import OwnerThread
 from .scene import SCALE, LabScene, floor_point
 from .views import LearningViews
+
+log = logging.getLogger("pushlab.console")
 
 SCENE_HZ = 30.0
 # viser encodes every message once per browser: the scene's rate falls as browsers join, so that
@@ -97,6 +101,16 @@ def control_panel(console: Console, client: viser.ClientHandle, address: str | N
         panel.add_robots(runner.robots)
     return panel
 
+
+
+@dataclass
+class _Published:
+    """What the publisher last sent: the snapshots' versions in the scene and in the views, and when."""
+
+    scene: tuple[int, ...] = ()
+    views: tuple[int, ...] = ()
+    views_at: float = 0.0
+    links_at: float = 0.0
 
 class Console:
     def __init__(
@@ -281,38 +295,49 @@ class Console:
             self.server.stop()
 
     def _publish_loop(self) -> None:
-        scene_versions = views_versions = ()
-        views_at = links_at = 0.0
+        """Publish until stopped. One publish that fails is logged and the next one sends
+        everything again: a console left on for a day must not freeze on one error (viser
+        1.1's message buffer wakes its event loop from this thread with an asyncio.Event,
+        which is not thread-safe, and can raise "deque mutated during iteration")."""
+        shown = _Published()
         while not self._stop.is_set():
             started = time.perf_counter()
-            snaps = self.runner.snapshots()
-            snap = snaps[0]
-            if snap.arena != self._arena:
-                self._arena_changed(snap.arena)
-            versions = tuple(s.version for s in snaps)
-            if versions != scene_versions:
-                with self.server.atomic():
-                    for scene, shown in zip(self.scenes, snaps):
-                        scene.update(shown)
-                scene_versions = versions
-            if versions != views_versions and started - views_at >= 1.0 / VIEWS_HZ:
-                with self.server.atomic():
-                    for scene, shown in zip(self.scenes, snaps):
-                        scene.update_slow(shown)
-                self.views.update(*snaps)
-                with self._panels_lock:
-                    panels = list(self.panels.values())
-                for panel in panels:
-                    panel.sync(snap)
-                views_versions, views_at = versions, started
-            if self.runner.robots is not None and started - links_at >= 1.0 / VIEWS_HZ:  # links change while the lab waits on them
-                with self._panels_lock:
-                    panels = list(self.panels.values())
-                for panel in panels:
-                    panel.show_links()
-                links_at = started
-            self._send_replies()
+            try:
+                self._publish(shown, started)
+            except Exception:
+                log.exception("console: a publish failed; the next sends everything again")
+                shown = _Published()
             self._stop.wait(max(0.0, 1.0 / self.scene_hz() - (time.perf_counter() - started)))
+
+    def _publish(self, shown: _Published, started: float) -> None:
+        """Send what changed since ``shown`` (updated in place)."""
+        snaps = self.runner.snapshots()
+        snap = snaps[0]
+        if snap.arena != self._arena:
+            self._arena_changed(snap.arena)
+        versions = tuple(s.version for s in snaps)
+        if versions != shown.scene:
+            with self.server.atomic():
+                for scene, drawn in zip(self.scenes, snaps):
+                    scene.update(drawn)
+            shown.scene = versions
+        if versions != shown.views and started - shown.views_at >= 1.0 / VIEWS_HZ:
+            with self.server.atomic():
+                for scene, drawn in zip(self.scenes, snaps):
+                    scene.update_slow(drawn)
+            self.views.update(*snaps)
+            with self._panels_lock:
+                panels = list(self.panels.values())
+            for panel in panels:
+                panel.sync(snap)
+            shown.views, shown.views_at = versions, started
+        if self.runner.robots is not None and started - shown.links_at >= 1.0 / VIEWS_HZ:  # links change while the lab waits on them
+            with self._panels_lock:
+                panels = list(self.panels.values())
+            for panel in panels:
+                panel.show_links()
+            shown.links_at = started
+        self._send_replies()
 
     def scene_hz(self) -> float:
         with self._panels_lock:
