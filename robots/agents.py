@@ -19,7 +19,6 @@ from functools import partial
 from typing import NamedTuple
 
 from ..core.actions import contact_point
-from ..core.arbitration import GA, RL
 from ..core.decision import Decision, DecisionMaker, Move, MoveKind, reward
 from ..core.world import WorldView
 from .bus import BROADCAST, Message, MessageBus
@@ -61,6 +60,7 @@ class Strategy(NamedTuple):
     moves: tuple[Move, ...]
     removable_ids: tuple[int, ...]
     goal: tuple[float, float]
+    mechanism: str  # who won the step: RL or GA
 
 
 class StepRecord(NamedTuple):
@@ -127,7 +127,7 @@ class LearningAgent:
         self._index = {name: i for i, name in enumerate(names)}
         self._forces = [(0.0, 0.0)] * len(names)  # each robot's last reported mean push on the box
         self._blocked = [False] * len(names)  # as last reported: another robot had its spot
-        self._describe = {mechanism: partial(describe_strategy, names, mechanism) for mechanism in (RL, GA)}
+        self._describe = partial(describe_strategy, names)
         self._handlers = {MessageKind.FEEDBACK: self._on_feedback, MessageKind.WORLD_STATE: self._on_world, MessageKind.STALE: self._on_stale}
         bus.register(self)
 
@@ -165,8 +165,8 @@ class LearningAgent:
             self.bus.send(self.name, BROADCAST, MessageKind.PROGRESS, f"step cap of {self.step_cap} reached")
             return
         decision = self.decision = self.maker.decide(view)
-        strategy = Strategy(decision.step, decision.moves, decision.observation.removable_ids, (view.goal_x, view.goal_y))
-        self.bus.send(self.name, BROADCAST, MessageKind.STRATEGY, self._describe[decision.mechanism], strategy)
+        strategy = Strategy(decision.step, decision.moves, decision.observation.removable_ids, (view.goal_x, view.goal_y), decision.mechanism)
+        self.bus.send(self.name, BROADCAST, MessageKind.STRATEGY, self._describe, strategy)
 
     def _learn(self, view: WorldView) -> None:
         decision, before = self.decision, self._last_view
@@ -261,9 +261,9 @@ def describe_view(view: WorldView) -> str:
     return f"box at ({b.x:.0f}, {b.y:.0f}) {math.degrees(b.angle):.0f} deg, {len(view.obstacles)} obstacles"
 
 
-def describe_strategy(robots: tuple[str, ...], mechanism: str, strategy: Strategy) -> str:
+def describe_strategy(robots: tuple[str, ...], strategy: Strategy) -> str:
     roles = ", ".join(f"{robot}: {ROLES[move.kind]}" for robot, move in zip(robots, strategy.moves))
-    return f"{mechanism.upper()} wins; {roles}"
+    return f"{strategy.mechanism.upper()} wins; {roles}"
 
 
 def describe_feedback(fb: RobotFeedback) -> str:

@@ -470,7 +470,7 @@ class LiveLab:
         )  # fmt: skip
         history = History(tuple(self.round_steps), tuple(self.round_rewards), tuple(self.round_untrained), self._visited_grid.copy())
         return build_snapshot(
-            self._version, lab.reading(messages=MESSAGES_SHOWN), self.config.state, run, history,
+            self._version, lab.reading(messages=MESSAGES_SHOWN), self.config, run, history,
             trail=np.array(self._trail, dtype=float).reshape(-1, 2), ga=self._last_ga, keep_obstacles=self.keep_obstacles,
             recording=None if self.recording is None else self.recording.steps, recording_saved=self.recording_saved,
             scenarios=self.scenarios, knowledge_bases=self.knowledge_bases, camera=_camera_image(lab), vision=_vision_status(lab),

@@ -103,7 +103,7 @@ class Recording(RecordedRun):
             tuple(self.round_untrained[finished].tolist()), visited,
         )  # fmt: skip
         return build_snapshot(
-            version, self.reading(row), cfg.state, run, history,
+            version, self.reading(row), cfg, run, history,
             trail=np.asarray(a["box"][max(first, row + 1 - TRAIL_POINTS) : row + 1, :2], dtype=float),
             replay=f"{self.path.name} (step {row:,} of 0-{self.rows - 1:,}, over its {self.rounds_in_words()})", replay_row=row,
         )  # fmt: skip

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...core.config import Config
 from ...core.world import Obstacle
 from ...robots.drivers import Phase
 
@@ -58,7 +59,8 @@ class MessageLine:
     sender: str
     recipient: str
     kind: str
-    summary: str
+    summary: str  # as the bus logs it
+    words: str  # what it means, in a sentence (``message_words``)
 
 
 @dataclass(frozen=True)
@@ -118,6 +120,8 @@ class Snapshot(RunStatus):
     knowledge_bases: tuple[str, ...]  # the knowledge-base menu: the ready-trained demos, then files saved here
     agents: tuple[str, ...]
     messages: tuple[MessageLine, ...]
+    config: Config  # the config the lab runs (the Ideas tab gives its numbers); the live values of its Parameters are above
+    sweep_ok: bool  # the sweep may be chosen in ``state``
     # vision in the loop: the camera frame with its detections drawn (RGB), and its status
     camera: np.ndarray | None = None
     vision: str | None = None

@@ -10,7 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .message_words import Team, message_in_words
 from .snapshot import GAView, MessageLine, QView, RobotState, RunStatus, Snapshot
+from ...core.config import Config
 from ...core.qlearning import QBlock
 from ...core.sampling import boltzmann_probabilities
 from ...core.state import StateConfig, StateEncoder
@@ -30,7 +32,7 @@ class History:
 def build_snapshot(
     version: int,
     reading: LabReading,
-    state_config: StateConfig,
+    config: Config,
     run: RunStatus,
     history: History,
     *,
@@ -47,8 +49,10 @@ def build_snapshot(
     replay_row: int | None = None,
 ) -> Snapshot:
     """The snapshot of ``reading``; the keyword options are the live console's (``trail``: the
-    box's last centres, oldest first) or the replay's."""
+    box's last centres, oldest first) or the replay's; ``config``: the config the lab runs."""
+    state_config = config.state
     cell = StateEncoder(state_config).cell(reading.state)
+    team = Team(tuple(r.name for r in reading.robots), reading.box_size)
     tuning = reading.tuning
     return Snapshot(
         **vars(run),
@@ -88,7 +92,9 @@ def build_snapshot(
         scenarios=scenarios,
         knowledge_bases=knowledge_bases,
         agents=reading.agents,
-        messages=tuple(MessageLine(m.seq, m.step, m.sender, m.recipient, m.kind, m.summary) for m in reading.messages),
+        messages=tuple(MessageLine(m.seq, m.step, m.sender, m.recipient, m.kind, m.summary, message_in_words(m, team)) for m in reading.messages),
+        config=config,
+        sweep_ok=reading.sweep_ok,
         camera=camera,
         vision=vision,
         replay=replay,

@@ -13,7 +13,9 @@ import viser
 
 from .compare import COMPARED
 from .heatmaps import ga_image, visited_image
+from .ideas import SEE_IDEAS, ideas_markdown
 from .legend import legend_markdown
+from .message_words import agent_in_words
 from .q_plots import q_figure_json
 from .snapshot import Snapshot
 from ...core.arbitration import GA, RL
@@ -70,7 +72,17 @@ Q_HELP = (
     "A push is named by its side of the box, its point on that side and its force; then sweep and hold. "
     "Red frame: the actions chosen; bars: the probabilities the robot drew from. Dark grey: cannot be chosen "
     "(in robot 2's table: excluded, robot 1 took that spot). Hover a cell for its Q and P(a); the corner "
-    "button enlarges a table."
+    "button enlarges a table. " + SEE_IDEAS
+)
+FITNESS = (
+    "Fitness: how good a strategy looks for the state now, from 0 to 1 (a strong push towards the goal that turns "
+    "the box little and keeps off obstacles); the sweep scores the config's C when a block is in the path."
+)
+NO_GA_YET = f"The GA has not won a step yet. {FITNESS} {SEE_IDEAS}"
+NO_GA_IN_RECORDINGS = f"A recording keeps who won each step (the Q tables tab says), not the GA's populations. {SEE_IDEAS}"
+AGENTS_INTRO = (
+    "The agents talk only through messages: the vision agent says where everything is, the learner chooses the step's "
+    "plan, each robot's assistant turns it into a command for its robot, and each robot reports back. Newest first."
 )
 
 
@@ -94,6 +106,8 @@ class LearningViews:
         tabs = gui.add_tab_group(order=order + 1)
         with tabs.add_tab("Legend"):
             self.legend = gui.add_markdown(legend_markdown())
+        with tabs.add_tab("Ideas"):
+            self.ideas = gui.add_markdown("")
         with tabs.add_tab("Q tables"):
             self.arbitration = gui.add_markdown("")
             self.q_caption = gui.add_markdown("")
@@ -165,21 +179,23 @@ class LearningViews:
                 f"Last GA search: round {ga.round} · step {ga.step}; {generations} generation{'s' if generations > 1 else ''} "
                 f"(rows, first at the top) of {population} individuals (columns; S, red bar: the sweep); "
                 f"winner {outcome}, framed (fitness {ga.history[-1, ga.winner]:.2f}; fitness from "
-                f"{ga.history.min():.2f}, dark, to {ga.history.max():.2f}, yellow)"
+                f"{ga.history.min():.2f}, dark, to {ga.history.max():.2f}, yellow). {FITNESS} {SEE_IDEAS}"
             )
             self._ga_step = (ga.round, ga.step)
         elif snap.ga is None:
-            self.ga_caption.content = (
-                "A recording keeps who won each step (the Q tables tab says), not the GA's populations."
-                if snap.replay is not None else "The GA has not won a step yet."
-            )  # fmt: skip
+            self.ga_caption.content = NO_GA_IN_RECORDINGS if snap.replay is not None else NO_GA_YET
         if twin is not None:
             self.rounds_caption.content = _compare_caption(snap, twin)
             self._compare_charts(snap, twin)
         else:
             self.rounds_caption.content = _rounds_caption(snap)
             self._rounds_charts(snap)
-        self.agents.content = _agents_markdown(snap)
+        ideas = ideas_markdown(snap)
+        if ideas != self.ideas.content:  # its numbers changed: most snapshots change none of them
+            self.ideas.content = ideas
+        agents = agents_markdown(snap)
+        if agents != self.agents.content:
+            self.agents.content = agents
         replay = snap.replay is not None
         if replay != self._replay:
             self.legend.content = legend_markdown(replay=replay)
@@ -290,10 +306,25 @@ def _compare_caption(snap: Snapshot, twin: Snapshot) -> str:
     )
 
 
-def _agents_markdown(snap: Snapshot) -> str:
-    lines = [f"{len(snap.agents)} agents: " + ", ".join(f"`{a}`" for a in snap.agents), "", "| step | from | to | message |", "| --- | --- | --- | --- |"]
+def agents_markdown(snap: Snapshot) -> str:
+    """The Agents tab: the agents, their latest messages in words, and the messages as sent
+    (the assistants' selection matrices among them) behind a details toggle."""
+    agents = f"{len(snap.agents)} agents: " + ", ".join(f"`{a}`" for a in snap.agents)
+    words = ["| step | who to whom | what it says |", "| --- | --- | --- |"]
+    raw = ["| step | from | to | message |", "| --- | --- | --- | --- |"]
     for m in reversed(snap.messages):
-        to = "all" if m.recipient == "*" else m.recipient
-        summary = m.summary.replace("|", "/")
-        lines.append(f"| {m.step} | {m.sender} | {to} | {m.kind}: {summary} |")
-    return "\n".join(lines)
+        to = agent_in_words(m.recipient)
+        words.append(f"| {m.step} | {agent_in_words(m.sender)} -> {to} | {_cell(m.words)} |")
+        raw.append(f"| {m.step} | {m.sender} | {m.recipient} | {m.kind}: {_cell(m.summary)} |")
+    if not snap.messages:
+        words.append("| | | no message yet |")
+    return (
+        f"{agents}\n\n{AGENTS_INTRO}\n\n" + "\n".join(words)
+        + "\n\n<details><summary>The messages as sent (kinds, selection matrices Lambda)</summary>\n\n"
+        + "\n".join(raw) + "\n\n</details>"
+    )  # fmt: skip
+
+
+def _cell(text: str) -> str:
+    """``text`` as one cell of a markdown table."""
+    return text.replace("|", "/")

@@ -12,6 +12,7 @@ import pytest
 from simtools import make_sim, scenario_data, with_rounds, write_scenario
 
 from pushlab.core.actions import contact_point
+from pushlab.core.arbitration import RL
 from pushlab.core.decision import Move, MoveKind
 from pushlab.core.world import WorldView
 from pushlab.robots.agents import ROLES, AssistantAgent, MessageKind, PhysicalAgent, Strategy
@@ -251,7 +252,7 @@ def test_fake_driver_receives_the_commands_and_reports_up():
     up = [m for m in learning.got if m.kind == MessageKind.FEEDBACK]
     assert len(up) == 1 and up[0].sender == "assistant-f1" and up[0].payload.position == (10.0, 20.0)
 
-    push = Strategy(0, (Move(MoveKind.PUSH, math.pi, 0.2, 45.0),), (), (800.0, 580.0))
+    push = Strategy(0, (Move(MoveKind.PUSH, math.pi, 0.2, 45.0),), (), (800.0, 580.0), RL)
     bus.send("learning", BROADCAST, MessageKind.STRATEGY, "push", push)
     px, py, nx, ny = contact_point(math.pi, 120.0, 80.0)
     assert len(driver.commands) == 1
@@ -265,11 +266,11 @@ def test_fake_driver_receives_the_commands_and_reports_up():
     (a, b), (c, e) = assistant.selection.force_matrix
     assert [a, b, c, e] == pytest.approx([d[0] * d[0], d[0] * d[1], d[0] * d[1], d[1] * d[1]])
 
-    bus.send("learning", BROADCAST, MessageKind.STRATEGY, "hold", Strategy(1, (Move(MoveKind.HOLD),), (), (800.0, 580.0)))
+    bus.send("learning", BROADCAST, MessageKind.STRATEGY, "hold", Strategy(1, (Move(MoveKind.HOLD),), (), (800.0, 580.0), RL))
     assert driver.commands[-1] == HoldCommand((10.0, 20.0))  # where the robot last said it was
     assert assistant.selection.position_matrix == ((1.0, 0.0), (0.0, 1.0))
 
-    bus.send("learning", BROADCAST, MessageKind.STRATEGY, "sweep", Strategy(2, (Move(MoveKind.SWEEP),), (4, 7), (800.0, 580.0)))
+    bus.send("learning", BROADCAST, MessageKind.STRATEGY, "sweep", Strategy(2, (Move(MoveKind.SWEEP),), (4, 7), (800.0, 580.0), RL))
     assert driver.commands[-1] == SweepCommand((4, 7), (800.0, 580.0), (10.0, 20.0))
 
 
