@@ -32,7 +32,7 @@ def ideas_markdown(snap: Snapshot) -> str:
         ("The GA: a search for a cooperation strategy", _ga(snap)),
         ("The arbitrator: RL or GA, each step", _arbitrator(snap)),
     )
-    return "\n\n".join(f"**{heading}**\n\n{body}" for heading, body in sections)
+    return "\n\n".join(f"##### {heading}\n\n{body}" for heading, body in sections)
 
 
 def _cells(count: int, lit: set[int], colour: tuple[int, int, int]) -> str:
@@ -108,8 +108,8 @@ def _q_value(snap: Snapshot) -> str:
     return (
         "**Q(s, a)**: how much reward a robot expects from taking action a in state s, counting what follows, the later "
         "the less. Tables start at 0 and keep only the states visited. After each step (eq. 1):\n\n"
-        f"Q <- (1 - {eps:g}) Q + {eps:g} (r + {mu:g} x the best Q of the next state)\n\n"
-        f"the learning rate epsilon **{eps:g}**: how far Q moves towards what the step showed; the discount mu "
+        f"`Q <- (1 - {eps:g}) Q + {eps:g} (r + {mu:g} x best Q next)`: "
+        f"r is the step's reward, the learning rate epsilon **{eps:g}**: how far Q moves towards what the step showed; the discount mu "
         f"**{mu:g}**: a reward one step later counts {mu:g} as much."
     )
 
