@@ -289,7 +289,7 @@ def _rounds_caption(snap: Snapshot) -> str:
     now = f"this round: {snap.step} steps so far"
     rounds = snap.rounds
     if not rounds.finished:
-        return f"No round finished yet ({now}). Each finished round adds a point."
+        return f"No round finished yet ({now}). Each finished round adds a point. {SEE_IDEAS}"
     finished = rounds.finished
     last = rounds.steps[-MOVING_AVERAGE:]
     if finished == 1:
@@ -301,7 +301,7 @@ def _rounds_caption(snap: Snapshot) -> str:
     untrained = rounds.untrained_mean
     reference = f"; untrained rounds: {untrained:.0f} steps on average ({rounds.untrained_rounds})" if untrained is not None and finished > 1 else ""
     kept = f" The chart shows the last {len(rounds.steps):,}." if rounds.first > 1 else ""
-    return f"{steps}{reference}; {now}.{kept}"
+    return f"{steps}{reference}; {now}.{kept} Why they get shorter: the **Ideas** tab."
 
 
 def _compare_caption(snap: Snapshot, twin: Snapshot) -> str:
