@@ -8,8 +8,8 @@ Scene node names are a public convention that scripts and tests rely on:
 - ``/world/robots/<name>`` one node per robot (an arm's link is ``/world/arms/<name>``);
 - ``/world/forces/<name>`` each robot's force arrow, its length the force F;
 - ``/world/obstacles/<id>`` one node per obstacle (the world's obstacle id);
-- ``/world/floor``, ``/world/walls``, ``/world/trail`` (the box's trail), ``/world/label``
-  (round, step, reward).
+- ``/world/floor``, ``/world/walls``, ``/world/trail`` (the box's trail) with
+  ``/world/trail/head`` (its newest part, up to the box), ``/world/label`` (round, step, reward).
 
 In compare mode (``pushlab serve --compare``) the second lab has the same nodes under
 ``/compare`` (``/compare/world/box``, ...), its arena drawn to the right of the first; both
@@ -17,6 +17,17 @@ labels then begin with their algorithm.
 
 The 2-D world (x right, y up) lies in the scene's x-y plane, scaled by ``SCALE``; the camera
 looks down the -z axis with +y up, so a click's ray meets the floor at z = 0.
+
+One step, one frame: the browser applies a node's pose (position, orientation) and its
+visibility in the frame that receives them, but its other properties (a line's points, a
+label's text, a mesh's instances) only in the frame after, once React has committed them. A
+scene whose box moved by its pose while its arrows moved by their points showed the arrows,
+the trail and the label one update behind the robots and the box. So every node that changes
+with the step is drawn by its properties alone: the box, the robots, their heading marks, the
+sectors, the detection circle and the obstacles are one-instance batched meshes placed by
+their instance's position, at rest poses that never change; an arrow is hidden by a scale of
+0, not by its visibility. Each update is sent in one batch (``server.atomic()``), so a browser
+draws the whole of one step in one frame.
 """
 
 from __future__ import annotations
@@ -44,6 +55,9 @@ REMOVABLE_BLOCK = (240, 130, 20)
 SECTOR_LIT = (255, 80, 60)
 FORCE = (220, 30, 30)
 TRAIL = (90, 90, 90)
+DETECTION = (150, 150, 150)
+DETECTION_WIDTH = 1.2  # world units: the detection circle, drawn as a thin ring
+HEAD_POINTS = 64  # the trail's head: its newest points, sent with every update
 ARROW_Z = 0.09  # just above the robots: higher, the perspective would shift the arrows off them
 FLAT = {"cast_shadow": False, "receive_shadow": False}  # no shadows on a floor plan
 HEIGHT = {"trail": 0.03, "goal": 0.01, "obstacle": 0.04, "box": 0.05, "robot": 0.08}  # flat: it is a floor plan
@@ -86,8 +100,34 @@ def _wedge(inner: float, outer: float, start: float, end: float, n: int = 6) -> 
     return np.array(ring, dtype=np.float32), np.array(faces, dtype=np.uint32)
 
 
+def _prism(outline: np.ndarray, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """A flat-topped solid over a convex ``outline`` (k x 2, counter-clockwise, world units
+    about the origin), ``height`` scene units tall about z = 0: (vertices, faces) in scene units."""
+    k = len(outline)
+    xy = np.asarray(outline, dtype=np.float32) * SCALE
+    bottom = np.column_stack([xy, np.full(k, -height / 2, np.float32)])
+    top = np.column_stack([xy, np.full(k, height / 2, np.float32)])
+    faces = [(k + 0, k + i, k + i + 1) for i in range(1, k - 1)]  # the top, a fan
+    faces += [(0, i + 1, i) for i in range(1, k - 1)]  # the bottom, facing down
+    for i in range(k):
+        j = (i + 1) % k
+        faces += [(i, j, k + j), (i, k + j, k + i)]
+    return np.vstack([bottom, top]).astype(np.float32), np.array(faces, dtype=np.uint32)
+
+
+def _disc_outline(radius: float, n: int = 32) -> np.ndarray:
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return np.column_stack([np.cos(t), np.sin(t)]) * radius
+
+
+def _rect_outline(width: float, height: float, centre: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    cx, cy = centre
+    return np.array([(cx - width / 2, cy - height / 2), (cx + width / 2, cy - height / 2), (cx + width / 2, cy + height / 2), (cx - width / 2, cy + height / 2)])
+
+
 class LabScene:
-    """Keeps the scene in step with the latest snapshot (call ``update`` from one thread).
+    """Keeps the scene in step with the latest snapshot (call ``update`` from one thread, inside
+    ``server.atomic()``: one batch per snapshot).
 
     ``root``: the prefix of this lab's node names, empty for the console's lab; compare mode
     draws its second lab under ``/compare``, a frame ``offset`` world units to the right."""
@@ -100,67 +140,90 @@ class LabScene:
         self._layout: tuple | None = None
         self._obstacles: dict[int, tuple[Obstacle, object]] = {}
         self._robots: dict[str, object] = {}
+        self._headings: dict[str, object] = {}
         self._arms: dict[str, object] = {}
         self._forces: dict[str, object] = {}
         self._sectors: list = []
-        self._lit: tuple[int, ...] = ()
-        self._trail_shown = None
         self._sent: dict[tuple[str, str], object] = {}
-        self.box = self.label = self.trail = None
+        self._trail_end: tuple[float, float] | None = None  # the last point of the trail's body as sent
+        self.box = self.detection = self.label = self.trail = self.head = None
 
-    def update(self, snap: Snapshot) -> None:
+    def update(self, snap: Snapshot, *, whole_trail: bool = False) -> None:
+        """Draw ``snap``: everything that changes with the step, and the trail's head up to the
+        box; the trail's body (the largest message) only with ``whole_trail``, or when the head
+        no longer joins it (a new round, a replay's jump)."""
         layout = (snap.arena, snap.box_size, snap.goal, snap.goal_tolerance, snap.detection_radius, tuple(r.name for r in snap.robots))
         if layout != self._layout:
             self._build(snap)
             self._layout = layout
         x, y, angle = snap.box
-        self._set("box", self.box, position=to_scene(x, y, HEIGHT["box"] / 2), wxyz=_yaw(angle))
-        if snap.sectors != self._lit:
-            for handle, lit in zip(self._sectors, snap.sectors):
-                handle.visible = bool(lit)
-            self._lit = snap.sectors
+        self._place("box", self.box, x, y, HEIGHT["box"] / 2, angle)
+        self._place("detection", self.detection, x, y, 0.002, 0.0)
+        for k, (handle, lit) in enumerate(zip(self._sectors, snap.sectors)):
+            self._set(f"sector {k}", handle, batched_scales=1.0 if lit else 0.0)
+            if lit:  # an unlit sector is not drawn: where it is matters once it lights up
+                self._place(f"sector {k}", handle, x, y, 0.004, angle)
         for robot in snap.robots:
-            self._set(robot.name, self._robots[robot.name], position=to_scene(robot.x, robot.y, HEIGHT["robot"] / 2), wxyz=_yaw(robot.heading))
+            self._place(robot.name, self._robots[robot.name], robot.x, robot.y, HEIGHT["robot"] / 2, robot.heading)
+            c, s = math.cos(robot.heading), math.sin(robot.heading)
+            self._place(f"heading {robot.name}", self._headings[robot.name], robot.x + 5 * c, robot.y + 5 * s, HEIGHT["robot"], robot.heading)
             if robot.base is not None:
                 link = (to_scene(*robot.base, 0.05), to_scene(robot.x, robot.y, 0.05))
                 self._set(f"arm {robot.name}", self._arms[robot.name], points=link)
             fx, fy = robot.force
             shown = math.hypot(fx, fy) > 1.0
             tip = (robot.x + fx * FORCE_SCALE, robot.y + fy * FORCE_SCALE)
-            ends = (to_scene(robot.x, robot.y, ARROW_Z), to_scene(*tip, ARROW_Z)) if shown else None
-            self._set(f"force {robot.name}", self._forces[robot.name], points=ends)
+            arrow = self._forces[robot.name]
+            self._set(f"force {robot.name}", arrow, scale=1.0 if shown else 0.0)  # hidden by its scale: drawn with its points
+            if shown:
+                self._set(f"force {robot.name}", arrow, points=(to_scene(robot.x, robot.y, ARROW_Z), to_scene(*tip, ARROW_Z)))
         self._sync_obstacles(snap.obstacles)
+        self._draw_trail(snap.trail, whole_trail)
+        text = f"round {snap.round} · step {snap.step} · reward {snap.last_reward:+.1f}"
+        # Compare mode's labels name their lab, and leave out the round's reward to fit under it.
+        self._set("label", self.label, text=f"{snap.algorithm} · {text}" if self.name_algorithm else f"{text} (round {snap.round_reward:+.1f})")
 
     def _set(self, key: str, handle, **props) -> None:
         """Assign only the properties that changed since the last update: each assignment is a
-        message to every browser. ``points`` is a segment's two ends in scene units, or None to
-        hide the node."""
+        message to every browser. ``points`` is a segment's two ends in scene units;
+        ``batched_*`` the one instance's value (a tuple, or a scale)."""
         for name, value in props.items():
             if self._sent.get((key, name), ()) == value:
                 continue
             self._sent[(key, name)] = value
-            if name == "points":
-                handle.visible = value is not None
-                if value is not None:
-                    handle.points = np.array([value], dtype=np.float32)
-            else:
-                setattr(handle, name, value)
+            if name == "points" or name.startswith("batched_"):
+                value = np.array([value], dtype=np.float32)
+            setattr(handle, name, value)
 
-    def update_slow(self, snap: Snapshot) -> None:
-        """The parts that may lag a little, sent with the views: the trail (the largest message)
-        and the label."""
-        newest = (len(snap.trail), tuple(snap.trail[-1]) if len(snap.trail) else None)
-        if newest != self._trail_shown:
-            self.trail.points = _trail_segments(snap.trail)
-            self._trail_shown = newest
-        text = f"round {snap.round} · step {snap.step} · reward {snap.last_reward:+.1f}"
-        # Compare mode's labels name their lab, and leave out the round's reward to fit under it.
-        self.label.text = f"{snap.algorithm} · {text}" if self.name_algorithm else f"{text} (round {snap.round_reward:+.1f})"
+    def _place(self, key: str, handle, x: float, y: float, z: float, angle: float) -> None:
+        """Put a one-instance batched mesh's instance at world (x, y), scene height z, turned by ``angle``."""
+        self._set(key, handle, batched_positions=to_scene(x, y, z), batched_wxyzs=_yaw(angle))
+
+    def _draw_trail(self, trail: np.ndarray, whole: bool) -> None:
+        """The trail as its body (all but the newest points, sent now and then) and its head (from
+        the body's last point to the box, sent with every update), so that it ends at the box."""
+        joins = None
+        if self._trail_end is not None and len(trail):
+            same = np.flatnonzero(np.all(trail == np.asarray(self._trail_end), axis=1))
+            joins = int(same[-1]) if len(same) and len(trail) - same[-1] <= HEAD_POINTS else None
+        if whole or joins is None:
+            self._send_line("trail", self.trail, _trail_segments(trail))
+            self._trail_end = tuple(trail[-1]) if len(trail) else None
+            joins = len(trail) - 1
+        head = trail[max(joins, 0) :]
+        self._send_line("head", self.head, _trail_segments(head, HEAD_POINTS))
+
+    def _send_line(self, key: str, handle, segments: np.ndarray) -> None:
+        """A line's segments, if they changed since they were last sent."""
+        if self._sent.get((key, "points")) != (sent := segments.tobytes()):
+            self._sent[(key, "points")] = sent
+            handle.points = segments
 
     def _build(self, snap: Snapshot) -> None:
-        """The parts that change only with the scenario: floor, walls, goal, detection circle, robots."""
+        """The nodes, and the parts that change only with the scenario: floor, walls, goal."""
         scene = self.scene
         self._sent.clear()
+        self._trail_end = None
         for node in list(self._obstacles.values()):
             node[1].remove()
         self._obstacles.clear()
@@ -176,40 +239,45 @@ class LabScene:
         scene.add_cylinder(f"{self.root}/world/goal", **FLAT, radius=6 * SCALE, height=0.02, color=GOAL, position=to_scene(gx, gy, HEIGHT["goal"]))
         scene.add_line_segments(f"{self.root}/world/goal/ring", points=_circle(snap.goal_tolerance), colors=GOAL, thickness=3.0, thickness_units="screen")
         bw, bh = snap.box_size
-        self.box = scene.add_box(f"{self.root}/world/box", **FLAT, color=BOX, dimensions=(bw * SCALE, bh * SCALE, HEIGHT["box"]))
+        self.box = self._instance(f"{self.root}/world/box", _prism(_rect_outline(bw, bh), HEIGHT["box"]), BOX)
         inner, outer = 0.5 * math.hypot(bw, bh), snap.detection_radius
-        scene.add_line_segments(f"{self.root}/world/box/detection", points=_circle(outer), colors=(150, 150, 150), thickness=1.0, thickness_units="screen")
+        self.detection = self._instance(f"{self.root}/world/box/detection", _wedge(outer - DETECTION_WIDTH, outer, 0.0, 2 * math.pi, 64), DETECTION)
         self._sectors = []
         n = len(snap.sectors)
         for k in range(n):
-            vertices, faces = _wedge(inner, outer, 2 * math.pi * k / n, 2 * math.pi * (k + 1) / n)
-            self._sectors.append(
-                scene.add_mesh_simple(f"{self.root}/world/box/sectors/{k}", vertices, faces, **FLAT, color=SECTOR_LIT, opacity=0.35, side="double", visible=False)
-            )
-        self._lit = (0,) * n
+            wedge = _wedge(inner, outer, 2 * math.pi * k / n, 2 * math.pi * (k + 1) / n)
+            self._sectors.append(self._instance(f"{self.root}/world/box/sectors/{k}", wedge, SECTOR_LIT, opacity=0.35, side="double", batched_scales=np.zeros(1, np.float32)))
         for name in list(self._robots):
             self._robots.pop(name).remove()
+            self._headings.pop(name).remove()
             self._forces.pop(name).remove()
             arm = self._arms.pop(name, None)
             if arm is not None:
                 arm.remove()
         for robot in snap.robots:
             color = ROBOT.get(robot.kind, ROBOT["mobile"])
-            self._robots[robot.name] = scene.add_cylinder(
-                f"{self.root}/world/robots/{robot.name}", **FLAT, radius=ROBOT_RADIUS * 1.6 * SCALE, height=HEIGHT["robot"], color=color
-            )
-            scene.add_box(f"{self.root}/world/robots/{robot.name}/heading", **FLAT, color=(255, 255, 255), dimensions=(6 * SCALE, 2 * SCALE, 0.02), position=(5 * SCALE, 0, HEIGHT["robot"] / 2))
+            base = f"{self.root}/world/robots/{robot.name}"
+            self._robots[robot.name] = self._instance(base, _prism(_disc_outline(ROBOT_RADIUS * 1.6), HEIGHT["robot"]), color)
+            self._headings[robot.name] = self._instance(f"{base}/heading", _prism(_rect_outline(6, 2), 0.02), (255, 255, 255))
             if robot.base is not None:
                 self._arms[robot.name] = scene.add_line_segments(
                     f"{self.root}/world/arms/{robot.name}", points=np.zeros((1, 2, 3), np.float32), colors=color, thickness=5.0, thickness_units="screen"
                 )
             self._forces[robot.name] = scene.add_arrows(
                 f"{self.root}/world/forces/{robot.name}", points=np.zeros((1, 2, 3), np.float32), colors=FORCE,
-                shaft_radius=0.012, head_radius=0.03, head_length=0.06, visible=False,
+                shaft_radius=0.012, head_radius=0.03, head_length=0.06, scale=0.0,
             )
         self.trail = scene.add_line_segments(f"{self.root}/world/trail", points=_trail_segments(snap.trail), colors=TRAIL, thickness=2.0, thickness_units="screen")
-        self._trail_shown = None
+        self.head = scene.add_line_segments(f"{self.root}/world/trail/head", points=_trail_segments(snap.trail[-1:], HEAD_POINTS), colors=TRAIL, thickness=2.0, thickness_units="screen")
         self.label = scene.add_label(f"{self.root}/world/label", "", position=to_scene(w * 0.3, -10, 0.1), anchor="top-left", font_screen_scale=1.2)
+
+    def _instance(self, name: str, mesh: tuple[np.ndarray, np.ndarray], color, **options):
+        """A mesh drawn as one batched instance, at the origin until ``_place`` puts it."""
+        vertices, faces = mesh
+        return self.scene.add_batched_meshes_simple(
+            name, vertices, faces, batched_wxyzs=np.array([(1.0, 0.0, 0.0, 0.0)], np.float32), batched_positions=np.zeros((1, 3), np.float32),
+            batched_colors=color, lod="off", flat_shading=True, **FLAT, **options,
+        )  # fmt: skip
 
     def _sync_obstacles(self, obstacles: tuple[Obstacle, ...]) -> None:
         seen = set()
@@ -224,32 +292,29 @@ class LabScene:
                 handle = self._add_obstacle(o)
             else:
                 handle = known[1]
-                height = HEIGHT["obstacle"]
-                handle.position = to_scene(o.x, o.y, height / 2)
-                handle.wxyz = _obstacle_wxyz(o)
+            self._place(f"obstacle {o.id}", handle, o.x, o.y, HEIGHT["obstacle"] / 2, o.angle)
             self._obstacles[o.id] = (o, handle)
         for oid in set(self._obstacles) - seen:
             self._obstacles.pop(oid)[1].remove()
+            self._sent.pop((f"obstacle {oid}", "batched_positions"), None)
+            self._sent.pop((f"obstacle {oid}", "batched_wxyzs"), None)
 
     def _add_obstacle(self, o: Obstacle):
-        name, height = f"{self.root}/world/obstacles/{o.id}", HEIGHT["obstacle"]
+        name = f"{self.root}/world/obstacles/{o.id}"
+        self._sent.pop((f"obstacle {o.id}", "batched_positions"), None)  # a new node: placed afresh
+        self._sent.pop((f"obstacle {o.id}", "batched_wxyzs"), None)
         color = FIXED_POST if o.kind == FIXED else REMOVABLE_BLOCK
-        position = to_scene(o.x, o.y, height / 2)
-        if o.shape == Shape.CIRCLE:
-            return self.scene.add_cylinder(name, **FLAT, radius=o.size * SCALE, height=height, color=color, position=position, wxyz=_obstacle_wxyz(o))
-        return self.scene.add_box(name, **FLAT, color=color, dimensions=(o.size * SCALE, o.size * SCALE, height), position=position, wxyz=_obstacle_wxyz(o))
+        outline = _disc_outline(o.size) if o.shape == Shape.CIRCLE else _rect_outline(o.size, o.size)
+        return self._instance(name, _prism(outline, HEIGHT["obstacle"]), color)
 
 
-def _trail_segments(trail: np.ndarray) -> np.ndarray:
-    """The trail as a fixed number of segments (unused ones collapsed onto the newest point):
-    the browser keeps a line's buffer at the size it was first given."""
-    pts = np.zeros((TRAIL_POINTS, 3), np.float32)
+def _trail_segments(trail: np.ndarray, n: int = TRAIL_POINTS) -> np.ndarray:
+    """The trail's last ``n`` points as ``n - 1`` segments (unused ones collapsed onto the newest
+    point): the browser keeps a line's buffer at the size it was first given."""
+    pts = np.zeros((n, 3), np.float32)
+    trail = trail[-n:]
     if len(trail):
-        pts[: len(trail), :2] = trail[-TRAIL_POINTS:] * SCALE
+        pts[: len(trail), :2] = trail * SCALE
         pts[len(trail) :, :2] = trail[-1] * SCALE
     pts[:, 2] = HEIGHT["trail"]
     return np.stack([pts[:-1], pts[1:]], axis=1)
-
-
-def _obstacle_wxyz(o: Obstacle) -> tuple[float, float, float, float]:
-    return _yaw(o.angle)

@@ -2,8 +2,9 @@
 
 Threads: the runner owns the lab and steps it; viser's own threads run the browsers'
 callbacks, which only queue commands; the publisher here draws the latest snapshot into the
-scene (batched in ``server.atomic()``, at most ``SCENE_HZ`` times a second, less with many browsers)
-and the views (at most ``VIEWS_HZ``), and hands replies to the browsers. A slow or stalled browser therefore
+scene and the status line (one batch per snapshot, in ``server.atomic()``, at most ``SCENE_HZ``
+times a second, less with many browsers) and the views (at most ``VIEWS_HZ``), and hands replies to
+the browsers. A slow or stalled browser therefore
 costs the simulation nothing but the drawing, which does not depend on the simulation's speed.
 
 The server answers only this console's own pages (``origin_guard``: other sites' pages and
@@ -290,15 +291,15 @@ class Console:
             if snap.arena != self._arena:
                 self._arena_changed(snap.arena)
             versions = tuple(s.version for s in snaps)
+            views_due = versions != views_versions and started - views_at >= 1.0 / VIEWS_HZ
             if versions != scene_versions:
+                # One batch per snapshot: every node of the step and the status line naming it.
                 with self.server.atomic():
                     for scene, shown in zip(self.scenes, snaps):
-                        scene.update(shown)
+                        scene.update(shown, whole_trail=views_due)
+                    self.views.show_status(*snaps)
                 scene_versions = versions
-            if versions != views_versions and started - views_at >= 1.0 / VIEWS_HZ:
-                with self.server.atomic():
-                    for scene, shown in zip(self.scenes, snaps):
-                        scene.update_slow(shown)
+            if views_due:
                 self.views.update(*snaps)
                 with self._panels_lock:
                     panels = list(self.panels.values())

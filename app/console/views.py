@@ -127,8 +127,9 @@ class LearningViews:
         self._ga_step = None
         self._replay = False  # what the legend's how-to is for
 
-    def update(self, snap: Snapshot, twin: Snapshot | None = None) -> None:
-        """Show ``snap``; in compare mode ``twin`` is the second lab's."""
+    def show_status(self, snap: Snapshot, twin: Snapshot | None = None) -> None:
+        """The status line of ``snap`` (and compare mode's ``twin``): sent with the scene, in the
+        same batch as the floor's labels, so that it names the step they show."""
         pace = "as fast as possible" if snap.steps_per_s is None else f"at {snap.steps_per_s:g} steps a second"
         state = ("running " if snap.running else "paused; runs ") + pace
         if snap.replay is not None:
@@ -141,6 +142,9 @@ class LearningViews:
             + (f"  \ncamera: {snap.vision}" if snap.vision is not None else "")
             + (f"  \n**{twin.algorithm}** beside it: round {twin.round}, step {twin.step}, tau {twin.tau:.3f}" if twin is not None else "")
         )
+
+    def update(self, snap: Snapshot, twin: Snapshot | None = None) -> None:
+        """Show ``snap`` in the views (the status line: ``show_status``); in compare mode ``twin`` is the second lab's."""
         self.q_caption.content = f"Q in state {snap.state}: {state_in_words(snap)}."
         first = snap.q[0].robot
         for handle, view in zip(self.q_plots, snap.q):
