@@ -120,6 +120,11 @@ def _disc_outline(radius: float, n: int = 32) -> np.ndarray:
     return np.column_stack([np.cos(t), np.sin(t)]) * radius
 
 
+def _linear(rgb) -> tuple[int, int, int]:
+    """An sRGB colour as a batched mesh takes it: its instance colours are read as linear light."""
+    return tuple(int(round(255 * (((c / 255 + 0.055) / 1.055) ** 2.4 if c / 255 > 0.04045 else c / 255 / 12.92))) for c in rgb)
+
+
 def _rect_outline(width: float, height: float, centre: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
     cx, cy = centre
     return np.array([(cx - width / 2, cy - height / 2), (cx + width / 2, cy - height / 2), (cx + width / 2, cy + height / 2), (cx - width / 2, cy + height / 2)])
@@ -276,7 +281,7 @@ class LabScene:
         vertices, faces = mesh
         return self.scene.add_batched_meshes_simple(
             name, vertices, faces, batched_wxyzs=np.array([(1.0, 0.0, 0.0, 0.0)], np.float32), batched_positions=np.zeros((1, 3), np.float32),
-            batched_colors=color, lod="off", flat_shading=True, **FLAT, **options,
+            batched_colors=_linear(color), lod="off", flat_shading=True, **FLAT, **options,
         )  # fmt: skip
 
     def _sync_obstacles(self, obstacles: tuple[Obstacle, ...]) -> None:
