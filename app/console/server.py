@@ -2,8 +2,9 @@
 
 Threads: the runner owns the lab and steps it; viser's own threads run the browsers'
 callbacks, which only queue commands; the publisher here draws the latest snapshot into the
-scene (batched in ``server.atomic()``, at most ``SCENE_HZ`` times a second, less with many browsers)
-and the views (at most ``VIEWS_HZ``), and hands replies to the browsers. A slow or stalled browser therefore
+scene and the status line (one batch per snapshot, in ``server.atomic()``, at most ``SCENE_HZ``
+times a second, less with many browsers) and the views (at most ``VIEWS_HZ``), and hands replies to
+the browsers. A slow or stalled browser therefore
 costs the simulation nothing but the drawing, which does not depend on the simulation's speed.
 
 The server answers only this console's own pages (``origin_guard``: other sites' pages and
@@ -295,17 +296,18 @@ class Console:
             self.server.stop()
 
     def _publish_loop(self) -> None:
-        """Publish until stopped. One publish that fails is logged and the next one sends
-        everything again: a console left on for a day must not freeze on one error (viser
-        1.1's message buffer wakes its event loop from this thread with an asyncio.Event,
-        which is not thread-safe, and can raise "deque mutated during iteration")."""
+        """Publish until stopped. A publish that fails is logged and the next one publishes the
+        snapshots again: a console left on for a day must not freeze on one error (viser 1.1's
+        message buffer wakes its event loop from this thread with an asyncio.Event, which is
+        not thread-safe, and can raise "deque mutated during iteration" after the message was
+        buffered). The scene and the views still skip what they did send."""
         shown = _Published()
         while not self._stop.is_set():
             started = time.perf_counter()
             try:
                 self._publish(shown, started)
             except Exception:
-                log.exception("console: a publish failed; the next sends everything again")
+                log.exception("console: a publish failed; publishing goes on")
                 shown = _Published()
             self._stop.wait(max(0.0, 1.0 / self.scene_hz() - (time.perf_counter() - started)))
 
@@ -316,15 +318,15 @@ class Console:
         if snap.arena != self._arena:
             self._arena_changed(snap.arena)
         versions = tuple(s.version for s in snaps)
+        views_due = versions != shown.views and started - shown.views_at >= 1.0 / VIEWS_HZ
         if versions != shown.scene:
+            # One batch per snapshot: every node of the step and the status line naming it.
             with self.server.atomic():
                 for scene, drawn in zip(self.scenes, snaps):
-                    scene.update(drawn)
+                    scene.update(drawn, whole_trail=views_due)
+                self.views.show_status(*snaps)
             shown.scene = versions
-        if versions != shown.views and started - shown.views_at >= 1.0 / VIEWS_HZ:
-            with self.server.atomic():
-                for scene, drawn in zip(self.scenes, snaps):
-                    scene.update_slow(drawn)
+        if views_due:
             self.views.update(*snaps)
             with self._panels_lock:
                 panels = list(self.panels.values())

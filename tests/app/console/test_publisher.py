@@ -1,4 +1,4 @@
-"""The console's publisher outlives a publish that fails: it logs it and sends everything again."""
+"""The console's publisher outlives a publish that fails: it logs it and publishes on."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pushlab.app.console import commands as cmd
 from tests.app.console.test_console_security import make_console
 
 
-def test_a_failed_publish_is_logged_and_the_next_sends_everything_again(tmp_path, caplog):
+def test_a_failed_publish_is_logged_and_publishing_goes_on(tmp_path, caplog):
     console = make_console(tmp_path)
     try:
         update, calls = console.views.update, []
@@ -28,7 +28,7 @@ def test_a_failed_publish_is_logged_and_the_next_sends_everything_again(tmp_path
             while len(calls) < 3 and time.monotonic() < deadline:
                 time.sleep(0.05)
         assert len(calls) >= 3 and console._thread.is_alive()
-        assert "a publish failed; the next sends everything again" in caplog.text and "deque mutated" in caplog.text
-        assert console.views.status.content.startswith("**open**")  # the views show the lab again
+        assert "a publish failed; publishing goes on" in caplog.text and "deque mutated" in caplog.text
+        assert "round" in console.views.rounds_caption.content  # the views show the lab again
     finally:
         console.stop()
