@@ -42,6 +42,12 @@ COMMANDS_PER_S = 30.0  # per browser: more than a hand on a slider sends
 COMMAND_BURST = 60
 NOTICES_PER_S = 0.5  # refusals shown to a browser that keeps provoking them
 NOTICE_BURST = 3
+# Where a panel's parts sit around the learning views (views.LearningViews, at VIEWS_ORDER):
+# the run buttons (and the E-STOP) above them, the folders below, so that the views a tab shows
+# are in sight without scrolling the panel at 1024 x 768; the folders are a scroll away.
+VIEWS_ORDER = 100.0
+ABOVE_VIEWS = 10.0
+BELOW_VIEWS = 200.0
 
 
 def from_browser(react: Callable[[object], None]):
@@ -76,7 +82,7 @@ class BrowserPanel:
         self.inputs: list = []  # what a watcher cannot use
         gui = client.gui
         if access.token is not None:
-            with gui.add_folder("Operator", order=0):
+            with gui.add_folder("Operator", order=BELOW_VIEWS - 1):  # a watcher's panel starts with the views
                 self.token = gui.add_text("token", "", hint="the operator token printed when the console started")
                 self.unlock = gui.add_button("Unlock controls")
                 self.unlock.on_click(self._unlock)
@@ -140,7 +146,7 @@ class BrowserPanel:
 
     def add_export(self) -> None:
         """The Export folder: the rounds as CSV and the scene as a picture, for everyone (read-only)."""
-        with self.client.gui.add_folder("Export", order=5, expand_by_default=False):
+        with self.client.gui.add_folder("Export", order=BELOW_VIEWS + 5, expand_by_default=False):
             self.export = self.client.gui.add_button_group("", (EXPORT_ROUNDS, EXPORT_SCENE))
             self.export.on_click(from_browser(lambda e: self._on_export(e.target.value)))
 
@@ -179,9 +185,9 @@ class ControlPanel(BrowserPanel):
         self.scenarios = scenarios
         self.tool = ObstacleTool()
         gui = client.gui
-        with gui.add_folder("Run", order=1):
-            self.run_buttons = gui.add_button_group("", ("Run", "Pause", "Step", "Reset round"))
-            self.run_buttons.on_click(from_browser(lambda e: self._on_run_button(e.target.value)))
+        self.run_buttons = gui.add_button_group("", ("Run", "Pause", "Step", "Reset round"), order=ABOVE_VIEWS)
+        self.run_buttons.on_click(from_browser(lambda e: self._on_run_button(e.target.value)))
+        with gui.add_folder("Run", order=BELOW_VIEWS):
             self.fastest = gui.add_checkbox(FASTEST, snapshot.steps_per_s is None)
             self.speed = gui.add_slider("steps/s", min=1, max=200, step=1, initial_value=snapshot.steps_per_s or 10)
             self.fastest.on_update(from_browser(lambda _: self._send_speed()))
@@ -191,8 +197,8 @@ class ControlPanel(BrowserPanel):
             self.record = gui.add_button(RECORD, hint=RECORD_HINT, icon=viser.Icon.PLAYER_RECORD, color="gray")
             self.record.on_click(from_browser(lambda _: self._send(lambda: cmd.SetRecording(self.id, self._snapshot.recording is None))))
             self.recording_saved = gui.add_markdown("")
-        # Folded at first, as are the folders below: at 1280 x 800 the learning views stay in sight.
-        with gui.add_folder("Setup", order=1.5, expand_by_default=False):
+        # Folded at first, as are the folders below: the panel stays short.
+        with gui.add_folder("Setup", order=BELOW_VIEWS + 1, expand_by_default=False):
             self.algorithm = gui.add_dropdown("algorithm", ALGORITHMS, initial_value=snapshot.algorithm)
             self.algorithm.on_update(from_browser(lambda _: self._send(lambda: cmd.SetAlgorithm(self.id, self.algorithm.value))))
             self.scenario = gui.add_dropdown("scenario", scenarios, initial_value=snapshot.scenario)
@@ -202,7 +208,7 @@ class ControlPanel(BrowserPanel):
             self.seed = gui.add_number("seed", snapshot.seed, min=0, max=cmd.MAX_SEED, step=1)
             self.apply_seed = gui.add_button("Restart with this seed")
             self.apply_seed.on_click(from_browser(lambda _: self._send(lambda: cmd.SetSeed(self.id, self.seed.value))))
-        with gui.add_folder("Parameters", order=2, expand_by_default=False):
+        with gui.add_folder("Parameters", order=BELOW_VIEWS + 2, expand_by_default=False):
             self.rl_probability = gui.add_slider("P(RL wins)", min=0, max=1, step=0.05, initial_value=snapshot.rl_probability)
             self.epsilon = gui.add_slider("epsilon (learning rate)", min=0.05, max=1, step=0.05, initial_value=snapshot.epsilon)
             self.mu = gui.add_slider("mu (discount)", min=0, max=0.99, step=0.01, initial_value=snapshot.mu)
@@ -210,7 +216,7 @@ class ControlPanel(BrowserPanel):
             for name in ("rl_probability", "epsilon", "mu", "tau"):
                 handle = getattr(self, name)
                 handle.on_update(from_browser(lambda _, name=name, handle=handle: self._send_parameter(name, handle.value)))
-        with gui.add_folder("Knowledge base", order=3, expand_by_default=False):
+        with gui.add_folder("Knowledge base", order=BELOW_VIEWS + 3, expand_by_default=False):
             self.knowledge_bases = snapshot.knowledge_bases
             self.kb_choice = gui.add_dropdown("knowledge base", self.knowledge_bases or (NO_KNOWLEDGE_BASE,), hint=KB_MENU_HINT)
             self.kb_load = gui.add_button(KB_LOAD)
@@ -218,7 +224,7 @@ class ControlPanel(BrowserPanel):
             self.kb_name = gui.add_text("save as", knowledge_name, hint="a file name in the console's knowledge folder")
             self.kb_save = gui.add_button(KB_SAVE)
             self.kb_save.on_click(from_browser(lambda _: self._send(lambda: cmd.SaveKnowledge(self.id, self.kb_name.value))))
-        with gui.add_folder("Obstacles", order=4, expand_by_default=False):
+        with gui.add_folder("Obstacles", order=BELOW_VIEWS + 4, expand_by_default=False):
             gui.add_markdown("Click the floor to drop an obstacle (shift-click: a fixed post); click one to remove it.")
             self.tool_mode = gui.add_dropdown("click does", TOOL_MODES, initial_value=self.tool.mode)
             self.tool_mode.on_update(from_browser(lambda _: setattr(self.tool, "mode", self.tool_mode.value)))
@@ -256,7 +262,7 @@ class ControlPanel(BrowserPanel):
         unlatches them; the robots stay stopped until the lab runs again."""
         self.robots = robots
         gui = self.client.gui
-        with gui.add_folder("Robots", order=0.5):
+        with gui.add_folder("Robots", order=ABOVE_VIEWS - 1):  # the E-STOP in sight, first
             self.estop = gui.add_button(ESTOP, color="red", icon=viser.Icon.HAND_STOP, hint="stop every robot now (latched until cleared)")
             self.estop.on_click(from_browser(lambda _: self._estop()))
             self.clear_estop = gui.add_button(CLEAR_ESTOP, hint="unlatch the robots' e-stop; they stay stopped until the lab runs")

@@ -22,6 +22,25 @@ from .snapshot import QView
 
 EXCLUDED = "#3c3c3c"  # the background the left-out cells show
 MARK = "#ff2828"
+# The figure's parts in pixels. Viser draws a figure as wide as the panel and aspect times as
+# tall; sized so, robot 1's table and robot 2's (every row named) fit one above the other in
+# the panel at 1024 x 768 (tests/app/console/test_layout_browser.py checks it).
+PLOT_WIDTH = 364  # px: a plot's width in the console's panel (viser's "large" control width)
+TITLE, NAMES = 20, 80  # px: the title above; the actions' names, turned upright, below
+ROW = 8.0  # px per row of a table over (first robot's action, own action): room for its 8 px name
+ONE_ROW = 24  # px: the heatmap of a table over the robot's own actions
+BARS, GAP = 24, 14  # px: the bars' plot, and the gap above it that holds its title
+
+
+def _plot_heights(view: QView) -> tuple[float, float]:
+    """(heatmap, whole plot area) in pixels: the heatmap above, the gap, the bars below."""
+    heatmap = ROW * view.values.shape[0] if view.values.ndim == 2 else ONE_ROW
+    return heatmap, heatmap + GAP + BARS
+
+
+def q_figure_aspect(view: QView) -> float:
+    """The height-to-width ratio viser should draw ``view``'s figure at (see ``PLOT_WIDTH``)."""
+    return (TITLE + _plot_heights(view)[1] + NAMES) / PLOT_WIDTH
 
 
 def q_figure_json(view: QView, names: Sequence[str], first: str) -> str:
@@ -35,6 +54,8 @@ def q_figure_json(view: QView, names: Sequence[str], first: str) -> str:
     rows = list(names) if two_d else [view.robot]
     columns = list(names)
     chosen = view.chosen
+    heatmap_px, area_px = _plot_heights(view)
+    bars_top = BARS / area_px  # the bars' plot and the heatmap as fractions of the plot area
     drawn_row = chosen[0] if two_d and chosen else 0
     if two_d:
         hover = f"{first}: %{{y}}<br>{view.robot}: %{{x}}<br>Q = %{{z:.3f}}<br>P({view.robot} takes it | {first}'s action) = %{{customdata:.3f}}<extra></extra>"
@@ -47,7 +68,7 @@ def q_figure_json(view: QView, names: Sequence[str], first: str) -> str:
         "z": _plain(z),
         "customdata": _plain(np.where(finite, np.round(p, 3), np.nan)),
         "colorscale": "Viridis",
-        "colorbar": {"title": {"text": "Q", "side": "top"}, "thickness": 10, "len": 0.7 if two_d else 1.0, "y": 1.0, "yanchor": "top"},
+        "colorbar": {"title": {"text": "Q", "side": "top"}, "thickness": 10, "len": heatmap_px / area_px if two_d else 1.0, "y": 1.0, "yanchor": "top"},
         "hoverongaps": False,
         "hovertemplate": hover,
         "xaxis": "x",
@@ -71,25 +92,26 @@ def q_figure_json(view: QView, names: Sequence[str], first: str) -> str:
     bars_title = f"P({view.robot}'s action | {first}: {names[drawn_row]})" if two_d and chosen else "P(a): drawn from"
     layout = {
         "title": {"text": f"{view.robot}: Q over " + (f"({first}'s action, its own)" if two_d else "its actions"), "font": {"size": 11}, "x": 0.02},
-        "margin": {"l": 88 if two_d else 40, "r": 8, "t": 24, "b": 82},
+        "margin": {"l": 88 if two_d else 40, "r": 8, "t": TITLE, "b": NAMES},
         "plot_bgcolor": EXCLUDED,
         "paper_bgcolor": "white",
         "font": {"size": 9},
         "showlegend": False,
         # One column per action for both plots; the names under the bars, at the bottom.
-        "xaxis": {"type": "category", "anchor": "y2", "tickangle": -90, "tickfont": {"size": 8}, "title": {"text": f"{view.robot}'s action", "standoff": 2}},
+        "xaxis": {"type": "category", "anchor": "y2", "tickangle": -90, "tickfont": {"size": 8}, "dtick": 1, "title": {"text": f"{view.robot}'s action", "standoff": 2}},
         "yaxis": {
             "type": "category",
             "autorange": "reversed",
-            "domain": [0.3, 1.0] if two_d else [0.55, 1.0],
+            "domain": [1.0 - heatmap_px / area_px, 1.0],
             "tickfont": {"size": 8},
+            "dtick": 1,  # every row named: left to itself, Plotly names every other one
             "title": {"text": f"{first}'s action" if two_d else "", "standoff": 2},
             "showticklabels": two_d,
         },
-        "yaxis2": {"domain": [0.0, 0.22 if two_d else 0.42], "range": [0.0, 1.0], "tickfont": {"size": 8}, "title": {"text": "P", "standoff": 2}},
+        "yaxis2": {"domain": [0.0, bars_top], "range": [0.0, 1.0], "tickfont": {"size": 8}, "title": {"text": "P", "standoff": 2}},
         "shapes": shapes,
         "annotations": [
-            {"text": bars_title, "xref": "paper", "yref": "paper", "x": 0.0, "y": 0.23 if two_d else 0.44, "showarrow": False,
+            {"text": bars_title, "xref": "paper", "yref": "paper", "x": 0.0, "y": bars_top + 0.01, "showarrow": False,
              "xanchor": "left", "yanchor": "bottom", "font": {"size": 9}},
         ],  # fmt: skip
     }

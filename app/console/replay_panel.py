@@ -10,7 +10,7 @@ import viser
 
 from . import commands as cmd
 from .access import Access
-from .panel import BrowserPanel, from_browser
+from .panel import ABOVE_VIEWS, BELOW_VIEWS, BrowserPanel, from_browser
 from .snapshot import Snapshot
 
 PLAY, PAUSE, BACK, FORWARD = "Play", "Pause", "Step back", "Step"
@@ -26,10 +26,10 @@ class ReplayPanel(BrowserPanel):
         super().__init__(client, submit=submit, access=access, address=address)
         self.round_of = rounds
         gui = client.gui
-        with gui.add_folder("Replay", order=1):
+        self.buttons = gui.add_button_group("", (PLAY, PAUSE, BACK, FORWARD), order=ABOVE_VIEWS)
+        self.buttons.on_click(from_browser(lambda e: self._on_button(e.target.value)))
+        with gui.add_folder("Replay", order=BELOW_VIEWS):
             gui.add_markdown("A recording, as it was: the floor and the tables cannot be changed here.")
-            self.buttons = gui.add_button_group("", (PLAY, PAUSE, BACK, FORWARD))
-            self.buttons.on_click(from_browser(lambda e: self._on_button(e.target.value)))
             self.speed = gui.add_slider("steps/s", min=1, max=MAX_REPLAY_SPEED, step=1, initial_value=min(snapshot.steps_per_s, MAX_REPLAY_SPEED))
             self.speed.on_update(from_browser(lambda _: self._send(lambda: cmd.SetSpeed(self.id, self.speed.value))))
             self.step = gui.add_slider("step (of all rounds)", min=0, max=max(rows - 1, 1), step=1, initial_value=0, disabled=rows < 2)

@@ -46,6 +46,7 @@ FORCE = (220, 30, 30)
 TRAIL = (90, 90, 90)
 ARROW_Z = 0.09  # just above the robots: higher, the perspective would shift the arrows off them
 FLAT = {"cast_shadow": False, "receive_shadow": False}  # no shadows on a floor plan
+LABEL_HEIGHT = 42.0  # world units: a label's text, its line of about 50 characters as wide as the arena at most
 HEIGHT = {"trail": 0.03, "goal": 0.01, "obstacle": 0.04, "box": 0.05, "robot": 0.08}  # flat: it is a floor plan
 
 
@@ -209,7 +210,11 @@ class LabScene:
             )
         self.trail = scene.add_line_segments(f"{self.root}/world/trail", points=_trail_segments(snap.trail), colors=TRAIL, thickness=2.0, thickness_units="screen")
         self._trail_shown = None
-        self.label = scene.add_label(f"{self.root}/world/label", "", position=to_scene(w * 0.3, -10, 0.1), anchor="top-left", font_screen_scale=1.2)
+        # Sized in the scene, not on the screen: the label scales with its arena, so that it stays
+        # under it at any window size, and compare mode's two never meet or run under the panel.
+        self.label = scene.add_label(
+            f"{self.root}/world/label", "", position=to_scene(0, -8, 0.1), anchor="top-left", font_size_mode="scene", font_scene_height=LABEL_HEIGHT * SCALE,
+        )  # fmt: skip
 
     def _sync_obstacles(self, obstacles: tuple[Obstacle, ...]) -> None:
         seen = set()

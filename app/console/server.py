@@ -28,7 +28,7 @@ from viser import _messages
 
 from .access import Access
 from .origin_guard import Guard, guarded
-from .panel import BrowserPanel, ControlPanel
+from .panel import VIEWS_ORDER, BrowserPanel, ControlPanel
 from .owner import OwnerThread
 from .scene import SCALE, LabScene, floor_point
 from .views import LearningViews
@@ -129,7 +129,7 @@ class Console:
         self.scenes = [LabScene(self.server, name_algorithm=self.compare)]
         if self.compare:
             self.scenes.append(LabScene(self.server, "/compare", self._compare_offset(), name_algorithm=True))
-        self.views = LearningViews(self.server, compare=self.compare)
+        self.views = LearningViews(self.server, order=VIEWS_ORDER, compare=self.compare)
         self.panels: dict[int, ControlPanel] = {}
         self._panels_lock = threading.Lock()
         self._stop = threading.Event()

@@ -14,7 +14,7 @@ import viser
 from .compare import COMPARED
 from .heatmaps import ga_image, visited_image
 from .legend import legend_markdown
-from .q_plots import q_figure_json
+from .q_plots import q_figure_aspect, q_figure_json
 from .snapshot import Snapshot
 from ...core.arbitration import GA, RL
 
@@ -90,7 +90,7 @@ class LearningViews:
 
     def __init__(self, server: viser.ViserServer, *, order: float = 100.0, compare: bool = False):
         gui = server.gui
-        self.status = gui.add_markdown("", order=order)
+        self.status = gui.add_markdown("", order=order + 2)  # below the views: the tables and charts come first
         tabs = gui.add_tab_group(order=order + 1)
         with tabs.add_tab("Legend"):
             self.legend = gui.add_markdown(legend_markdown())
@@ -145,7 +145,7 @@ class LearningViews:
         first = snap.q[0].robot
         for handle, view in zip(self.q_plots, snap.q):
             handle.figure = PlotlyJson(q_figure_json(view, snap.actions, first))
-            handle.aspect = 1.3 if view.values.ndim == 2 else 0.6
+            handle.aspect = q_figure_aspect(view)
             handle.visible = True
         for handle in self.q_plots[len(snap.q):]:
             handle.visible = False
