@@ -85,18 +85,18 @@ def contexts():
         context.close()
 
 
-def open_page(browser, contexts, console: Console, url: str | None = None):
-    """A new browser (fresh profile) on the console, once it has drawn the box where it is."""
-    context = browser.new_context(viewport=VIEW)
+def open_page(browser, contexts, console: Console, url: str | None = None, view: dict = VIEW):
+    """A new browser (fresh profile) of size ``view`` on the console, once it has drawn the box where it is."""
+    context = browser.new_context(viewport=view)
     contexts.append(context)
     context.set_default_timeout(DEADLINE * 1000)
     page = context.new_page()
     page.goto(url or console.url)
     # The scene's canvas (charts have canvases too, some hidden).
     page.wait_for_function("Array.from(document.querySelectorAll('canvas')).some(c => c.width > 400)", timeout=DEADLINE * 1000)
-    wait_for(lambda: camera_fitted(console, len(contexts)), "the browser's camera fitted to its window", explain=lambda: cameras(console))
+    wait_for(lambda: camera_fitted(console, len(contexts), view), "the browser's camera fitted to its window", explain=lambda: cameras(console))
     bx, by, _ = console.runner.snapshot().box
-    wait_for(lambda: colour_near(page, *to_screen(console, bx, by), BOX), "the green box drawn where the box is")
+    wait_for(lambda: colour_near(page, *to_screen(console, bx, by, view), BOX), "the green box drawn where the box is")
     return page
 
 
@@ -110,9 +110,9 @@ def cameras(console: Console) -> str:
     return "; ".join(out)
 
 
-def camera_fitted(console: Console, browsers: int) -> bool:
-    """Every connected browser (``browsers`` of them) reports the top-down camera fitted to VIEW."""
-    look_at, position = top_down_view(console._extent(), VIEW["width"], VIEW["height"])
+def camera_fitted(console: Console, browsers: int, view: dict = VIEW) -> bool:
+    """Every connected browser (``browsers`` of them) reports the top-down camera fitted to ``view``."""
+    look_at, position = top_down_view(console._extent(), view["width"], view["height"])
     clients = list(console.server.get_clients().values())
     if len(clients) < browsers:
         return False
@@ -122,14 +122,14 @@ def camera_fitted(console: Console, browsers: int) -> bool:
         return False
 
 
-def to_screen(console: Console, x: float, y: float) -> tuple[float, float]:
-    """Where world point (x, y) appears in a page of size VIEW (the console fits each browser's
+def to_screen(console: Console, x: float, y: float, view: dict = VIEW) -> tuple[float, float]:
+    """Where world point (x, y) appears in a page of size ``view`` (the console fits each browser's
     top-down camera to its window)."""
-    look_at, position = top_down_view(console._extent(), VIEW["width"], VIEW["height"])
+    look_at, position = top_down_view(console._extent(), view["width"], view["height"])
     cx, cy = look_at[0] / SCALE, look_at[1] / SCALE
     visible = 2 * position[2] * math.tan(CAMERA_FOV / 2) / SCALE  # world units across the view's height
-    k = VIEW["height"] / visible
-    return VIEW["width"] / 2 + (x - cx) * k, VIEW["height"] / 2 - (y - cy) * k
+    k = view["height"] / visible
+    return view["width"] / 2 + (x - cx) * k, view["height"] / 2 - (y - cy) * k
 
 
 def colour_near(page, x: float, y: float, rgb, radius: int = 4, tolerance: int = 60) -> bool:
