@@ -26,8 +26,8 @@ MARK = "#ff2828"
 # tall; sized so, robot 1's table and robot 2's (every row named) fit one above the other in
 # the panel at 1024 x 768 (tests/app/console/test_layout_browser.py checks it).
 PLOT_WIDTH = 364  # px: a plot's width in the console's panel (viser's "large" control width)
-TITLE, NAMES = 20, 80  # px: the title above; the actions' names, turned upright, below
-ROW = 8.0  # px per row of a table over (first robot's action, own action): room for its 8 px name
+TITLE, NAMES = 18, 76  # px: the title above; the actions' names, turned upright, below
+ROW = 7.5  # px per row of a table over (first robot's action, own action): room for its 8 px name
 ONE_ROW = 24  # px: the heatmap of a table over the robot's own actions
 BARS, GAP = 24, 14  # px: the bars' plot, and the gap above it that holds its title
 
@@ -68,7 +68,8 @@ def q_figure_json(view: QView, names: Sequence[str], first: str) -> str:
         "z": _plain(z),
         "customdata": _plain(np.where(finite, np.round(p, 3), np.nan)),
         "colorscale": "Viridis",
-        "colorbar": {"title": {"text": "Q", "side": "top"}, "thickness": 10, "len": heatmap_px / area_px if two_d else 1.0, "y": 1.0, "yanchor": "top"},
+        "colorbar": {"title": {"text": "Q", "side": "top"}, "thickness": 10, "len": heatmap_px / area_px if two_d else 1.0, "y": 1.0, "yanchor": "top",
+                     "nticks": 6 if two_d else 3},  # a one-row table's bar is short: fewer numbers, apart
         "hoverongaps": False,
         "hovertemplate": hover,
         "xaxis": "x",

@@ -18,6 +18,7 @@ from tests.app.console.test_console_browser import (  # noqa: F401 - browser, co
 
 __all__ = ["browser", "console", "contexts", "pytestmark"]
 
+LINE = 20  # px: room for the state's caption a line longer (more sectors lit) than on this open floor
 SIZES = ({"width": 1280, "height": 800}, {"width": 1024, "height": 768})
 
 # An element's box and the box it can be seen in: the window cut by every ancestor that clips
@@ -39,9 +40,10 @@ SIGHT = """element => {
 }"""
 
 
-def assert_in_sight(locator, what: str) -> None:
+def assert_in_sight(locator, what: str, spare: float = 0.0) -> None:
+    """``locator``'s element wholly in sight, nothing scrolled, with ``spare`` pixels left below it."""
     box = locator.evaluate(SIGHT)
-    seen = box["seen"]
+    seen = {**box["seen"], "bottom": box["seen"]["bottom"] - spare}
     assert box["scrolled"] == 0, (what, box)
     assert box["bottom"] > box["top"] and box["right"] > box["left"], (what, "not drawn", box)
     inside = seen["top"] - 0.5 <= box["top"] and box["bottom"] <= seen["bottom"] + 0.5
@@ -65,7 +67,7 @@ def test_the_legend_and_both_q_tables_are_in_sight_without_scrolling(browser, co
     assert plots.nth(1).locator(".ytick text").all_text_contents()[::-1] == list(names)
     assert plots.nth(0).locator(".xtick text").count() == len(names)
     for k, robot in enumerate(("robot 1's table", "robot 2's table")):
-        assert_in_sight(plots.nth(k), robot)
+        assert_in_sight(plots.nth(k), robot, spare=LINE)
 
 
 @pytest.mark.parametrize("view", SIZES, ids=lambda v: f"{v['width']}x{v['height']}")
