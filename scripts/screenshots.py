@@ -49,6 +49,7 @@ FLAGS = [
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]  # fmt: skip
 DEADLINE = 120.0  # s per wait: software WebGL draws a few frames a second
+ROUNDS_DEADLINE = 20 * DEADLINE  # s for the rounds run first (a round of paper-8b: seconds to a minute)
 BLOCK = (330.0, 250.0, 25.0)  # x, y, side: a removable block ahead of the box on paper-8b
 DEMO = "paper-8b-sequential"
 
@@ -80,7 +81,7 @@ def run_rounds(console: Console, rounds: int) -> None:
     runner = console.runner
     runner.submit(cmd.SetSpeed(None, None))
     runner.submit(cmd.Run(None))
-    wait_for(lambda: min(s.round for s in runner.snapshots()) >= rounds, f"{rounds} finished rounds", timeout=20 * DEADLINE)
+    wait_for(lambda: min(s.round for s in runner.snapshots()) >= rounds, f"{rounds} finished rounds", timeout=ROUNDS_DEADLINE)
     runner.submit(cmd.AddObstacle(None, "removable", *BLOCK))
     dropped_at = runner.snapshot().step
     wait_for(lambda: runner.snapshot().step >= dropped_at + 20 or runner.snapshot().round > rounds, "steps with the block in view")
@@ -152,13 +153,17 @@ def shrink(path: Path) -> None:
 def record_a_round(folder: Path) -> Path:
     """One round of the sequential demo on paper-8b, recorded by ``pushlab run --record``."""
     recording = folder / "demo-round.npz"
-    done = subprocess.run(
-        [sys.executable, "-m", "pushlab", "run", "--kb", DEMO, "--scenario", "paper-8b", "--rounds", "1", "--seed", "1",
-         "--record", str(recording), "--out", str(folder / "run")],
-        capture_output=True, text=True, timeout=20 * DEADLINE,
-    )  # fmt: skip
+    command = [
+        sys.executable, "-m", "pushlab", "run", "--kb", DEMO, "--scenario", "paper-8b", "--rounds", "1", "--seed", "1",
+        "--record", str(recording), "--out", str(folder / "run"),
+    ]  # fmt: skip
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, timeout=ROUNDS_DEADLINE)
+    except subprocess.TimeoutExpired:
+        raise NotThere(f"pushlab run --record took over {ROUNDS_DEADLINE:.0f} s") from None
     if done.returncode != 0:
-        raise NotThere(f"pushlab run --record failed: {done.stderr.strip().splitlines()[-1] if done.stderr.strip() else done.returncode}")
+        said = done.stderr.strip().splitlines()
+        raise NotThere(f"pushlab run --record failed: {said[-1] if said else f'exit status {done.returncode}'}")
     return recording
 
 

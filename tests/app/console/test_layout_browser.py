@@ -83,7 +83,7 @@ def test_compare_mode_rounds_chart_and_the_captions_fit(browser, contexts, tmp_p
         steps = charts.nth(0)
         for part, what in ((steps, "the steps chart"), (steps.locator(".u-legend"), "its legend"), (steps.locator(".u-axis").first, "its round axis")):
             assert_in_sight(part, what)
-        first, second = console.runner.snapshots()
+        first = console.runner.snapshots()[0]
         panel_left = page.get_by_role("tablist").bounding_box()["x"] - 10  # the tabs span the panel, inside its padding
         found = lambda explain=False: captions(page, console, view, panel_left, explain)  # noqa: E731
         wait_for(found, "both captions drawn", explain=lambda: found(True))
