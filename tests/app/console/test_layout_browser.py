@@ -12,6 +12,7 @@ import pytest
 
 from pushlab.app.console import commands as cmd
 from pushlab.app.console.compare import PairedRunner
+from pushlab.app.console.server import COMPARE_GAP
 from tests.app.console.test_console_browser import (  # noqa: F401 - browser, console and contexts are fixtures
     browser, console, contexts, make_console, open_page, pytestmark, step_until_round, to_screen, wait_for,
 )
@@ -104,7 +105,7 @@ def captions(page, console, view, panel_left: float, explain: bool = False):
     either is missing; ``explain``: what was found."""
     top = to_screen(console, 0, -5, view)[1]
     bottom = to_screen(console, 0, -75, view)[1]
-    gap_middle = to_screen(console, console.runner.snapshots()[0].arena[0] + 40, 0, view)[0]
+    gap_middle = to_screen(console, console.runner.snapshots()[0].arena[0] + COMPARE_GAP / 2, 0, view)[0]
     png = page.screenshot(clip={"x": 0, "y": top, "width": panel_left, "height": bottom - top})
     strip = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE)
     columns = np.flatnonzero((strip < 110).sum(axis=0) > 0)
