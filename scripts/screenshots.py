@@ -6,8 +6,8 @@ window sizes a class has (1280 x 800 and 1024 x 768), into one folder.
 Needs Playwright and Debian's chromium (`bash scripts/test` installs them). Each console is a
 real one on 127.0.0.1, on a free port: live, the ready-trained sequential demo on paper-8b,
 after N rounds as fast as possible and a block dropped ahead of the box; compare mode from the
-demos' pair after N rounds of both labs; a replay of one round of the demo that this script
-records with `pushlab run --record`, at its middle. The tabs are the page's own, read from it
+demos' pair after N rounds of both labs; a replay of three rounds of the demo that this script
+records with `pushlab run --record`, in the middle of its last round. The tabs are the page's own, read from it
 (a tab added to the console is photographed too). Files are named
 `<live|compare|replay>-<width>x<height>-<tab>.png`, e.g. `live-1280x800-rounds.png`. Every wait
 is on state (rounds finished, the box drawn where it is, the tab's tables or charts drawn),
@@ -52,6 +52,7 @@ DEADLINE = 120.0  # s per wait: software WebGL draws a few frames a second
 ROUNDS_DEADLINE = 20 * DEADLINE  # s for the rounds run first (a round of paper-8b: seconds to a minute)
 BLOCK = (330.0, 250.0, 25.0)  # x, y, side: a removable block ahead of the box on paper-8b
 DEMO = "paper-8b-sequential"
+REPLAY_ROUNDS = 3  # the recording's: its Rounds tab, in the last, shows the two before
 
 
 class NotThere(RuntimeError):
@@ -150,11 +151,11 @@ def shrink(path: Path) -> None:
     cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, 9])
 
 
-def record_a_round(folder: Path) -> Path:
-    """One round of the sequential demo on paper-8b, recorded by ``pushlab run --record``."""
-    recording = folder / "demo-round.npz"
+def record_rounds(folder: Path) -> Path:
+    """REPLAY_ROUNDS rounds of the sequential demo on paper-8b, recorded by ``pushlab run --record``."""
+    recording = folder / "demo-rounds.npz"
     command = [
-        sys.executable, "-m", "pushlab", "run", "--kb", DEMO, "--scenario", "paper-8b", "--rounds", "1", "--seed", "1",
+        sys.executable, "-m", "pushlab", "run", "--kb", DEMO, "--scenario", "paper-8b", "--rounds", str(REPLAY_ROUNDS), "--seed", "1",
         "--record", str(recording), "--out", str(folder / "run"),
     ]  # fmt: skip
     try:
@@ -186,11 +187,12 @@ def main() -> int:
                     photograph(console, mode, out, browser)
                 finally:
                     console.stop()
-            runner = ReplayRunner(Recording(record_a_round(Path(scratch))))
+            runner = ReplayRunner(Recording(record_rounds(Path(scratch))))
             console = start(runner, make_panel=replay_panel)
             try:
-                runner.submit(cmd.Seek(None, runner.recording.rows // 2))
-                wait_for(lambda: runner.snapshot().replay_row == runner.recording.rows // 2, "the replay at its middle")
+                row = runner.recording.rows * (2 * REPLAY_ROUNDS - 1) // (2 * REPLAY_ROUNDS)  # about the middle of the last round
+                runner.submit(cmd.Seek(None, row))
+                wait_for(lambda: runner.snapshot().replay_row == row, "the replay in its last round")
                 photograph(console, "replay", out, browser)
             finally:
                 console.stop()
