@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import re
 
-import numpy as np
 
 from pushlab.app.console import commands as cmd
 from pushlab.app.console.compare import PairedRunner
