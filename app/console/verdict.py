@@ -35,7 +35,10 @@ def paired_rounds(first: RoundsSoFar, second: RoundsSoFar) -> Paired:
     if high >= low or not (first.steps and second.steps):
         high = max(high, low - 1)
         n = high - low + 1
-        words = f"the first {n:,} rounds of each" if low == 1 else f"rounds {low:,}-{high:,} of each"
+        if low == 1:
+            words = "the first round of each" if n == 1 else f"the first {n:,} rounds of each"
+        else:
+            words = f"round {low:,} of each" if n == 1 else f"rounds {low:,}-{high:,} of each"
         return Paired(np.arange(low, high + 1, dtype=float), (first.numbered(low, high), second.numbered(low, high)), words)
     n = min(len(first.steps), len(second.steps))
     latest = tuple(lab.numbered(lab.finished - n + 1, lab.finished) for lab in (first, second))

@@ -365,7 +365,9 @@ def test_compare_mode_shows_two_labs_and_drops_in_both(browser, contexts, tmp_pa
         wait_for(lambda: min(snap.round for snap in console.runner.snapshots()) >= 1, "a round finished in both labs")
         console.runner.submit(cmd.Pause(None))
         page.get_by_role("tab", name="Rounds").click()
-        wait_for(lambda: page.get_by_text(re.compile(r"^Compare mode: the first \d+ rounds of each lab")).count() > 0, "the compared rounds")
+        verdict = re.compile(r"^Over the first (\d+ rounds|round) of each: sequential \d+, single \d+ steps per round; sequential \d+ % (shorter|longer)")
+        wait_for(lambda: page.get_by_text(verdict).count() > 0, "the verdict above the compared rounds")
+        wait_for(lambda: page.get_by_text(re.compile(r"^Compare mode: both labs on the same scenario")).count() > 0, "the compared rounds' caption")
         chart = console.views.steps_chart
         assert [s["label"] for s in chart.series[1:]] == [
             "sequential: steps", "sequential: mean of the last 10", "single: steps", "single: mean of the last 10",

@@ -40,8 +40,10 @@ def test_rounds_both_labs_finished_are_set_side_by_side_by_number():
     paired = paired_rounds(rounds_of([300, 200, 100]), rounds_of([400, 300]))
     assert paired.x.tolist() == [1.0, 2.0] and [lab.steps for lab in paired.labs] == [(300, 200), (400, 300)]
     assert paired.words == "the first 2 rounds of each"
+    assert paired_rounds(rounds_of([300]), rounds_of([400, 300])).words == "the first round of each"
+    assert paired_rounds(rounds_of([5, 6], first=11), rounds_of([1, 2, 3], first=10)).words == "rounds 11-12 of each"
     later = paired_rounds(rounds_of([5, 6, 7, 8], first=11), rounds_of([1, 2, 3], first=9))
-    assert later.x.tolist() == [11.0] and [lab.steps for lab in later.labs] == [(5,), (3,)] and later.words == "rounds 11-11 of each"
+    assert later.x.tolist() == [11.0] and [lab.steps for lab in later.labs] == [(5,), (3,)] and later.words == "round 11 of each"
 
 
 def test_labs_too_far_apart_are_compared_over_their_last_rounds():
