@@ -144,7 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     serve = commands.add_parser(
         "serve", parents=[common], help="start the browser lab console",
-        epilog=_examples("pushlab serve --kb paper-8b-sequential", "pushlab serve --compare --kb paper-8b-sequential", "pushlab serve --compare --run --fast"),
+        epilog=_examples("pushlab serve --kb paper-8b-sequential", "pushlab serve --compare --kb paper-8b-sequential --run --fast"),
     )  # fmt: skip
     serve.add_argument("--scenario", default="paper-8b", metavar="NAME|FILE", help="scenario to start with")
     serve.add_argument(
