@@ -417,7 +417,8 @@ def test_the_record_button_records_until_it_is_pressed_again(browser, contexts, 
     wait_for(lambda: page.get_by_text("Last recording:").count() > 0, "where it went, shown")
 
 
-def test_a_replay_plays_steps_seeks_and_stays_read_only(browser, contexts, tmp_path):
+def replay_console(tmp_path) -> Console:
+    """A started console replaying two rounds of the tiny config on the open floor, recorded here."""
     from pushlab.app.console.replay import Recording, ReplayRunner, replay_panel
     from pushlab.core.files import write_atomically
     from pushlab.robots.injection import InjectionLog
@@ -429,6 +430,11 @@ def test_a_replay_plays_steps_seeks_and_stays_read_only(browser, contexts, tmp_p
     write_atomically({path: recorder.content({"what_ran": {"algorithm": "sequential"}, "config": _plain(TINY), "scenario": _plain("open")}, InjectionLog())})
     console = Console(ReplayRunner(Recording(path)), port=0, make_panel=replay_panel)
     console.start()
+    return console
+
+
+def test_a_replay_plays_steps_seeks_and_stays_read_only(browser, contexts, tmp_path):
+    console = replay_console(tmp_path)
     try:
         page = open_page(browser, contexts, console)  # the box where the first step left it
         page.get_by_role("button", name="Step", exact=True).click()

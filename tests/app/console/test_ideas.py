@@ -4,14 +4,11 @@ means, the messages as sent behind a details toggle."""
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import io
 import math
 import re
 
 import pytest
-import viser
 
 from pushlab.app.console import commands as cmd
 from pushlab.app.console.ideas import SEE_IDEAS, ideas_markdown
@@ -27,6 +24,7 @@ from pushlab.robots.bus import BROADCAST, Message
 from pushlab.robots.config import LabConfig
 from pushlab.robots.drivers import HoldCommand, Phase, PushCommand, RobotFeedback, SweepCommand
 from tests.app.console.test_runner import CAP, POST_NEAR_BOX, config, make_runner  # noqa: F401 - config is a fixture
+from tests.app.console.test_views import server  # noqa: F401 - a fixture
 from tests.robots.simtools import with_rounds
 
 # A config unlike the shipped one in every number the Ideas tab gives.
@@ -41,14 +39,6 @@ LIT = re.compile(rf"background:rgb\({SECTOR_LIT[0]}, {SECTOR_LIT[1]}, {SECTOR_LI
 @pytest.fixture(scope="module")
 def odd_config():
     return with_rounds(load_config(ASSETS / "configs" / "paper.yaml", LabConfig, OVERRIDES), step_cap=CAP)
-
-
-@pytest.fixture
-def server():
-    with contextlib.redirect_stdout(io.StringIO()):
-        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    yield server
-    server.stop()
 
 
 def test_the_ideas_carry_the_numbers_of_the_config_the_lab_runs(odd_config, tmp_path):

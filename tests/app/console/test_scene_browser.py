@@ -20,7 +20,7 @@ from pushlab.app.console.compare import PairedRunner
 from pushlab.app.console.scene import SCALE
 from pushlab.app.console.server import Console
 from tests.app.console.test_console_browser import (  # noqa: F401 - browser and contexts are fixtures
-    DEADLINE, TINY, _plain, browser, contexts, make_console, pytestmark, wait_for,
+    DEADLINE, browser, contexts, make_console, pytestmark, replay_console, wait_for,
 )
 
 __all__ = ["browser", "contexts", "pytestmark"]
@@ -200,19 +200,7 @@ def test_each_frame_shows_one_step_on_both_floors_of_compare_mode(browser, conte
 
 
 def test_each_frame_shows_one_step_of_a_replay_played_at_500_steps_a_second(browser, contexts, tmp_path):
-    from pushlab.app.console.replay import Recording, ReplayRunner, replay_panel
-    from pushlab.core.files import write_atomically
-    from pushlab.robots.config import load_lab_config
-    from pushlab.robots.injection import InjectionLog
-    from pushlab.robots.recording import Recorder
-    from pushlab.robots.rounds import RoundsPlan, run_rounds
-    from pushlab.robots.scenario import load_scenario
-
-    recorder, path = Recorder(), tmp_path / "r.npz"
-    run_rounds(RoundsPlan(load_lab_config(TINY), load_scenario("open"), rounds=2, seed=0, recorder=recorder))
-    write_atomically({path: recorder.content({"what_ran": {"algorithm": "sequential"}, "config": _plain(TINY), "scenario": _plain("open")}, InjectionLog())})
-    console = Console(ReplayRunner(Recording(path)), port=0, make_panel=replay_panel)
-    console.start()
+    console = replay_console(tmp_path)
     try:
         steps = log_steps(console)
         page = watch(browser, contexts, console)
