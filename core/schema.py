@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -282,9 +283,14 @@ class _Loader(yaml.SafeLoader):
 
 
 _Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
+# YAML 1.1 (PyYAML's) reads 1e-3 and 1e9 as strings: its floats need a dot and a signed
+# exponent. YAML 1.2, and everyone writing a learning rate, reads them as numbers.
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"), list("-+.0123456789")
+)
 
 
-def _load_yaml(text: str, source: str, what: str) -> Any:
+def load_yaml(text: str, source: str, what: str) -> Any:
     """``yaml.safe_load(text)``, within MAX_NODES nodes; a problem is a one-line ``ConfigError``
     naming ``source``."""
     try:
@@ -326,7 +332,7 @@ def _parse_override(cls: type, text: str) -> tuple[list[str], Any]:
         raise ConfigError("", "expected KEY=VALUE", source)
     names = key.split(".")
     _check_key(cls, names, source)
-    return names, _load_yaml(value, source, "value")
+    return names, load_yaml(value, source, "value")
 
 
 def _with_value(data: dict, names: list[str], value: Any, source: str) -> dict:
@@ -359,7 +365,7 @@ def _blamed(path: str, source: str, overrides: Sequence[str]) -> str:
 def build_from_yaml(cls: type[T], text: str, source: str, what: str, overrides: Sequence[str] = ()) -> T:
     """``build(cls, ...)`` from YAML text read with ``yaml.safe_load``, with the ``KEY=VALUE``
     ``overrides`` applied in order; errors name ``source`` or the override at fault."""
-    data = _load_yaml(text, source, what)
+    data = load_yaml(text, source, what)
     if data is None:
         raise ConfigError("", "the file is empty", source)
     if not isinstance(data, dict):

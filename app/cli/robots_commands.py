@@ -12,13 +12,12 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
-import yaml
-
 from .commands import until_ctrl_c
 from .outputs import output_file
 from ..config import load_app_config
 from ...core.errors import InputError
 from ...core.files import write_atomically
+from ...core.schema import load_yaml
 from ...robots.robots_file import format_address, parse_address
 from ...robots.scenario import load_scenario
 
@@ -106,7 +105,7 @@ def robot_serve(args: argparse.Namespace) -> int:
         key, sep, value = text.partition("=")
         if not sep or not key.isidentifier():
             raise InputError(f"--param {text!r}: must be KEY=VALUE with KEY a Python name")
-        params[key] = yaml.safe_load(value)
+        params[key] = load_yaml(value, f"--param {text}", "value")
     try:
         backend = backend_class(**params)
     except TypeError as error:

@@ -18,7 +18,7 @@ import yaml
 from pushlab.core.actions import ActionSet
 from pushlab.core.config import Config, load_config, parse_config
 from pushlab.core.qlearning import LearningConfig
-from pushlab.core.schema import MAX_NODES, ConfigError, bounded, build_from_yaml
+from pushlab.core.schema import MAX_NODES, ConfigError, bounded, build_from_yaml, load_yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "assets" / "configs" / "paper.yaml"
@@ -619,3 +619,16 @@ def test_override_below_a_section_that_is_not_a_mapping_is_the_files_error():
     with pytest.raises(ConfigError) as info:
         build_from_yaml(_Outer, "a: {v: 1}\nb: 3\n", "f.yaml", "file", ["b.v=5"])
     assert str(info.value) == "f.yaml: b: must be a mapping, got 3"
+
+
+def test_numbers_with_an_exponent_and_no_dot_are_numbers(tmp_path):
+    """YAML 1.1 reads 1e-3 as a string; a config, a --set value and a schedule read it as 0.001."""
+    path = write_config(tmp_path, with_value("learning", "epsilon", "EPSILON"))
+    path.write_text(path.read_text(encoding="utf-8").replace("EPSILON", "9e-1"), encoding="utf-8")
+    cfg = load_config(path, overrides=["learning.tau_min=1e-3", "learning.tau0=2E+0"])
+    assert (cfg.learning.epsilon, cfg.learning.tau_min, cfg.learning.tau0) == (0.9, 0.001, 2.0)
+    for text in ("1e9", "-2.5e-4", ".5e3", "1_000e2"):
+        assert isinstance(load_yaml(text, "--set", "value"), float)
+    for text in ("1e", "e3", "1e-3x", "v1e3"):  # not numbers: strings, as before
+        assert isinstance(load_yaml(text, "--set", "value"), str)
+    assert str(override_error(tmp_path, "state.n_theta=8e0")) == "--set state.n_theta=8e0: state.n_theta: must be an integer, got 8.0"
