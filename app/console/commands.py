@@ -182,10 +182,14 @@ class SetParameters(Command):
 
 @dataclass(frozen=True)
 class SaveKnowledge(Command):
+    """Save the tables as they are; ``replace``: the operator confirmed replacing an existing file."""
+
     name: str
+    replace: bool = False
 
     def __post_init__(self):
         knowledge_name(self.name)
+        switch("replace", self.replace)
 
 
 @dataclass(frozen=True)
@@ -262,12 +266,15 @@ class SetRecording(Command):
 
 @dataclass(frozen=True)
 class SaveFloor(Command):
-    """Save the floor as it is (the scenario with the operator's obstacles) as a scenario file."""
+    """Save the floor as it is (the scenario with the operator's obstacles) as a scenario file;
+    ``replace``: the operator confirmed replacing an existing file."""
 
     name: str
+    replace: bool = False
 
     def __post_init__(self):
         floor_name(self.name)
+        switch("replace", self.replace)
 
 
 def switch(what: str, value) -> None:

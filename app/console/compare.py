@@ -9,7 +9,9 @@ as such; random blocks, where the scenario has them, are each lab's own.
 
 Knowledge bases: loading a ready-trained demo loads its pair (``paper-8b-sequential`` into
 the sequential lab, ``paper-8b-single`` into the single one); a file of one algorithm is
-refused by the other lab. Saving writes one file per lab, ``<name>-<algorithm>.npz``.
+refused by the other lab. Saving writes one file per lab, ``<name>-<algorithm>.npz``, both
+checked before either is written (an existing one is replaced only when the operator
+confirms it, ``overwrite``), and the reply names both.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from pathlib import Path
 
 from . import commands as cmd
 from .live import LiveLab
+from .overwrite import FileExists, refuse_existing
 from .owner import Reply
 from .runner import LabRunner
 from .session import start_time
@@ -83,6 +86,8 @@ class PairedLabs:
             reply = Reply(command.client, False, f"compare mode runs {' and '.join(COMPARED)} side by side; restart without --compare for one lab")
             self.replies.append(reply)
             return reply
+        if isinstance(command, cmd.SaveKnowledge):
+            return self._save_knowledge(command)
         reply = self.first.apply(self._for(command, self.first.algorithm))
         theirs = self._for(command, self.partner.algorithm)
         if (reply is not None and not reply.ok) or theirs is None:
@@ -91,6 +96,31 @@ class PairedLabs:
         self.partner.replies.clear()  # what the operator hears comes from the first lab
         if told is not None and not told.ok:
             self.replies.append(Reply(command.client, False, f"the {self.partner.algorithm} lab refused: {told.text}"))
+        return reply
+
+    def _save_knowledge(self, command: cmd.SaveKnowledge) -> Reply:
+        """Each lab's tables into a file of its own: neither written when one exists and the
+        operator did not confirm replacing it; the reply names both files."""
+        labs = (self.first, self.partner)
+        saves = [self._for(command, lab.algorithm) for lab in labs]
+        if not command.replace:
+            try:
+                refuse_existing([lab.knowledge_dir / save.name for lab, save in zip(labs, saves)])
+            except FileExists as refusal:
+                reply = Reply(command.client, False, str(refusal))
+                self.replies.append(reply)
+                return reply
+        first = self.first.apply(dataclasses.replace(saves[0], replace=True))
+        if not first.ok:
+            return first
+        second = self.partner.apply(dataclasses.replace(saves[1], replace=True))
+        self.partner.replies.clear()  # what the operator hears comes from the first lab
+        self.replies.remove(first)  # told below, with the partner's file
+        if not second.ok:
+            reply = Reply(command.client, False, f"{first.text}; the {self.partner.algorithm} lab refused: {second.text}")
+        else:
+            reply = Reply(command.client, True, f"saved {labs[0].knowledge_dir / saves[0].name} and {labs[1].knowledge_dir / saves[1].name}")
+        self.replies.append(reply)
         return reply
 
     @staticmethod

@@ -27,9 +27,10 @@ import numpy as np
 from . import commands as cmd
 from .export import ROUND_COLUMNS, round_row
 from .floor import Floor
+from .overwrite import refuse_existing
 from .owner import Reply
 from .rounds import RoundLog
-from .session import MAX_RECORDED_STEPS, SessionRecord, SessionRecording, start_time
+from .session import MAX_RECORDED_STEPS, EndedRecording, RecordingSaver, SessionRecord, SessionRecording, start_time
 from .snapshot import GAView, RunStatus, Snapshot
 from .snapshot_builder import History, build_snapshot
 from ..vision_loop import camera_frame
@@ -100,7 +101,7 @@ class LiveLab:
         self.replies: deque[Reply] = deque(maxlen=100)  # what to tell the browsers (``OwnerThread.replies``)
         self.record = SessionRecord(knowledge_dir, session)
         self.recording: SessionRecording | None = None  # the operator's, while Record is on
-        self.recording_saved: str | None = None  # what the last one was saved as
+        self.recordings = RecordingSaver(self.record)  # where the ended ones go
         self.injections = InjectionLog(lambda row: self.record.append("injections.csv", COLUMNS, row))
         self.mode = cmd.TRAIN
         self.knowledge: QLearner | None = None  # what evaluate mode starts every round from
@@ -132,9 +133,11 @@ class LiveLab:
         return self.running or self.pending_steps > 0
 
     def close(self) -> None:
-        """The console stops: a recording running is saved."""
+        """The console stops: a recording running is saved, and those kept in memory are tried again."""
         if self.recording is not None:
-            log.warning("console: %s", self._end_recording())
+            log.warning("console: %s", self._save_recording(stopping=True))
+        elif self.recordings.unsaved:
+            log.warning("console: %s", self.recordings.retry(stopping=True))
 
     # -- stepping -------------------------------------------------------------------------------
 
@@ -171,7 +174,7 @@ class LiveLab:
             self.round += 1
             self._start_round(self._next_learner(lab.learner))
         if self.recording is not None and self.recording.steps >= MAX_RECORDED_STEPS:
-            self.replies.append(Reply(None, True, f"{MAX_RECORDED_STEPS:,} steps recorded, the most a recording holds: {self._end_recording()}"))
+            self.replies.append(Reply(None, True, f"{MAX_RECORDED_STEPS:,} steps recorded, the most a recording holds: {self._save_recording()}"))
         self._step_times.append(time.perf_counter() - started)
         self.dirty = True
 
@@ -220,7 +223,7 @@ class LiveLab:
     def _restart(self) -> str:
         """A new run from round 0 with empty tables (new seed, algorithm or scenario); a
         recording running ends there, saved: what to tell of it."""
-        saved = f"; {self._end_recording()}" if self.recording is not None else ""
+        saved = f"; {self._save_recording()}" if self.recording is not None else ""
         self._clear_history()
         self.knowledge = None
         self.mode = cmd.TRAIN
@@ -328,7 +331,10 @@ class LiveLab:
 
     @commands.handles(cmd.SaveKnowledge)
     def _save_knowledge(self, c: cmd.SaveKnowledge) -> str:
+        """The tables into the knowledge folder, over a file there only when the operator confirmed it."""
         path = self.knowledge_dir / c.name
+        if not c.replace:
+            refuse_existing([path])
         self.knowledge_dir.mkdir(parents=True, exist_ok=True)
         save_knowledge(path, self.lab.learner, self.config.state)
         self.refresh_menu()
@@ -343,7 +349,7 @@ class LiveLab:
         self.knowledge, algorithm, made = self._load_learner(path)
         saved = ""
         if algorithm != self.algorithm:  # another algorithm's tables: a history (and recording) of their own
-            saved = f"; {self._end_recording()}" if self.recording is not None else ""
+            saved = f"; {self._save_recording()}" if self.recording is not None else ""
             self.algorithm = algorithm
             self._clear_history()
         self.mode = cmd.EVALUATE
@@ -389,8 +395,11 @@ class LiveLab:
     @commands.handles(cmd.SaveFloor)
     def _save_floor(self, c: cmd.SaveFloor) -> str:
         """The floor as a scenario file in the knowledge folder, checked by reading it back, and
-        offered in the scenario menu from then on."""
+        offered in the scenario menu from then on; over a file there only when the operator
+        confirmed it."""
         path = self.knowledge_dir / c.name
+        if not c.replace:
+            refuse_existing([path])
         self.knowledge_dir.mkdir(parents=True, exist_ok=True)
         write_atomically({path: self.floor.yaml_text(path.stem, self.scenario_name).encode()})
         load_scenario(str(path))
@@ -401,7 +410,7 @@ class LiveLab:
     def _set_recording(self, c: cmd.SetRecording) -> str:
         if not c.on:
             if self.recording is None:
-                return "not recording"
+                return self.recordings.retry(stopping=False) if self.recordings.unsaved else "not recording"
             return self._save_recording()
         if self.recording is not None:
             return f"already recording ({self.recording.steps:,} steps so far)"
@@ -410,24 +419,14 @@ class LiveLab:
         self.recording = SessionRecording(self.lab, self.round, header, len(self.injections.rows))
         return "recording from the next step on; Stop recording saves it in this session's folder"
 
-    def _save_recording(self) -> str:
-        """End the recording and write it into the session's folder; what to tell of it.
-        A folder that cannot take it is an ``OSError`` for the operator, and the recording is lost."""
+    def _save_recording(self, *, stopping: bool = False) -> str:
+        """End the recording and write it (``RecordingSaver``: into the session's folder, or
+        where it can); what to tell of it. ``stopping``: the console stops."""
         recording, self.recording = self.recording, None
         content = recording.content(self.injections)
         if recording.steps == 0:
             return "the recording ended before a step was learned from: no file written"
-        path = self.record.new_file("recording", ".npz")
-        write_atomically({path: content})
-        self.recording_saved = f"{path} ({recording.steps:,} steps)"
-        return f"recording saved: {self.recording_saved}; pushlab replay {path} shows it"
-
-    def _end_recording(self) -> str:
-        """``_save_recording``, or what kept it from being saved."""
-        try:
-            return self._save_recording()
-        except OSError as err:
-            return f"the recording could not be saved ({err.strerror or err}) and is lost"
+        return self.recordings.save(EndedRecording(content, recording.steps), stopping=stopping)
 
     def _load_learner(self, path: str | Path) -> tuple[QLearner, str, dict | None]:
         """A learner holding the knowledge base at ``path``, checked against this lab's setup,
@@ -469,7 +468,7 @@ class LiveLab:
         return build_snapshot(
             self._version, lab.reading(messages=MESSAGES_SHOWN), self.config, run, history,
             trail=np.array(self._trail, dtype=float).reshape(-1, 2), ga=self._last_ga, keep_obstacles=self.keep_obstacles,
-            recording=None if self.recording is None else self.recording.steps, recording_saved=self.recording_saved,
+            recording=None if self.recording is None else self.recording.steps, recording_saved=self.recordings.last,
             scenarios=self.scenarios, knowledge_bases=self.knowledge_bases, camera=_camera_image(lab), vision=_vision_status(lab),
         )  # fmt: skip
 

@@ -8,8 +8,9 @@ changes nothing. ``sync`` shows the lab's settings when another operator changed
 What a browser sends costs the console next to nothing, however much it sends: the callbacks
 run at once on viser's event loop (never queued in viser's thread pool, where one browser's
 flood would hold up everyone's commands), a refusal is a check and, now and then, a
-notification (at most NOTICE_BURST at once, NOTICES_PER_S after that), and each browser's
-commands reach the lab at most COMMANDS_PER_S a second (in bursts of COMMAND_BURST).
+notification (at most NOTICE_BURST at once, NOTICES_PER_S after that; the refusals between
+are counted into the next one: ``notices``), and each browser's commands reach the lab at
+most COMMANDS_PER_S a second (in bursts of COMMAND_BURST).
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from . import commands as cmd
 from .access import Access, TokenRefused
 from .obstacle_tool import TOOL_MODES, ObstacleTool
 from .export import rounds_csv, send_scene_png
+from .notices import RefusalNotices
+from .overwrite import SecondPress
 from .rate import Rate
 from .snapshot import Snapshot
 from ...core.qlearning import ALGORITHMS
@@ -76,7 +79,7 @@ class BrowserPanel:
         self.access = access
         self._notice = None  # the notification shown last
         self._commands = Rate(COMMANDS_PER_S, COMMAND_BURST)
-        self._notices = Rate(NOTICES_PER_S, NOTICE_BURST)
+        self._notices = RefusalNotices(NOTICES_PER_S, NOTICE_BURST)
         self._locked = False
         self._shown: dict[str, object] = {}  # the lab's values as this browser shows them
         self.inputs: list = []  # what a watcher cannot use
@@ -128,9 +131,18 @@ class BrowserPanel:
         return True
 
     def _refuse(self, title: str, body: str) -> None:
-        """Tell the browser what was refused, unless it has been told often enough lately."""
-        if self._notices.allow():
-            self.notify(title, body, ok=False)
+        """Tell the browser what was refused; when it has been told often enough lately, with
+        the next notice (``show_held_refusals``), counted with the others held."""
+        notice = self._notices.refused(title, body)
+        if notice is not None:
+            self.notify(notice.title, notice.body, ok=False)
+
+    def show_held_refusals(self) -> None:
+        """Tell the browser of the refusals held back by the rate, once it allows a notice
+        (called by the console's publisher a few times a second)."""
+        notice = self._notices.held()
+        if notice is not None:
+            self.notify(notice.title, notice.body, ok=False)
 
     # -- sending commands ---------------------------------------------------------------------------
 
@@ -223,7 +235,8 @@ class ControlPanel(BrowserPanel):
             self.kb_load.on_click(from_browser(lambda _: self._load_knowledge()))
             self.kb_name = gui.add_text("save as", knowledge_name, hint="a file name in the console's knowledge folder")
             self.kb_save = gui.add_button(KB_SAVE)
-            self.kb_save.on_click(from_browser(lambda _: self._send(lambda: cmd.SaveKnowledge(self.id, self.kb_name.value))))
+            self._kb_press = SecondPress()
+            self.kb_save.on_click(from_browser(lambda _: self._send(lambda: self._save(cmd.SaveKnowledge, self.kb_name.value, self._kb_press))))
         with gui.add_folder("Obstacles", order=BELOW_VIEWS + 4, expand_by_default=False):
             gui.add_markdown("Click the floor to drop an obstacle (shift-click: a fixed post); click one to remove it.")
             self.tool_mode = gui.add_dropdown("click does", TOOL_MODES, initial_value=self.tool.mode)
@@ -242,7 +255,8 @@ class ControlPanel(BrowserPanel):
             )
             self.floor_name = gui.add_text("scenario file", "floor.yaml", hint="a file name in the console's knowledge folder")
             self.save_floor = gui.add_button(SAVE_FLOOR)
-            self.save_floor.on_click(from_browser(lambda _: self._send(lambda: cmd.SaveFloor(self.id, self.floor_name.value))))
+            self._floor_press = SecondPress()
+            self.save_floor.on_click(from_browser(lambda _: self._send(lambda: self._save(cmd.SaveFloor, self.floor_name.value, self._floor_press))))
         self.add_export()
         self.inputs = [
             self.run_buttons, self.fastest, self.speed, self.mode, self.record, self.algorithm, self.scenario, self.seed, self.apply_seed,
@@ -301,6 +315,11 @@ class ControlPanel(BrowserPanel):
 
     def _send_speed(self) -> None:
         self._send(lambda: cmd.SetSpeed(self.id, None if self.fastest.value else self.speed.value))
+
+    def _save(self, kind: type[cmd.SaveFloor | cmd.SaveKnowledge], name, presses: SecondPress) -> cmd.Command:
+        """A save of ``name``, replacing an existing file when this press confirms it (``overwrite``)."""
+        kind(self.id, name)  # a bad name is refused before it counts as a press
+        return kind(self.id, name, replace=presses.replaces(name))
 
     def _load_knowledge(self) -> None:
         if self.kb_choice.value != NO_KNOWLEDGE_BASE:

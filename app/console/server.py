@@ -347,6 +347,7 @@ class Console:
         return max(MIN_SCENE_HZ, min(SCENE_HZ, SCENE_BUDGET / max(1, browsers)))
 
     def _send_replies(self) -> None:
+        """The lab's replies to the browsers, and the refusals each browser's notice rate held back."""
         while self.runner.replies:
             reply = self.runner.replies.popleft()
             with self._panels_lock:  # a reply to nobody in particular (the lab's own news) goes to everyone
@@ -354,3 +355,7 @@ class Console:
             for panel in panels:
                 if panel is not None:
                     panel.notify("Done" if reply.ok else "Refused", reply.text, ok=reply.ok)
+        with self._panels_lock:
+            panels = list(self.panels.values())
+        for panel in panels:
+            panel.show_held_refusals()

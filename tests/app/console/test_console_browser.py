@@ -412,7 +412,7 @@ def test_the_record_button_records_until_it_is_pressed_again(browser, contexts, 
     wait_for(lambda: stop.count() > 0 and console.runner.snapshot().recording >= 5, "the button counting the steps recorded")
     stop.click()
     wait_for(lambda: console.runner.live.recording is None, "recording off")
-    saved = console.runner.live.recording_saved.split(" (")[0]
+    saved = console.runner.live.recordings.last.split(" (")[0]
     assert Path(saved).is_file() and Path(saved).name == "recording-1.npz"
     wait_for(lambda: page.get_by_text("Last recording:").count() > 0, "where it went, shown")
 
