@@ -359,7 +359,7 @@ def test_a_watchers_flood_does_not_delay_the_operator(lab_console, monkeypatch, 
     wait_for(lambda: watcher.id not in lab_console.panels, "the watcher gone")
     elapsed = time.monotonic() - started
     assert queued == [] and 1 <= len(told) <= panel.NOTICE_BURST + panel.NOTICES_PER_S * elapsed + 1
-    assert set(told) == {"Watching only"}
+    assert {title.split(" (x")[0] for title in told} == {"Watching only"}  # the refusals between counted in: "Watching only (x812)"
     assert 0 < len(read) <= origin_guard.MESSAGE_BURST + origin_guard.MESSAGES_PER_S * elapsed + 1, (len(read), elapsed)
     (paced,) = [line for line in console_lines(caplog) if "messages a second" in line]
     assert paced.startswith("console: 127.0.0.1:") and paced.endswith("sends over 200 messages a second: read at that pace")
