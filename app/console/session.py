@@ -15,6 +15,7 @@ import tempfile
 import time
 from collections import deque
 from collections.abc import Callable
+from contextlib import suppress
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -177,8 +178,14 @@ class RecordingSaver:
             write_atomically({path: ended.content})
         except (OSError, FileError) as err:
             why = f"the recording could not be saved in {self._folder()} ({_reason(err)}); saved instead in a temporary folder: "
-            path = self._temporary_folder() / "recording.npz"
-            write_atomically({path: ended.content})
+            folder = self._temporary_folder()
+            path = folder / "recording.npz"
+            try:
+                write_atomically({path: ended.content})
+            except (OSError, FileError):
+                with suppress(OSError):
+                    folder.rmdir()  # no empty folder left for each try
+                raise
         else:
             why = ""
         self.last = f"{path} ({ended.steps:,} steps)"
