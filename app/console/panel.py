@@ -95,15 +95,17 @@ class BrowserPanel:
 
     async def _unlock(self, _event) -> None:
         """Check the token after the wait ``Access`` asks for (asleep on viser's event loop:
-        other browsers go on meanwhile)."""
-        token = self.token.value
+        other browsers go on meanwhile); the token is the field's when the wait ends, so one
+        corrected during the wait is the one checked."""
         try:
             wait = self.access.begin_check(self.id, self.address)
         except TokenRefused as refusal:
             self._refuse("Controls stay locked", str(refusal))
             return
+        if wait:
+            self.notify("Checking the token", f"The answer comes in {wait:g} s.", ok=True)
         await asyncio.sleep(wait)
-        if self.access.grant(self.id, token, self.address):
+        if self.access.grant(self.id, self.token.value, self.address):
             self._lock_inputs(False)
             self.who.content = "Operating: you control the run and the obstacles."
             self.token.value = ""

@@ -331,6 +331,23 @@ def test_frames_that_fail_or_are_not_images_are_noticed_and_skipped(serve):
 # -- the Host guard ------------------------------------------------------------------------------
 
 
+def raw_status_line(address: tuple, request: bytes) -> bytes:
+    """The first line of the answer to ``request`` sent as it is."""
+    with socket.create_connection(address[:2], timeout=DEADLINE_S) as sock:
+        sock.sendall(request)
+        return sock.makefile("rb").readline()
+
+
+def test_a_request_with_two_host_headers_is_refused(serve):
+    server, notices = serve(MovingSquare())
+    own = f"127.0.0.1:{server.address[1]}"
+    for first, second in ((own, "evil.example"), ("evil.example", own), (own, own)):
+        for method in ("GET", "POST"):
+            request = f"{method} /snapshot.jpg HTTP/1.1\r\nHost: {first}\r\nHost: {second}\r\nContent-Length: 0\r\n\r\n".encode()
+            assert raw_status_line(server.address, request).startswith(b"HTTP/1.0 403"), (method, first, second)
+    assert notices[0].endswith("more than one Host header")
+
+
 def test_only_the_servers_own_names_are_served(serve):
     server, notices = serve(MovingSquare(), allow_hosts=("Lab-PC.local",))
     port = server.address[1]

@@ -190,6 +190,19 @@ def test_a_rebound_host_name_gets_403(console):
     assert console.panels == {}
 
 
+def test_a_request_with_two_host_headers_is_refused(console, caplog):
+    caplog.set_level(logging.WARNING, "pushlab.console")
+    own = f"127.0.0.1:{console.port}"
+    upgrade = f"Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: {SUBPROTOCOL}\r\n"
+    for first, second in ((own, "evil.example"), ("evil.example", own), (own, own)):
+        for extra in ("", upgrade):
+            with socket.create_connection(("127.0.0.1", console.port), timeout=DEADLINE) as sock:
+                sock.sendall(f"GET / HTTP/1.1\r\nHost: {first}\r\nHost: {second}\r\n{extra}\r\n".encode())
+                assert sock.makefile("rb").readline().startswith(b"HTTP/1.1 403"), (first, second, bool(extra))
+    assert sum(line.endswith(": more than one Host header") for line in console_lines(caplog)) == 6
+    assert console.panels == {}
+
+
 def test_the_consoles_own_address_works(console):
     port = console.port
     for name in ("127.0.0.1", "localhost", "LocalHost", "[::1]"):
@@ -266,21 +279,36 @@ def test_wrong_tokens_slow_the_next_checks_down(lab_console, monkeypatch):
     assert lab_console.access.may_operate(client.panel.id)
 
 
-def test_ten_wrong_tokens_lock_the_address_out(lab_console, monkeypatch, caplog):
+def test_ten_wrong_tokens_lock_the_address_out_but_not_the_right_token(lab_console, monkeypatch, caplog):
     caplog.set_level(logging.WARNING, "pushlab.console")
     monkeypatch.setattr(access, "FIRST_DELAY", 0.01)
-    monkeypatch.setattr(access, "MAX_DELAY", 0.01)
-    guesser = Client(lab_console)
-    for attempt in range(access.LOCKOUT):
+    monkeypatch.setattr(access, "MAX_DELAY", 0.5)
+    for attempt in range(access.LOCKOUT):  # a new connection for each guess, from the operator's address
+        guesser = Client(lab_console)
         guesser.try_token(f"guess-{attempt}")
-        wait_for(lambda: len(guesser.answers("Wrong token")) == attempt + 1, "the answer")
-    assert "console: 10 wrong operator tokens from 127.0.0.1: locked out until the console restarts" in console_lines(caplog)
-    guesser.close()
-    again = Client(lab_console)  # a new connection from the same address, with the right token
-    again.try_token(TOKEN)
-    (refusal,) = wait_for(lambda: again.answers("Controls stay locked"), "the refusal")
-    assert refusal[2] == "10 wrong tokens from 127.0.0.1: locked out until the console restarts"
-    assert not lab_console.access.may_operate(again.panel.id)
+        wait_for(lambda: guesser.answers("Wrong token"), "the answer")
+        guesser.close()
+    assert any(line.startswith("console: 10 wrong operator tokens from 127.0.0.1 within 10 minutes: ") for line in console_lines(caplog))
+    operator = Client(lab_console)  # the operator, at the same address, with the right token
+    sent = operator.try_token(TOKEN)
+    (unlocked,) = wait_for(lambda: operator.answers("Controls unlocked"), "the right token accepted")
+    assert unlocked[0] - sent >= 0.5  # it waited as every check from a locked-out address does
+    assert operator.answers("Checking the token")[0][2] == "The answer comes in 0.5 s."
+    assert lab_console.access.may_operate(operator.panel.id)
+
+
+def test_a_watchers_waiting_check_does_not_refuse_the_operator_at_its_address(lab_console, monkeypatch):
+    monkeypatch.setattr(access, "FIRST_DELAY", 600.0)
+    watcher = Client(lab_console)
+    watcher.try_token("guess")
+    wait_for(lambda: watcher.answers("Wrong token"), "the first answer")
+    watcher.try_token("guess again")  # its check now waits 600 s
+    wait_for(lambda: watcher.answers("Checking the token"), "the watcher's check under way")
+    operator = Client(lab_console)  # same address (127.0.0.1)
+    operator.try_token(TOKEN)
+    wait_for(lambda: operator.answers("Controls unlocked"), "the operator unlocked")
+    assert not operator.answers("Controls stay locked")
+    assert not lab_console.access.may_operate(watcher.panel.id)
 
 
 def test_a_token_check_waiting_holds_up_no_one(lab_console, monkeypatch):
