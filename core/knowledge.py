@@ -9,7 +9,8 @@ learner's is refused with the list of what differs.
 A load reads nothing it has not checked. The file must be a regular file no larger than the
 learner's tables could make it (a block for every state of the state encoding); the zip's
 directory must be small; each member's dtype and shape, as its ``.npy`` header declares them,
-must be what the header or table it belongs to can hold before its data is read; every header
+must be what the header or table it belongs to can hold before its data is read, and its size
+in the directory just that (``core/npz.py``); the header must nest shallowly, and every header
 field must have its type and range. So a small archive that would inflate to gigabytes, or a
 huge sparse file, is refused before memory is spent on it.
 
@@ -35,6 +36,7 @@ import numpy as np
 from .config import ASSETS
 from .errors import InputError
 from .files import Content, FileError, open_regular, write_atomically
+from .npz import ZIP_MAGIC, Declared, check_directory, parse_json, read_member
 from .qlearning import QLearner, QTable
 from .schema import to_plain
 from .state import StateConfig
@@ -47,10 +49,9 @@ SHIPPED = ASSETS / "knowledge"  # the ready-trained demos, by name
 MAX_TAU = 1e6  # far above any sensible temperature (the paper's tau0 is 0.99)
 MAX_STEPS = 2**53  # step counts stay exact as doubles (JSON, browsers)
 MAX_HEADER_BYTES = 1 << 16  # the JSON header; a real one is under 1 kB
+MAX_HEADER_DEPTH = 64  # its nesting; a real one nests 4 deep
 MAX_DIRECTORY_BYTES = 1 << 16  # the zip's list of members, which zipfile reads whole
 MEMBER_OVERHEAD = 1 << 16  # per member, beyond its data: zip and .npy headers
-ZIP_MAGIC = b"PK\x03\x04"
-NPY_HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
 
 
 class KnowledgeError(InputError):
@@ -143,7 +144,7 @@ def _read(path: Path, learner: QLearner, state: StateConfig) -> tuple[dict, list
             _check_archive(path, f, _largest_file(learner, state))
             with zipfile.ZipFile(f) as archive:
                 count = _table_count(path, archive.namelist())
-                header = json.loads(_read_member(archive, "header.npy", _header_check(path)).tobytes().decode())
+                header = parse_json(_read_member(archive, "header.npy", _header_check(path)).tobytes(), MAX_HEADER_DEPTH)
                 _check_header(path, header, learner, state)
                 if count != len(learner.tables):
                     raise KnowledgeError(f"{path}: holds {count} tables, expected {len(learner.tables)}")
@@ -156,7 +157,7 @@ def _read(path: Path, learner: QLearner, state: StateConfig) -> tuple[dict, list
         raise KnowledgeError(f"{path}: corrupt or truncated knowledge base") from None
     except MemoryError:
         raise KnowledgeError(f"{path}: too large for the memory available") from None
-    except (ValueError, RecursionError):  # a foreign .npy header, a JSON header too deep or with a huge number
+    except ValueError:  # a foreign .npy header, a JSON header too deep (npz.OutOfBounds) or with a huge number
         raise KnowledgeError(f"{path}: not a PushLab knowledge base") from None
     return header, tables
 
@@ -179,11 +180,7 @@ def _check_archive(path: Path, f, largest: int) -> None:
         raise EOFError
     if magic != ZIP_MAGIC:
         raise KnowledgeError(f"{path}: not a PushLab knowledge base")
-    end = zipfile._EndRecData(f)  # zipfile's own (private) reader of the end record; None: there is none
-    if end is None:
-        raise zipfile.BadZipFile
-    if end[zipfile._ECD_SIZE] > MAX_DIRECTORY_BYTES:
-        raise KnowledgeError(f"{path}: not a PushLab knowledge base")
+    check_directory(f, MAX_DIRECTORY_BYTES)
 
 
 def _table_count(path: Path, names: list[str]) -> int:
@@ -204,18 +201,12 @@ Check = Callable[[np.dtype, tuple[int, ...]], None]
 
 def _read_member(archive: zipfile.ZipFile, name: str, check: Check) -> np.ndarray:
     """The array of member ``name``, read once ``check`` has passed the dtype and shape its
-    ``.npy`` header declares. Read to the end, so that the zip checks its CRC."""
-    with archive.open(name) as member:
-        reader = NPY_HEADER_READERS.get(np.lib.format.read_magic(member))
-        if reader is None:
-            raise ValueError("unknown .npy format version")
-        shape, _fortran_order, dtype = reader(member)
-        check(dtype, shape)
-        member.seek(0)
-        array = np.lib.format.read_array(member, allow_pickle=False)
-        if member.read(1):
-            raise zipfile.BadZipFile("data after the array")
-    return array
+    ``.npy`` header declares (``npz.read_member``)."""
+
+    def checked(found: Declared) -> None:
+        check(found.dtype, found.shape)
+
+    return read_member(archive, name, checked)
 
 
 def _header_check(path: Path) -> Check:
