@@ -33,7 +33,9 @@ from __future__ import annotations
 import array
 import hashlib
 import json
+import re
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -42,13 +44,20 @@ from ..core.arbitration import GA
 from ..core.errors import InputError
 from ..core.world import FIXED, REMOVABLE, Obstacle, Shape
 from ..core.files import Content, FileError, open_regular
-from ..core.knowledge import ZIP_MAGIC
+from ..core.npz import ZIP_MAGIC, Declared, OutOfBounds, check_directory, declared, parse_json, read_member
 from .injection import COLUMNS, InjectionLog
 
 FORMAT, VERSION = "pushlab-recording", 2
 PER_STEP = ("round", "step", "state", "removable", "chosen", "actions", "mechanism", "reward", "tau", "box", "robots", "forces")
 Q_WRITES = ("q_segment", "q_row", "q_table", "q_state", "q_entry", "q_value")
 EMPTY, CONTINUED = -1, -2  # a segment's start, when not a stored base
+_BASE = re.compile(r"base(\d+)_(\d+)_(states|values)")  # a stored base's table: its states, or a block per state
+# What a recording may hold, checked before anything is read; far beyond what a run records.
+MAX_DIRECTORY_BYTES = 1 << 20  # the zip's list of its members, which zipfile reads whole: some 14,000
+MAX_HEADER_BYTES = 1 << 20  # the JSON header; a real one is some 4 kB
+MAX_CHANGES_BYTES = 16 << 20  # the obstacle changes (JSON): some 100,000 injections
+MAX_JSON_DEPTH = 64  # either's nesting; a real one nests 6 deep
+MAX_ARRAY_BYTES = 1 << 30  # every array inflated: some 3 million steps of paper-8b, all in a replay's memory
 # How each array is kept while recording (array.array's codes) and written (the rest: float32).
 STORED = {
     "round": "i", "step": "i", "state": "q", "removable": "B", "chosen": "h", "actions": "h", "mechanism": "B", "reward": "d",
@@ -191,37 +200,42 @@ class Recorder:
 
 def load_recording(path: str | Path) -> tuple[dict, dict[str, np.ndarray], dict]:
     """The header, the arrays (all those the module's docstring names, by name) and the
-    obstacle changes of the recording at ``path``;
-    a file that is not one, or is damaged, is a one-line ``RecordingError``."""
+    obstacle changes of the recording at ``path``, each array of the dtype and shape the others
+    and the header's scenario give it; nothing is read unchecked (``core/npz.py``). A file that
+    is not one, is damaged, or declares more than it may hold is a one-line ``RecordingError``.
+    What the numbers mean (indices in range, steps in order) ``app/recorded.py`` checks, against
+    the config and scenario rebuilt from the header."""
     try:
         with open_regular(path) as f:
             # Not a zip at all (a text, an .npy, an empty file) is not a recording, rather than a
             # damaged one; np.load would read an .npy as an array, or call it pickled data.
             if f.read(len(ZIP_MAGIC)) != ZIP_MAGIC:
                 raise _not_a_recording(path)
-            f.seek(0)
-            with np.load(f, allow_pickle=False) as archive:
-                names = set(archive.files)
-                if not {"header", "changes"} <= names:
-                    raise _not_a_recording(path)
-                header = json.loads(archive["header"].tobytes().decode())
+            check_directory(f, MAX_DIRECTORY_BYTES)
+            with zipfile.ZipFile(f) as archive:
+                names = _member_names(path, archive)
+                header = _read_json(archive, "header", MAX_HEADER_BYTES)
                 if not isinstance(header, dict) or header.get("format") != FORMAT:
                     raise _not_a_recording(path)
                 if header.get("version") != VERSION:
-                    raise RecordingError(f"{path}: recording version {header.get('version')!r}, this PushLab reads version {VERSION}")
+                    raise RecordingError(f"{path}: recording version {_shown(header.get('version'))}, this PushLab reads version {VERSION}")
                 needed = {*PER_STEP, *Q_WRITES, "obstacles", "obstacle_start", "segment_first_row", "segment_base"}
                 if not needed <= names:
                     raise RecordingError(f"{path}: corrupt recording (it lacks {', '.join(sorted(needed - names))})")
-                arrays = {name: archive[name] for name in names - {"header", "changes"}}
-                changes = json.loads(archive["changes"].tobytes().decode())
+                found = {name: declared(archive, f"{name}.npy") for name in names - {"header", "changes"}}
+                _check_declared(path, found, _robots(path, header))
+                arrays = {name: read_member(archive, f"{name}.npy", _same_as(found[name])) for name in found}
+                changes = _read_json(archive, "changes", MAX_CHANGES_BYTES)
     except RecordingError:
         raise
     except FileError as err:
         raise RecordingError(str(err)) from None
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, UnicodeDecodeError):
+    except OutOfBounds as err:
+        raise RecordingError(f"{path}: corrupt recording ({err})") from None
+    except MemoryError:
+        raise RecordingError(f"{path}: too large for the memory available") from None
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, UnicodeDecodeError):
         raise RecordingError(f"{path}: corrupt or truncated recording") from None
-    if not _fits(arrays):
-        raise RecordingError(f"{path}: corrupt recording (its arrays do not fit together)")
     return header, arrays, changes
 
 
@@ -229,20 +243,97 @@ def _not_a_recording(path: str | Path) -> RecordingError:
     return RecordingError(f"{path} is not a PushLab recording: make one with pushlab run --record FILE or the console's Record button")
 
 
-def _fits(a: dict[str, np.ndarray]) -> bool:
-    """Do the arrays of a recording agree in length and reference only what is there?"""
-    n, start, segments, bases = len(a["step"]), a["obstacle_start"], a["segment_base"], a["segment_base"][a["segment_base"] >= 0]
-    return (
-        len({len(a[name]) for name in PER_STEP}) == 1
-        and len(start) == n + 1 and start[-1] == len(a["obstacles"]) and not (np.diff(start) < 0).any()
-        and len({len(a[name]) for name in Q_WRITES}) == 1
-        and len(a["segment_first_row"]) == len(segments) and (n == 0 or (len(segments) and a["segment_first_row"][0] == 0))
-        and not (np.diff(a["segment_first_row"]) < 0).any()
-        and (len(segments) == 0 or segments[0] != CONTINUED)
-        and all(f"base{k}_0_states" in a for k in np.unique(bases).tolist())
-        and ((a["q_segment"] >= 0) & (a["q_segment"] < len(segments))).all()
-    )  # fmt: skip
+def _member_names(path: str | Path, archive: zipfile.ZipFile) -> set[str]:
+    """The names of the archive's arrays (``.npy`` left off), once the zip's directory says they
+    are a recording's, each once, and fit within ``MAX_ARRAY_BYTES`` together."""
+    listed = archive.infolist()
+    names = [info.filename.removesuffix(".npy") for info in listed]
+    if not {"header", "changes"} <= set(names):
+        raise _not_a_recording(path)
+    known = {*STORED, "segment_first_row", "segment_base", "header", "changes"}
+    unknown = sorted(name for name in names if name not in known and not _BASE.fullmatch(name))
+    if unknown or len(set(names)) != len(names) or any(not info.filename.endswith(".npy") for info in listed):
+        raise RecordingError(f"{path}: corrupt recording (its members are not a recording's: {', '.join(unknown) or 'one twice'})")
+    total = sum(info.file_size for info in listed)
+    if total > MAX_ARRAY_BYTES:
+        raise RecordingError(
+            f"{path}: corrupt recording (its arrays declare {total:,} bytes, more than the {MAX_ARRAY_BYTES:,} a recording may hold)"
+        )
+    return set(names)
 
+
+def _read_json(archive: zipfile.ZipFile, name: str, limit: int):
+    """The JSON text member ``name`` holds (bytes of at most ``limit``), parsed."""
+
+    def check(found: Declared) -> None:
+        if found.dtype != np.uint8 or len(found.shape) != 1:
+            raise zipfile.BadZipFile(f"{name}: not a text")
+        if found.nbytes > limit:
+            raise OutOfBounds(f"its {name} is {found.nbytes:,} bytes, more than the {limit:,} it may be")
+
+    return parse_json(read_member(archive, f"{name}.npy", check).tobytes(), MAX_JSON_DEPTH)
+
+
+def _robots(path: str | Path, header: dict) -> int:
+    """The number of robots the header's scenario has, which the per-robot arrays must have."""
+    scenario = header.get("scenario")
+    robots = scenario.get("robots") if isinstance(scenario, dict) else None
+    if not isinstance(robots, list):
+        raise RecordingError(f"{path}: the recording's header has no scenario with a list of robots")
+    return len(robots)
+
+
+def _check_declared(path: str | Path, found: dict[str, Declared], robots: int) -> None:
+    """Refuse an array whose ``.npy`` header declares another dtype or shape than the recording's
+    step count (the length of ``step``), the header's ``robots``, and the other arrays give it,
+    or whose size in the zip's directory is not that; before any array's data is read."""
+
+    def length(name: str) -> int:
+        shape = found[name].shape
+        return shape[0] if shape else -1
+
+    n, obstacles, writes, segments = length("step"), length("obstacles"), length("q_segment"), length("segment_first_row")
+    expected = {
+        "step": (np.dtype(np.int32), (n,)),
+        **{name: (np.dtype(WRITTEN.get(name, np.float32)), (n,)) for name in PER_STEP},
+        **{name: (np.dtype(WRITTEN[name]), (writes,)) for name in Q_WRITES},
+        "chosen": (np.dtype(np.int16), (n, robots)), "actions": (np.dtype(np.int16), (n, robots)), "box": (np.dtype(np.float32), (n, 3)),
+        "robots": (np.dtype(np.float32), (n, robots, 3)), "forces": (np.dtype(np.float32), (n, robots, 2)),
+        "obstacles": (np.dtype(np.float32), (obstacles, 7)), "obstacle_start": (np.dtype(np.int64), (n + 1,)),
+        "segment_first_row": (np.dtype(np.int64), (segments,)), "segment_base": (np.dtype(np.int64), (segments,)),
+    }  # fmt: skip
+    for name in sorted(set(found) - set(expected)):  # the stored bases' tables
+        k, i, part = _BASE.fullmatch(name).groups()
+        states = f"base{k}_{i}_states"
+        if states not in found or f"base{k}_{i}_values" not in found:
+            raise RecordingError(f"{path}: corrupt recording (its base {k}'s table {i} lacks its states or its values)")
+        # A block per state: the block's shape is the learner's, which app/recorded.py checks.
+        rows = length(states)
+        expected[name] = (np.dtype(np.int64), (rows,)) if part == "states" else (np.dtype(np.float64), (rows, *found[name].shape[1:]))
+    for name, (dtype, shape) in expected.items():
+        if (found[name].dtype, found[name].shape) != (dtype, shape):
+            raise RecordingError(
+                f"{path}: corrupt recording (its array {name} is {found[name].dtype} of shape {found[name].shape}, "
+                f"where its {n:,} steps of {robots} robots need {dtype} of shape {shape})"
+            )
+        found[name].check_size()
+
+
+def _same_as(first: Declared):
+    """A check that a member still declares what it did when it was first checked."""
+
+    def check(found: Declared) -> None:
+        if found != first:
+            raise zipfile.BadZipFile(f"{first.name}: changed while it was read")
+
+    return check
+
+
+def _shown(value) -> str:
+    """A header value in an error message: short, and a list or mapping only by its kind."""
+    if isinstance(value, (list, dict)):
+        return "a list" if isinstance(value, list) else "a mapping"
+    return repr(value) if len(repr(value)) <= 40 else f"{repr(value)[:37]}..."
 
 
 def obstacles_at(arrays: dict[str, np.ndarray], row: int) -> tuple[Obstacle, ...]:
@@ -257,24 +348,15 @@ def obstacles_at(arrays: dict[str, np.ndarray], row: int) -> tuple[Obstacle, ...
 class QHistory:
     """The Q tables of a recording as they were at any recorded step, rebuilt from the
     segments' starts and the writes; ``learner``: one of the recorded setup (the blocks'
-    shapes and the entries that cannot be chosen)."""
+    shapes and the entries that cannot be chosen), whose tables the writes and bases fit
+    (``app/recorded.py`` checks them)."""
 
     def __init__(self, arrays: dict[str, np.ndarray], learner):
         self.arrays = arrays
         self.templates = [table.template for table in learner.tables]
         self.tables = len(self.templates)
-        self.n_actions = learner.actions.size
         self.first_rows = arrays["segment_first_row"]
         self.bases = arrays["segment_base"]
-
-    def fits(self) -> bool:
-        """Do the recorded actions and table writes fit the setup's tables?"""
-        a = self.arrays
-        return bool(
-            ((a["chosen"] >= 0) & (a["chosen"] < self.n_actions)).all()
-            and (a["q_table"] < self.tables).all()
-            and all(((a["q_entry"][a["q_table"] == i] >= 0) & (a["q_entry"][a["q_table"] == i] < t.size)).all() for i, t in enumerate(self.templates))
-        )  # fmt: skip
 
     def block(self, table: int, state: int, row: int) -> np.ndarray:
         """Table ``table``'s block of ``state`` as the decision of ``row`` saw it."""

@@ -454,7 +454,8 @@ def replay(args: argparse.Namespace) -> int:
     first, last = args.first or 0, last_row if args.last is None else args.last
     for option, row in (("--from", first), ("--to", last)):
         if row > last_row:
-            raise InputError(f"{option} {row}: {args.file} holds {replay.rows} steps, rows 0 to {last_row}")
+            holds = f"{args.file} holds {replay.rows:,} steps, from row 0"
+            raise InputError(f"{option} {row}: beyond the recording, whose last step is row {last_row:,} ({holds})")
     if first > last:
         raise InputError(f"--from {first} is after --to {last}")
     frames = write_videos(replay, range(first, last + 1), fps, gif=gif, mp4=mp4)

@@ -9,6 +9,7 @@ command. What a command does is its function in ``app/cli/commands.py``, importe
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from .later import Later
@@ -51,7 +52,7 @@ _seed = _number(int, 0, 2**63 - 1, "in [0, 2^63)")
 _seconds = _number(float, 0.1, 3600, "in [0.1, 3600]")
 _scale = _number(float, 1e-4, 10.0, "in [0.0001, 10]")
 _port = _number(int, 0, 65535, "in [0, 65535] (0: any free port)")
-_step_row = _number(int, 0, 2**31 - 1, "at least 0")
+_step_row = _number(int, 0, math.inf, "at least 0")  # a row beyond the recording is the command's to tell, knowing its last
 _fps = _number(float, 0.1, 50.0, "in [0.1, 50]")  # browsers show GIF delays under 0.02 s as 0.1 s
 _console_seed = _number(int, 0, MAX_SEED, "in [0, 2^53)")  # browsers hold numbers as doubles
 

@@ -28,10 +28,9 @@ from .snapshot import RunStatus, Snapshot
 from .snapshot_builder import History, build_snapshot
 from ..recorded import RecordedRun
 from ...core.arbitration import GA, RL
-from ...core.qlearning import ALGORITHMS
 from ...core.state import StateEncoder
-from ...robots.recording import EMPTY, QHistory, RecordingError, obstacles_at
-from ...robots.lab import Lab, LabReading, RobotReading
+from ...robots.recording import EMPTY, QHistory, obstacles_at
+from ...robots.lab import LabReading, RobotReading
 
 SNAPSHOT_INTERVAL = 1 / 30  # s
 REPLAY = "replay"
@@ -39,22 +38,15 @@ REPLAY = "replay"
 
 class Recording(RecordedRun):
     """A recording as the console replays it, with what its snapshots are drawn from besides
-    the arrays: the setup it was made in (a lab built from its config and scenario, never
-    stepped, whose reading gives what does not change) and the Q tables' history."""
+    the arrays: the setup it was made in (the recorded lab's reading gives what does not
+    change) and the Q tables' history."""
 
     def __init__(self, path: str | Path):
         super().__init__(path)
         seed = self.what_ran.get("seed")
         self.seed = seed if isinstance(seed, int) else 0
-        self.algorithm = self.what_ran.get("algorithm", self.config.learning.algorithm)
-        if self.algorithm not in ALGORITHMS:
-            raise RecordingError(f"{path}: its header names no known algorithm ({str(self.algorithm)[:40]!r})")
-        lab = Lab(self.config, self.scenario, np.random.SeedSequence(0), algorithm=self.algorithm)
-        self.learner = lab.learner
-        self.setup = lab.reading()
+        self.setup = self.lab.reading()
         self.q = QHistory(self.arrays, self.learner)
-        if not self.q.fits():
-            raise RecordingError(f"{self.path}: corrupt recording (its actions or tables do not fit the setup its header describes)")
         rewards = np.concatenate(([0.0], np.cumsum(self.arrays["reward"], dtype=float)))
         self.round_reward = rewards[self.round_last + 1] - rewards[self.round_first]
         segment = np.searchsorted(self.arrays["segment_first_row"], self.round_first, side="right") - 1

@@ -8,12 +8,17 @@ import pytest
 
 from pushlab.core.files import write_atomically
 from pushlab.core.knowledge import save_knowledge
+from pushlab.core.schema import to_plain
 from pushlab.robots.injection import InjectionLog
 from pushlab.robots.recording import QHistory, Recorder, RecordingError, load_recording, obstacles_at
 from pushlab.robots.lab import Lab, round_seed
 from pushlab.robots.rounds import RoundsPlan, run_rounds, train_rounds
 from pushlab.robots.scenario import load_scenario
 from tests.robots.simtools import with_rounds
+
+
+# What a recording's header holds of what ran, as far as reading it needs: the scenario's robots.
+SCENARIO = {"scenario": to_plain(load_scenario("paper-8b"))}
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +31,7 @@ def record(config, tmp_path, name, run=run_rounds):
     results = run(RoundsPlan(config, load_scenario("paper-8b"), rounds=3, seed=4, injections=log, recorder=recorder))
     results = results[0] if run is train_rounds else results
     path = tmp_path / name
-    write_atomically({path: recorder.content({"note": "test"}, log)})
+    write_atomically({path: recorder.content({"note": "test", **SCENARIO}, log)})
     return results, load_recording(path)
 
 
@@ -121,7 +126,7 @@ def test_the_tables_are_rebuilt_as_each_decision_saw_them(config, tmp_path, atta
     recorder = Recorder()
     seen, learner = _tables_as_chosen_from(config, recorder, 3, attach_at=attach_at)
     path = tmp_path / "q.npz"
-    write_atomically({path: recorder.content({}, InjectionLog())})
+    write_atomically({path: recorder.content(SCENARIO, InjectionLog())})
     _, arrays, _ = load_recording(path)
     assert len(arrays["step"]) == len(seen) and arrays["step"][0] == attach_at
     history = QHistory(arrays, learner)
@@ -141,7 +146,7 @@ def test_rounds_from_a_knowledge_base_store_it_once(config, tmp_path):
     save_knowledge(kb, learner, config.state)
     recorder = Recorder()
     results = run_rounds(RoundsPlan(config, load_scenario("paper-8b"), rounds=3, seed=4, knowledge=kb, recorder=recorder))
-    write_atomically({tmp_path / "r.npz": recorder.content({}, InjectionLog())})
+    write_atomically({tmp_path / "r.npz": recorder.content(SCENARIO, InjectionLog())})
     _, arrays, _ = load_recording(tmp_path / "r.npz")
     assert list(arrays["segment_base"]) == [0, 0, 0] and "base1_0_states" not in arrays
     history = QHistory(arrays, learner)

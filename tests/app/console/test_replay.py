@@ -109,5 +109,5 @@ def test_what_is_not_a_recording_is_one_line(recorded, tmp_path):
     with pytest.raises(InputError, match=r"edited.npz \(its config\): learning.epsilon: must be"):
         Recording(tmp_path / "edited.npz")
     np.savez(tmp_path / "cut.npz", **{**arrays, "robots": arrays["robots"][:, :1], "forces": arrays["forces"][:, :1]})
-    with pytest.raises(RecordingError, match=r"cut.npz: corrupt recording \(its arrays do not fit its scenario of 2 robots\)"):
+    with pytest.raises(RecordingError, match=r"cut.npz: corrupt recording \(its array robots is float32 of shape \(180, 1, 3\), where its 180 steps of 2 robots need"):
         Recording(tmp_path / "cut.npz")
