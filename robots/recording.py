@@ -316,7 +316,8 @@ def _check_declared(path: str | Path, found: dict[str, Declared], robots: int) -
                 f"{path}: corrupt recording (its array {name} is {found[name].dtype} of shape {found[name].shape}, "
                 f"where its {n:,} steps of {robots} robots need {dtype} of shape {shape})"
             )
-        found[name].check_size()
+    for member in found.values():
+        member.check_size()
 
 
 def _same_as(first: Declared):
