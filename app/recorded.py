@@ -68,7 +68,7 @@ class RecordedRun:
         if not _within(a["state"], n_states):
             return f"a state outside the config's {n_states:,}"
         if not (_within(a["chosen"], n_actions) and _within(a["actions"], n_actions)):
-            return f"an action outside the {n_actions} of its scenario's robots"
+            return f"an action outside the {n_actions} its robots have (0 to {n_actions - 1})"
         if (a["round"] < 0).any() or (np.diff(a["round"]) < 0).any():
             return "rounds that are negative or go backwards"
         within = np.ones(n, dtype=bool)

@@ -49,8 +49,8 @@ def swapped_steps(step: np.ndarray) -> None:
 
 # The damage, as (array, edit in place), and what the refusal says after "corrupt recording (".
 DAMAGED = {
-    "a chosen action out of range": ("chosen", lambda a: a.__setitem__((5, 0), 99), "an action outside the 26 of its scenario's robots"),
-    "a negative executed action": ("actions", lambda a: a.__setitem__((3, 1), -1), "an action outside the 26"),
+    "a chosen action out of range": ("chosen", lambda a: a.__setitem__((5, 0), 99), "an action outside the 26 its robots have (0 to 25)"),
+    "a negative executed action": ("actions", lambda a: a.__setitem__((3, 1), -1), "an action outside the 26 its robots have"),
     "a state beyond the config's": ("state", lambda a: a.__setitem__(0, 10**9), "a state outside the config's"),
     "mechanism 2": ("mechanism", lambda a: a.__setitem__(7, 2), "a mechanism other than 0 RL, 1 GA"),
     "removable flag 5": ("removable", lambda a: a.__setitem__(7, 5), "or a removable flag other than 0 or 1"),
@@ -110,7 +110,7 @@ def test_a_film_of_a_damaged_recording_is_exit_2_one_line_and_no_file(arrays, tm
     np.savez(path, **{**arrays, "chosen": changed(arrays, "chosen", lambda a: a.__setitem__((5, 0), 99))})
     assert main(["replay", str(path), "--gif", str(tmp_path / "o.gif"), "--mp4", str(tmp_path / "o.mp4")]) == 2
     err = capsys.readouterr().err
-    assert err == f"error: {path}: corrupt recording (an action outside the 26 of its scenario's robots)\n"
+    assert err == f"error: {path}: corrupt recording (an action outside the 26 its robots have (0 to 25))\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.npz"]
 
 
