@@ -26,6 +26,9 @@ recorded decision step, rounds in order:
   ``q_entry`` (the entry's flat index in the state's block), ``q_value``.
 
 A 10,000-step recording of two robots takes about 1 MB (docs/injections.md#recordings).
+Recordings are files people send each other: ``load_recording`` reads one within bounds
+(``core/npz.py``), checking the zip's directory and every array's declared dtype, shape and
+size against the others before any data is inflated.
 """
 
 from __future__ import annotations

@@ -94,7 +94,7 @@ def test_a_member_whose_directory_says_3_gib_is_refused_unread(good, tmp_path):
     data[entry + 24 : entry + 28] = struct.pack("<L", 3 << 30)  # its uncompressed size, in the central directory
     path.write_bytes(bytes(data))
     assert zipfile.ZipFile(path).getinfo("round.npy").file_size == 3 << 30
-    refused(path, f"corrupt recording (its arrays declare 3,2", f"more than the {MAX_ARRAY_BYTES:,} a recording may hold)")
+    refused(path, "corrupt recording (its arrays declare 3,2", f"more than the {MAX_ARRAY_BYTES:,} a recording may hold)")
 
 
 def test_a_declared_shape_of_10_to_the_12_in_a_small_file_is_refused(good, tmp_path):
