@@ -21,6 +21,8 @@ the run's ``injections.csv``.
 from __future__ import annotations
 
 import contextlib
+import csv
+import io
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +39,7 @@ EVERY = "every"
 SCHEDULE, CONSOLE, RANDOM = "schedule", "console", "random"  # where an injection came from
 SCHEDULES = ASSETS / "schedules"  # the shipped schedules, by name
 COLUMNS = ("round", "step", "time", "source", "action", "obstacle_id", "kind", "shape", "x", "y", "size", "accepted", "reason")
+_CELL_TYPES = {"round": int, "step": int, "time": float, "obstacle_id": int, "x": float, "y": float, "size": float, "accepted": int}
 
 
 @dataclass(frozen=True)
@@ -134,6 +137,21 @@ class InjectionLog:
 
     def csv(self) -> bytes:
         return csv_bytes([list(COLUMNS), *self.rows])
+
+    @classmethod
+    def of_csv(cls, data: bytes) -> InjectionLog:
+        """The log whose ``csv()`` was ``data`` (a resumed run's injections so far), its rows
+        typed as ``add`` makes them, so that ``csv()`` gives ``data`` back byte for byte;
+        ``ValueError`` for a file of another form."""
+        lines = list(csv.reader(io.StringIO(data.decode("utf-8"))))
+        if not lines or tuple(lines[0]) != COLUMNS or any(len(line) != len(COLUMNS) for line in lines[1:]):
+            raise ValueError(f"its header is not {','.join(COLUMNS)}, or a row has another number of cells")
+        log = cls()
+        for line in lines[1:]:
+            cells = [_CELL_TYPES.get(name, str)(cell) if cell else None for name, cell in zip(COLUMNS, line)]
+            cells[-1] = cells[-1] or ""  # an accepted injection's reason is empty, not missing
+            log.rows.append(tuple(cells))
+        return log
 
     def carried_out(self, round_index: int, step: int, source: str = SCHEDULE) -> bool:
         """Did the world accept an injection from ``source`` before ``step`` of ``round_index``?"""

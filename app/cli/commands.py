@@ -15,17 +15,17 @@ import sys
 import time
 from pathlib import Path
 
+from .checkpoints import CheckpointClock, resume_point, resume_record
 from .outputs import INJECTIONS_FILE, KNOWLEDGE_FILE, create_folder, output_file, results_folder
-from .parser import parse_args
+from .parser import DEFAULT_ROUNDS, DEFAULT_SEED, parse_args
 from ..config import load_app_config
 from ..console.access import MIN_TOKEN, needs_token, new_token
 from ..progress import Progress
 from ..provenance import file_record, provenance
 from ...core.errors import InputError
-from ...core.files import Content, FileError, open_regular
+from ...core.files import Content, FileError, open_regular, write_atomically
 from ...robots.experiment import Protocol
-from ...robots.results import write_results
-from ...robots.lab import RoundResult
+from ...robots.results import RoundRow, write_results
 from ...robots.rounds import RoundsPlan
 from ...robots.scenario import known_scenarios, load_scenario, scenario_path
 from ...robots.signals import raise_held, raise_when_safe
@@ -196,48 +196,108 @@ def train(args: argparse.Namespace) -> int:
 
 
 def _play(args: argparse.Namespace, *, continuous: bool) -> int:
-    """The rounds of ``run`` or, ``continuous``, of ``train``, played by one loop and written as
-    results (also when interrupted); ``train`` writes the knowledge base too, last, and says where."""
+    """The rounds of ``run`` or, ``continuous``, of ``train``, played by one loop, with a
+    checkpoint now and then, and written as results (also when interrupted); ``train`` writes
+    the knowledge base too and says where. With ``--resume``, the rest of the run in --out."""
     from ..vision_loop import world_source
     from ...core.knowledge import knowledge_content
+    from ...robots.experiment import continuing
     from ...robots.injection import InjectionLog
     from ...robots.rounds import play_rounds
     from ...robots.simulation import Simulation
 
+    command = "train" if continuous else "run"
+    out = results_folder(args.out, args.force, resume=args.resume)
+    point = resume_point(args, out, command) if args.resume else None
+    args = point.args if point is not None else _with_defaults(args)
     config = load_app_config(args.config, args.overrides)
     scenario = load_scenario(args.scenario)
-    out = results_folder(args.out, args.force)
     knowledge = None if continuous else _knowledge_file(args.kb)
     algorithm, evaluated = _evaluated(config, scenario, knowledge, args.algorithm)
-    schedule, injections, recorder = _schedule(args.inject, args.rounds, config, scenario), InjectionLog(), _recorder(args)
-    what_ran = _what_ran(args, scenario, algorithm, evaluated)
+    schedule, recorder = _schedule(args.inject, args.rounds, config, scenario), _recorder(args)
+    injections = InjectionLog() if point is None else _injections_so_far(point.injections, out)
+    what_ran = _what_ran(args, command, scenario, algorithm, evaluated) if point is None else point.what_ran
+    done = [] if point is None else list(point.rows)
+    plan_config = config
+    if point is not None and continuous:
+        # The first resumed round takes up the tables, tau and step count the finished rounds left.
+        plan_config, knowledge = continuing(config), out / KNOWLEDGE_FILE
     create_folder(out)
     robots = _robots(args, scenario)
-    progress = Progress("train" if continuous else "run", args.rounds)
-    results: list[RoundResult] = []
-    steps, learner = 0, None
+    progress = Progress(command, args.rounds)
+    progress.update(len(done), 0)
+    rows, steps, learned = list(done), 0, None
+    clock = CheckpointClock(args.checkpoint_every, args.checkpoint_seconds)
+    written = False
     try:
         plan = RoundsPlan(
-            config, scenario, rounds=args.rounds, seed=args.seed, algorithm=algorithm, knowledge=knowledge,
+            plan_config, scenario, rounds=args.rounds - len(done), first=len(done), seed=args.seed, algorithm=algorithm, knowledge=knowledge,
             world_source=None if robots else world_source(config), schedule=schedule, injections=injections, recorder=recorder,
             plant=robots or Simulation.of_round,
         )  # fmt: skip
         for result, learner in play_rounds(plan, continuous=continuous):
-            results.append(result)
+            rows.append(RoundRow.of(result))
             steps += result.steps
-            progress.update(len(results), steps)
+            if continuous:  # the tables as this round left them: the next one goes on changing them
+                learned = knowledge_content(learner, config.state, what_ran["provenance"])
+            progress.update(len(rows), steps)
+            if len(rows) < args.rounds and clock.round_finished():
+                _checkpoint(out, rows, args.rounds, what_ran, _outputs(injections, learned), point)
     finally:
         progress.close()
         if robots is not None:
             robots.close()
-        files = _logs(args, injections, recorder, what_ran, config, scenario)
-        if continuous and learner is not None:
-            # Interrupted, the tables hold the finished rounds and what the last one had learned.
-            files[KNOWLEDGE_FILE] = knowledge_content(learner, config.state, what_ran["provenance"])  # the knowledge base last
-        _finish(out, results, args.rounds, what_ran, files, inferred=algorithm != (args.algorithm or config.learning.algorithm))
+        if len(rows) > len(done):
+            written = _finish(
+                out, rows, args.rounds, what_ran, _outputs(injections, learned), point, _recording(args, recorder, injections, what_ran, config, scenario),
+                inferred=algorithm != (args.algorithm or config.learning.algorithm),
+            )  # fmt: skip
+    if not written:
+        return EXIT_USAGE if len(rows) > len(done) else 0
     if continuous:
         print(f"knowledge base in {out / KNOWLEDGE_FILE}")
     return 0
+
+
+def _with_defaults(args: argparse.Namespace) -> argparse.Namespace:
+    """``run``'s or ``train``'s arguments with the defaults of those left out (``--resume`` takes them from the run)."""
+    if args.scenario is None:
+        raise InputError(f"pushlab {args.command}: --scenario is required (unless --resume continues the run in --out)")
+    rounds = DEFAULT_ROUNDS if args.rounds is None else args.rounds
+    return argparse.Namespace(**{**vars(args), "rounds": rounds, "seed": DEFAULT_SEED if args.seed is None else args.seed})
+
+
+def _injections_so_far(data: bytes, out: Path):
+    """The injection log of the rounds a resumed run has finished, to go on from."""
+    from ...robots.injection import InjectionLog
+
+    try:
+        return InjectionLog.of_csv(data)
+    except (ValueError, UnicodeDecodeError) as err:
+        raise InputError(f"--resume: {out / INJECTIONS_FILE} is not an injection log ({err}); start over with --force") from None
+
+
+def _outputs(injections, learned: Content | None) -> dict[str, Content]:
+    """What ``run`` and ``train`` write into --out beside rounds.csv and summary.json: the
+    injection log and ``train``'s knowledge base (``learned``; last: it marks a folder as trained)."""
+    return {INJECTIONS_FILE: injections.csv(), **({} if learned is None else {KNOWLEDGE_FILE: learned})}
+
+
+def _checkpoint(out: Path, rows: list[RoundRow], planned: int, what_ran: dict, files: dict[str, Content], point) -> None:
+    """The rounds finished so far written to --out, to be resumed from; a checkpoint that
+    cannot be written is said in a line and the run goes on (the next one may succeed)."""
+    try:
+        write_results(out, rows, _summary_extra(what_ran, rows, planned, point), files)
+    except FileError as err:
+        print(f"checkpoint not written, the run goes on: {err}", file=sys.stderr, flush=True)
+
+
+def _summary_extra(what_ran: dict, rows: list[RoundRow], planned: int, point) -> dict:
+    """What summary.json holds besides the summary: what ran, whether it is complete, where it
+    was resumed, and, while it is not complete, what ``--resume`` needs."""
+    complete = len(rows) == planned
+    resumed = {} if point is None else {"resumed": list(point.resumed)}
+    return {**what_ran, "complete": complete, **resumed, **({} if complete else resume_record(rows))}
 
 
 def _robots(args: argparse.Namespace, scenario):
@@ -300,39 +360,56 @@ def _recorder(args: argparse.Namespace):
     return Recorder()
 
 
-def _logs(args: argparse.Namespace, injections, recorder, what_ran: dict, config, scenario) -> dict:
-    """What ``run`` and ``train`` write besides the results, for ``_finish``: the injection
-    log and the ``--record`` file (by its absolute path: it may lie outside --out)."""
-    files = {INJECTIONS_FILE: injections.csv()}
-    if recorder is not None:
-        from ...core.schema import to_plain
+def _recording(args: argparse.Namespace, recorder, injections, what_ran: dict, config, scenario) -> tuple[Path, Content] | None:
+    """The ``--record`` file (by its absolute path: it may lie outside --out) and what writes it; None without it."""
+    if recorder is None:
+        return None
+    from ...core.schema import to_plain
 
-        header = {"what_ran": what_ran, "config": to_plain(config), "scenario": to_plain(scenario)}
-        files[Path(args.record).resolve()] = recorder.content(header, injections)
-    return files
+    header = {"what_ran": what_ran, "config": to_plain(config), "scenario": to_plain(scenario)}
+    return Path(args.record).resolve(), recorder.content(header, injections)
 
 
-def _what_ran(args: argparse.Namespace, scenario, algorithm: str, knowledge: dict | None = None) -> dict:
-    """What summary.json records of a run's inputs; the overrides as given, to rerun it."""
+def _what_ran(args: argparse.Namespace, command: str, scenario, algorithm: str, knowledge: dict | None = None) -> dict:
+    """What summary.json records of a run's inputs (``checkpoints.WHAT_RAN_KEYS``), enough to
+    rerun it or to resume it; the overrides as given."""
+    from ...robots.injection import schedule_path
+
     return {
-        "scenario": scenario.name, "algorithm": algorithm, "seed": args.seed, "overrides": list(args.overrides),
+        "command": command, "scenario": scenario.name, "algorithm": algorithm, "seed": args.seed, "rounds_planned": args.rounds,
+        "overrides": list(args.overrides), "schedule": None if args.inject is None else file_record(schedule_path(args.inject)),
         "provenance": provenance(args.argv, args.config, scenario_path(args.scenario), knowledge),
     }  # fmt: skip
 
 
-def _finish(out: Path, results: list[RoundResult], planned: int, extra: dict, files: dict[str, Content] | None = None, *, inferred: bool) -> None:
-    """Write what finished (also when interrupted), then ``files`` (name -> content, the
-    knowledge base last), and say so; ``inferred``: the algorithm is the knowledge base's."""
-    if not results:
-        return
-    complete = len(results) == planned
-    summary = write_results(out, results, {**extra, "complete": complete}, files)
-    algorithm = extra["algorithm"] + (" (the knowledge base's)" if inferred else "")
-    print(
-        f"{_counted(summary['rounds'], 'round')} on {extra['scenario']}, {algorithm}{'' if complete else f' (interrupted, of {planned})'}: "
-        f"success {summary['success_rate']:.0%}, steps mean {summary['steps']['mean']:.0f} "
-        f"(median {summary['steps']['median']:.0f}); results in {out}/rounds.csv and {out}/summary.json"
-    )
+def _finish(out: Path, rows: list[RoundRow], planned: int, what_ran: dict, files: dict[str, Content], point,
+            recording: tuple[Path, Content] | None, *, inferred: bool) -> bool:  # fmt: skip
+    """Write what finished (also when interrupted), each output on its own: the results with
+    ``files`` (together, so that --out holds one run whole), then the ``--record`` file; one
+    that cannot be written is said in a line and does not keep the other from being written.
+    True when all were; ``inferred``: the algorithm is the knowledge base's."""
+    written = True
+    summary = None
+    try:
+        summary = write_results(out, rows, _summary_extra(what_ran, rows, planned, point), files)
+    except FileError as err:
+        print(f"error: {err}", file=sys.stderr)
+        written = False
+    if recording is not None:
+        try:
+            write_atomically(dict([recording]))
+        except FileError as err:
+            print(f"error: --record {err}", file=sys.stderr)
+            written = False
+    if summary is not None:
+        complete = summary["complete"]
+        algorithm = what_ran["algorithm"] + (" (the knowledge base's)" if inferred else "")
+        print(
+            f"{_counted(summary['rounds'], 'round')} on {what_ran['scenario']}, {algorithm}{'' if complete else f' (interrupted, of {planned})'}: "
+            f"success {summary['success_rate']:.0%}, steps mean {summary['steps']['mean']:.0f} "
+            f"(median {summary['steps']['median']:.0f}); results in {out}/rounds.csv and {out}/summary.json"
+        )
+    return written
 
 
 def _experiment_config(args: argparse.Namespace):

@@ -1,6 +1,6 @@
 """Where the commands write, checked before the work that fills it: the ``--out`` folder,
 refused when it holds earlier results (unless ``--force``) and created once every input has
-been checked, and the files other options name (``--record``, ``--gif``, ``--mp4``)."""
+been checked (or, with ``--resume``, continued), and the files other options name (``--record``, ``--gif``, ``--mp4``)."""
 
 from __future__ import annotations
 
@@ -20,15 +20,18 @@ RESULTS_FILES = {
 }  # fmt: skip
 
 
-def results_folder(out: str, force: bool) -> Path:
-    """The --out folder, refused when it holds results of any command (``RESULTS_FILES``) unless --force."""
+def results_folder(out: str, force: bool, *, resume: bool | None = None) -> Path:
+    """The --out folder, refused when it holds results of any command (``RESULTS_FILES``) unless
+    --force overwrites them or ``resume`` (--resume) continues the run whose results they are
+    (None: the command has no --resume)."""
     folder = Path(out)
     if folder.exists() and not folder.is_dir():
         raise InputError(f"--out {folder}: exists and is not a folder")
     held = [name for name in RESULTS_FILES if (folder / name).exists()]
-    if held and not force:
+    if held and not force and not resume:
         what = " and ".join(dict.fromkeys(RESULTS_FILES[name] for name in held))
-        raise InputError(f"--out {folder}: already holds {what} ({', '.join(held)}); use --force to overwrite")
+        continued = "" if resume is None else ", or --resume to continue an unfinished run"
+        raise InputError(f"--out {folder}: already holds {what} ({', '.join(held)}); use --force to overwrite{continued}")
     return folder
 
 

@@ -12,6 +12,7 @@ import argparse
 import sys
 
 from .later import Later
+from .checkpoints import CHECKPOINT_EVERY, CHECKPOINT_SECONDS
 from .outputs import KNOWLEDGE_FILE
 from .robots_parser import add_robot_commands
 from .vision_parser import add_vision_commands
@@ -53,6 +54,7 @@ _scale = _number(float, 1e-4, 10.0, "in [0.0001, 10]")
 _port = _number(int, 0, 65535, "in [0, 65535] (0: any free port)")
 _step_row = _number(int, 0, 2**31 - 1, "at least 0")
 _fps = _number(float, 0.1, 50.0, "in [0.1, 50]")  # browsers show GIF delays under 0.02 s as 0.1 s
+_checkpoint_seconds = _number(float, 1.0, 86400.0, "in [1, 86400]")
 _console_seed = _number(int, 0, MAX_SEED, "in [0, 2^53)")  # browsers hold numbers as doubles
 
 
@@ -80,6 +82,7 @@ def _examples(*lines: str) -> str:
     return "examples:\n" + "\n".join(f"  {line}" for line in lines)
 
 
+DEFAULT_ROUNDS, DEFAULT_SEED = 1, 0  # of run and train, when neither the command line nor --resume says
 OVERRIDES_AFTER = "overrides_after"  # where --set given after the command is parsed to
 OVERRIDES_BETWEEN = "overrides_between"  # ... and --set between `experiment` and its protocol
 
@@ -91,7 +94,9 @@ def _config_options(top_level: bool, after: str = OVERRIDES_AFTER) -> argparse.A
     before the command. --set after the command goes to its own list (``after``), which
     ``parse_args`` appends to the one before: all apply, in command-line order.
     """
-    config, overrides = (str(DEFAULT_CONFIG), []) if top_level else (argparse.SUPPRESS, argparse.SUPPRESS)
+    # The top level's --config is None when not given (``parse_args`` puts in the shipped one), so
+    # that `--resume` can tell a config given from the default.
+    config, overrides = (None, []) if top_level else (argparse.SUPPRESS, argparse.SUPPRESS)
     holder = _Parser(add_help=False)
     holder.add_argument("--config", default=config, metavar="FILE", help=f"config file (default: the shipped {DEFAULT_CONFIG.name})")
     holder.add_argument(
@@ -167,9 +172,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     # What `run` and `train` share: which rounds, of which algorithm.
     rounds = _Parser(add_help=False)
-    rounds.add_argument("--scenario", required=True, metavar="NAME|FILE", help="a shipped scenario (see pushlab scenarios) or a file")
-    rounds.add_argument("--rounds", type=_positive_int, default=1, metavar="N", help="how many rounds")
-    rounds.add_argument("--seed", type=_seed, default=0, metavar="S", help="seed of the first round; round k uses a seed derived from it")
+    # --scenario, --rounds and --seed are None when not given: --resume takes them from the run it continues.
+    rounds.add_argument(
+        "--scenario", metavar="NAME|FILE", help="a shipped scenario (see pushlab scenarios) or a file (required, but with --resume: default: the run's)"
+    )
+    rounds.add_argument("--rounds", type=_positive_int, metavar="N", help=f"how many rounds (default: {DEFAULT_ROUNDS}; with --resume: the run's)")
+    rounds.add_argument(
+        "--seed", type=_seed, metavar="S", help=f"seed of the first round; round k uses a seed derived from it (default: {DEFAULT_SEED}; with --resume: the run's)"
+    )
     rounds.add_argument("--algorithm", choices=ALGORITHMS, help="default: the config's learning.algorithm")
     rounds.add_argument(
         "--record", metavar="FILE", help="also write every decision step to FILE (a recording, docs/injections.md#recordings) "
@@ -180,6 +190,19 @@ def build_parser() -> argparse.ArgumentParser:
         "(default: none; random blocks and injections are logged in injections.csv either way)",
     )  # fmt: skip
     _add_robots_option(rounds)
+    rounds.add_argument(
+        "--resume", action="store_true",
+        help="continue the unfinished run in --out (killed, interrupted or stopped) from its last checkpoint: the same scenario, "
+        "config, seed and rounds; the rounds.csv it ends with is an uninterrupted run's (docs/commands.md#checkpoints-and---resume)",
+    )  # fmt: skip
+    rounds.add_argument(
+        "--checkpoint-every", type=_positive_int, default=CHECKPOINT_EVERY, metavar="N",
+        help="write the rounds finished so far to --out (summary.json with complete: false) every N rounds",
+    )  # fmt: skip
+    rounds.add_argument(
+        "--checkpoint-seconds", type=_checkpoint_seconds, default=CHECKPOINT_SECONDS, metavar="S",
+        help="... and after the first round that ends S seconds or more after the last checkpoint",
+    )  # fmt: skip
 
     run = commands.add_parser(
         "run", parents=[common, rounds], help="run independent rounds of box-pushing, headless",
@@ -197,7 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
         "train", parents=[common, rounds], help="continuous learning over N rounds; saves the knowledge base",
         epilog=_examples(
             "pushlab train --scenario paper-8b --rounds 200 --out runs/trained",
-            "pushlab train --scenario paper-8b --rounds 200 --algorithm single --out runs/single",
+            "pushlab train --out runs/trained --resume",
         ),
     )  # fmt: skip
     train.add_argument("--out", required=True, metavar="DIR", help=f"folder for {KNOWLEDGE_FILE}, rounds.csv, summary.json and injections.csv")
@@ -301,6 +324,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error(_unrecognized(parser, args, unknown))
     args.overrides = [*args.overrides, *vars(args).pop(OVERRIDES_BETWEEN, []), *vars(args).pop(OVERRIDES_AFTER, [])]
     args.argv = argv
+    args.config_given = args.config is not None
+    if args.config is None:
+        args.config = str(DEFAULT_CONFIG)
     return args
 
 

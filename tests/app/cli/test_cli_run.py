@@ -76,9 +76,9 @@ def test_train_and_experiments_refuse_a_folder_holding_a_runs_results_without_fo
     assert run_rounds(quick_config, tmp_path).returncode == 0
     before = contents(tmp_path)
     refusal = f"error: --out {tmp_path}: already holds results (rounds.csv, summary.json); use --force to overwrite"
-    assert assert_usage_error(train(quick_config, tmp_path)) == refusal
+    assert assert_usage_error(train(quick_config, tmp_path)) == refusal + ", or --resume to continue an unfinished run"
     inject = run("--config", str(quick_config), "experiment", "inject", "--schedule", "passage-narrowed", "--out", str(tmp_path))
-    assert assert_usage_error(inject) == refusal
+    assert assert_usage_error(inject) == refusal  # experiments have no --resume
     assert contents(tmp_path) == before
     assert train(quick_config, tmp_path, "--force").returncode == 0
     assert (tmp_path / "knowledge.npz").is_file() and contents(tmp_path)["rounds.csv"] != before["rounds.csv"]
@@ -87,7 +87,7 @@ def test_train_and_experiments_refuse_a_folder_holding_a_runs_results_without_fo
 def test_run_refuses_a_folder_holding_what_train_left_without_force(quick_config, tmp_path):
     assert train(quick_config, tmp_path).returncode == 0
     line = assert_usage_error(run_rounds(quick_config, tmp_path))
-    assert line == f"error: --out {tmp_path}: already holds a knowledge base and results (knowledge.npz, rounds.csv, summary.json); use --force to overwrite"
+    assert line == f"error: --out {tmp_path}: already holds a knowledge base and results (knowledge.npz, rounds.csv, summary.json); use --force to overwrite, or --resume to continue an unfinished run"
 
 
 def test_run_takes_the_algorithm_from_the_knowledge_base_as_serve_does(tmp_path):
