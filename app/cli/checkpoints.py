@@ -141,18 +141,17 @@ def _settled(args: argparse.Namespace, summary: dict, out: Path) -> argparse.Nam
         raise InputError(f"--set {args.overrides[0]}: the run in {out} was given {recorded}; leave --set out to continue it as it began")
     from ...robots.scenario import scenario_path
 
-    config = _same_file("--config", args.config if args.config_given else None, made["config"], out)
-    scenario = _same_file("--scenario", None if args.scenario is None else str(scenario_path(args.scenario)), made["scenario"], out)
+    from ...core.knowledge import knowledge_path
+    from ...robots.injection import schedule_path
+
+    config = _same_file("--config", args.config if args.config_given else None, str, made["config"], out)
+    scenario = _same_file("--scenario", args.scenario, scenario_path, made["scenario"], out)
     knowledge = getattr(args, "kb", None)
     if knowledge is not None or made["knowledge"] is not None:
-        from ...core.knowledge import knowledge_path
-
-        knowledge = _same_file("--kb", None if knowledge is None else str(knowledge_path(knowledge)), made["knowledge"], out)
+        knowledge = _same_file("--kb", knowledge, knowledge_path, made["knowledge"], out)
     schedule = args.inject
     if schedule is not None or summary["schedule"] is not None:
-        from ...robots.injection import schedule_path
-
-        schedule = _same_file("--inject", None if schedule is None else str(schedule_path(schedule)), summary["schedule"], out)
+        schedule = _same_file("--inject", schedule, schedule_path, summary["schedule"], out)
     settled = {
         "config": config, "overrides": list(summary["overrides"]), "scenario": scenario, "rounds": summary["rounds_planned"],
         "seed": summary["seed"], "algorithm": summary["algorithm"], "inject": schedule,
@@ -162,12 +161,13 @@ def _settled(args: argparse.Namespace, summary: dict, out: Path) -> argparse.Nam
     return argparse.Namespace(**{**vars(args), **settled})
 
 
-def _same_file(option: str, given: str | None, recorded: dict | None, out: Path) -> str:
-    """The file ``option`` names for the resumed run: ``given`` (None: not given) or the one
-    recorded, refused unless its bytes are those the run began with."""
+def _same_file(option: str, given: str | None, where: Callable[[str], Path | str], recorded: dict | None, out: Path) -> str:
+    """The file ``option`` names for the resumed run: ``given`` (None: not given; ``where``
+    finds its file, a shipped one by name) or the one recorded, refused unless its bytes are
+    those the run began with."""
     if recorded is None:
         raise InputError(f"{option} {given}: the run in {out} began without {option}; leave it out to continue that run")
-    path = given if given is not None else recorded["path"]
+    path = str(where(given)) if given is not None else recorded["path"]
     try:
         now = file_record(path)["sha256"]
     except FileError as err:

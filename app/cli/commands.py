@@ -198,7 +198,7 @@ def train(args: argparse.Namespace) -> int:
 def _play(args: argparse.Namespace, *, continuous: bool) -> int:
     """The rounds of ``run`` or, ``continuous``, of ``train``, played by one loop, with a
     checkpoint now and then, and written as results (also when interrupted); ``train`` writes
-    the knowledge base too and says where. With ``--resume``, the rest of the run in --out."""
+    the knowledge base too. With ``--resume``, the rest of the run in --out."""
     from ..vision_loop import world_source
     from ...core.knowledge import knowledge_content
     from ...robots.experiment import continuing
@@ -252,11 +252,7 @@ def _play(args: argparse.Namespace, *, continuous: bool) -> int:
                 out, rows, args.rounds, what_ran, _outputs(injections, learned), point, _recording(args, recorder, injections, what_ran, config, scenario),
                 inferred=algorithm != (args.algorithm or config.learning.algorithm),
             )  # fmt: skip
-    if not written:
-        return EXIT_USAGE if len(rows) > len(done) else 0
-    if continuous:
-        print(f"knowledge base in {out / KNOWLEDGE_FILE}")
-    return 0
+    return 0 if written or len(rows) == len(done) else EXIT_USAGE
 
 
 def _with_defaults(args: argparse.Namespace) -> argparse.Namespace:
@@ -387,7 +383,8 @@ def _finish(out: Path, rows: list[RoundRow], planned: int, what_ran: dict, files
     """Write what finished (also when interrupted), each output on its own: the results with
     ``files`` (together, so that --out holds one run whole), then the ``--record`` file; one
     that cannot be written is said in a line and does not keep the other from being written.
-    True when all were; ``inferred``: the algorithm is the knowledge base's."""
+    Says where the results (and knowledge base) are; True when all were written; ``inferred``:
+    the algorithm is the knowledge base's."""
     written = True
     summary = None
     try:
@@ -409,6 +406,8 @@ def _finish(out: Path, rows: list[RoundRow], planned: int, what_ran: dict, files
             f"success {summary['success_rate']:.0%}, steps mean {summary['steps']['mean']:.0f} "
             f"(median {summary['steps']['median']:.0f}); results in {out}/rounds.csv and {out}/summary.json"
         )
+        if KNOWLEDGE_FILE in files:
+            print(f"knowledge base in {out / KNOWLEDGE_FILE}")
     return written
 
 
