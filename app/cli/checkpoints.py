@@ -94,6 +94,8 @@ def resume_point(args: argparse.Namespace, out: Path, command: str) -> ResumePoi
         rows = read_rounds(_read(out / "rounds.csv"), summary[RESUME_KEY]["total_rewards"])
     except (ValueError, TypeError, KeyError) as err:
         raise InputError(f"--resume: {out}/rounds.csv does not match its summary.json ({err}); start over with --force") from None
+    if len(rows) >= planned:
+        raise InputError(f"--resume: {out}/summary.json says the run is unfinished, but its rounds.csv holds all {planned} rounds; start over with --force")
     if command == "train" and not (out / KNOWLEDGE_FILE).is_file():
         raise InputError(f"--resume: {out} holds no {KNOWLEDGE_FILE} to continue training from; start over with --force")
     settled = _settled(args, summary, out)
