@@ -174,7 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     rounds = _Parser(add_help=False)
     # --scenario, --rounds and --seed are None when not given: --resume takes them from the run it continues.
     rounds.add_argument(
-        "--scenario", metavar="NAME|FILE", help="a shipped scenario (see pushlab scenarios) or a file (required, but with --resume: default: the run's)"
+        "--scenario", metavar="NAME|FILE", help="a shipped scenario (see pushlab scenarios) or a file; required, but with --resume (default: the run's)"
     )
     rounds.add_argument("--rounds", type=_positive_int, metavar="N", help=f"how many rounds (default: {DEFAULT_ROUNDS}; with --resume: the run's)")
     rounds.add_argument(
@@ -201,7 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     rounds.add_argument(
         "--checkpoint-seconds", type=_checkpoint_seconds, default=CHECKPOINT_SECONDS, metavar="S",
-        help="... and after the first round that ends S seconds or more after the last checkpoint",
+        help="also write one after the first round that ends S seconds or more after the last checkpoint",
     )  # fmt: skip
 
     run = commands.add_parser(

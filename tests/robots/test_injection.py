@@ -84,6 +84,19 @@ def test_refused_events_are_logged_with_their_reason_and_the_rounds_go_on(tiny_c
         ("1", "0", "add", "0", "it would overlap the box"),
         ("1", "3", "remove", "0", "no obstacle with id 77"),
     ]
+    assert_read_back(log)
+
+
+def assert_read_back(log: InjectionLog) -> None:
+    """A resumed run goes on from the log its injections.csv holds: the same rows, the same bytes."""
+    again = InjectionLog.of_csv(log.csv())
+    assert again.rows == log.rows and again.csv() == log.csv()
+
+
+def test_a_file_that_is_not_an_injection_log_is_refused():
+    for data in (b"", b"round,step\n0,1\n", InjectionLog().csv() + b"0,1,2\n"):
+        with pytest.raises(ValueError, match="its header is not round,step,time"):
+            InjectionLog.of_csv(data)
 
 
 def test_random_blocks_are_logged_too(tiny_config):
@@ -94,6 +107,7 @@ def test_random_blocks_are_logged_too(tiny_config):
     logged = rows(log)
     assert logged and {r["source"] for r in logged} == {"random"} and all(r["accepted"] == "1" for r in logged)
     assert sum(r.steps for r in results) >= len(logged)
+    assert_read_back(log)
 
 
 BAD = [

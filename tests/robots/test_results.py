@@ -9,7 +9,7 @@ import statistics
 import pytest
 from simtools import with_rounds
 
-from pushlab.robots.results import summarize, write_results
+from pushlab.robots.results import RoundRow, read_rounds, summarize, write_results
 from pushlab.robots.lab import RoundDiagnostics, RoundResult
 from pushlab.robots.rounds import RoundsPlan, run_rounds
 from pushlab.robots.scenario import load_scenario
@@ -20,7 +20,7 @@ def test_write_results_files(tmp_path, tiny_config):
     fake = RoundResult(3, 4, -1.25, True, 100, (), RoundDiagnostics(4, 0, 0, 0, 0, 3.9, (0.1, 0.1)))
     results.append(fake)
     out = tmp_path / "out" / "nested"
-    write_results(out, results, extra={"scenario": "open"})
+    write_results(out, [RoundRow.of(r) for r in results], extra={"scenario": "open"})
 
     with open(out / "rounds.csv", newline="") as f:
         rows = list(csv.reader(f))
@@ -43,4 +43,17 @@ def test_write_results_files(tmp_path, tiny_config):
     assert summary["steps"]["std"] in (pytest.approx(statistics.pstdev(steps)), pytest.approx(statistics.stdev(steps)))
     assert summary["reward"]["mean"] == pytest.approx(statistics.mean(r.total_reward for r in results))
     assert summary["scenario"] == "open"
-    assert summarize(results) == {k: v for k, v in summary.items() if k != "scenario"}
+    assert summarize([RoundRow.of(r) for r in results]) == {k: v for k, v in summary.items() if k != "scenario"}
+
+
+def test_rounds_csv_reads_back_with_its_unrounded_rewards(tmp_path):
+    rows = [RoundRow(0, 12, 1 / 3, False), RoundRow(1, 7, -2.0000004, True)]
+    write_results(tmp_path, rows)
+    data = (tmp_path / "rounds.csv").read_bytes()
+    assert read_rounds(data, [r.total_reward for r in rows]) == rows
+    with pytest.raises(ValueError, match="row 2 is not round 1 as summary.json has it"):
+        read_rounds(data, [1 / 3, -2.5])
+    with pytest.raises(ValueError, match="it holds 2 rounds, summary.json 1"):
+        read_rounds(data, [1 / 3])
+    with pytest.raises(ValueError, match="its header is not round,steps,total_reward,success"):
+        read_rounds(b"round,steps\n", [])
