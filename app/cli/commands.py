@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from .checkpoints import CheckpointClock, resume_point, resume_record
+from .checkpoints import CheckpointClock, ResumePoint, resume_point, resume_record
 from .outputs import INJECTIONS_FILE, KNOWLEDGE_FILE, create_folder, output_file, results_folder
 from .parser import DEFAULT_ROUNDS, DEFAULT_SEED, parse_args
 from ..config import load_app_config
@@ -279,7 +279,7 @@ def _outputs(injections, learned: Content | None) -> dict[str, Content]:
     return {INJECTIONS_FILE: injections.csv(), **({} if learned is None else {KNOWLEDGE_FILE: learned})}
 
 
-def _checkpoint(out: Path, rows: list[RoundRow], planned: int, what_ran: dict, files: dict[str, Content], point) -> None:
+def _checkpoint(out: Path, rows: list[RoundRow], planned: int, what_ran: dict, files: dict[str, Content], point: ResumePoint | None) -> None:
     """The rounds finished so far written to --out, to be resumed from; a checkpoint that
     cannot be written is said in a line and the run goes on (the next one may succeed)."""
     try:
@@ -288,7 +288,7 @@ def _checkpoint(out: Path, rows: list[RoundRow], planned: int, what_ran: dict, f
         print(f"checkpoint not written, the run goes on: {err}", file=sys.stderr, flush=True)
 
 
-def _summary_extra(what_ran: dict, rows: list[RoundRow], planned: int, point) -> dict:
+def _summary_extra(what_ran: dict, rows: list[RoundRow], planned: int, point: ResumePoint | None) -> dict:
     """What summary.json holds besides the summary: what ran, whether it is complete, where it
     was resumed, and, while it is not complete, what ``--resume`` needs."""
     complete = len(rows) == planned
@@ -378,7 +378,7 @@ def _what_ran(args: argparse.Namespace, command: str, scenario, algorithm: str, 
     }  # fmt: skip
 
 
-def _finish(out: Path, rows: list[RoundRow], planned: int, what_ran: dict, files: dict[str, Content], point,
+def _finish(out: Path, rows: list[RoundRow], planned: int, what_ran: dict, files: dict[str, Content], point: ResumePoint | None,
             recording: tuple[Path, Content] | None, *, inferred: bool) -> bool:  # fmt: skip
     """Write what finished (also when interrupted), each output on its own: the results with
     ``files`` (together, so that --out holds one run whole), then the ``--record`` file; one
