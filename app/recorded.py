@@ -18,7 +18,7 @@ from .config import AppConfig
 from ..core.qlearning import ALGORITHMS
 from ..core.schema import ConfigError, build
 from ..robots.lab import Lab
-from ..robots.recording import CONTINUED, RecordingError, load_recording
+from ..robots.recording import QHistory, RecordingError, load_recording, within
 from ..robots.scenario import Scenario
 
 
@@ -26,7 +26,7 @@ class RecordedRun:
     """The recording at ``path``; a file that is not one, is damaged, or does not fit the setup
     its header describes is a one-line ``RecordingError``. ``lab``: one of the recorded setup,
     built from its config and scenario and never stepped; ``learner``: its learner, whose
-    tables the recorded ones are."""
+    tables the recorded ones are; ``q``: the recorded tables' history."""
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
@@ -40,6 +40,7 @@ class RecordedRun:
             raise RecordingError(f"{path}: its header names no known algorithm ({str(self.algorithm)[:40]!r})")
         self.lab = Lab(self.config, self.scenario, np.random.SeedSequence(0), algorithm=self.algorithm)
         self.learner = self.lab.learner
+        self.q = QHistory(self.arrays, self.learner)
         self.rows = len(self.arrays["step"])
         if self.rows == 0:
             raise RecordingError(f"{self.path}: the recording holds no steps")
@@ -60,63 +61,28 @@ class RecordedRun:
         """What in the arrays does not fit the recorded setup or the other arrays (None: nothing).
         The checks go in an order where each may index by what those before it passed."""
         a, n = self.arrays, self.rows
-        n_states, n_actions = self.config.state.n_states, self.learner.actions.size
+        n_states, n_actions = self.config.state.n_states, self.q.n_actions
         if not all(np.isfinite(a[name]).all() for name in ("box", "robots", "forces", "obstacles", "reward", "tau", "q_value")):
             return "a pose, push, obstacle, reward, temperature or table value that is not a finite number"
-        if not (_within(a["mechanism"], 2) and _within(a["removable"], 2)):
+        if not (within(a["mechanism"], 2) and within(a["removable"], 2)):
             return "a mechanism other than 0 RL, 1 GA, or a removable flag other than 0 or 1"
-        if not _within(a["state"], n_states):
+        if not within(a["state"], n_states):
             return f"a state outside the config's {n_states:,}"
-        if not (_within(a["chosen"], n_actions) and _within(a["actions"], n_actions)):
+        if not (within(a["chosen"], n_actions) and within(a["actions"], n_actions)):
             return f"an action outside the {n_actions} its robots have (0 to {n_actions - 1})"
         if (a["round"] < 0).any() or (np.diff(a["round"]) < 0).any():
             return "rounds that are negative or go backwards"
-        within = np.ones(n, dtype=bool)
-        within[self.round_first] = False  # a recorded round's first step may be any
-        if (a["step"] < 0).any() or (np.diff(a["step"]) <= 0)[within[1:]].any():
+        later = np.ones(n, dtype=bool)
+        later[self.round_first] = False  # a recorded round's first step may be any
+        if (a["step"] < 0).any() or (np.diff(a["step"]) <= 0)[later[1:]].any():
             return "steps that are negative or do not go forwards within their round"
         obstacles, start = a["obstacles"], a["obstacle_start"]
         if start[0] != 0 or start[-1] != len(obstacles) or (np.diff(start) < 0).any():
             return "obstacle rows that do not follow one another"
         ids, kinds, shapes, sizes = obstacles[:, 0], obstacles[:, 1], obstacles[:, 2], obstacles[:, 6]
-        if not (_within(ids, 2**24) and (ids == np.round(ids)).all() and _within(kinds, 2) and _within(shapes, 2)) or (sizes <= 0).any():
+        if not (within(ids, 2**24) and (ids == np.round(ids)).all() and within(kinds, 2) and within(shapes, 2)) or (sizes <= 0).any():
             return "an obstacle whose id, kind (0 fixed, 1 removable), shape (0 circle, 1 square) or size (above 0) is not one"
-        return self._tables_problem()
-
-    def _tables_problem(self) -> str | None:
-        """What in the tables' history does not fit the learner's tables (None: nothing)."""
-        a, n = self.arrays, self.rows
-        n_states, templates = self.config.state.n_states, [table.template for table in self.learner.tables]
-        first_rows, bases = a["segment_first_row"], a["segment_base"]
-        if len(first_rows) == 0 or first_rows[0] != 0 or first_rows[-1] > n or (np.diff(first_rows) < 0).any():
-            return "segments that do not start at row 0 and follow one another"
-        stored = sorted({int(name.split("_")[0][4:]) for name in a if name.startswith("base")})
-        if stored != list(range(len(stored))) or bases[0] == CONTINUED or not ((bases >= CONTINUED) & (bases < len(stored))).all():
-            return "a segment whose tables start from no stored base"
-        for k in stored:
-            for i, table in enumerate(self.learner.tables):
-                states, values = a.get(f"base{k}_{i}_states"), a.get(f"base{k}_{i}_values")
-                if states is None:
-                    return f"its base {k} lacks table {i}"
-                try:
-                    table.check_arrays(states, values)
-                except ValueError as err:
-                    return f"its base {k}'s table {i}: {err}"
-                if not _within(states, n_states):
-                    return f"its base {k}'s table {i} has a state outside the config's {n_states:,}"
-            if f"base{k}_{len(templates)}_states" in a:
-                return f"its base {k} has more tables than the {self.algorithm} learner's {len(templates)}"
-        segment, table, entry = a["q_segment"], a["q_table"], a["q_entry"]
-        if not (_within(segment, len(first_rows)) and _within(table, len(templates)) and _within(a["q_state"], n_states)):
-            return "a table write to a segment, table or state that is not there"
-        sizes = np.array([t.size for t in templates])
-        if not ((entry >= 0) & (entry < sizes[table])).all():
-            return "a table write to an entry outside its table's block"
-        # A write is made before its row's decision: the segment's last is made as the next begins.
-        last_rows = np.append(first_rows[1:], n)
-        if not ((a["q_row"] >= first_rows[segment]) & (a["q_row"] <= last_rows[segment])).all():
-            return "a table write at a row outside its segment"
-        return None
+        return self.q.problem(n, n_states)
 
     def _index_rounds(self) -> None:
         """The recorded rounds: runs of rows of one round (a round restarted counts again)."""
@@ -137,8 +103,3 @@ class RecordedRun:
     def where(self, row: int) -> str:
         """Row ``row`` as an audience counts it: its round, and its step in that round from 0."""
         return f"round {self.arrays['round'][row]} step {self.arrays['step'][row]}"
-
-
-def _within(values: np.ndarray, count: int) -> bool:
-    """Is every one of ``values`` in [0, ``count``)?"""
-    return bool(((values >= 0) & (values < count)).all())

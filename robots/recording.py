@@ -349,18 +349,60 @@ def obstacles_at(arrays: dict[str, np.ndarray], row: int) -> tuple[Obstacle, ...
     )
 
 
+def within(values: np.ndarray, count: int) -> bool:
+    """Is every one of ``values`` in [0, ``count``)?"""
+    return bool(((values >= 0) & (values < count)).all())
+
+
 class QHistory:
     """The Q tables of a recording as they were at any recorded step, rebuilt from the
     segments' starts and the writes; ``learner``: one of the recorded setup (the blocks'
-    shapes and the entries that cannot be chosen), whose tables the writes and bases fit
-    (``app/recorded.py`` checks them)."""
+    shapes and the entries that cannot be chosen), whose tables the writes and bases must fit
+    (``problem``, which ``app/recorded.py`` asks)."""
 
     def __init__(self, arrays: dict[str, np.ndarray], learner):
         self.arrays = arrays
+        self._learner_tables = learner.tables
         self.templates = [table.template for table in learner.tables]
         self.tables = len(self.templates)
+        self.n_actions = learner.actions.size
         self.first_rows = arrays["segment_first_row"]
         self.bases = arrays["segment_base"]
+
+    def problem(self, n: int, n_states: int) -> str | None:
+        """What in the history of a recording of ``n`` rows does not fit the learner's tables
+        or ``n_states`` states (None: nothing)."""
+        a, templates = self.arrays, self.templates
+        first_rows, bases = a["segment_first_row"], a["segment_base"]
+        if len(first_rows) == 0 or first_rows[0] != 0 or first_rows[-1] > n or (np.diff(first_rows) < 0).any():
+            return "segments that do not start at row 0 and follow one another"
+        stored = sorted({int(name.split("_")[0][4:]) for name in a if name.startswith("base")})
+        if stored != list(range(len(stored))) or bases[0] == CONTINUED or not ((bases >= CONTINUED) & (bases < len(stored))).all():
+            return "a segment whose tables start from no stored base"
+        for k in stored:
+            for i, table in enumerate(self._learner_tables):
+                states, values = a.get(f"base{k}_{i}_states"), a.get(f"base{k}_{i}_values")
+                if states is None:
+                    return f"its base {k} lacks table {i}"
+                try:
+                    table.check_arrays(states, values)
+                except ValueError as err:
+                    return f"its base {k}'s table {i}: {err}"
+                if not within(states, n_states):
+                    return f"its base {k}'s table {i} has a state outside the config's {n_states:,}"
+            if f"base{k}_{len(templates)}_states" in a:
+                return f"its base {k} has more tables than the learner's {len(templates)}"
+        segment, table, entry = a["q_segment"], a["q_table"], a["q_entry"]
+        if not (within(segment, len(first_rows)) and within(table, len(templates)) and within(a["q_state"], n_states)):
+            return "a table write to a segment, table or state that is not there"
+        sizes = np.array([t.size for t in templates])
+        if not ((entry >= 0) & (entry < sizes[table])).all():
+            return "a table write to an entry outside its table's block"
+        # A write is made before its row's decision: the segment's last is made as the next begins.
+        last_rows = np.append(first_rows[1:], n)
+        if not ((a["q_row"] >= first_rows[segment]) & (a["q_row"] <= last_rows[segment])).all():
+            return "a table write at a row outside its segment"
+        return None
 
     def block(self, table: int, state: int, row: int) -> np.ndarray:
         """Table ``table``'s block of ``state`` as the decision of ``row`` saw it."""

@@ -29,7 +29,7 @@ from .snapshot_builder import History, build_snapshot
 from ..recorded import RecordedRun
 from ...core.arbitration import GA, RL
 from ...core.state import StateEncoder
-from ...robots.recording import EMPTY, QHistory, obstacles_at
+from ...robots.recording import EMPTY, obstacles_at
 from ...robots.lab import LabReading, RobotReading
 
 SNAPSHOT_INTERVAL = 1 / 30  # s
@@ -46,7 +46,6 @@ class Recording(RecordedRun):
         seed = self.what_ran.get("seed")
         self.seed = seed if isinstance(seed, int) else 0
         self.setup = self.lab.reading()
-        self.q = QHistory(self.arrays, self.learner)
         rewards = np.concatenate(([0.0], np.cumsum(self.arrays["reward"], dtype=float)))
         self.round_reward = rewards[self.round_last + 1] - rewards[self.round_first]
         segment = np.searchsorted(self.arrays["segment_first_row"], self.round_first, side="right") - 1
