@@ -1,12 +1,13 @@
 """The in-process message bus the agents talk through (paper section 3).
 
 Delivery is synchronous and in order: a message sent while another is being handled
-waits in a queue, so handlers never nest. Every message is kept in a bounded log that
-the console shows, so a student can watch the architecture work.
+waits in a queue, so handlers never nest. A bus made with a log keeps the latest messages
+in it, bounded, for the console to show, so a student can watch the architecture work.
 
 The bus carries about ten messages per decision step and nearly none of them is ever read
 by a person, so sending is kept cheap: a message's one-line summary can be given as a
-function of its payload, called only when someone reads ``summary``.
+function of its payload, called only when someone reads ``summary``, and a bus without a
+log (runs, training, experiments, benchmarks: nobody reads it) keeps nothing.
 """
 
 from __future__ import annotations
@@ -53,9 +54,12 @@ class Agent(Protocol):
 
 
 class MessageBus:
-    def __init__(self, log_size: int = 500):
+    """The agents' bus; ``log_size``: how many of the latest messages ``log`` keeps (0: none)."""
+
+    def __init__(self, log_size: int = 0):
         self.agents: dict[str, Agent] = {}
         self.log: deque[Message] = deque(maxlen=log_size)
+        self._logging = log_size > 0
         self.step = 0
         self._seq = 0
         # Handlers are looked up once, at registration: (name, handler) for broadcasts, and by name.
@@ -72,8 +76,9 @@ class MessageBus:
         self._everyone.append((agent.name, agent.receive))
 
     def send(self, sender: str, recipient: str, kind: str, summary: Summary, payload: Any = None) -> None:
-        """Log the message and deliver it (after those already waiting). ``summary``: a line for
-        people, or a function writing it from ``payload``, called only if the line is read."""
+        """Deliver the message (after those already waiting), and log it if the bus keeps a log.
+        ``summary``: a line for people, or a function writing it from ``payload``, called only if
+        the line is read."""
         if recipient == BROADCAST:
             handler = None
         else:
@@ -82,7 +87,8 @@ class MessageBus:
                 raise ValueError(f"no agent named {recipient!r}")
         self._seq += 1
         message = Message(self._seq, self.step, sender, recipient, kind, summary, payload)
-        self.log.append(message)
+        if self._logging:
+            self.log.append(message)
         queue = self._queue
         if self._delivering:
             queue.append((message, handler))

@@ -33,7 +33,7 @@ class RoundConfig:
     approach: Approach = bounded(doc="robots drive around the box to their contact points, or are put there")
     approach_max_frames: int = bounded(ge=0, le=1_000_000, doc="longest the robots may take to reach their contact points")
     sweep_max_frames: int = bounded(ge=1, le=1_000_000, doc="longest a sweep may take, in physics frames")
-    message_log: int = bounded(ge=10, le=1_000_000, doc="messages kept in the bus's log")
+    message_log: int = bounded(ge=10, le=1_000_000, doc="messages kept in the bus's log, where one is kept (the console)")
 
 
 @dataclass(frozen=True)

@@ -141,6 +141,7 @@ class Lab:
         recorder: Recorder | None = None,
         round_index: int = 0,
         plant: PlantMaker = Simulation.of_round,
+        log_messages: bool = False,
     ):
         """``knowledge``: a knowledge-base file to start from; ``learned``: a learner (of the last
         round) whose tables, tau and step count this round takes over. Neither: empty tables.
@@ -148,7 +149,9 @@ class Lab:
         world (e.g. a camera on it); default: the simulator's ground truth. ``injector``: the
         round's scheduled injections, and the log of them and of the random blocks; ``recorder``:
         is told of each step as it ends; ``round_index``: the round this lab runs, as readings and
-        ``run`` name it; ``plant``: builds the round's robots and floor (default: simulated here)."""
+        ``run`` name it; ``plant``: builds the round's robots and floor (default: simulated here); ``log_messages``:
+        the bus keeps its last ``rounds.message_log`` messages for ``reading`` to show (the
+        console's; without it the bus keeps none)."""
         self.round_index = round_index
         self.injector = injector
         self.recorder = recorder
@@ -164,7 +167,7 @@ class Lab:
             load_knowledge(knowledge, self.maker.learner, config.state)
         if learned is not None:
             self.maker.learner.continue_from(learned)
-        self.bus = MessageBus(config.rounds.message_log)
+        self.bus = MessageBus(config.rounds.message_log if log_messages else 0)
         self.vision = VisionAgent(self.bus, self.plant.view_source(world_source))
         self.held_periods = 0  # push periods the robots held for want of a current world state
         self.learning = LearningAgent(self.bus, self.maker, scenario.goal.tolerance, config.rounds.step_cap)
@@ -287,7 +290,8 @@ class Lab:
         return record
 
     def reading(self, *, messages: int = 0) -> LabReading:
-        """The lab as it stands between steps; ``messages``: how many of the bus's last messages to include."""
+        """The lab as it stands between steps; ``messages``: how many of the bus's last messages to include
+        (a lab made without ``log_messages`` has none)."""
         plant, maker, learning, scenario = self.plant, self.maker, self.learning, self.scenario
         decision, records = learning.decision, learning.records
         robots = []

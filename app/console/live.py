@@ -199,7 +199,7 @@ class LiveLab:
         self.lab = Lab(
             self.config, self._live_scenario(self.floor.scenario), round_seed(self.seed, self.round), algorithm=self.algorithm,
             learned=learned, world_source=self.world_source, injector=Injector(None, self.round, self.injections), round_index=self.round,
-            plant=self.robots or Simulation.of_round,
+            plant=self.robots or Simulation.of_round, log_messages=True,
         )  # fmt: skip
         if self.recording is not None:
             self.recording.lab_replaced(self.lab, self.round)

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def lab_for(config, scenario, seed=0):
-    return Lab(config, scenario, round_seed(seed, 0))
+    return Lab(config, scenario, round_seed(seed, 0), log_messages=True)
 
 
 def run_steps(lab, n):
@@ -206,6 +206,24 @@ def test_messages_sent_by_a_handler_wait_until_it_returns():
     ]  # fmt: skip
     assert [m.kind for m in bus.log] == ["start", "after start", "all after start"]
     assert [m.seq for m in bus.log] == [1, 2, 3]
+
+
+def test_a_bus_without_a_log_delivers_alike_and_keeps_nothing(tiny_config):
+    bus = MessageBus()
+    got = Recorder("a")
+    bus.register(got)
+    written = []
+    bus.send("x", "a", "k", lambda payload: written.append(payload) or "line", 7)
+    bus.send("x", BROADCAST, "k", "to all", 8)
+    assert [(m.seq, m.kind, m.payload) for m in got.got] == [(1, "k", 7), (2, "k", 8)]
+    assert len(bus.log) == 0 and written == []  # nothing kept, no line written
+    # A lab keeps no log unless asked (the console asks); the steps are the same either way.
+    quiet, logged = Lab(tiny_config, load_scenario("open"), round_seed(3, 0)), lab_for(tiny_config, load_scenario("open"), 3)
+    run_steps(quiet, 4)
+    run_steps(logged, 4)
+    assert len(quiet.bus.log) == 0 and quiet.reading(messages=5).messages == ()
+    assert len(logged.bus.log) == 4 + 4 * 8 and len(logged.reading(messages=5).messages) == 5
+    assert quiet.records == logged.records and quiet.box_pose() == logged.box_pose()
 
 
 # -- drivers seen only through their interface --------------------------------------------------------

@@ -64,7 +64,7 @@ def test_round_already_at_the_goal_succeeds_at_once(short, tmp_path):
 
 def test_step_records_hold_state_actions_mechanism_reward_box_and_forces(short):
     scenario = load_scenario("open")
-    lab = Lab(short, scenario, round_seed(5, 0))
+    lab = Lab(short, scenario, round_seed(5, 0), log_messages=True)
     result = lab.run()
     records = result.records
     assert len(records) == CAP
@@ -150,7 +150,7 @@ def test_stale_world_state_holds_the_robots_and_is_not_learned_from(short):
 
         return source
 
-    lab = Lab(short, load_scenario("open"), round_seed(6, 0), world_source=source_of)
+    lab = Lab(short, load_scenario("open"), round_seed(6, 0), world_source=source_of, log_messages=True)
     result = lab.run()
     assert lab.held_periods == 3
     assert result.steps == CAP == len(result.records)  # held periods are not steps
@@ -200,7 +200,7 @@ def test_step_returns_the_records_run_keeps_each_when_its_outcome_is_seen(short)
 
 
 def test_a_reading_is_the_lab_between_steps(short):
-    lab = Lab(short, load_scenario("paper-8b"), round_seed(2, 0), round_index=4)
+    lab = Lab(short, load_scenario("paper-8b"), round_seed(2, 0), round_index=4, log_messages=True)
     first = lab.reading()
     assert (first.round, first.step, first.decision, first.mechanism, first.joint, first.messages) == (4, 0, None, None, None, ())
     assert first.box == lab.box_pose() and len(first.obstacles) == 8 and first.counts == {"rl": 0, "ga": 0}

@@ -466,7 +466,7 @@ def test_friction_stops_a_sliding_body_completely(paper_config, what):
 
 
 def test_operator_drop_shows_in_the_next_world_state(tiny_config):
-    lab = Lab(tiny_config, load_scenario("open"), round_seed(0, 0))
+    lab = Lab(tiny_config, load_scenario("open"), round_seed(0, 0), log_messages=True)
     lab.step()
     x, y, _ = lab.plant.world.box_pose()
     code_before = lab.maker.encoder.encode(lab.plant.world.view()).code
@@ -481,7 +481,7 @@ def test_operator_drop_shows_in_the_next_world_state(tiny_config):
 
 def test_blocks_appear_while_a_round_runs(tiny_config):
     scenario = _dynamic(1000, "open")
-    lab = Lab(tiny_config, scenario, round_seed(0, 0))
+    lab = Lab(tiny_config, scenario, round_seed(0, 0), log_messages=True)
     for _ in range(5):
         lab.step()
     blocks = [o for o in lab.plant.world.obstacles() if o.kind == "removable"]
