@@ -22,9 +22,12 @@ class Shape(StrEnum):
     SQUARE = "square"  # its size is the side
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Box:
-    """The transported box: centre, orientation (radians, CCW) and size (x along ``width``)."""
+    """The transported box: centre, orientation (radians, CCW) and size (x along ``width``).
+
+    A box and a world view are read every decision step: ``__slots__`` dataclasses (cheap to
+    build), plain data all the same, not to be changed once made."""
 
     x: float
     y: float
@@ -50,9 +53,9 @@ class Obstacle:
     angle: float = 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class WorldView:
-    """Everything the learning core needs to know about one instant of the world."""
+    """Everything the learning core needs to know about one instant of the world (see ``Box``)."""
 
     arena_width: float
     arena_height: float

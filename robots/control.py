@@ -87,11 +87,12 @@ class ModelIdentifier:
         return max(self.b, 0.0)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Selection:
     """The constraint matrices of Fig. 6: Lambda (position-controlled directions) and
     Lambda' = I - Lambda (force-controlled), for a force along ``force_direction`` (a unit
-    vector; None: every direction position-controlled)."""
+    vector; None: every direction position-controlled). Made with every push command: a
+    ``__slots__`` dataclass (cheap to build), not to be changed once made."""
 
     force_direction: tuple[float, float] | None
 

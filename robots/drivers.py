@@ -26,7 +26,12 @@ class Phase(StrEnum):
     BLOCKED = "blocked"  # another robot has its contact point: it waits where it is for the period
 
 
-@dataclass(frozen=True)
+# The commands and the feedback go over the bus every decision step: ``__slots__`` dataclasses,
+# several times cheaper to build than frozen ones (which set each field through
+# object.__setattr__). They are plain data all the same: not to be changed once made.
+
+
+@dataclass(slots=True)
 class PushCommand:
     """Push the box at a contact point with a constant force (all vectors in the box frame)."""
 
@@ -36,14 +41,14 @@ class PushCommand:
     force: float
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class HoldCommand:
     """Stay at a point (world frame)."""
 
     position: tuple[float, float]
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class SweepCommand:
     """Push these removable blocks out of the box's corridor to the goal, then come back."""
 
@@ -55,7 +60,7 @@ class SweepCommand:
 Command = PushCommand | HoldCommand | SweepCommand
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class RobotFeedback:
     """What a robot reports after a push period."""
 
