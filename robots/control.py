@@ -119,7 +119,9 @@ class HybridServo:
     """One robot's hybrid force/position controller as pymunk constraints to the floor.
 
     The joints are made once and stay in the space; a new command only re-aims them, so the
-    solver's warm start carries over from one period to the next.
+    solver's warm start carries over from one period to the next. The servo keeps what it set
+    the joints to and sets a field only when its value changes: each of pymunk's setters goes
+    through its Python wrapper, and most periods leave most fields as they were.
     """
 
     def __init__(
@@ -135,9 +137,15 @@ class HybridServo:
         self.dt = dt
         self.model = ModelIdentifier(mass_guess, config.rls_forgetting, drag_guess)
         static = space.static_body
-        self.pivot = pymunk.PivotJoint(static, body, tuple(body.position), (0, 0))
+        start = tuple(body.position)
+        self.pivot = pymunk.PivotJoint(static, body, start, (0, 0))
         self.groove = pymunk.GrooveJoint(static, body, (0, 0), (1, 0), (0, 0))
         self.groove.max_force = 0.0
+        # What the joints are set to (pymunk's own values, kept so that they are read and set
+        # only when they change): the pivot's anchor and force, the groove's line and force.
+        self._anchor: tuple[float, float] = start
+        self._pivot_force = self.pivot.max_force
+        self._groove: tuple = ((0.0, 0.0), (1.0, 0.0), 0.0)
         # The pivot corrects its position error at the position bandwidth: after one second
         # exp(-bandwidth) of it is left.
         self._error_bias = math.exp(-config.position_bandwidth)
@@ -149,16 +157,22 @@ class HybridServo:
         self._frame_start: tuple | None = None
         self.pivot.max_bias = max_speed  # holding and pushing alike
         self._pushing: bool | None = None  # the servo's mode, None before the first
-        self.hold(tuple(body.position))
+        self.hold(start)
+
+    def aim(self, point: tuple[float, float]) -> None:
+        """The position servo pulls towards ``point`` from the next frame on."""
+        if point != self._anchor:
+            self._anchor = point
+            self.pivot.anchor_a = point
 
     def hold(self, point: tuple[float, float]) -> None:
         """Position control in every direction (Lambda = I) towards ``point``."""
-        pivot = self.pivot
-        pivot.anchor_a = point
-        if self._pushing is not False:  # (pymunk's setters are slow: only what changes is set)
+        self.aim(point)
+        if self._pushing is not False:
             self._pushing = False
-            pivot.max_force, pivot.error_bias = self.max_force, self._error_bias
-            self.groove.max_force = 0.0
+            self._set_pivot_force(self.max_force)
+            self.pivot.error_bias = self._error_bias
+            self._set_groove(self._groove[0], self._groove[1], 0.0)
 
     def push(self, direction: tuple[float, float], line_point: tuple[float, float], force: float, aim: tuple[float, float]) -> None:
         """Force ``force`` along ``direction`` (Lambda'), position held on the push line through
@@ -173,16 +187,28 @@ class HybridServo:
         dx, dy = direction
         self.direction = direction
         self.force_command = min(max(force + self.correction, 0.0), self.max_force)
-        pivot = self.pivot
-        pivot.anchor_a = aim
-        pivot.max_force = self.force_command
+        self.aim(aim)
+        self._set_pivot_force(self.force_command)
         if not self._pushing:
             self._pushing = True
-            pivot.error_bias = self._push_error_bias
-        groove = self.groove
+            self.pivot.error_bias = self._push_error_bias
         px, py = line_point
-        groove.groove_a, groove.groove_b = (px - dx * FAR, py - dy * FAR), (px + dx * FAR, py + dy * FAR)
-        groove.max_force = self.config.lateral_ratio * force
+        self._set_groove((px - dx * FAR, py - dy * FAR), (px + dx * FAR, py + dy * FAR), self.config.lateral_ratio * force)
+
+    def _set_pivot_force(self, force: float) -> None:
+        if force != self._pivot_force:
+            self._pivot_force = self.pivot.max_force = force
+
+    def _set_groove(self, a: tuple[float, float], b: tuple[float, float], force: float) -> None:
+        """The groove's line from ``a`` to ``b`` and its largest force, each set if it changed."""
+        groove, (old_a, old_b, old_force) = self.groove, self._groove
+        if a != old_a:
+            groove.groove_a = a
+        if b != old_b:
+            groove.groove_b = b
+        if force != old_force:
+            groove.max_force = force
+        self._groove = (a, b, force)
 
     @property
     def saturated(self) -> bool:
@@ -202,21 +228,27 @@ class HybridServo:
         correction = self.correction + self.config.force_gain * (desired - measured)
         self.correction = min(max(correction, -self.max_force), self.max_force)
 
-    def before_free_frame(self) -> None:
-        """A frame of position control begins (the pivot re-aimed): note what the identifier needs."""
-        body = self.body
-        self._frame_start = (tuple(body.velocity), _unit(self.pivot.anchor_a, tuple(body.position)))
+    def before_free_frame(self, position: tuple[float, float], velocity: tuple[float, float]) -> None:
+        """A frame of position control begins (the pivot re-aimed) with the body at ``position``,
+        moving at ``velocity``: note what the identifier needs."""
+        self._frame_start = (velocity, _unit(self._anchor, position))
 
-    def after_free_frame(self) -> None:
-        """Feed the identifier the frame just run. The pivot's impulse, towards its anchor, was the
-        only force besides the floor's drag, so m a + b v = u along it (in pymunk's order: v the
-        velocity before the frame, a its change over the frame)."""
+    @property
+    def identifying(self) -> bool:
+        """Does the frame running now teach the identifier (``after_free_frame`` needs the velocity)?"""
+        start = self._frame_start
+        return start is not None and start[1] is not None and self._pivot_force == self.max_force
+
+    def after_free_frame(self, velocity: tuple[float, float] | None) -> None:
+        """Feed the identifier the frame just run, which left the body moving at ``velocity``
+        (None: not ``identifying``, nothing to learn). The pivot's impulse, towards its anchor,
+        was the only force besides the floor's drag, so m a + b v = u along it (in pymunk's
+        order: v the velocity before the frame, a its change over the frame)."""
         start, self._frame_start = self._frame_start, None
-        if start is None or start[1] is None or self.pivot.max_force != self.max_force:
+        if velocity is None:
             return
         (vx, vy), (ux, uy) = start
-        velocity = self.body.velocity
-        acceleration = ((velocity.x - vx) * ux + (velocity.y - vy) * uy) / self.dt
+        acceleration = ((velocity[0] - vx) * ux + (velocity[1] - vy) * uy) / self.dt
         self.model.update(acceleration, vx * ux + vy * uy, self.pivot.impulse / self.dt)
 
 

@@ -48,9 +48,10 @@ class DifferentialSteering(Steering):
         self.interval = steer_every * physics.dt
 
     def aim(self, target):
-        body, p = self.robot.body, self.physics
+        robot, p = self.robot, self.physics
+        body = robot.body
         # From where the coming frame leaves the robot: pymunk first moves it by the velocity it has.
-        (x, y), (vx, vy) = body.position, body.velocity
+        (x, y), (vx, vy) = robot.position, robot.velocity
         x, y = x + vx * p.dt, y + vy * p.dt
         dx, dy = target[0] - x, target[1] - y
         if dx * dx + dy * dy <= 1e-12:

@@ -101,27 +101,28 @@ class SimDriver(RobotDriver):
     def steer(self) -> None:
         """Re-aim the position servo for the coming ``STEER_EVERY`` frames (approaching, sweeping,
         driving to a hold point)."""
-        body = self.robot.body
-        position = tuple(body.position)
+        robot, servo = self.robot, self.servo
+        position, velocity = robot.position, robot.velocity
         if self.phase == Phase.APPROACH:
-            self._approach(self.command, position, tuple(body.velocity))
+            self._approach(self.command, position, velocity)
         elif self.phase == Phase.SWEEP:
-            self.servo.pivot.anchor_a = self._sweep_aim(self.command, position)
+            servo.aim(self._sweep_aim(self.command, position))
         elif self.phase == Phase.HOLD and not self._at_hold_point:
             point = self._hold_point()
             if math.dist(position, point) <= self.control.contact_tolerance:
                 self._at_hold_point = True  # from here the servo holds the point itself
-                self.servo.pivot.anchor_a = point
+                servo.aim(point)
             else:
-                self.servo.pivot.anchor_a = self.steering.aim(point)
+                servo.aim(self.steering.aim(point))
         else:
             return
         if self.phase != Phase.PUSH:  # (an approach that just arrived leans on the box: not free)
-            self.servo.before_free_frame()
+            servo.before_free_frame(position, velocity)
 
     def after_frame(self) -> None:
         """After the first frame since ``steer``: this robot's free motion teaches the model identifier."""
-        self.servo.after_free_frame()
+        servo = self.servo
+        servo.after_free_frame(self.robot.velocity if servo.identifying else None)
 
     def end_period(self) -> None:
         """Measure the push (the momentum balance of the robot), correct the commanded force,
@@ -134,16 +135,15 @@ class SimDriver(RobotDriver):
         if frames <= 0:
             return
         d = self.servo.direction
-        body = self.robot.body
-        v, x = body.velocity, body.position
+        (vx, vy), (x, y) = self.robot.velocity, self.robot.position
         if self.servo.saturated:
-            measured = self.servo.pushed_force(frames, v.x * d[0] + v.y * d[1] - v0, x.x * d[0] + x.y * d[1] - x0)
+            measured = self.servo.pushed_force(frames, vx * d[0] + vy * d[1] - v0, x * d[0] + y * d[1] - x0)
             self.servo.correct(command.force, measured)
         else:
             measured = 0.0  # nothing held the robot back: it is not on the box any more
         self._force = (measured * d[0], measured * d[1])
         _, _, target, _ = self._push_geometry(command)
-        if math.dist(tuple(x), target) > self.control.lost_contact:
+        if math.dist((x, y), target) > self.control.lost_contact:
             self.phase = Phase.APPROACH
             self._hold_still()
 
@@ -154,8 +154,8 @@ class SimDriver(RobotDriver):
         x, y = self.robot.position
         ahead = self.steering.within_reach((x + d[0] * self.control.lost_contact, y + d[1] * self.control.lost_contact))
         self.servo.push(d, target, command.force, ahead)
-        v, x = self.robot.body.velocity, self.robot.body.position
-        self._push_start = (self.world.frames, v.x * d[0] + v.y * d[1], x.x * d[0] + x.y * d[1])
+        vx, vy = self.robot.velocity
+        self._push_start = (self.world.frames, vx * d[0] + vy * d[1], x * d[0] + y * d[1])
 
     def _hold_still(self) -> None:
         """Hold where the command says: there already, the servo holds the point; else the robot
@@ -248,9 +248,9 @@ class SimDriver(RobotDriver):
         rx, ry = position[0] - cx, position[1] - cy
         outside, lateral = -(rx * nx + ry * ny), -rx * ny + ry * nx
         if 0.0 < outside <= lane + 2.0 and abs(lateral) <= self.control.contact_tolerance:
-            self.servo.pivot.anchor_a = self.steering.aim(target)
+            self.servo.aim(self.steering.aim(target))
         else:
-            self.servo.pivot.anchor_a = self._go(position, (cx - nx * lane, cy - ny * lane))
+            self.servo.aim(self._go(position, (cx - nx * lane, cy - ny * lane)))
 
     def _go(self, position, goal) -> tuple[float, float]:
         """The aim point towards ``goal`` around the box; where there is no way, stay put.

@@ -96,7 +96,12 @@ class Refused(ValueError):
 
 @dataclass
 class RobotBody:
-    """A robot's body in the simulation: a mobile base, or an arm's end effector."""
+    """A robot's body in the simulation: a mobile base, or an arm's end effector.
+
+    Its position and velocity are read from pymunk once per frame and kept until the world
+    steps or puts the robot somewhere (``moved``): the controllers ask for them several
+    times a period, and each of pymunk's reads goes through its Python wrapper.
+    """
 
     name: str
     kind: str
@@ -104,11 +109,28 @@ class RobotBody:
     shape: pymunk.Circle
     base: tuple[float, float] | None = None  # arm only
     reach: float = 0.0  # arm only
+    _position: tuple[float, float] | None = field(default=None, repr=False, compare=False)
+    _velocity: tuple[float, float] | None = field(default=None, repr=False, compare=False)
 
     @property
     def position(self) -> tuple[float, float]:
-        p = self.body.position
-        return (p.x, p.y)
+        p = self._position
+        if p is None:
+            v = self.body.position
+            p = self._position = (v.x, v.y)
+        return p
+
+    @property
+    def velocity(self) -> tuple[float, float]:
+        v = self._velocity
+        if v is None:
+            w = self.body.velocity
+            v = self._velocity = (w.x, w.y)
+        return v
+
+    def moved(self) -> None:
+        """The body moved (a frame ran, or it was put somewhere): read it afresh when asked."""
+        self._position = self._velocity = None
 
 
 @dataclass
@@ -149,7 +171,7 @@ class SimWorld:
             spec.x, spec.y, math.radians(spec.angle_deg), rectangle(0.0, 0.0, *self.box_size, 0.0),
             physics.box_mass, physics.box_friction_force, physics.box_friction_torque, BOX_TYPE,
         )[0]
-        self.box_state = self.box_pose()
+        self._box_state: tuple[float, float, float] | None = None  # ``box_state``, read when first asked
         self._check_rail(scenario)
         self.robots = [self._add_robot(i, r) for i, r in enumerate(scenario.robots)]
         self.scenario_obstacle_ids = scenario.obstacle_ids
@@ -372,6 +394,7 @@ class SimWorld:
         body.velocity = (0.0, 0.0)
         if robot.base is None:
             body.angle = heading
+        robot.moved()
         self.space.reindex_shapes_for_body(body)
 
     def bring_to_rest(self) -> None:
@@ -385,9 +408,18 @@ class SimWorld:
     # -- reading the world -----------------------------------------------------------------
 
     def box_pose(self) -> tuple[float, float, float]:
-        """The box's centre and angle; ``box_state`` holds it as of the last frame."""
+        """The box's centre and angle now."""
         x, y = self.box.position
         return (x, y, self.box.angle)
+
+    @property
+    def box_state(self) -> tuple[float, float, float]:
+        """The box's pose as of the last frame, read once per frame: the same tuple until the
+        next frame (the controllers key what they derive from it on it)."""
+        state = self._box_state
+        if state is None:
+            state = self._box_state = self.box_pose()
+        return state
 
     def box_polygon(self) -> np.ndarray:
         x, y, a = self.box_pose()
@@ -422,7 +454,9 @@ class SimWorld:
             cp_step(handle, dt)
         self.frames += frames
         self.time += frames * dt
-        self.box_state = self.box_pose()
+        self._box_state = None
+        for robot in self.robots:
+            robot.moved()
 
 
 def _reading(o: _ObstacleBody) -> Obstacle:
