@@ -101,21 +101,21 @@ class SimDriver(RobotDriver):
     def steer(self) -> None:
         """Re-aim the position servo for the coming ``STEER_EVERY`` frames (approaching, sweeping,
         driving to a hold point)."""
+        if not self.steers:
+            return  # pushing, blocked or at its hold point: the servo goes on as it is
         robot, servo = self.robot, self.servo
         position, velocity = robot.position, robot.velocity
         if self.phase == Phase.APPROACH:
             self._approach(self.command, position, velocity)
         elif self.phase == Phase.SWEEP:
             servo.aim(self._sweep_aim(self.command, position))
-        elif self.phase == Phase.HOLD and not self._at_hold_point:
+        else:  # holding, on its way to the hold point
             point = self._hold_point()
             if math.dist(position, point) <= self.control.contact_tolerance:
                 self._at_hold_point = True  # from here the servo holds the point itself
                 servo.aim(point)
             else:
                 servo.aim(self.steering.aim(point))
-        else:
-            return
         if self.phase != Phase.PUSH:  # (an approach that just arrived leans on the box: not free)
             servo.before_free_frame(position, velocity)
 
