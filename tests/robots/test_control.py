@@ -454,3 +454,59 @@ def test_mobile_robot_drives_only_along_its_heading(paper_config):
     assert top <= paper_config.physics.robot_max_speed * (1 + 1e-9)
     assert top > 50.0
     assert sideways < 0.02 * top  # (what the box lets through when the robot grazes it)
+
+
+# -- pymunk read and written only as much as needed ------------------------------------------------
+
+
+def _count_sets(joint, sets: list) -> None:
+    """From now on, ``joint``'s field writes are appended to ``sets`` as (joint kind, field)."""
+    kind = type(joint)
+
+    class Counted(kind):
+        def __setattr__(self, name, value):
+            sets.append((kind.__name__, name))
+            super().__setattr__(name, value)
+
+    joint.__class__ = Counted
+
+
+def test_the_servo_sets_a_joint_field_only_when_it_changes(paper_config):
+    servo = make_sim(paper_config, load_scenario("open")).drivers[0].servo
+    sets = []
+    _count_sets(servo.pivot, sets)
+    _count_sets(servo.groove, sets)
+    servo.push((1.0, 0.0), (100.0, 50.0), 20.0, (150.0, 50.0))
+    assert sorted(sets) == sorted([("PivotJoint", "anchor_a"), ("PivotJoint", "max_force"), ("PivotJoint", "error_bias"),
+                                   ("GrooveJoint", "groove_a"), ("GrooveJoint", "groove_b"), ("GrooveJoint", "max_force")])  # fmt: skip
+    sets.clear()
+    servo.push((1.0, 0.0), (100.0, 50.0), 20.0, (150.0, 50.0))  # the same push again: nothing to set
+    assert sets == []
+    servo.push((1.0, 0.0), (100.0, 52.0), 20.0, (150.0, 50.0))  # the push line moved, nothing else
+    assert sorted(sets) == [("GrooveJoint", "groove_a"), ("GrooveJoint", "groove_b")]
+    sets.clear()
+    servo.hold((90.0, 40.0))
+    assert sorted(sets) == sorted([("PivotJoint", "anchor_a"), ("PivotJoint", "max_force"), ("PivotJoint", "error_bias"), ("GrooveJoint", "max_force")])
+    sets.clear()
+    servo.hold((90.0, 40.0))
+    servo.aim((90.0, 40.0))
+    assert sets == []
+    # What the servo keeps is what pymunk holds.
+    pivot, groove = servo.pivot, servo.groove
+    assert tuple(pivot.anchor_a) == (90.0, 40.0) and pivot.max_force == servo.max_force and groove.max_force == 0.0
+    assert (tuple(groove.groove_a), tuple(groove.groove_b)) == ((100.0 - 1e5, 52.0), (100.0 + 1e5, 52.0))
+
+
+def test_a_robot_is_read_once_a_frame_and_afresh_once_it_moved(paper_config):
+    world = make_sim(paper_config, load_scenario("open")).world
+    robot = world.robots[0]
+    robot.body.velocity = (30.0, -10.0)
+    robot.moved()
+    position, velocity, box = robot.position, robot.velocity, world.box_state
+    assert robot.position is position and robot.velocity is velocity and world.box_state is box  # kept within the frame
+    assert velocity == (30.0, -10.0) and position == tuple(robot.body.position)
+    world.step()
+    assert robot.position == tuple(robot.body.position) and robot.position != position
+    assert robot.velocity == tuple(robot.body.velocity) and world.box_state == world.box_pose() and world.box_state is not box
+    world.put_robot(robot, (200.0, 150.0), 0.5)
+    assert robot.position == (200.0, 150.0) and robot.velocity == (0.0, 0.0)
