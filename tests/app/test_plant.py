@@ -165,6 +165,7 @@ def test_a_plant_with_a_token_refuses_changes_without_it_and_its_robots_file_car
         server.close()
 
 
+@pytest.mark.alone  # its deadline is wall time
 def test_a_realtime_plant_runs_its_periods_by_the_clock_and_acts_end_within_two(setup, tmp_path):
     config, scenario = setup
     server = PlantServer(Plant(config, scenario, load_profile(config.vision_profile), mode=Pace.REALTIME))

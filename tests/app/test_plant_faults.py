@@ -373,6 +373,7 @@ def test_a_robot_that_is_off_is_one_line_naming_it(tmp_path, closed_port):
     one_error_line(result.stderr, f"robot r1 at 127.0.0.1:{closed_port}: cannot connect")
 
 
+@pytest.mark.alone  # its deadline is wall time
 def test_a_robot_that_does_not_answer_is_one_line_within_its_connect_timeout(tmp_path, silent_port):
     result = run_on(tmp_path, robots_data(silent_port))
     assert result.returncode == 2

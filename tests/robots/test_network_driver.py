@@ -112,6 +112,7 @@ def scripted():
         robot.close()
 
 
+@pytest.mark.alone  # its deadline is wall time
 def test_act_and_done_round_trip_with_feedback(server, robot, drivers):
     driver = drivers(server.address)
     driver.connect()

@@ -142,6 +142,7 @@ def test_watchdog_stops_the_robot_within_watchdog_s_of_the_last_message(server, 
 
 
 @pytest.mark.parametrize("abrupt", [False, True], ids=["closed", "reset"])
+@pytest.mark.alone  # its deadline is wall time
 def test_a_closed_controller_socket_stops_the_robot_at_once(server, robot, clients, abrupt):
     client = clients()
     client.hello()

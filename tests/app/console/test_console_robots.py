@@ -49,6 +49,7 @@ def latched_after(plant: PlantServer, clicked: float, timeout_s: float = 10.0) -
     raise AssertionError(f"no e-stop latched {timeout_s:g} s after the click")
 
 
+@pytest.mark.alone  # its deadline is wall time
 def test_the_links_are_shown_and_the_e_stop_stops_every_robot_within_0_2_s(networked_console):
     console, plant = networked_console
     with playwright_api.sync_playwright() as p:

@@ -346,6 +346,7 @@ with connect(f"ws://127.0.0.1:{port}", origin=f"http://127.0.0.1:{port}", subpro
 
 
 @pytest.mark.slow
+@pytest.mark.alone  # its deadline is wall time
 def test_a_watchers_flood_does_not_delay_the_operator(lab_console, monkeypatch, caplog):
     """The watcher floods from another process, as another machine would: the measure is the
     console's, not this process's threads competing with it."""

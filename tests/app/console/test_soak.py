@@ -17,7 +17,7 @@ import pytest
 
 from pushlab.app.console import origin_guard
 
-pytestmark = pytest.mark.slow  # two minutes of a console under load
+pytestmark = [pytest.mark.slow, pytest.mark.alone]  # two minutes of a console under load, its rates in wall time
 
 SOAK = Path(__file__).resolve().parents[3] / "bench" / "soak_console.py"
 
