@@ -30,6 +30,7 @@ import viser
 from viser import _messages
 
 from .access import Access
+from .broadcast import share_encoding
 from .origin_guard import Guard, guarded
 from .panel import VIEWS_ORDER, BrowserPanel, ControlPanel
 from .owner import OwnerThread
@@ -134,6 +135,7 @@ class Console:
             self.stop_server()
             raise PortTaken(f"port {port} on {host} is taken (is another console running? choose one with --port)")
         self.port = self.server.get_port()
+        self.shared_windows = share_encoding(self.server)
         self._block_share_url()
         self.server.gui.configure_theme(show_share_button=False, show_logo=False, control_width="large", brand_color=(40, 90, 220))
         self.server.scene.set_up_direction("+y")
