@@ -329,7 +329,8 @@ class Console:
                 self.views.show_status(*snaps)
             shown.scene = versions
         if views_due:
-            self.views.update(*snaps)
+            with self.server.atomic():  # one window to every browser, encoded once for all (``broadcast``)
+                self.views.update(*snaps)
             with self._panels_lock:
                 panels = list(self.panels.values())
             for panel in panels:
