@@ -21,7 +21,7 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass
 
-import msgspec.msgpack
+import msgspec.msgpack  # msgspec and zstandard: what viser 1.1 encodes with (its own dependencies)
 import viser
 import zstandard
 from viser.infra import _infra

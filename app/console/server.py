@@ -3,8 +3,9 @@
 Threads: the runner owns the lab and steps it; viser's own threads run the browsers'
 callbacks, which only queue commands; the publisher here draws the latest snapshot into the
 scene and the status line (one batch per snapshot, in ``server.atomic()``, at most ``SCENE_HZ``
-times a second, less with many browsers) and the views (at most ``VIEWS_HZ``), and hands replies to
-the browsers. A slow or stalled browser therefore
+times a second, less with many browsers) and the views (at most ``VIEWS_HZ``, one batch too), and
+hands replies to the browsers. What goes to every browser is encoded once for all of them
+(``broadcast``). A slow or stalled browser therefore
 costs the simulation nothing but the drawing, which does not depend on the simulation's speed.
 
 The server answers only this console's own pages (``origin_guard``: other sites' pages and
@@ -40,8 +41,9 @@ from .views import LearningViews
 log = logging.getLogger("pushlab.console")
 
 SCENE_HZ = 30.0
-# viser encodes every message once per browser: the scene's rate falls as browsers join, so that
-# scene updates times browsers stay within this budget per second (ten browsers: 8 Hz).
+# Each browser's window of messages is encoded once for all (``broadcast``), but viser still sends
+# it browser by browser from its event loop: the scene's rate falls as browsers join, so that scene
+# updates times browsers stay within this budget per second (ten browsers: 8 Hz).
 SCENE_BUDGET = 80.0
 MIN_SCENE_HZ = 5.0
 VIEWS_HZ = 4.0
