@@ -16,7 +16,10 @@ short spans and each is compared with the no-browser span of its own turn (the m
 turns is reported), since other work on a shared machine changes the rate from one second to
 the next. ``console_cpu_s_per_s`` is the CPU time per second of every thread of this process but
 the runner's (the publisher, viser's event loop): under the interpreter lock, that is about what
-the console can take from the runner, however busy the rest of the machine is.
+the console can take from the runner, however busy the rest of the machine is; on a machine
+other work keeps busy, it is the figure to compare, the rates scatter.
+``broadcast_windows``: the windows of messages sent to every browser over the whole run, encoded
+and sent again from an encoding (``app/console/broadcast.py``).
 """
 
 from __future__ import annotations
@@ -256,6 +259,7 @@ def bench(config_path: str, scenario: str, seconds: float, n_readers: int, seed:
                     threads[case].append(other)
         finally:
             console.stop()
+    windows = {"encoded": console.shared_windows.encoded, "shared": console.shared_windows.shared}
     median = {case: statistics.median(values) for case, values in rates.items()}
 
     def slowdown(case: str) -> float:
@@ -281,6 +285,7 @@ def bench(config_path: str, scenario: str, seconds: float, n_readers: int, seed:
         "slowdown_percent": {READING: slowdown(READING), STALLED: slowdown(STALLED)},
         "reading_browsers_process_cpu_s_per_s": round(read_cpu / read_seconds, 3),
         "bytes_per_s_per_reading_browser": {"mean": round(sum(per_client) / len(per_client)), "min": round(min(per_client))},
+        "broadcast_windows": windows,
         "aim_percent": AIM_PERCENT,
         "aim_met": max(slowdown(READING), slowdown(STALLED)) <= AIM_PERCENT,
     }
