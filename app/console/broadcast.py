@@ -28,7 +28,7 @@ from viser.infra import _infra
 from viser.infra._async_message_buffer import AsyncMessageBuffer
 from viser.infra._messages import Message
 
-KEPT_WINDOWS = 16  # encoded windows kept: browsers that fell behind take older ones, encoded anew
+KEPT_WINDOWS = 16  # the windows kept; a browser further behind than these has its windows encoded anew
 FRESH_S = 0.25  # s: an encoding older than this is not shared (its timestamp paces the browser's drawing)
 _SHARED = "_pushlab_shared_windows"  # the attribute of a broadcast buffer that holds its encoded windows
 
