@@ -3,8 +3,9 @@
 Threads: the runner owns the lab and steps it; viser's own threads run the browsers'
 callbacks, which only queue commands; the publisher here draws the latest snapshot into the
 scene and the status line (one batch per snapshot, in ``server.atomic()``, at most ``SCENE_HZ``
-times a second, less with many browsers) and the views (at most ``VIEWS_HZ``), and hands replies to
-the browsers. A slow or stalled browser therefore
+times a second, less with many browsers) and the views (at most ``VIEWS_HZ``, one batch too), and
+hands replies to the browsers. What goes to every browser is encoded once for all of them
+(``broadcast``). A slow or stalled browser therefore
 costs the simulation nothing but the drawing, which does not depend on the simulation's speed.
 
 The server answers only this console's own pages (``origin_guard``: other sites' pages and
@@ -30,6 +31,7 @@ import viser
 from viser import _messages
 
 from .access import Access
+from .broadcast import share_encoding
 from .origin_guard import Guard, guarded
 from .panel import VIEWS_ORDER, BrowserPanel, ControlPanel
 from .owner import OwnerThread
@@ -39,8 +41,9 @@ from .views import LearningViews
 log = logging.getLogger("pushlab.console")
 
 SCENE_HZ = 30.0
-# viser encodes every message once per browser: the scene's rate falls as browsers join, so that
-# scene updates times browsers stay within this budget per second (ten browsers: 8 Hz).
+# Each browser's window of messages is encoded once for all (``broadcast``), but viser still sends
+# it browser by browser from its event loop: the scene's rate falls as browsers join, so that scene
+# updates times browsers stay within this budget per second (ten browsers: 8 Hz).
 SCENE_BUDGET = 80.0
 MIN_SCENE_HZ = 5.0
 VIEWS_HZ = 4.0
@@ -134,6 +137,7 @@ class Console:
             self.stop_server()
             raise PortTaken(f"port {port} on {host} is taken (is another console running? choose one with --port)")
         self.port = self.server.get_port()
+        self.shared_windows = share_encoding(self.server)
         self._block_share_url()
         self.server.gui.configure_theme(show_share_button=False, show_logo=False, control_width="large", brand_color=(40, 90, 220))
         self.server.scene.set_up_direction("+y")
@@ -327,7 +331,8 @@ class Console:
                 self.views.show_status(*snaps)
             shown.scene = versions
         if views_due:
-            self.views.update(*snaps)
+            with self.server.atomic():  # one window to every browser, encoded once for all (``broadcast``)
+                self.views.update(*snaps)
             with self._panels_lock:
                 panels = list(self.panels.values())
             for panel in panels:
