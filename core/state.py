@@ -123,7 +123,11 @@ class StateEncoder:
         self.config = config
         self.sector_width = TWO_PI / config.n_sectors
         self._static_key: tuple | None = None
-        self._static: tuple[np.ndarray, np.ndarray] = (np.empty(0), np.empty((0, 2)))
+        self._static: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.empty(0), np.empty((0, 2)), np.empty(0, dtype=np.int64))
+        # Imported here, not at the top: the kernels bring numba, which `pushlab --help` must not load.
+        from .state_kernel import SCAN
+
+        self._scan = SCAN
 
     def cell(self, index: int) -> StateCell:
         """The goal bin and sector bits of state ``index`` (``encode``'s index = theta_bin * 2**n_sectors + code)."""
@@ -142,27 +146,13 @@ class StateEncoder:
 
         # Cheap cut before the exact test: nothing beyond half-diagonal + range counts.
         reach = box.half_diagonal + cfg.detection_range
-        rel, owners = self._points_near(view, reach)
-        code, removable_ids, nearest = 0, (), None
-        if len(rel):
-            # Into the box frame: rows (x, y) times the rotation by minus the box angle.
-            local = rel @ np.array([[cos_a, -sin_a], [sin_a, cos_a]])
-            if cfg.measured_from == "outline":
-                outside = np.maximum(np.abs(local) - (0.5 * box.width, 0.5 * box.height), 0.0)
-                dist = np.hypot(outside[:, 0], outside[:, 1])
-            else:
-                dist = np.hypot(local[:, 0], local[:, 1])
-            seen = np.flatnonzero(dist <= cfg.detection_range)
-            if len(seen):
-                local, dist, owners, rel = local[seen], dist[seen], owners[seen], rel[seen]
-                angles = np.arctan2(local[:, 1], local[:, 0]) % TWO_PI
-                sectors = np.minimum((angles / self.sector_width).astype(np.int64), cfg.n_sectors - 1)
-                code = int(np.bitwise_or.reduce(np.left_shift(1, sectors)))
-                closest = int(np.argmin(dist))
-                nearest = (float(rel[closest, 0]), float(rel[closest, 1]))
-                if owners.max() >= 0:  # a removable block is seen: is it towards the goal?
-                    towards_goal = rel @ np.array([gx, gy]) > 0.0
-                    removable_ids = tuple(int(i) for i in np.unique(owners[towards_goal]) if i >= 0)
+        points, owners = self._points_near(view, reach)
+        code, closest, removable = self._scan(
+            points, owners, float(box.x), float(box.y), cos_a, sin_a, 0.5 * box.width, 0.5 * box.height, reach,
+            cfg.measured_from == "outline", float(cfg.detection_range), cfg.n_sectors, float(gx), float(gy),
+        )  # fmt: skip
+        removable_ids = tuple(removable.tolist())
+        nearest = None if closest < 0 else (float(points[closest, 0] - box.x), float(points[closest, 1] - box.y))
         return Observation(
             index=t_bin * 2**cfg.n_sectors + code,
             theta_bin=t_bin,
@@ -174,12 +164,12 @@ class StateEncoder:
         )
 
     def _points_near(self, view: WorldView, reach: float) -> tuple[np.ndarray, np.ndarray]:
-        """Outline points within ``reach`` of the box centre along both axes, relative to the
-        centre, with the removable owner's id (-1: fixed obstacles and walls).
+        """The outline points that may lie within ``reach`` of the box centre, (k, 2) in the
+        world frame, with the removable owner's id (-1: fixed obstacles and walls).
 
         The removable blocks come first, in the view's order, then the walls and fixed
         obstacles sorted by x. Those do not move within a round, so they are kept from call to
-        call, sorted, and only the slice of them within reach in x is looked at; an operator
+        call, sorted, and only the slice of them within reach in x is passed on; an operator
         adding, removing or moving a fixed obstacle has them built anew. Among points equally
         near the box, the nearest obstacle is the first of them in this order.
         """
@@ -187,7 +177,7 @@ class StateEncoder:
         key = (view.arena_width, view.arena_height, tuple(o for o in view.obstacles if o.kind != REMOVABLE))
         if key != self._static_key:
             self._static_key, self._static = key, self._static_points(view)
-        xs, points = self._static
+        xs, points, fixed = self._static
         lo, hi = np.searchsorted(xs, (box.x - reach, box.x + reach))
         clouds, owners = [], []
         for obstacle in view.obstacles:
@@ -197,19 +187,19 @@ class StateEncoder:
                 pts = obstacle_outline(obstacle, spacing)
                 clouds.append(pts)
                 owners.append(np.full(len(pts), obstacle.id, dtype=np.int64))
+        if not clouds:
+            return points[lo:hi], fixed[lo:hi]
         clouds.append(points[lo:hi])
-        owners.append(np.full(hi - lo, -1, dtype=np.int64))
-        rel = np.concatenate(clouds) - (box.x, box.y) if len(clouds) > 1 else clouds[0] - (box.x, box.y)
-        owner = np.concatenate(owners) if len(owners) > 1 else owners[0]
-        near = (np.abs(rel[:, 0]) <= reach) & (np.abs(rel[:, 1]) <= reach)
-        return rel[near], owner[near]
+        owners.append(fixed[lo:hi])
+        return np.concatenate(clouds), np.concatenate(owners)
 
-    def _static_points(self, view: WorldView) -> tuple[np.ndarray, np.ndarray]:
-        """The outline points of the fixed obstacles and the walls, sorted by x (and their x)."""
+    def _static_points(self, view: WorldView) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The outline points of the fixed obstacles and the walls sorted by x: their x, the
+        points, and their owner ids (all -1)."""
         spacing = self.config.outline_spacing
         clouds = [obstacle_outline(o, spacing) for o in view.obstacles if o.kind != REMOVABLE]
         if self.config.walls_are_obstacles:
             clouds.append(_wall_outline(view.arena_width, view.arena_height, spacing))
         points = np.concatenate(clouds) if clouds else np.empty((0, 2))
         points = points[np.argsort(points[:, 0], kind="stable")]
-        return np.ascontiguousarray(points[:, 0]), points
+        return np.ascontiguousarray(points[:, 0]), points, np.full(len(points), -1, dtype=np.int64)

@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from pushlab.core.ga import FitnessModel, GeneticSearch, proportional_picks
+from pushlab.core.ga import FitnessModel, GeneticSearch
+from pushlab.core.ga_kernel import crossover, proportional_picks
 
 K = (0.4, 0.3, 0.05, 0.1, 0.15)
 
@@ -19,20 +20,20 @@ def model(paper_config):
 
 
 def robots(model, *genes):
-    return [model.robot(*g) for g in genes]
+    return model.strategy(genes)
 
 
 def test_eq3_selection_frequencies():
     fitness = [0.1, 0.4, 0.0, 0.2, 0.3]
     n = 100_000
-    picks = proportional_picks(fitness, np.random.default_rng(4).random(n).tolist())
+    picks = proportional_picks(np.array(fitness), np.random.default_rng(4).random(n))
     freq = np.bincount(picks, minlength=5) / n
     assert freq[2] == 0.0
     assert freq == pytest.approx(np.array(fitness) / sum(fitness), abs=0.006)  # about 4 sigma
 
 
 def test_eq3_all_zero_is_uniform():
-    picks = proportional_picks([0.0] * 4, np.random.default_rng(4).random(40_000).tolist())
+    picks = proportional_picks(np.zeros(4), np.random.default_rng(4).random(40_000))
     assert np.bincount(picks, minlength=4) / 40_000 == pytest.approx([0.25] * 4, abs=0.01)
 
 
@@ -143,12 +144,13 @@ def test_same_rng_same_search(ga):
 
 @pytest.mark.parametrize("cut", range(1, 6))
 def test_one_point_crossover_over_the_six_genes(ga, cut):
-    mother = tuple(robots(ga.fitness, (0.1, 0.2, 31.0), (1.1, -0.3, 41.0)))
-    father = tuple(robots(ga.fitness, (-2.0, 0.4, 52.0), (2.5, -0.1, 58.0)))
-    child = ga._crossover(mother, father, cut)
-    flat = [g for r in child for g in r[:3]]
-    assert flat == [g for r in mother for g in r[:3]][:cut] + [g for r in father for g in r[:3]][cut:]
-    assert list(child) == robots(ga.fitness, *(r[:3] for r in child))  # contact points and forces follow the genes
+    mother = robots(ga.fitness, (0.1, 0.2, 31.0), (1.1, -0.3, 41.0))
+    father = robots(ga.fitness, (-2.0, 0.4, 52.0), (2.5, -0.1, 58.0))
+    child = np.full_like(mother, np.nan)
+    crossover(child, mother, father, cut, 120.0, 80.0)
+    flat = child[:, :3].ravel().tolist()
+    assert flat == mother[:, :3].ravel().tolist()[:cut] + father[:, :3].ravel().tolist()[cut:]
+    assert np.array_equal(child, robots(ga.fitness, *child[:, :3]))  # contact points and forces follow the genes
 
 
 def test_without_mutation_the_kept_members_carry_their_fitness(paper_config):
