@@ -7,7 +7,9 @@ the file's location, where they cannot follow the ``pushlab`` name through the p
 mapping. Outside it (tests, benchmarks, scripts) they import it by its one name, ``pushlab.X``;
 a bare ``import core`` would find a student's core.py, or nothing once installed. Then:
 
-- core imports only the standard library, numpy, yaml and core itself;
+- core imports only the standard library, numpy, yaml, numba (for its compiled kernels) and
+  core itself;
+- nothing outside core imports numba: the kernels are core's, and the rest calls them;
 - robots and vision may import core and third-party libraries, but not each other and not app;
 - nothing outside app imports app.
 
@@ -26,7 +28,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("core", "robots", "vision", "app")
-CORE_THIRD_PARTY = {"numpy", "yaml"}
+CORE_THIRD_PARTY = {"numpy", "yaml", "numba"}
 STDLIB = set(sys.stdlib_module_names)
 
 
@@ -95,7 +97,9 @@ def violations(root: Path) -> list[str]:
                     problems.append(f"{where} (PushLab's modules are imported as pushlab.{name})")
                     continue
                 if package == "core" and top not in STDLIB | CORE_THIRD_PARTY | {"core"}:
-                    problems.append(f"{where} (core may import only the standard library, numpy, yaml and core)")
+                    problems.append(f"{where} (core may import only the standard library, numpy, yaml, numba and core)")
+                if package != "core" and top == "numba":
+                    problems.append(f"{where} (only core's kernels import numba)")
                 if package == "robots" and top == "vision" or package == "vision" and top == "robots":
                     problems.append(f"{where} (robots and vision do not import each other)")
                 if package != "app" and top == "app":
@@ -132,7 +136,7 @@ def test_walker_sees_the_real_source():
     config = {name for _, name in imports_of(ROOT, ROOT / "core" / "config.py")}
     assert {"pushlab.core.qlearning", "pushlab.core.state", "pushlab.core.schema"} <= config
     in_core = {part_of(name) for path in sources(ROOT, "core") for _, name in imports_of(ROOT, path)}
-    assert {"numpy", "yaml", "core", "math"} <= in_core
+    assert {"numpy", "yaml", "numba", "core", "math"} <= in_core
     cli = {name for _, name in imports_of(ROOT, ROOT / "app" / "cli" / "commands.py")}
     assert "argparse" in cli and any(name.startswith("pushlab.core.") for name in cli)
 
@@ -206,23 +210,25 @@ def test_relative_import_beyond_the_top_is_an_error(tmp_path):
 
 def test_every_rule_reports_its_violations(tmp_path):
     write_tree(tmp_path, {
-        "core/ok.py": "import math\nimport numpy as np\nimport yaml\nfrom pushlab.core.schema import build\nfrom . import state\n",
+        "core/ok.py": "import math\nimport numpy as np\nimport yaml\nfrom numba import njit\nfrom pushlab.core.schema import build\nfrom . import state\n",
         "core/physics.py": "def f():\n    import pymunk\n",
         "core/console.py": "from pushlab.app import cli\n",
         "core/relative.py": "from .state import x\nfrom .sub import y\nfrom .. import robots\n",
         "core/bare.py": "from core.state import x\n",
         "robots/sim.py": "import pymunk\nfrom pushlab.core.state import StateConfig\nfrom pushlab.vision.camera import Camera\n",
         "robots/ui.py": "from pushlab.app.cli import main\n",
+        "robots/fast.py": "import numba\n",
         "vision/camera.py": "import cv2\nimport pushlab.core\nfrom pushlab.robots import sim\n",
         "app/cli.py": "import viser\nimport pushlab.robots, pushlab.vision, pushlab.core\nfrom pushlab.app import web\n",
     })
     assert violations(tmp_path) == [
         "core/bare.py:1: imports core.state (PushLab's modules are imported as pushlab.core.state)",
-        "core/console.py:1: imports pushlab.app (core may import only the standard library, numpy, yaml and core)",
+        "core/console.py:1: imports pushlab.app (core may import only the standard library, numpy, yaml, numba and core)",
         "core/console.py:1: imports pushlab.app (only app imports app)",
-        "core/physics.py:2: imports pymunk (core may import only the standard library, numpy, yaml and core)",
-        "core/relative.py:3: imports pushlab (core may import only the standard library, numpy, yaml and core)",
-        "core/relative.py:3: imports pushlab.robots (core may import only the standard library, numpy, yaml and core)",
+        "core/physics.py:2: imports pymunk (core may import only the standard library, numpy, yaml, numba and core)",
+        "core/relative.py:3: imports pushlab (core may import only the standard library, numpy, yaml, numba and core)",
+        "core/relative.py:3: imports pushlab.robots (core may import only the standard library, numpy, yaml, numba and core)",
+        "robots/fast.py:1: imports numba (only core's kernels import numba)",
         "robots/sim.py:3: imports pushlab.vision.camera (robots and vision do not import each other)",
         "robots/ui.py:1: imports pushlab.app.cli (only app imports app)",
         "vision/camera.py:3: imports pushlab.robots (robots and vision do not import each other)",

@@ -86,6 +86,10 @@ def test_the_installed_cli_runs_from_another_folder(installed, tmp_path):
     assert (checked.returncode, checked.stdout, checked.stderr) == (0, "ok\n", "")
     ran = pushlab(bin, tmp_path, "run", "--scenario", "open", "--rounds", "1", "--out", "first")
     assert ran.returncode == 0, ran.stderr
+    # The first run compiles the kernels, says so, and caches them beside the installed source.
+    assert "compiling the GA (once, about" in ran.stderr
+    (core,) = (bin.parent / "lib").glob("python*/site-packages/pushlab/core")
+    assert {"ga_kernel", "state_kernel"} <= {p.name.split(".")[0] for p in (core / "__pycache__").glob("*.nbi")}
     summary = json.loads((tmp_path / "first" / "summary.json").read_text())
     assert summary["rounds"] == 1 and summary["provenance"]["pushlab_version"] == "0.1.0"
     assert summary["provenance"]["git_commit"] is None  # not a checkout
@@ -93,5 +97,6 @@ def test_the_installed_cli_runs_from_another_folder(installed, tmp_path):
     assert Path(scenario["path"]).is_relative_to(bin.parent) and yaml.safe_load(Path(scenario["path"]).read_text())["name"] == "open"
     demo = pushlab(bin, tmp_path, "run", "--scenario", "paper-8b", "--rounds", "1", "--kb", "paper-8b-sequential", "--out", "demo")
     assert demo.returncode == 0, demo.stderr
+    assert "compiling" not in demo.stderr  # from the cache
     evaluated = json.loads((tmp_path / "demo" / "summary.json").read_text())["provenance"]["knowledge"]
     assert Path(evaluated["path"]).is_relative_to(bin.parent) and evaluated["path"].endswith("paper-8b-sequential.npz")
