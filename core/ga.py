@@ -160,6 +160,8 @@ class GeneticSearch:
         self.n_mutated = min(int(round(config.mutation_rate * p)), p - 1)
         self._population = np.zeros((p, n_robots, self.fitness.kernel.ROBOT_FIELDS))
         self._no_seed = np.zeros((n_robots, N_GENES))
+        needed = self.fitness.kernel.uniforms_needed
+        self._uniforms_for = {g: needed(p, n_robots, g, self.n_kept, self.n_pairs, self.n_mutated) for g in {1, config.max_generations}}
 
     def search(
         self,
@@ -177,12 +179,48 @@ class GeneticSearch:
         """
         cfg, model = self.config, self.fitness
         seed = self._no_seed if seed_genes is None else np.array(seed_genes, dtype=np.float64).reshape(self.n, N_GENES)
-        history, best = model.kernel.SEARCH(
-            rng, model.terms(goal_angle, obstacle_angle), self.low, self.span, model.box_width, model.box_height,
-            model.sweep_fitness(sweep_ok), seed, seed_genes is not None, self._population,
+        sweep_fitness = model.sweep_fitness(sweep_ok)
+        # Sweeping, when it scores C, reaches the threshold: the search ends after generation 1.
+        cap = 1 if sweep_fitness >= cfg.fitness_threshold else cfg.max_generations
+        uniforms = DrawnAhead(rng, self._uniforms_for[cap])
+        history, best, used = model.kernel.SEARCH(
+            uniforms.numbers, model.terms(goal_angle, obstacle_angle), self.low, self.span, model.box_width, model.box_height,
+            sweep_fitness, seed, seed_genes is not None, self._population,
             float(cfg.fitness_threshold), int(cfg.max_generations), self.n_kept, self.n_pairs, self.n_mutated,
         )  # fmt: skip
+        uniforms.give_back(len(uniforms.numbers) - int(used))
         best = int(best)
         sweep = best == SWEEP_SLOT
         genes = np.zeros((self.n, N_GENES)) if sweep else self._population[best, :, :N_GENES].copy()
         return SearchResult(sweep=sweep, genes=genes, fitness=float(history[-1, best]), generations=len(history), history=history)
+
+
+class DrawnAhead:
+    """``count`` uniform numbers drawn from ``rng`` (``Generator.random``) before the search
+    knows how many it needs; ``give_back`` then leaves ``rng`` where drawing only the used ones
+    would have, so every later draw is the same as if the search had drawn as it went.
+
+    With PCG64 (``np.random.default_rng``) each number is one step of the generator, which
+    steps back; another bit generator is put back to its state before and draws the used
+    ones again.
+    """
+
+    def __init__(self, rng: np.random.Generator, count: int):
+        self.rng = rng
+        self.steps_back = isinstance(rng.bit_generator, (np.random.PCG64, np.random.PCG64DXSM))
+        self.before = None if self.steps_back else rng.bit_generator.state
+        self.numbers = rng.random(count)
+
+    def give_back(self, unused: int) -> None:
+        if unused == 0:
+            return
+        bits = self.rng.bit_generator
+        if self.steps_back:
+            state = bits.state
+            bits.advance(-unused % 2**128)  # advance() also drops a buffered 32-bit half: restored next
+            stepped = bits.state
+            stepped["has_uint32"], stepped["uinteger"] = state["has_uint32"], state["uinteger"]
+            bits.state = stepped
+        else:
+            bits.state = self.before
+            self.rng.random(len(self.numbers) - unused)

@@ -6,10 +6,12 @@ contact point (px, py), the inward normal there (nx, ny) and its force vector (f
 those genes give, box frame; slot 0 is the sweep individual, which has no genes. Fitness
 reads the derived columns, so it needs no trigonometry.
 
-The random numbers come from the caller's ``np.random.Generator`` in the order the search
-has always drawn them: the first generation's genes as one (p - 1, n, 3) block, then one
-block per later generation (the eq. 3 picks, one crossover cut per pair, then member, gene
-and new value of each mutation). The same Generator state gives the same search.
+The search reads its uniform numbers from one array, in the order it has always drawn them
+from the caller's ``np.random.Generator``: the first generation's genes as a (p - 1, n, 3)
+block, then one block per later generation (the eq. 3 picks, one crossover cut per pair,
+then member, gene and new value of each mutation). The caller draws enough for the
+generation cap and gives back what the search did not use (``GeneticSearch.search``): a
+Generator handed to a kernel costs more to pass in (about 15 us) than the search itself.
 
 ``model``, the terms of eqs. 4-5 for one search, is a float array indexed by the constants
 below (``FitnessModel.terms`` builds it).
@@ -95,24 +97,51 @@ def push_fitness(strategy, model):
 
 
 @kernel
-def proportional_picks(fitness, uniforms):
-    """Eq. 3: one index per uniform number, index i drawn with probability fitness(i) / sum_j fitness(j).
+def cumulate(fitness, cumulative):
+    """The running sums of ``fitness`` into ``cumulative``, for eq. 3; returns their total.
 
-    When every fitness is 0 the rule is undefined and every index is equally likely.
+    When every fitness is 0 the rule is undefined and every index is equally likely: the
+    sums are then 1, 2, 3, ...
     """
-    cumulative = np.cumsum(fitness)
-    total = cumulative[-1]
+    total = 0.0
+    for i in range(len(fitness)):
+        total += fitness[i]
+        cumulative[i] = total
     if total <= 0.0:
-        cumulative = np.arange(1.0, len(fitness) + 1.0)
+        for i in range(len(fitness)):
+            cumulative[i] = i + 1.0
         total = float(len(fitness))
-    last = len(fitness) - 1  # u * total may round up to total
+    return total
+
+
+@kernel
+def proportional_pick(cumulative, total, u):
+    """Eq. 3 for one uniform number ``u``: index i with probability fitness(i) / sum_j fitness(j)."""
+    last = len(cumulative) - 1  # u * total may round up to total
+    x, j = u * total, 0
+    while j < last and cumulative[j] <= x:  # bisect_right over the running sums
+        j += 1
+    return j
+
+
+@kernel
+def proportional_picks(fitness, uniforms):
+    """Eq. 3: one index per uniform number, index i drawn with probability fitness(i) / sum_j fitness(j)."""
+    cumulative = np.empty(len(fitness))
+    total = cumulate(fitness, cumulative)
     picks = np.empty(len(uniforms), dtype=np.int64)
     for k in range(len(uniforms)):
-        x, j = uniforms[k] * total, 0
-        while j < last and cumulative[j] <= x:  # bisect_right over the cumulative sums
-            j += 1
-        picks[k] = j
+        picks[k] = proportional_pick(cumulative, total, uniforms[k])
     return picks
+
+
+@kernel
+def copy_robots(target, source, start, stop):
+    """Robots ``start`` .. ``stop`` - 1 of ``source`` into ``target``, element by element:
+    numba's slice assignment checks for overlap and may copy through a temporary."""
+    for i in range(start, stop):
+        for f in range(ROBOT_FIELDS):
+            target[i, f] = source[i, f]
 
 
 @kernel
@@ -120,18 +149,17 @@ def crossover(child, first, second, cut, width, height):
     """One-point crossover into ``child``: the genes of ``first`` before gene ``cut`` (counted
     over the 3n genes), those of ``second`` from it on. A robot split by the cut is rebuilt."""
     split, c = cut // N_GENES, cut % N_GENES
-    child[:split] = first[:split]
-    child[split:] = second[split:]
-    if c != 0:
-        genes = np.empty(N_GENES)
-        genes[:c] = first[split, :c]
-        genes[c:] = second[split, c:N_GENES]
-        build_robot(child[split], genes[0], genes[1], genes[2], width, height)
+    copy_robots(child, first, 0, split)
+    copy_robots(child, second, split, len(child))
+    if c != 0:  # alpha from first; beta from first only when the cut follows it
+        beta = first[split, BETA] if c == 2 else second[split, BETA]
+        build_robot(child[split], first[split, ALPHA], beta, second[split, FORCE], width, height)
 
 
 @kernel
-def search(rng, model, low, span, width, height, sweep_fitness, seed, has_seed, population, threshold, max_generations, n_kept, n_pairs, n_mutated):
-    """One genetic search; returns (fitness history (generations, p), index of the fittest).
+def search(uniforms, model, low, span, width, height, sweep_fitness, seed, has_seed, population, threshold, max_generations, n_kept, n_pairs, n_mutated):
+    """One genetic search; returns (fitness history (generations, p), index of the fittest,
+    how many of ``uniforms`` it used).
 
     ``low``, ``span``: gene c of a robot lies in [low[c], low[c] + span[c]). ``seed``: RL's
     proposal (n, 3), which replaces the worst random member of generation 1 when
@@ -144,11 +172,12 @@ def search(rng, model, low, span, width, height, sweep_fitness, seed, has_seed, 
     fitness = history[0]
 
     # Generation 1: the sweep individual, then p - 1 strategies with every gene uniform in its range.
-    initial = rng.random((p - 1, n, N_GENES))
+    used = (p - 1) * n * N_GENES
+    initial = uniforms[:used]
     fitness[0] = sweep_fitness
     for s in range(1, p):
         for i in range(n):
-            g = initial[s - 1, i]
+            g = initial[((s - 1) * n + i) * N_GENES :]
             build_robot(population[s, i], g[0] * span[0] + low[0], g[1] * span[1] + low[1], g[2] * span[2] + low[2], width, height)
         fitness[s] = push_fitness(population[s], model)
     if has_seed:
@@ -161,19 +190,26 @@ def search(rng, model, low, span, width, height, sweep_fitness, seed, has_seed, 
     children = np.empty_like(population)
     fresh = np.empty(p, dtype=np.bool_)  # a child whose fitness is not known yet
     unmutated = np.empty(p - 1, dtype=np.int64)
+    cumulative = np.empty(p - 1)
+    picks = np.empty(n_kept + 2 * n_pairs, dtype=np.int64)
     n_picks = n_kept + 2 * n_pairs
+    block = n_picks + n_pairs + 3 * n_mutated
     while fitness.max() < threshold and generations < max_generations:
-        u = rng.random(n_picks + n_pairs + 3 * n_mutated)
+        u = uniforms[used : used + block]
+        used += block
         u_cuts, u_mutations = u[n_picks : n_picks + n_pairs], u[n_picks + n_pairs :]
         known = history[generations]
 
         # Eq. 3 over the push members: first the kept ones, then the parents. When the loop
         # runs, the sweep individual's fitness is 0 (C reaches the threshold), so this is
         # eq. 3 over the whole population.
-        picks = 1 + proportional_picks(fitness[1:], u[:n_picks])
-        children[0], known[0], fresh[0] = population[0], fitness[0], False
+        total = cumulate(fitness[1:], cumulative)
+        for k in range(n_picks):
+            picks[k] = 1 + proportional_pick(cumulative, total, u[k])
+        known[0], fresh[0] = fitness[0], False  # the sweep individual has no genes to copy
         for k in range(n_kept):
-            children[1 + k], known[1 + k], fresh[1 + k] = population[picks[k]], fitness[picks[k]], False
+            copy_robots(children[1 + k], population[picks[k]], 0, n)
+            known[1 + k], fresh[1 + k] = fitness[picks[k]], False
 
         # Crossover: each pair of parents gives two children, cut at the same gene 1 .. 3n - 1.
         for k in range(n_pairs):
@@ -187,30 +223,42 @@ def search(rng, model, low, span, width, height, sweep_fitness, seed, has_seed, 
         # Mutation: a fraction m of the push members, drawn without repeats, each get one gene
         # drawn anew in its range; only the robot owning that gene is rebuilt.
         left = p - 1
-        unmutated[:] = np.arange(1, p)
+        for k in range(left):
+            unmutated[k] = 1 + k
         for k in range(n_mutated):
             u_member, u_gene, u_value = u_mutations[3 * k], u_mutations[3 * k + 1], u_mutations[3 * k + 2]
             at = int(u_member * left)
             slot = unmutated[at]
-            unmutated[at : left - 1] = unmutated[at + 1 : left].copy()
+            for j in range(at, left - 1):  # drawn without repeats: out of the list
+                unmutated[j] = unmutated[j + 1]
             left -= 1
             gene = int(u_gene * n_genes)
             i, c = gene // N_GENES, gene % N_GENES  # robot i, its gene c
             robot = children[slot, i]
-            genes = robot[:N_GENES].copy()
-            genes[c] = low[c] + span[c] * u_value
-            build_robot(robot, genes[0], genes[1], genes[2], width, height)
+            value = low[c] + span[c] * u_value
+            alpha = value if c == ALPHA else robot[ALPHA]
+            beta = value if c == BETA else robot[BETA]
+            force = value if c == FORCE else robot[FORCE]
+            build_robot(robot, alpha, beta, force, width, height)
             fresh[slot] = True
 
         # Eqs. 4-5 for the new members only; the others carry their fitness over.
         for s in range(p):
             if fresh[s]:
                 known[s] = push_fitness(children[s], model)
-        population[:] = children
+        population, children = children, population
         fitness = known
         generations += 1
 
-    return history[:generations], np.argmax(fitness)
+    if generations % 2 == 0:  # the last generation is in the other buffer
+        for s in range(1, p):
+            copy_robots(children[s], population[s], 0, n)
+    return history[:generations], np.argmax(fitness), used
+
+
+def uniforms_needed(p, n, generations, n_kept, n_pairs, n_mutated):
+    """How many uniform numbers a search of ``generations`` generations reads."""
+    return (p - 1) * n * N_GENES + (generations - 1) * (n_kept + 3 * n_pairs + 3 * n_mutated)
 
 
 SEARCH = Announced(search, "the GA", 15)

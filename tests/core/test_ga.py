@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -162,3 +163,26 @@ def test_without_mutation_the_kept_members_carry_their_fitness(paper_config):
     for before, after in zip(history, history[1:]):
         assert set(after[1:kept]) <= set(before[1:])
     assert len({tuple(h) for h in history}) > 1  # crossover keeps making new members
+
+
+@pytest.mark.parametrize("bits", [np.random.PCG64, np.random.MT19937, np.random.Philox])
+@pytest.mark.parametrize("threshold, cap, sweep_ok", [(2.0, 7, False), (0.5, 30, False), (2.0, 30, True)])
+def test_the_search_leaves_the_generator_where_drawing_as_it_went_would(paper_config, bits, threshold, cap, sweep_ok):
+    config = dataclasses.replace(paper_config.ga, fitness_threshold=threshold, max_generations=cap)
+    ga = GeneticSearch(config, 2, 120.0, 80.0)
+    rng, twin = np.random.Generator(bits(9)), np.random.Generator(bits(9))
+    rng.integers(0, 10), twin.integers(0, 10)  # a buffered 32-bit half, which must survive
+    result = ga.search(rng, goal_angle=0.3, obstacle_angle=None, sweep_ok=sweep_ok)
+    p, n_mutated = config.population, int(round(config.mutation_rate * config.population))
+    block = (ga.n_kept + 2 * ga.n_pairs) + ga.n_pairs + 3 * n_mutated
+    drawn = twin.random((p - 1) * 2 * 3 + (result.generations - 1) * block)
+    assert 1 <= result.generations <= cap and (result.generations < cap) == (threshold < 1 or sweep_ok)
+    as_text = lambda g: json.dumps(g.bit_generator.state, default=np.ndarray.tolist)  # noqa: E731  (MT19937 holds an array)
+    assert as_text(rng) == as_text(twin)
+    assert rng.random(3).tolist() == twin.random(3).tolist() and rng.integers(0, 10, 4).tolist() == twin.integers(0, 10, 4).tolist()
+    # The genes of generation 1 are the first numbers drawn, scaled into their ranges.
+    first = GeneticSearch(dataclasses.replace(config, max_generations=1, fitness_threshold=2.0), 2, 120.0, 80.0)
+    fresh = np.random.Generator(bits(9))
+    fresh.integers(0, 10)
+    first.search(fresh, goal_angle=0.3, obstacle_angle=None, sweep_ok=False)
+    assert first._population[1:, :, :3].ravel() == pytest.approx(drawn[: (p - 1) * 6] * np.tile(ga.span, (p - 1) * 2) + np.tile(ga.low, (p - 1) * 2))
