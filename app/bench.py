@@ -9,6 +9,8 @@ does not count. Three measurements, each for ``seconds``:
 2. the same rounds again with each part timed (``breakdown_us_per_step``; the timers add a
    little, which lands in the parts they wrap);
 3. bare ``space.step`` of the same scene, as many frames as a step took.
+
+The compiled kernels are compiled (or read from their cache) before any timing starts.
 """
 
 from __future__ import annotations
@@ -22,12 +24,14 @@ from ..robots.physics_checks import physics_checks
 from ..robots.lab import Lab, round_seed
 from ..robots.scenario import Scenario, load_scenario
 from ..robots.simulation import Simulation
+from .warm import warm
 
 CHECK_SCENARIO = "open"  # the physics checks push the box across an empty floor
 PARTS = ("physics", "control", "encode", "decide", "ga", "bus", "other")
 
 
 def run_bench(config, scenario: Scenario, *, seconds: float, seed: int) -> dict:
+    warm(config)
     steps, frames, rounds, step_time = _rounds(config, scenario, seconds, seed)
     frames_per_step = frames / max(steps, 1)
     breakdown = _breakdown(config, scenario, seconds, seed)

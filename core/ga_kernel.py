@@ -261,4 +261,4 @@ def uniforms_needed(p, n, generations, n_kept, n_pairs, n_mutated):
     return (p - 1) * n * N_GENES + (generations - 1) * (n_kept + 3 * n_pairs + 3 * n_mutated)
 
 
-SEARCH = Announced(search, "the GA", 15)
+SEARCH = Announced(search, "the GA", 8)  # 7.4-7.7 s of CPU measured

@@ -53,4 +53,4 @@ def scan(points, owners, box_x, box_y, cos_a, sin_a, half_width, half_height, re
     return code, nearest, np.unique(owners[towards])
 
 
-SCAN = Announced(scan, "the state encoder", 5)
+SCAN = Announced(scan, "the state encoder", 4)  # 3.5-3.6 s of CPU measured
