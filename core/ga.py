@@ -181,12 +181,12 @@ class GeneticSearch:
         seed = self._no_seed if seed_genes is None else np.array(seed_genes, dtype=np.float64).reshape(self.n, N_GENES)
         sweep_fitness = model.sweep_fitness(sweep_ok)
         # Sweeping, when it scores C, reaches the threshold: the search ends after generation 1.
-        cap = 1 if sweep_fitness >= cfg.fitness_threshold else cfg.max_generations
+        cap = 1 if sweep_fitness >= cfg.fitness_threshold else int(cfg.max_generations)
         uniforms = DrawnAhead(rng, self._uniforms_for[cap])
         history, best, used = model.kernel.SEARCH(
             uniforms.numbers, model.terms(goal_angle, obstacle_angle), self.low, self.span, model.box_width, model.box_height,
             sweep_fitness, seed, seed_genes is not None, self._population,
-            float(cfg.fitness_threshold), int(cfg.max_generations), self.n_kept, self.n_pairs, self.n_mutated,
+            float(cfg.fitness_threshold), cap, self.n_kept, self.n_pairs, self.n_mutated,
         )  # fmt: skip
         uniforms.give_back(len(uniforms.numbers) - int(used))
         best = int(best)

@@ -157,6 +157,12 @@ def crossover(child, first, second, cut, width, height):
 
 
 @kernel
+def uniforms_needed(p, n, generations, n_kept, n_pairs, n_mutated):
+    """How many uniform numbers a search of ``generations`` generations reads."""
+    return (p - 1) * n * N_GENES + (generations - 1) * (n_kept + 3 * n_pairs + 3 * n_mutated)
+
+
+@kernel
 def search(uniforms, model, low, span, width, height, sweep_fitness, seed, has_seed, population, threshold, max_generations, n_kept, n_pairs, n_mutated):
     """One genetic search; returns (fitness history (generations, p), index of the fittest,
     how many of ``uniforms`` it used).
@@ -167,6 +173,8 @@ def search(uniforms, model, low, span, width, height, sweep_fitness, seed, has_s
     as the last generation. ``n_kept``: push members kept by eq. 3 besides the sweep individual.
     """
     p, n = population.shape[0], population.shape[1]
+    if len(uniforms) < uniforms_needed(p, n, max_generations, n_kept, n_pairs, n_mutated) or seed.shape[0] != n:
+        raise ValueError("GA search: fewer uniform numbers than max_generations needs, or a seed of another team size")
     n_genes = N_GENES * n
     history = np.empty((max_generations, p))
     fitness = history[0]
@@ -254,11 +262,6 @@ def search(uniforms, model, low, span, width, height, sweep_fitness, seed, has_s
         for s in range(1, p):
             copy_robots(children[s], population[s], 0, n)
     return history[:generations], np.argmax(fitness), used
-
-
-def uniforms_needed(p, n, generations, n_kept, n_pairs, n_mutated):
-    """How many uniform numbers a search of ``generations`` generations reads."""
-    return (p - 1) * n * N_GENES + (generations - 1) * (n_kept + 3 * n_pairs + 3 * n_mutated)
 
 
 SEARCH = Announced(search, "the GA", 8)  # 7.4-7.7 s of CPU measured
