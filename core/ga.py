@@ -148,7 +148,6 @@ class GeneticSearch:
     def __init__(self, config: GAConfig, n_robots: int, box_width: float, box_height: float):
         self.config = config
         self.n = n_robots
-        self.n_genes = N_GENES * n_robots
         self.fitness = FitnessModel(config, n_robots, box_width, box_height)
         beta_max = math.radians(config.beta_max_deg)
         # Gene c of a robot (alpha, beta, F) lies in [low[c], low[c] + span[c]).
@@ -158,7 +157,6 @@ class GeneticSearch:
         self.n_kept = config.n_kept - 1  # push members kept by eq. 3, besides the sweep individual
         self.n_pairs = config.n_pairs
         self.n_mutated = min(int(round(config.mutation_rate * p)), p - 1)
-        self._population = np.zeros((p, n_robots, self.fitness.kernel.ROBOT_FIELDS))
         self._no_seed = np.zeros((n_robots, N_GENES))
         needed = self.fitness.kernel.uniforms_needed
         self._uniforms_for = {g: needed(p, n_robots, g, self.n_kept, self.n_pairs, self.n_mutated) for g in {1, config.max_generations}}
@@ -183,15 +181,16 @@ class GeneticSearch:
         # Sweeping, when it scores C, reaches the threshold: the search ends after generation 1.
         cap = 1 if sweep_fitness >= cfg.fitness_threshold else int(cfg.max_generations)
         uniforms = DrawnAhead(rng, self._uniforms_for[cap])
+        population = np.empty((cfg.population, self.n, model.kernel.ROBOT_FIELDS))  # a search's own: searches may overlap
         history, best, used = model.kernel.SEARCH(
             uniforms.numbers, model.terms(goal_angle, obstacle_angle), self.low, self.span, model.box_width, model.box_height,
-            sweep_fitness, seed, seed_genes is not None, self._population,
+            sweep_fitness, seed, seed_genes is not None, population,
             float(cfg.fitness_threshold), cap, self.n_kept, self.n_pairs, self.n_mutated,
         )  # fmt: skip
         uniforms.give_back(len(uniforms.numbers) - int(used))
         best = int(best)
         sweep = best == SWEEP_SLOT
-        genes = np.zeros((self.n, N_GENES)) if sweep else self._population[best, :, :N_GENES].copy()
+        genes = np.zeros((self.n, N_GENES)) if sweep else population[best, :, :N_GENES].copy()
         return SearchResult(sweep=sweep, genes=genes, fitness=float(history[-1, best]), generations=len(history), history=history)
 
 

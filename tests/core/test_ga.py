@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from pushlab.core.ga import FitnessModel, GeneticSearch
+from pushlab.core import ga_kernel
 from pushlab.core.ga_kernel import crossover, proportional_picks
 
 K = (0.4, 0.3, 0.05, 0.1, 0.15)
@@ -181,8 +182,10 @@ def test_the_search_leaves_the_generator_where_drawing_as_it_went_would(paper_co
     assert as_text(rng) == as_text(twin)
     assert rng.random(3).tolist() == twin.random(3).tolist() and rng.integers(0, 10, 4).tolist() == twin.integers(0, 10, 4).tolist()
     # The genes of generation 1 are the first numbers drawn, scaled into their ranges.
-    first = GeneticSearch(dataclasses.replace(config, max_generations=1, fitness_threshold=2.0), 2, 120.0, 80.0)
-    fresh = np.random.Generator(bits(9))
-    fresh.integers(0, 10)
-    first.search(fresh, goal_angle=0.3, obstacle_angle=None, sweep_ok=False)
-    assert first._population[1:, :, :3].ravel() == pytest.approx(drawn[: (p - 1) * 6] * np.tile(ga.span, (p - 1) * 2) + np.tile(ga.low, (p - 1) * 2))
+    population = np.empty((p, 2, 9))
+    model = ga.fitness
+    ga_kernel.search(
+        drawn, model.terms(0.3, None), ga.low, ga.span, 120.0, 80.0, 0.0, np.zeros((2, 3)), False, population, 2.0, 1,
+        ga.n_kept, ga.n_pairs, ga.n_mutated,
+    )  # fmt: skip
+    assert population[1:, :, :3].ravel() == pytest.approx(drawn[: (p - 1) * 6] * np.tile(ga.span, (p - 1) * 2) + np.tile(ga.low, (p - 1) * 2))
