@@ -18,7 +18,7 @@ from numba.core.dispatcher import Dispatcher
 
 from pushlab.core import ga_kernel, state_kernel
 from pushlab.core.compiled import will_compile
-from pushlab.core.ga import GeneticSearch
+from pushlab.core.ga import FitnessModel, GeneticSearch
 from pushlab.core.state import StateEncoder
 from pushlab.core.world import Box, Obstacle, WorldView
 
@@ -26,7 +26,7 @@ from pushlab.core.world import Box, Obstacle, WorldView
 # one without obstacle, one where sweeping wins, one for three robots; two encodings.
 WORKLOAD = """
 import dataclasses, json, numpy as np
-from pushlab.core.ga import GeneticSearch
+from pushlab.core.ga import FitnessModel, GeneticSearch
 from pushlab.core.state import StateEncoder
 from pushlab.core.world import Box, Obstacle, WorldView
 from pushlab.robots.config import DEFAULT_CONFIG, load_lab_config
@@ -147,3 +147,30 @@ print("numba loaded" if "numba" in sys.modules else "numba not loaded", file=sys
     done = run_python(probe)
     assert done.stderr.strip().endswith("numba not loaded"), done.stderr
     assert "usage: pushlab" in done.stdout and "pushlab " in done.stdout.strip().splitlines()[-1]
+
+
+def test_fitness_differs_from_hypot_and_pow_arithmetic_in_the_last_bit_at_most(paper_config):
+    # Where results may differ from the search before the kernels: it took |F| as math.hypot
+    # and squares as pow(x, 2); the kernel takes sqrt(fx * fx + fy * fy) and products, the same
+    # compiled and in plain Python. Fitness moves by a rounding step at most, the choices not.
+    model = FitnessModel(paper_config.ga, 2, 120.0, 80.0)
+    rng = np.random.default_rng(5)
+    k1, k2, k3, k4, k5 = model.k
+    differ = 0
+    for _ in range(300):
+        strategy = model.strategy([(rng.uniform(-math.pi, math.pi), rng.uniform(-0.5, 0.5), rng.uniform(30, 60)) for _ in range(2)])
+        goal, obstacle = rng.uniform(-3, 3), rng.uniform(-3, 3)
+        fx, fy = strategy[:, ga_kernel.FX].sum(), strategy[:, ga_kernel.FY].sum()
+        torque = sum(r[ga_kernel.PX] * r[ga_kernel.FY] - r[ga_kernel.PY] * r[ga_kernel.FX] for r in strategy)
+        net = math.hypot(fx, fy)
+        d = (1.0 + (fx * math.cos(obstacle) + fy * math.sin(obstacle)) / net) ** 2
+        g = abs(torque) / model.torque_max
+        before = (
+            k1 * net / model.force_scale + k2 * (1.0 + (fx * math.cos(goal) + fy * math.sin(goal)) / net) ** 2 / 4.0
+            + k3 * (1.0 if g <= model.config.torque_floor else model.config.torque_floor / g)
+            + k4 * model.area(strategy) / model.area_max + k5 * (1.0 if d <= 1.0 else 1.0 / d)
+        )  # fmt: skip
+        now = model.push_fitness(strategy, goal, obstacle)
+        assert abs(now - before) <= 4.5e-16
+        differ += now != before
+    assert differ < 300
