@@ -199,8 +199,8 @@ def search(uniforms, model, low, span, width, height, sweep_fitness, seed, has_s
     fresh = np.empty(p, dtype=np.bool_)  # a child whose fitness is not known yet
     unmutated = np.empty(p - 1, dtype=np.int64)
     cumulative = np.empty(p - 1)
-    picks = np.empty(n_kept + 2 * n_pairs, dtype=np.int64)
     n_picks = n_kept + 2 * n_pairs
+    picks = np.empty(n_picks, dtype=np.int64)
     block = n_picks + n_pairs + 3 * n_mutated
     while fitness.max() < threshold and generations < max_generations:
         u = uniforms[used : used + block]
