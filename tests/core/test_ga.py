@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import numpy as np
 import pytest
 
-from pushlab.core.ga import FitnessModel, GeneticSearch, proportional_picks
+from pushlab.core.ga import FitnessModel, GeneticSearch
+from pushlab.core import ga_kernel
+from pushlab.core.ga_kernel import crossover, proportional_picks
 
 K = (0.4, 0.3, 0.05, 0.1, 0.15)
 
@@ -19,20 +22,20 @@ def model(paper_config):
 
 
 def robots(model, *genes):
-    return [model.robot(*g) for g in genes]
+    return model.strategy(genes)
 
 
 def test_eq3_selection_frequencies():
     fitness = [0.1, 0.4, 0.0, 0.2, 0.3]
     n = 100_000
-    picks = proportional_picks(fitness, np.random.default_rng(4).random(n).tolist())
+    picks = proportional_picks(np.array(fitness), np.random.default_rng(4).random(n))
     freq = np.bincount(picks, minlength=5) / n
     assert freq[2] == 0.0
     assert freq == pytest.approx(np.array(fitness) / sum(fitness), abs=0.006)  # about 4 sigma
 
 
 def test_eq3_all_zero_is_uniform():
-    picks = proportional_picks([0.0] * 4, np.random.default_rng(4).random(40_000).tolist())
+    picks = proportional_picks(np.zeros(4), np.random.default_rng(4).random(40_000))
     assert np.bincount(picks, minlength=4) / 40_000 == pytest.approx([0.25] * 4, abs=0.01)
 
 
@@ -143,12 +146,13 @@ def test_same_rng_same_search(ga):
 
 @pytest.mark.parametrize("cut", range(1, 6))
 def test_one_point_crossover_over_the_six_genes(ga, cut):
-    mother = tuple(robots(ga.fitness, (0.1, 0.2, 31.0), (1.1, -0.3, 41.0)))
-    father = tuple(robots(ga.fitness, (-2.0, 0.4, 52.0), (2.5, -0.1, 58.0)))
-    child = ga._crossover(mother, father, cut)
-    flat = [g for r in child for g in r[:3]]
-    assert flat == [g for r in mother for g in r[:3]][:cut] + [g for r in father for g in r[:3]][cut:]
-    assert list(child) == robots(ga.fitness, *(r[:3] for r in child))  # contact points and forces follow the genes
+    mother = robots(ga.fitness, (0.1, 0.2, 31.0), (1.1, -0.3, 41.0))
+    father = robots(ga.fitness, (-2.0, 0.4, 52.0), (2.5, -0.1, 58.0))
+    child = np.full_like(mother, np.nan)
+    crossover(child, mother, father, cut, 120.0, 80.0)
+    flat = child[:, :3].ravel().tolist()
+    assert flat == mother[:, :3].ravel().tolist()[:cut] + father[:, :3].ravel().tolist()[cut:]
+    assert np.array_equal(child, robots(ga.fitness, *child[:, :3]))  # contact points and forces follow the genes
 
 
 def test_without_mutation_the_kept_members_carry_their_fitness(paper_config):
@@ -160,3 +164,28 @@ def test_without_mutation_the_kept_members_carry_their_fitness(paper_config):
     for before, after in zip(history, history[1:]):
         assert set(after[1:kept]) <= set(before[1:])
     assert len({tuple(h) for h in history}) > 1  # crossover keeps making new members
+
+
+@pytest.mark.parametrize("bits", [np.random.PCG64, np.random.MT19937, np.random.Philox])
+@pytest.mark.parametrize("threshold, cap, sweep_ok", [(2.0, 7, False), (0.5, 30, False), (2.0, 30, True)])
+def test_the_search_leaves_the_generator_where_drawing_as_it_went_would(paper_config, bits, threshold, cap, sweep_ok):
+    config = dataclasses.replace(paper_config.ga, fitness_threshold=threshold, max_generations=cap)
+    ga = GeneticSearch(config, 2, 120.0, 80.0)
+    rng, twin = np.random.Generator(bits(9)), np.random.Generator(bits(9))
+    rng.integers(0, 10), twin.integers(0, 10)  # a buffered 32-bit half, which must survive
+    result = ga.search(rng, goal_angle=0.3, obstacle_angle=None, sweep_ok=sweep_ok)
+    p, n_mutated = config.population, int(round(config.mutation_rate * config.population))
+    block = (ga.n_kept + 2 * ga.n_pairs) + ga.n_pairs + 3 * n_mutated
+    drawn = twin.random((p - 1) * 2 * 3 + (result.generations - 1) * block)
+    assert 1 <= result.generations <= cap and (result.generations < cap) == (threshold < 1 or sweep_ok)
+    as_text = lambda g: json.dumps(g.bit_generator.state, default=np.ndarray.tolist)  # noqa: E731  (MT19937 holds an array)
+    assert as_text(rng) == as_text(twin)
+    assert rng.random(3).tolist() == twin.random(3).tolist() and rng.integers(0, 10, 4).tolist() == twin.integers(0, 10, 4).tolist()
+    # The genes of generation 1 are the first numbers drawn, scaled into their ranges.
+    population = np.empty((p, 2, 9))
+    model = ga.fitness
+    ga_kernel.search(
+        drawn, model.terms(0.3, None), ga.low, ga.span, 120.0, 80.0, 0.0, np.zeros((2, 3)), False, population, 2.0, 1,
+        ga.n_kept, ga.n_pairs, ga.n_mutated,
+    )  # fmt: skip
+    assert population[1:, :, :3].ravel() == pytest.approx(drawn[: (p - 1) * 6] * np.tile(ga.span, (p - 1) * 2) + np.tile(ga.low, (p - 1) * 2))
