@@ -567,6 +567,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
+        # Interrupted once is enough: the exit status stays 130 even if the interrupt is run
+        # again on the way out (a second Ctrl-C, or a library's signal handler chained in
+        # front of Python's that passes one SIGINT on twice).
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         print("interrupted", file=sys.stderr)
         return 130
     except Exception as err:  # noqa: BLE001 - the promise is: no traceback reaches a user

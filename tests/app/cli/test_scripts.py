@@ -43,10 +43,11 @@ def test_serve_says_what_it_does_while_it_sets_up_the_first_time_and_installs_wh
     assert (folder / ".venv" / "calls.log").read_text().splitlines() == [
         "python -m pip install -qq --upgrade pip",
         "python -m pip install -qq -e .",
+        "python -m pushlab.app.warm",
         "pushlab serve --port 0",
     ]
 
     again = serve(folder)  # installed: no set-up, no word of one
 
     assert (again.returncode, again.stderr) == (0, "starting the console...\n")
-    assert (folder / ".venv" / "calls.log").read_text().splitlines()[3:] == ["pushlab serve --port 0"]
+    assert (folder / ".venv" / "calls.log").read_text().splitlines()[4:] == ["pushlab serve --port 0"]
