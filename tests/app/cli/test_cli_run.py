@@ -470,6 +470,7 @@ def one_run(config: Path, out: Path) -> dict:
 
 
 @pytest.mark.slow
+@pytest.mark.alone  # a kill between two of the moves, which another test's load can stretch, mixes two runs
 def test_kill_9_while_train_writes_leaves_one_whole_run(quick_config, tmp_path):
     """20 runs, each killed at a random moment of its last half second or so: after the last
     round, while the outputs are written (the only time the folder changes; a kill earlier
