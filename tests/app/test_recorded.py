@@ -13,22 +13,8 @@ from pushlab.app.cli import main
 from pushlab.app.console.replay import Recording
 from pushlab.app.replay_video import Replay
 from pushlab.robots.recording import RecordingError
-from tests.app.cli.test_cli import run
+from tests.app.test_replay_video import STEPS, recording  # noqa: F401 - the recording fixture, shared
 
-STEPS = 40
-
-
-@pytest.fixture(scope="module")
-def recording(tmp_path_factory) -> Path:
-    """40 steps of paper-8b from the shipped trained tables (stored in it as base 0), learning on."""
-    folder = tmp_path_factory.mktemp("recorded")
-    path = folder / "R.npz"
-    result = run(
-        "run", "--scenario", "paper-8b", "--rounds", "1", "--seed", "1", "--kb", "paper-8b-sequential",
-        "--set", f"rounds.step_cap={STEPS}", "--record", str(path), "--out", str(folder / "out"),
-    )  # fmt: skip
-    assert result.returncode == 0, result.stderr
-    return path
 
 
 @pytest.fixture(scope="module")

@@ -632,16 +632,19 @@ def test_a_huge_sparse_file_is_refused_by_its_size(tmp_path):
     assert text.endswith(" bytes)")
 
 
-def test_a_large_zip_directory_is_refused_unread(tmp_path):
-    """zipfile would read a directory of 200 MB into memory before listing it."""
-    path = tmp_path / "directory.npz"
-    size = 200 << 20
+def zip_with_a_directory_of(path: Path, size: int) -> Path:
+    """A sparse file whose zip end record says its directory is ``size`` bytes."""
     with open(path, "wb") as f:
         f.write(b"PK\x03\x04")
         f.truncate(size)
         f.seek(size)
         f.write(struct.pack("<4s4H2LH", b"PK\x05\x06", 0, 0, 1, 1, size, 0, 0))
-    refused_within_memory(path, "not a PushLab knowledge base")
+    return path
+
+
+def test_a_large_zip_directory_is_refused_unread(tmp_path):
+    """zipfile would read a directory of 200 MB into memory before listing it."""
+    refused_within_memory(zip_with_a_directory_of(tmp_path / "directory.npz", 200 << 20), "not a PushLab knowledge base")
 
 
 @pytest.mark.parametrize(

@@ -21,6 +21,7 @@ from pushlab.robots.injection import InjectionLog
 from pushlab.robots.recording import MAX_ARRAY_BYTES, Recorder, RecordingError, load_recording
 from pushlab.robots.rounds import RoundsPlan, run_rounds
 from pushlab.robots.scenario import load_scenario
+from tests.core.test_knowledge import zip_with_a_directory_of
 from tests.robots.simtools import with_rounds
 
 MEMORY = 16 << 20  # bytes allocated while a hostile file is refused, at most
@@ -137,13 +138,8 @@ def test_data_beyond_what_a_member_declares_is_refused(good, tmp_path):
 
 def test_a_large_zip_directory_is_refused_unread(tmp_path):
     """zipfile would read a directory of 200 MB into memory before listing it."""
-    path = tmp_path / "directory.npz"
     size = 200 << 20
-    with open(path, "wb") as f:
-        f.write(b"PK\x03\x04")
-        f.truncate(size)
-        f.seek(size)
-        f.write(struct.pack("<4s4H2LH", b"PK\x05\x06", 0, 0, 1, 1, size, 0, 0))
+    path = zip_with_a_directory_of(tmp_path / "directory.npz", size)
     refused(path, f"corrupt recording (its zip directory is {size:,} bytes, more than the 1,048,576 it may be)")
 
 
