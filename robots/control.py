@@ -141,6 +141,7 @@ class HybridServo:
         self.pivot = pymunk.PivotJoint(static, body, start, (0, 0))
         self.groove = pymunk.GrooveJoint(static, body, (0, 0), (1, 0), (0, 0))
         self.groove.max_force = 0.0
+        self.groove.max_bias = 0.0
         # What the joints are set to (pymunk's own values, kept so that they are read and set
         # only when they change): the pivot's anchor and force, the groove's line and force.
         self._anchor: tuple[float, float] = start

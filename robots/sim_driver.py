@@ -153,7 +153,7 @@ class SimDriver(RobotDriver):
         self.steering.face(d)
         x, y = self.robot.position
         ahead = self.steering.within_reach((x + d[0] * self.control.lost_contact, y + d[1] * self.control.lost_contact))
-        self.servo.push(d, target, command.force, ahead)
+        self.servo.push(d, (x, y), command.force, ahead)
         vx, vy = self.robot.velocity
         self._push_start = (self.world.frames, vx * d[0] + vy * d[1], x * d[0] + y * d[1])
 

@@ -172,6 +172,7 @@ class SimWorld:
             physics.box_mass, physics.box_friction_force, physics.box_friction_torque, BOX_TYPE,
         )[0]
         self._box_state: tuple[float, float, float] | None = None  # ``box_state``, read when first asked
+        self._from_rest = False  # brought to rest since the last frame
         self._check_rail(scenario)
         self.robots = [self._add_robot(i, r) for i, r in enumerate(scenario.robots)]
         self.scenario_obstacle_ids = scenario.obstacle_ids
@@ -400,10 +401,14 @@ class SimWorld:
     def bring_to_rest(self) -> None:
         """The box and the blocks stop where they are (robots stop when they are put somewhere).
         On the quasi-static floor that is what the next frame without pushes would do; doing it
-        at once saves simulating it."""
-        for body in [self.box] + [o.body for o in self._obstacles.values() if o.kind == REMOVABLE]:
+        at once saves simulating it. The next frame starts from rest (``step``)."""
+        for body in self._sliding_bodies():
             body.velocity = (0.0, 0.0)
             body.angular_velocity = 0.0
+        self._from_rest = True
+
+    def _sliding_bodies(self) -> list[pymunk.Body]:
+        return [self.box] + [o.body for o in self._obstacles.values() if o.kind == REMOVABLE]
 
     # -- reading the world -----------------------------------------------------------------
 
@@ -445,7 +450,10 @@ class SimWorld:
         pymunk constraints (robots/control.py)."""
         raise_held()
         space, dt = self.space, self.physics.dt
-        space.step(dt)
+        if self._from_rest:
+            self._frame_from_rest()
+        else:
+            space.step(dt)
         # The other frames straight into Chipmunk: nothing is added or removed in between and no
         # callback runs, so pymunk's bookkeeping around each step (a couple of microseconds, as
         # much as the frame itself) has nothing to do.
@@ -457,6 +465,26 @@ class SimWorld:
         self._box_state = None
         for robot in self.robots:
             robot.moved()
+
+
+    def _frame_from_rest(self) -> None:
+        """The first frame after ``bring_to_rest``, in which every body moves by the velocity
+        solved in it. pymunk moves the bodies by their velocities before it solves the frame's
+        contacts and joints, so a frame from rest would move nothing, and a push from rest would
+        lose its first frame against one that goes on (and more of its period the coarser the
+        frame: docs/simulation.md). Moved here by what the frame changed in their velocity, the
+        bodies have gone as far after the frame as a push that goes on goes in one."""
+        self._from_rest = False
+        robots = [(robot.body, robot.velocity) for robot in self.robots]
+        self.space.step(self.physics.dt)
+        dt = self.physics.dt
+        for body in self._sliding_bodies():  # at rest before the frame
+            (vx, vy), (x, y) = body.velocity, body.position
+            body.position = (x + vx * dt, y + vy * dt)
+            body.angle += body.angular_velocity * dt
+        for body, (ux, uy) in robots:
+            (vx, vy), (x, y) = body.velocity, body.position
+            body.position = (x + (vx - ux) * dt, y + (vy - uy) * dt)
 
 
 def _reading(o: _ObstacleBody) -> Obstacle:

@@ -78,7 +78,7 @@ physics:                    # the simulated floor (docs/simulation.md); units, s
 control:                    # hybrid force/position control (paper section 5), executed by pymunk constraints
   position_bandwidth: 15.0  # rad/s
   force_gain: 0.8           # the force loop takes 0.8 of the last period's error into the command
-  lateral_ratio: 0.5        # about the robot-box friction: more would slide the contact
+  lateral_ratio: 0.0        # no hold across the push against the floor: it would carry the box's load (docs/simulation.md)
   rls_forgetting: 0.995
   clearance: 15             # robots travel this far around the box to a new contact point
   contact_tolerance: 3
