@@ -1,5 +1,5 @@
 """`pushlab bench`: decision steps per second on one scene, what a step costs against its bare
-physics, where the time goes, and the checks of the quasi-static floor.
+physics, where the time goes, and the checks of the quasi-static floor and the controller (worst case of each).
 
 All times are CPU time of this process (``time.process_time``), so other work on the machine
 does not count. Three measurements, each for ``seconds``:
@@ -18,7 +18,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from ..robots.physics_checks import physics_checks
+from ..robots.physics_checks import AIMS, physics_checks
 from ..robots.lab import Lab, round_seed
 from ..robots.scenario import Scenario, load_scenario
 from ..robots.simulation import Simulation
@@ -54,7 +54,10 @@ def run_bench(config, scenario: Scenario, *, seconds: float, seed: int) -> dict:
         "bare_physics_us_per_step": bare_us_per_step,
         "step_cost_over_bare_physics": us_per_step / bare_us_per_step,
         "breakdown_us_per_step": breakdown,
-        "physics_checks": {key: checks[key] for key in ("rest_over_continuing", "dt_error", "force_error")},
+        # Each check's worst case over the standard pushes, the push it came from, and whether all meet their aims.
+        "physics_checks": {key: checks[key] for key in AIMS},
+        "physics_checks_worst_push": checks["worst_push"],
+        "physics_checks_within_aims": checks["within_aims"],
     }
 
 

@@ -4,9 +4,9 @@
 
 For every frame rate (frames per second) and number of frames per push period, the box's drag
 is scaled with the period T as the config has it (box_drag / T, so the box moves as far per step
-whatever the period, see paper.yaml) and the three checks of robots/physics_checks.py run on the
+whatever the period, see paper.yaml) and the checks of robots/physics_checks.py run on the
 standard pushes.
-Prints one JSON line per candidate, and which is the fewest frames that passes all three.
+Prints one JSON line per candidate, and which is the fewest frames that passes them all.
 """
 
 from __future__ import annotations
@@ -16,15 +16,8 @@ import dataclasses
 import json
 
 from pushlab.robots.config import DEFAULT_CONFIG, load_lab_config
-from pushlab.robots.physics_checks import physics_checks
+from pushlab.robots.physics_checks import AIMS, physics_checks
 from pushlab.robots.scenario import load_scenario
-
-LIMITS = {"rest_over_continuing": (0.9, None), "dt_error": (None, 0.05), "force_error": (None, 0.05)}
-
-
-def passes(checks: dict) -> bool:
-    return all((low is None or checks[k] >= low) and (high is None or checks[k] <= high) for k, (low, high) in LIMITS.items())
-
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -42,9 +35,9 @@ def main() -> None:
             period = frames / rate
             physics = dataclasses.replace(config.physics, dt=1 / rate, frames_per_step=frames, box_drag=period * drag_per_second)
             checks = physics_checks(dataclasses.replace(config, physics=physics), scenario)
-            ok = passes(checks)
+            ok = checks["within_aims"]
             row = {"fps": rate, "frames": frames, "period_s": round(period, 4), "box_drag": round(physics.box_drag, 3), "passes": ok}
-            row.update({k: round(checks[k], 4) for k in ("rest_over_continuing", "dt_error", "force_error", "report_error")})
+            row.update({k: round(checks[k], 4) for k in AIMS})
             print(json.dumps(row), flush=True)
             if ok and (best is None or frames < best["frames"]):
                 best = row

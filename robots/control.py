@@ -8,7 +8,12 @@ The selection matrices are the axes of pymunk constraints between the robot and 
   ``max_bias`` (the speed it aims for) is above any speed the box reaches. It is saturated while
   the robot leans on the box, so the robot pushes with exactly the commanded force.
 - Position control across the push (Lambda): a groove joint along the push line through the
-  contact point, holding the line with at most ``lateral_ratio`` times the push force.
+  robot's position where the push starts, holding the line with at most ``lateral_ratio`` times
+  the push force. It stops motion across the line and corrects no drift (``max_bias`` 0):
+  pulled back onto a line, the robot would pull the box sideways. Held against the floor, it
+  shares the box's load with the bumper's friction and resists the box's turning, so the
+  shipped configs hold nothing (``lateral_ratio`` 0): the bumper's friction keeps the robot at
+  its point and the force servo aims along the push line (docs/simulation.md).
 - Position control while holding or approaching: the pivot joint at the target point, its error
   corrected at the position bandwidth, its speed capped at the robot's top speed.
 
@@ -141,7 +146,7 @@ class HybridServo:
         self.pivot = pymunk.PivotJoint(static, body, start, (0, 0))
         self.groove = pymunk.GrooveJoint(static, body, (0, 0), (1, 0), (0, 0))
         self.groove.max_force = 0.0
-        self.groove.max_bias = 0.0
+        self.groove.max_bias = 0.0  # it stops motion across the line, but pulls nothing back onto it
         # What the joints are set to (pymunk's own values, kept so that they are read and set
         # only when they change): the pivot's anchor and force, the groove's line and force.
         self._anchor: tuple[float, float] = start
@@ -203,6 +208,11 @@ class HybridServo:
     def _set_groove(self, a: tuple[float, float], b: tuple[float, float], force: float) -> None:
         """The groove's line from ``a`` to ``b`` and its largest force, each set if it changed."""
         groove, (old_a, old_b, old_force) = self.groove, self._groove
+        if force == 0.0:  # a hold without force: where its line runs does not matter
+            if old_force != 0.0:
+                groove.max_force = 0.0
+                self._groove = (old_a, old_b, 0.0)
+            return
         if a != old_a:
             groove.groove_a = a
         if b != old_b:

@@ -6,6 +6,7 @@ feedback (the force a robot exerts on the box, from contact impulses) and the bo
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -472,7 +473,8 @@ def _count_sets(joint, sets: list) -> None:
 
 
 def test_the_servo_sets_a_joint_field_only_when_it_changes(paper_config):
-    servo = make_sim(paper_config, load_scenario("open")).drivers[0].servo
+    held = dataclasses.replace(paper_config, control=dataclasses.replace(paper_config.control, lateral_ratio=0.5))
+    servo = make_sim(held, load_scenario("open")).drivers[0].servo
     sets = []
     _count_sets(servo.pivot, sets)
     _count_sets(servo.groove, sets)
@@ -510,3 +512,16 @@ def test_a_robot_is_read_once_a_frame_and_afresh_once_it_moved(paper_config):
     assert robot.velocity == tuple(robot.body.velocity) and world.box_state == world.box_pose() and world.box_state is not box
     world.put_robot(robot, (200.0, 150.0), 0.5)
     assert robot.position == (200.0, 150.0) and robot.velocity == (0.0, 0.0)
+
+
+def test_a_hold_across_the_push_without_force_is_never_moved(paper_config):
+    """paper.yaml holds nothing across the push (lateral_ratio 0): the groove's line is left
+    where it is, two pymunk calls a robot and period saved."""
+    assert paper_config.control.lateral_ratio == 0.0
+    servo = make_sim(paper_config, load_scenario("open")).drivers[0].servo
+    sets = []
+    _count_sets(servo.groove, sets)
+    for y in (50.0, 52.0):
+        servo.push((1.0, 0.0), (100.0, y), 20.0, (150.0, y))
+        servo.hold((90.0, 40.0))
+    assert sets == [] and servo.groove.max_force == 0.0

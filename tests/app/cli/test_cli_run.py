@@ -161,7 +161,10 @@ def test_bench_prints_the_figures_as_json():
     assert all(v >= 0 for v in parts.values()) and parts["physics"] > 0.5 * bare
     # The quasi-static floor's checks, as paper.yaml documents them.
     checks = figures["physics_checks"]
-    assert checks["rest_over_continuing"] >= 0.9 and checks["dt_error"] <= 0.05 and checks["force_error"] <= 0.05
+    assert list(checks) == ["rest_over_continuing", "dt_error", "force_error", "first_push_force_error", "lateral_force", "torque_error", "report_error"]
+    assert checks["rest_over_continuing"] >= 0.9 and checks["report_error"] <= 0.02
+    assert all(checks[key] <= 0.05 for key in list(checks)[1:])
+    assert figures["physics_checks_within_aims"] is True and set(figures["physics_checks_worst_push"]) == set(checks)
 
 
 # --- --inject and --record: what run writes besides its results -----------------------------------
