@@ -42,19 +42,17 @@ arbitration:                # paper section 4.3, Fig. 5
 
 # The floor is quasi-static (docs/simulation.md): a body keeps floor_retention of its velocity from one frame
 # to the next, and its mass is drag * dt / (1 - floor_retention), so under a net force F it moves
-# at F / drag from the first frame on, whatever dt is. The push period and frame rate are the
-# fewest frames that pass the three checks of `pushlab bench` (physics_checks), measured on
-# straight and angled pushes at F_low + F_high and F_high + F_high:
-#   (a) a push from rest moves the box >= 0.9 x as far as one that continues the last step
-#       (pymunk integrates positions before it solves, so a push from rest loses one frame);
-#   (b) the box moves within 5 % of as far as with dt = 1/240 (the same drags);
-#   (c) the robots push with the desired force within 5 %.
-# `python bench/calibrate_floor.py` measures every candidate: 17 frames of 1/60 s are the fewest
-# that pass, with (b) at 4.90 %; 18 frames keep a margin ((a) 0.945, (b) 4.6 %, (c) 0.03 %).
-# At 1/30 s it takes 20 frames. See docs/simulation.md.
+# at F / drag from the first frame on, whatever dt is. `pushlab bench` runs the checks of the
+# floor and the controller (physics_checks, docs/simulation.md) on nine standard pushes (straight
+# and +-20 degrees, F_low + F_high both ways round and F_high + F_high); every worst case is
+# within its aim: a push from rest moves the box >= 0.9 x as far as one that goes on (1.001: a
+# push from rest loses no frame), within 5 % of as far as at dt = 1/240 (0.08 %), the robots
+# push with the desired force within 5 % along (0.03 %) and across the push (1.6 %), with the
+# nominal torque within 5 % (3.5 %). `python bench/calibrate_floor.py` measures every period:
+# 15 frames of 1/60 s are the fewest that pass (the torque binding); 18 frames (0.3 s) are kept.
 # box_drag = T / 0.15 for the push period T: two robots at F_high move the box 6 units a step, and
 # untrained rounds on paper-8b take about as many steps as the paper's (about 1,500; measured
-# 1,470 mean over 16 rounds). The box moves as far per step whatever T is.
+# 1,470 mean over 16 rounds, on the physics before issue 26). The box moves as far per step whatever T is.
 physics:                    # the simulated floor (docs/simulation.md); units, seconds
   dt: 0.0166667             # 60 frames per second
   frames_per_step: 18       # push period of one decision step: 0.3 s (see above)
