@@ -554,3 +554,26 @@ def test_random_blocks_and_posts_keep_the_goal_clear(paper_config):
                 assert math.dist((o.x, o.y), world.goal) > reach + o.size, o
             else:
                 assert circle_rectangle_gap(world.goal, reach, (o.x, o.y, o.angle), (o.size, o.size)) > 0, o
+
+
+def test_the_first_frame_after_bring_to_rest_moves_the_bodies_by_what_it_solved(paper_config):
+    """pymunk moves bodies before it solves: from rest, a frame would move nothing. The first
+    frame after ``bring_to_rest`` moves the box by the velocity it solved; later frames are
+    pymunk's own."""
+    dt, p = paper_config.physics.dt, paper_config.physics
+    world = new_world(paper_config, "open")
+    box, robot = world.box, world.robots[0]
+    speed = (200.0 - p.box_friction_force) / p.box_drag  # 60 units/s under 200
+    world.bring_to_rest()
+    robot.body.velocity = (10.0, 0.0)  # a robot already moving keeps what pymunk gives it
+    robot.moved()
+    x0, r0 = box.position.x, robot.body.position.x
+    box.force = (200.0, 0.0)
+    world.step()
+    assert box.velocity.x == pytest.approx(speed) and box.position.x - x0 == pytest.approx(speed * dt)
+    assert robot.body.position.x - r0 == pytest.approx(robot.body.velocity.x * dt)
+    world.step()  # no force: pymunk moves the box by the last frame's velocity, then it stops
+    assert box.position.x - x0 == pytest.approx(2 * speed * dt) and box.velocity.x == pytest.approx(0.0, abs=1e-9)
+    box.force = (200.0, 0.0)
+    world.step()  # not after bring_to_rest: the frame moves nothing, as pymunk does
+    assert box.position.x - x0 == pytest.approx(2 * speed * dt) and box.velocity.x == pytest.approx(speed)
