@@ -475,16 +475,20 @@ class SimWorld:
         frame: docs/simulation.md). Moved here by what the frame changed in their velocity, the
         bodies have gone as far after the frame as a push that goes on goes in one."""
         self._from_rest = False
-        robots = [(robot.body, robot.velocity) for robot in self.robots]
-        self.space.step(self.physics.dt)
+        robots = [(robot.body._body, robot.velocity) for robot in self.robots]
         dt = self.physics.dt
+        self.space.step(dt)
+        # Straight into Chipmunk, as the frames of ``step``: pymunk's wrappers would make a
+        # vector for every read.
+        velocity, position, set_position = cp.cpBodyGetVelocity, cp.cpBodyGetPosition, cp.cpBodySetPosition
         for body in self._sliding_bodies():  # at rest before the frame
-            (vx, vy), (x, y) = body.velocity, body.position
-            body.position = (x + vx * dt, y + vy * dt)
-            body.angle += body.angular_velocity * dt
-        for body, (ux, uy) in robots:
-            (vx, vy), (x, y) = body.velocity, body.position
-            body.position = (x + (vx - ux) * dt, y + (vy - uy) * dt)
+            handle = body._body
+            v, p = velocity(handle), position(handle)
+            set_position(handle, (p.x + v.x * dt, p.y + v.y * dt))
+            cp.cpBodySetAngle(handle, cp.cpBodyGetAngle(handle) + cp.cpBodyGetAngularVelocity(handle) * dt)
+        for handle, (ux, uy) in robots:
+            v, p = velocity(handle), position(handle)
+            set_position(handle, (p.x + (v.x - ux) * dt, p.y + (v.y - uy) * dt))
 
 
 def _reading(o: _ObstacleBody) -> Obstacle:
