@@ -58,9 +58,11 @@ class Aim:
     at_least: bool = False
 
     def met(self, value: float) -> bool:
+        """Does ``value`` meet the aim?"""
         return value >= self.bound if self.at_least else value <= self.bound
 
     def worst(self, values):
+        """The value of ``values`` furthest from meeting the aim."""
         return min(values) if self.at_least else max(values)
 
     def __str__(self) -> str:
@@ -80,6 +82,8 @@ AIMS = {
 
 @dataclass(frozen=True)
 class StandardPush:
+    """One of the pushes every check is measured on."""
+
     name: str
     commands: tuple[PushCommand, ...]  # one per robot of the scenario, in order
 
@@ -95,6 +99,8 @@ class Forces:
 
 @dataclass(frozen=True)
 class PushMeasurement:
+    """One push measured: how the box moved and what the robots did to it."""
+
     displacement: float  # of the box centre over the measured period
     heading_deg: float  # the direction the box moved in, in its own frame (0: straight on, +x)
     forces: Forces  # over the measured period
@@ -232,13 +238,13 @@ def push_checks(config, reference, scenario: Scenario, push: StandardPush) -> di
     desired = [c.force for c in push.commands]
     nominal = nominal_torque(push)
     torque_base = max(abs(nominal), torque_scale(config, (scenario.box.width, scenario.box.height)))
-    pushed = [(m.forces, d) for m in (rest, going) for d in [desired]]
+    measured = (rest.forces, going.forces)
     return {
         "rest_over_continuing": rest.displacement / going.displacement,
         "dt_error": max(abs(rest.displacement / ref_rest.displacement - 1), abs(going.displacement / ref_going.displacement - 1)),
-        "force_error": max(abs(f / d - 1) for forces, ds in pushed for f, d in zip(forces.along, ds)),
+        "force_error": max(abs(f / d - 1) for forces in measured for f, d in zip(forces.along, desired)),
         "first_push_force_error": max(abs(f / d - 1) for f, d in zip(going.first.along, desired)),
-        "lateral_force": max(abs(f) / d for forces, ds in pushed for f, d in zip(forces.across, ds)),
+        "lateral_force": max(abs(f) / d for forces in measured for f, d in zip(forces.across, desired)),
         "torque_error": max(abs(m.forces.torque - nominal) / torque_base for m in (rest, going)),
         "report_error": max(
             abs(r / f - 1) for m in (rest, going) for r, f in zip(m.reported_forces, m.forces.along)
@@ -260,10 +266,9 @@ def physics_checks(config, scenario: Scenario) -> dict:
     out: dict = {}
     worst_push = {}
     for key, aim in AIMS.items():
-        values = {n: p[key] for n, p in pushes.items()}
-        worst = aim.worst(values.values())
-        out[key] = worst
-        worst_push[key] = next(n for n, v in values.items() if v == worst)
+        values = {name: figures[key] for name, figures in pushes.items()}
+        out[key] = aim.worst(values.values())
+        worst_push[key] = next(name for name, value in values.items() if value == out[key])
     out["worst_push"] = worst_push
     out["within_aims"] = all(aim.met(out[key]) for key, aim in AIMS.items())
     out["pushes"] = pushes
