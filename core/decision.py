@@ -68,6 +68,9 @@ class Tuning:
     rl_probability: float
 
 
+OUTSIDE = "outside"  # who chose a step's actions when it was neither RL nor GA: an environment's agents
+
+
 def reward(before: WorldView, after: WorldView) -> float:
     """Eq. 2 (our reading): r = D(t-1) - D(t), how much closer the box centre came to the goal."""
     return before.goal_distance - after.goal_distance
@@ -144,6 +147,12 @@ class DecisionMaker:
         moves = self.moves_of(joint) if result is None or result.sweep else self._pushes(result)
         return Decision(self.step, obs, mechanism, joint, rl_joint, moves, result)
 
+    def execute(self, view: WorldView, joint: tuple[int, ...]) -> Decision:
+        """A joint action chosen outside PushLab (an environment's agents, ``pushlab.env``),
+        executed as chosen: nothing is drawn, and ``learn`` leaves the tables alone (the agents
+        that chose it learn for themselves)."""
+        return Decision(self.step, self.observe(view), OUTSIDE, joint, joint, self.moves_of(joint), None)
+
     def search(self, view: WorldView, obs: Observation, rl_joint: tuple[int, ...]) -> SearchResult:
         """The GA's proposal for this step, seeded with RL's (the same whenever it is asked for)."""
         obstacle_angle = None
@@ -158,13 +167,14 @@ class DecisionMaker:
         )
 
     def learn(self, decision: Decision, reward_value: float, after: WorldView, blocked: tuple[bool, ...] | None = None) -> tuple[int, ...]:
-        """Eq. 1 for the executed step, then the tau schedule; returns the joint action credited.
+        """Eq. 1 for the executed step (not for one chosen outside), then the tau schedule;
+        returns the joint action credited.
 
         ``blocked``: which robots another robot kept off their spot (default: none)."""
-        next_obs = self.observe(after)
-        obs = decision.observation
         credited = self.learner.credit(decision.joint, blocked or (False,) * len(decision.joint))
-        self.learner.update(obs.index, credited, reward_value, next_obs.index, next_obs.removable_in_path)
+        if decision.mechanism != OUTSIDE:
+            next_obs = self.observe(after)
+            self.learner.update(decision.observation.index, credited, reward_value, next_obs.index, next_obs.removable_in_path)
         self.learner.end_step()
         return credited
 

@@ -163,8 +163,12 @@ class LearningAgent:
         if len(self.records) >= self.step_cap:
             self.done = True
             self.bus.send(self.name, BROADCAST, MessageKind.PROGRESS, f"step cap of {self.step_cap} reached")
-            return
-        decision = self.decision = self.maker.decide(view)
+
+    def decide(self, joint: tuple[int, ...] | None = None) -> None:
+        """Decide in the world state last seen (RL + GA + arbitrator), or execute ``joint``, a
+        joint action chosen outside (``DecisionMaker.execute``), and broadcast the strategy."""
+        view = self._last_view
+        decision = self.decision = self.maker.decide(view) if joint is None else self.maker.execute(view, joint)
         strategy = Strategy(decision.step, decision.moves, decision.observation.removable_ids, (view.goal_x, view.goal_y), decision.mechanism)
         self.bus.send(self.name, BROADCAST, MessageKind.STRATEGY, self._describe, strategy)
 

@@ -170,6 +170,7 @@ class Lab:
         self.bus = MessageBus(config.rounds.message_log if log_messages else 0)
         self.vision = VisionAgent(self.bus, self.plant.view_source(world_source))
         self.held_periods = 0  # push periods the robots held for want of a current world state
+        self._seen = False  # the last observation had a current world state
         self.learning = LearningAgent(self.bus, self.maker, scenario.goal.tolerance, config.rounds.step_cap)
         self.assistants = [AssistantAgent(self.bus, d.name, i, box_size) for i, d in enumerate(drivers)]
         self.physical = [PhysicalAgent(self.bus, d) for d in drivers]
@@ -256,38 +257,51 @@ class Lab:
         }  # fmt: skip
 
     def step(self) -> StepRecord | None:
-        """One decision step: observe (the learning agent learns from the last step, then
-        decides), execute for one push period, report.
+        """One decision step: observe (the learning agent learns from the last step), then
+        decide and execute for one push period (``observe`` then ``act``).
 
         Returns the record of the step learned from in this call: the one the last call
         executed, whose outcome this call's observation shows. None when nothing was learned
         from: the round's first call, a call whose world state was stale (or followed one), or
         a call after the round was over. The records returned, in order, are ``run()``'s.
         """
+        record = self.observe()
+        if not self.learning.done:
+            self.act()
+        return record
+
+    def observe(self) -> StepRecord | None:
+        """A step's first half: the scheduled injections, then the vision agent broadcasts the
+        world state and the learning agent learns from the last step and watches for the goal
+        and the step cap (``done``). Returns the record learned from, as ``step`` does."""
         if self.learning.done:
             return None
         learned = len(self.learning.records)
-        step = self.bus.step = self.learning.upcoming_step
+        self.bus.step = self.learning.upcoming_step
         if self.injector is not None:
-            self.injector.before_step(self.plant.floor, step)
-        seen = self.vision.observe() is not None
-        record = self.learning.records[-1] if len(self.learning.records) > learned else None
-        if self.learning.done:
-            return record
+            self.injector.before_step(self.plant.floor, self.bus.step)
+        self._seen = self.vision.observe() is not None
+        return self.learning.records[-1] if len(self.learning.records) > learned else None
+
+    def act(self, joint: tuple[int, ...] | None = None) -> None:
+        """A step's second half, after ``observe`` and before the round is ``done``: the learning agent decides
+        (or executes ``joint``, chosen outside: an environment's agents), the robots execute for
+        one push period and report. Without a current world state nothing is decided and the robots hold for a period
+        (time goes on, so frames can return)."""
+        if self._seen:
+            self.learning.decide(joint)
         rounds = self.config.rounds
-        # Without a current world state the robots hold for a period (time goes on, so frames can return).
         self.plant.run_period(rounds.approach_max_frames, rounds.sweep_max_frames, approach=rounds.approach)
         if self.recorder is not None:
             self.recorder.after_step(self)
         for agent in self.physical:
             agent.report()
-        if seen:
+        if self._seen:
             block = self.plant.maybe_drop_block()
             if block is not None and self.injector is not None:
                 self.injector.random_block(self.plant.floor, self.learning.upcoming_step, block)
         else:
             self.held_periods += 1
-        return record
 
     def reading(self, *, messages: int = 0) -> LabReading:
         """The lab as it stands between steps; ``messages``: how many of the bus's last messages to include

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from ...core.actions import contact_point
 from ...core.arbitration import GA
-from ...core.decision import Move, MoveKind
+from ...core.decision import OUTSIDE, Move, MoveKind
 from ...robots.agents import LEARNING, MessageKind, Strategy
 from ...robots.bus import BROADCAST, Message
 from ...core.world import WorldView
@@ -74,7 +74,7 @@ def _stale(message: Message, team: Team) -> str:
 
 def _strategy(message: Message, team: Team) -> str:
     strategy: Strategy = message.payload
-    who = "the GA's search" if strategy.mechanism == GA else "the Q tables (RL)"
+    who = {GA: "the GA's search", OUTSIDE: "the environment's agents"}.get(strategy.mechanism, "the Q tables (RL)")
     moves = "; ".join(f"{robot} {_move(move, team.box_size)}" for robot, move in zip(team.robots, strategy.moves))
     return f"this step's plan, chosen by {who}: {moves}"
 

@@ -21,6 +21,7 @@ from .rounds import RoundsSoFar
 from .snapshot import Snapshot
 from .verdict import paired_rounds, verdict
 from ...core.arbitration import GA, RL
+from ...core.decision import OUTSIDE
 
 BLANK = np.full((10, 10, 3), 255, np.uint8)
 MOVING_AVERAGE = 10  # rounds
@@ -171,7 +172,7 @@ class LearningViews:
             handle.visible = True
         for handle in self.q_plots[len(snap.q):]:
             handle.visible = False
-        winner = {RL: "RL", GA: "GA", None: "nobody yet"}[snap.mechanism]
+        winner = {RL: "RL", GA: "GA", OUTSIDE: "the environment's agents", None: "nobody yet"}[snap.mechanism]
         self.arbitration.content = f"This step: **{winner}** wins · so far RL {snap.counts.get(RL, 0)}, GA {snap.counts.get(GA, 0)}"
         self.visited_caption.content = (
             f"{int(snap.visited.sum())} states visited; rows: the goal's direction bin (0 at the top), columns: how many "
