@@ -89,6 +89,7 @@ class ActionSet:
         self._push_force = np.array([p.force for p in pushes])
         self._conflicts = self._conflict_matrix()
         self._masks: dict[tuple[tuple[int, ...], bool], np.ndarray] = {}
+        self._names: tuple[str, ...] | None = None
 
     def _conflict_matrix(self) -> np.ndarray:
         """conflicts[a, b]: b may not follow a predecessor's a (docs/paper.md)."""
@@ -133,6 +134,12 @@ class ActionSet:
         return self.available((), sweep_ok)
 
     def names(self) -> tuple[str, ...]:
+        """Each action's short name (``_names``, made once)."""
+        if self._names is None:
+            self._names = self._make_names()
+        return self._names
+
+    def _make_names(self) -> tuple[str, ...]:
         """Each action's short name, by index, as the console's axes read: a push's side of
         the box, its point on that side (a fraction of the half-length, counter-clockwise;
         "mid" at the centre), its force ("low"/"high" when there are two) and its beta when

@@ -275,9 +275,14 @@ class SequentialQLearner(QLearner):
     def select(self, state, removable_in_path):
         sweep_ok = self.sweep_ok(removable_in_path)
         chosen: tuple[int, ...] = ()
-        for table in self.tables:
-            chosen += (self._draw(table, state, chosen, self.actions.sweep, sweep_ok),)
+        for robot in range(len(self.tables)):
+            chosen += (self.choose(robot, state, chosen, sweep_ok),)
         return chosen
+
+    def choose(self, robot: int, state: int, predecessors: tuple[int, ...], sweep_ok: bool) -> int:
+        """Robot ``robot``'s choice in ``state``, knowing its predecessors' ``predecessors``: one
+        turn of ``select`` (or of an environment that asks the robots in turn, ``pushlab.env``)."""
+        return self._draw(self.tables[robot], state, predecessors, self.actions.sweep, sweep_ok)
 
     def update(self, state, joint, reward, next_state, next_removable):
         sweep_ok = self.sweep_ok(next_removable)

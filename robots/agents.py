@@ -116,6 +116,7 @@ class LearningAgent:
         self.goal_tolerance = goal_tolerance
         self.step_cap = step_cap
         self.records: list[StepRecord] = []
+        self.total_reward = 0.0  # of the records, summed as they come
         self.done = False
         self.success = False
         self.decision: Decision | None = None
@@ -181,6 +182,7 @@ class LearningAgent:
         b, a = view.box, before.box
         forces = tuple([math.hypot(fx, fy) for fx, fy in self._forces])
         still = math.hypot(b.x - a.x, b.y - a.y) < STILL and abs(b.angle - a.angle) < STILL
+        self.total_reward += r
         self.records.append(
             StepRecord(
                 decision.step - self._first_step, decision.observation.index, credited, decision.mechanism, r, (b.x, b.y, b.angle), forces,

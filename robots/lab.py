@@ -42,6 +42,12 @@ def round_seed(seed: int, round_index: int) -> np.random.SeedSequence:
     return np.random.SeedSequence([seed, round_index])
 
 
+def round_streams(seed: np.random.SeedSequence) -> tuple[np.random.SeedSequence, ...]:
+    """The streams a round of ``seed`` draws from: the world's, the decisions' (the
+    ``DecisionMaker``'s) and the claims' on one spot. New objects at every call."""
+    return tuple(seed.spawn(3))
+
+
 @dataclass(frozen=True)
 class RoundDiagnostics:
     """What explains a round's step count (the experiment's diagnostics, docs/experiments.md), summed over its steps."""
@@ -157,7 +163,7 @@ class Lab:
         self.recorder = recorder
         self.config = config
         self.scenario = scenario
-        world_seed, decision_seed, claims_seed = seed.spawn(3)
+        world_seed, decision_seed, claims_seed = round_streams(seed)
         self.plant = plant(scenario, config, world_seed, claims_seed)
         drivers = self.plant.drivers
         robots = tuple(RobotSpec(d.name, d.kind, d.can_sweep) for d in drivers)
@@ -171,6 +177,7 @@ class Lab:
         self.vision = VisionAgent(self.bus, self.plant.view_source(world_source))
         self.held_periods = 0  # push periods the robots held for want of a current world state
         self._seen = False  # the last observation had a current world state
+        self._view: WorldView | None = None  # the world state ``observe`` saw, until ``act`` or a floor change
         self.learning = LearningAgent(self.bus, self.maker, scenario.goal.tolerance, config.rounds.step_cap)
         self.assistants = [AssistantAgent(self.bus, d.name, i, box_size) for i, d in enumerate(drivers)]
         self.physical = [PhysicalAgent(self.bus, d) for d in drivers]
@@ -180,6 +187,16 @@ class Lab:
     @property
     def done(self) -> bool:
         return self.learning.done
+
+    @property
+    def success(self) -> bool:
+        """The box reached the goal (the round is ``done``)."""
+        return self.learning.success
+
+    @property
+    def robots(self) -> tuple[RobotSpec, ...]:
+        """The team in its sequence, as the learning core sees it."""
+        return self.maker.robots
 
     @property
     def learner(self) -> QLearner:
@@ -243,6 +260,7 @@ class Lab:
 
     def change_floor(self, log: InjectionLog | None, source: str, action: str, **obstacle) -> int | None:
         """``injection.change_floor`` on this lab's world now, logged at (round, upcoming step)."""
+        self._view = None
         return change_floor(self.plant.floor, log, (self.round_index, self.learning.upcoming_step), source, action, **obstacle)
 
     def timed_parts(self) -> dict[str, tuple[object, str]]:
@@ -280,7 +298,8 @@ class Lab:
         self.bus.step = self.learning.upcoming_step
         if self.injector is not None:
             self.injector.before_step(self.plant.floor, self.bus.step)
-        self._seen = self.vision.observe() is not None
+        self._view = self.vision.observe()
+        self._seen = self._view is not None
         return self.learning.records[-1] if len(self.learning.records) > learned else None
 
     def act(self, joint: tuple[int, ...] | None = None) -> None:
@@ -288,6 +307,7 @@ class Lab:
         (or executes ``joint``, chosen outside: an environment's agents), the robots execute for
         one push period and report. Without a current world state nothing is decided and the robots hold for a period
         (time goes on, so frames can return)."""
+        self._view = None
         if self._seen:
             self.learning.decide(joint)
         rounds = self.config.rounds
@@ -312,7 +332,8 @@ class Lab:
         for (pose, base), driver in zip(plant.robot_poses(), plant.drivers):
             fb = driver.feedback()
             robots.append(RobotReading(driver.name, driver.kind, pose, base, fb.mean_force_on_box, fb.phase))
-        obs = decision.observation if decision is not None else maker.observe(plant.view())
+        # Between a step's halves (``observe`` done, ``act`` to come) the state is that of the world state just seen.
+        obs = decision.observation if decision is not None else maker.observe(self._view if self._view is not None else plant.view())
         log = self.bus.log
         return LabReading(
             round=self.round_index,
@@ -326,7 +347,7 @@ class Lab:
             obstacles=plant.obstacles(),
             tuning=maker.tuning(),
             last_reward=records[-1].reward if records else 0.0,
-            round_reward=float(sum(r.reward for r in records)),
+            round_reward=learning.total_reward,
             state=obs.index,
             decision=decision,
             mechanism=decision.mechanism if decision is not None else None,
