@@ -24,9 +24,9 @@ class Renderer:
         self.mode = mode
         self.console = None
         if human_port is not None:
-            from .watched import WatchedConsole  # the console's server and threads, only when asked for
+            from ..app.console.watched import WatchedConsole  # the console's server and threads, only when asked for
 
-            self.console = WatchedConsole(episode, human_port)
+            self.console = WatchedConsole(episode.lab, episode.scenario.name, human_port)
 
     def shown(self, last: tuple[int, ...]) -> None:
         """A world step has happened (or a round begun): the console shows it."""
