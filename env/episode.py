@@ -36,6 +36,7 @@ REWARDS = ("paper", "shaped")
 NEAREST_OBSTACLES = 4  # obstacles in the feature vector, nearest the box first
 SHAPED_STEP_COST = 0.001  # the shaped reward's cost of a step
 SHAPED_GOAL_BONUS = 1.0  # ... and its bonus at the goal
+GOAL_BGR = (40, 180, 230)  # the goal's ring in rendered frames: the console's yellow
 
 
 def agent_names(n: int) -> list[str]:
@@ -223,7 +224,11 @@ class Episode:
         r = self.reading
         view = WorldView(*r.arena, Box(*r.box, *r.box_size), *r.goal, r.obstacles)
         scene = Scene(view, tuple((robot.pose[0], robot.pose[1], ROBOT_RADIUS) for robot in r.robots))
-        return cv2.cvtColor(self._camera.render(scene), cv2.COLOR_BGR2RGB)
+        frame = self._camera.render(scene)
+        # The goal, which the camera does not film: its ring, as the console draws it.
+        (u, v), (edge, _) = self._camera.calibration(*r.arena).to_pixels(np.array([r.goal, (r.goal[0] + r.goal_tolerance, r.goal[1])]))
+        cv2.circle(frame, (round(u), round(v)), max(1, round(edge - u)), GOAL_BGR, 2, cv2.LINE_AA)
+        return cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
 
     def text(self, chosen: tuple[int, ...] | None) -> str:
         """One line: the round and step, the box against the goal, the actions ``chosen`` last (executed) and the reward."""

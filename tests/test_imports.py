@@ -1,4 +1,4 @@
-"""The dependency rule, checked on the source: app -> robots, vision -> core.
+"""The dependency rule, checked on the source: env -> app -> robots, vision -> core.
 
 The folders are the subpackages of one import name (core/ is ``pushlab.core``, ...). Inside the
 package, PushLab's modules import each other by explicit relative imports (``from ..core.state
@@ -11,7 +11,8 @@ a bare ``import core`` would find a student's core.py, or nothing once installed
   core itself;
 - nothing outside core imports numba: the kernels are core's, and the rest calls them;
 - robots and vision may import core and third-party libraries, but not each other and not app;
-- nothing outside app imports app.
+- nothing outside app and env imports app;
+- nothing outside env imports env (the environments sit on top of the lab and its console).
 
 Every ``import`` and ``from ... import`` counts, relative ones and those inside functions too,
 as do ``importlib.import_module("...")`` and ``__import__("...")`` with a literal name.
@@ -27,7 +28,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("core", "robots", "vision", "app")
+PACKAGES = ("core", "robots", "vision", "app", "env")
 CORE_THIRD_PARTY = {"numpy", "yaml", "numba"}
 STDLIB = set(sys.stdlib_module_names)
 
@@ -102,8 +103,10 @@ def violations(root: Path) -> list[str]:
                     problems.append(f"{where} (only core's kernels import numba)")
                 if package == "robots" and top == "vision" or package == "vision" and top == "robots":
                     problems.append(f"{where} (robots and vision do not import each other)")
-                if package != "app" and top == "app":
-                    problems.append(f"{where} (only app imports app)")
+                if package not in ("app", "env") and top == "app":
+                    problems.append(f"{where} (only app and env import app)")
+                if package != "env" and top == "env":
+                    problems.append(f"{where} (only env imports env)")
     return problems
 
 
@@ -220,16 +223,19 @@ def test_every_rule_reports_its_violations(tmp_path):
         "robots/fast.py": "import numba\n",
         "vision/camera.py": "import cv2\nimport pushlab.core\nfrom pushlab.robots import sim\n",
         "app/cli.py": "import viser\nimport pushlab.robots, pushlab.vision, pushlab.core\nfrom pushlab.app import web\n",
+        "app/gym.py": "from pushlab.env import parallel_env\n",
+        "env/aec.py": "import pettingzoo\nfrom pushlab.app.console import watched\nfrom pushlab.robots.lab import Lab\nfrom . import episode\n",
     })
     assert violations(tmp_path) == [
         "core/bare.py:1: imports core.state (PushLab's modules are imported as pushlab.core.state)",
         "core/console.py:1: imports pushlab.app (core may import only the standard library, numpy, yaml, numba and core)",
-        "core/console.py:1: imports pushlab.app (only app imports app)",
+        "core/console.py:1: imports pushlab.app (only app and env import app)",
         "core/physics.py:2: imports pymunk (core may import only the standard library, numpy, yaml, numba and core)",
         "core/relative.py:3: imports pushlab (core may import only the standard library, numpy, yaml, numba and core)",
         "core/relative.py:3: imports pushlab.robots (core may import only the standard library, numpy, yaml, numba and core)",
         "robots/fast.py:1: imports numba (only core's kernels import numba)",
         "robots/sim.py:3: imports pushlab.vision.camera (robots and vision do not import each other)",
-        "robots/ui.py:1: imports pushlab.app.cli (only app imports app)",
+        "robots/ui.py:1: imports pushlab.app.cli (only app and env import app)",
         "vision/camera.py:3: imports pushlab.robots (robots and vision do not import each other)",
+        "app/gym.py:1: imports pushlab.env (only env imports env)",
     ]

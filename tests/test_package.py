@@ -57,7 +57,7 @@ def test_the_wheel_puts_one_name_into_site_packages(installed):
     for shipped in (
         "pushlab/assets/configs/paper.yaml", "pushlab/assets/scenarios/paper-8b.yaml", "pushlab/assets/vision/default.yaml",
         "pushlab/assets/knowledge/paper-8b-sequential.npz", "pushlab/assets/knowledge/paper-8b-single.npz",
-        "pushlab/assets/schedules/passage-narrowed.yaml",
+        "pushlab/assets/schedules/passage-narrowed.yaml", "pushlab/env/aec.py", "pushlab/env/parallel.py", "pushlab/env/team.py",
     ):  # fmt: skip
         assert shipped in names
     assert not any(name.startswith(("pushlab/tests/", "pushlab/bench/", "pushlab/scripts/")) for name in names)
@@ -71,6 +71,12 @@ def test_the_installed_package_is_the_wheel_not_the_checkout(installed, tmp_path
     )  # fmt: skip
     package, assets = done.stdout.splitlines()
     assert Path(package).is_relative_to(bin.parent) and Path(assets).is_relative_to(bin.parent)
+    # The environments, registered by name for pettingzoo.make (the env extra's packages are in the test environment).
+    made = subprocess.run(
+        [bin / "python", "-c", "import pettingzoo, pushlab.env; e = pettingzoo.make('aec', 'pushlab/BoxPush-v0', scenario='open'); e.reset(seed=0); print(e.agents)"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert (made.returncode, made.stdout) == (0, "['robot_0', 'robot_1']\n"), made.stderr
 
 
 def test_the_installed_cli_runs_from_another_folder(installed, tmp_path):

@@ -9,6 +9,7 @@ console's. Nothing can be changed from a browser: the agents choose, the console
 
 from __future__ import annotations
 
+import time
 from collections import deque
 
 import numpy as np
@@ -43,6 +44,7 @@ class WatchedRunner(OwnerThread):
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_POINTS)
         self._version = 0
         self._last: LabReading | None = None
+        self._shown_at: deque[float] = deque(maxlen=30)  # when the last steps came: the pace the status line tells
         self.show(lab)
 
     def show(self, lab: Lab) -> None:
@@ -59,7 +61,10 @@ class WatchedRunner(OwnerThread):
             cell = self.encoder.cell(reading.state)
             self._grid[cell.theta_bin, cell.occupied] += 1
         self._version += 1
-        run = RunStatus(self.scenario, "the environment's agents", "environment", 0, True, None, 0.0, False)
+        self._shown_at.append(time.perf_counter())
+        times = self._shown_at
+        pace = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 1 and times[-1] > times[0] else 0.0
+        run = RunStatus(self.scenario, "the environment's agents", "environment", 0, True, None, pace, False)
         history = History(self.rounds.so_far, self._grid.copy())
         self._show(build_snapshot(self._version, reading, self.config, run, history, trail=np.array(self._trail, dtype=float).reshape(-1, 2)))
 
