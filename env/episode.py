@@ -70,6 +70,7 @@ class Episode:
         self.agents = agent_names(len(self.robots))
         box = self.scenario.box
         self.actions = ActionSet(self.config.actions, box.width, box.height)  # the masks, as core builds them
+        self.action_names = self.actions.names()  # each action's short name, by index ("right mid high", ..., "sweep", "hold")
         self.encoder = StateEncoder(self.config.state)
         self.reading: LabReading = self.lab.reading()
         self.cycles = 0
@@ -236,8 +237,7 @@ class Episode:
         x, y, angle = r.box
         line = f"round {r.round} step {r.step}: box at ({x:.0f}, {y:.0f}) {math.degrees(angle):.0f} deg, {self._distance():.0f} from the goal"
         if chosen:
-            names = self.actions.names()
-            line += "; " + ", ".join(f"{agent} {names[a]}" for agent, a in zip(self.agents, chosen))
+            line += "; " + ", ".join(f"{agent} {self.action_names[a]}" for agent, a in zip(self.agents, chosen))
         return line + f"; reward {r.last_reward:+.2f}"
 
 
