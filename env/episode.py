@@ -74,6 +74,7 @@ class Episode:
         self.encoder = StateEncoder(self.config.state)
         self.reading: LabReading = self.lab.reading()
         self.cycles = 0
+        self.over = True  # until the first reset
         self.illegal = [False] * len(self.robots)
         self._masks: dict[tuple[tuple[int, ...], bool], np.ndarray] = {}
         self._start_distance = 1.0
@@ -120,6 +121,7 @@ class Episode:
         self.lab = Lab(self.config, self.scenario, round_seed(self.seed, self.round), round_index=self.round)
         self.lab.observe()
         self.cycles = 0
+        self.over = False
         self.illegal = [False] * len(self.robots)
         self.reading = self.lab.reading()
         self._start_distance = max(self._distance(), 1e-9)
@@ -134,6 +136,8 @@ class Episode:
         """Execute ``joint`` for one push period; the reward, and whether the episode is
         terminated (the goal) or truncated (``max_cycles`` or the step cap)."""
         lab = self.lab
+        if self.over:
+            raise ValueError("the episode is over (the goal, max_cycles or the step cap): call reset() first")
         lab.act(joint)
         record = lab.observe()
         while record is None and not lab.done:  # no current world state: the robots hold until one comes
@@ -144,6 +148,7 @@ class Episode:
         reward = record.reward if record is not None else 0.0
         terminated = lab.done and lab.success
         truncated = not terminated and (lab.done or (self.max_cycles is not None and self.cycles >= self.max_cycles))
+        self.over = terminated or truncated
         if self.reward_kind == "shaped":
             reward = reward / self._start_distance - SHAPED_STEP_COST + (SHAPED_GOAL_BONUS if terminated else 0.0)
         return float(reward), terminated, truncated
@@ -192,6 +197,8 @@ class Episode:
 
     def executed(self, robot: int, action, mask: np.ndarray) -> int:
         """The action a robot executes: its own if the mask allows it, else hold (``illegal``)."""
+        if isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer):
+            action = action.item()  # a 0-d array, as vectorised learners hand actions over
         if isinstance(action, bool) or not isinstance(action, int | np.integer) or not 0 <= action < self.actions.size:
             raise ValueError(f"{self.agents[robot]}'s action must be a whole number in 0..{self.actions.size - 1}, got {action!r}")
         self.illegal[robot] = not mask[action]

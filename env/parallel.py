@@ -44,6 +44,8 @@ class BoxPushParallel(ParallelEnv, EzPickle):
         return self._observations(), self._infos()
 
     def step(self, actions):
+        if not self.agents:
+            raise ValueError("the episode is over (the goal, max_cycles or the step cap): call reset() first")
         unknown = set(actions) - set(self.agents)
         if unknown:
             raise ValueError(f"actions for agents not in the episode: {', '.join(sorted(map(str, unknown)))}")

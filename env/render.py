@@ -26,7 +26,10 @@ class Renderer:
         if human_port is not None:
             from ..app.console.watched import WatchedConsole  # the console's server and threads, only when asked for
 
-            self.console = WatchedConsole(episode.lab, episode.scenario.name, human_port)
+            try:
+                self.console = WatchedConsole(episode.lab, episode.scenario.name, human_port)
+            except OSError as error:  # taken, or not a port
+                raise ValueError(f"human_port={human_port}: the console cannot serve there ({error})") from None
 
     def shown(self, last: tuple[int, ...]) -> None:
         """A world step has happened (or a round begun): the console shows it."""
