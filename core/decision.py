@@ -55,6 +55,7 @@ class Decision:
     rl_joint: tuple[int, ...]  # RL's proposal, whoever won
     moves: tuple[Move, ...]  # what each robot executes
     ga: SearchResult | None
+    blind: tuple[bool, ...] = ()  # per table: RL drew from a row learning had never set (``QLearner.blind``)
 
 
 @dataclass(frozen=True)
@@ -145,7 +146,7 @@ class DecisionMaker:
             joint = self.learner.sweep_joint() if result.sweep else self.learner.snap(result.moves())
         self.counts[mechanism] += 1
         moves = self.moves_of(joint) if result is None or result.sweep else self._pushes(result)
-        return Decision(self.step, obs, mechanism, joint, rl_joint, moves, result)
+        return Decision(self.step, obs, mechanism, joint, rl_joint, moves, result, self.learner.blind(obs.index, rl_joint))
 
     def execute(self, view: WorldView, joint: tuple[int, ...]) -> Decision:
         """A joint action chosen outside PushLab (an environment's agents, ``pushlab.env``),

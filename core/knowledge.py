@@ -234,6 +234,11 @@ def _check_header(path: Path, header, learner: QLearner, state: StateConfig) -> 
     if header["fingerprint"] != fingerprint(expected) or saved != expected:
         if not isinstance(saved, dict):
             raise KnowledgeError(f"{path}: learned under another setup, which the file does not describe")
+        readings = [m.get("sequential_tables", "conditioned") if m.get("algorithm") == "sequential" else None for m in (saved, expected)]
+        if None not in readings and readings[0] != readings[1]:
+            raise KnowledgeError(
+                f"{path}: learned with sequential's {readings[0]} tables; this setup reads them {readings[1]} (learning.sequential_tables)"
+            )
         differences = describe_differences(saved, expected) or "its fingerprint does not match the setup it describes"
         raise KnowledgeError(f"{path}: learned under another setup ({differences})")
     if header["algorithm"] != learner.algorithm:

@@ -21,6 +21,8 @@ from .team import RobotSpec, sweep_roles, team_can_sweep
 
 ALGORITHMS = ("sequential", "single", "team")
 TAU_ON_LOAD = ("restart", "restore")
+SEQUENTIAL_TABLES = ("conditioned", "own")  # the paper's two readings of sequential's tables (docs/paper.md)
+SEQUENTIAL_NEXT_MAX = ("joint", "along_sequence")
 
 
 @dataclass(frozen=True)
@@ -36,6 +38,16 @@ class LearningConfig:
     tau_on_load: str = bounded(
         choices=TAU_ON_LOAD, default="restart",
         doc="a round that starts from a knowledge base starts at tau0 (restart, the paper's listing) or at the saved tau (restore)",
+    )  # fmt: skip
+    sequential_tables: str = bounded(
+        choices=SEQUENTIAL_TABLES, default="conditioned",
+        doc="sequential: robot i keeps Q_i(s, a_1 .. a_i), conditioned on its predecessors' actions as eq. 1 writes it "
+        "(conditioned), or Q_i(s, a_i) as the paper's listing declares it, the predecessors' choices only taking options away (own)",
+    )  # fmt: skip
+    sequential_next_max: str = bounded(
+        choices=SEQUENTIAL_NEXT_MAX, default="joint",
+        doc="sequential: robot i's max over s' in eq. 1 runs over all its entries (joint: every predecessors' action, as eq. 1 "
+        "writes it) or along its predecessors' greedy choices in s' (along_sequence)",
     )  # fmt: skip
 
     def validate(self) -> None:
@@ -86,6 +98,11 @@ class QTable:
     def get(self, state: int) -> np.ndarray:
         """The block of ``state``; the (read-only) template if it was never visited."""
         return self.blocks.get(state, self.template)
+
+    def touched(self, state: int, row: tuple[int, ...]) -> bool:
+        """Has learning ever set an entry of ``state``'s block under ``row`` (a prefix of an entry; () the whole block)?"""
+        marks = self.updated.get(state)
+        return marks is not None and bool(marks[row].any())
 
     def value(self, state: int, entry: tuple[int, ...]) -> float:
         return float(self.blocks.get(state, self.template)[entry])
@@ -242,16 +259,28 @@ class QLearner:
     def select(self, state: int, removable_in_path: bool) -> tuple[int, ...]:
         raise NotImplementedError
 
+    def blind(self, state: int, joint: tuple[int, ...]) -> tuple[bool, ...]:
+        """Per table: had learning never set an entry of the row ``joint`` was drawn from in
+        ``state`` (so that the choice was uniform among what was allowed, however greedy)? The row is
+        a table's whole block, but under the conditioned reading of sequential: there it is the
+        block under the robot's predecessors' actions."""
+        return tuple(not table.touched(state, self.row_of(i, joint)) for i, table in enumerate(self.tables))
+
+    def row_of(self, robot: int, joint: tuple[int, ...]) -> tuple[int, ...]:
+        """The prefix of an entry of table ``robot`` that its row in a state is under (``blind``)."""
+        return ()
+
     def update(self, state: int, joint: tuple[int, ...], reward: float, next_state: int, next_removable: bool) -> None:
         raise NotImplementedError
 
-    def q_blocks(self, blocks: Sequence[np.ndarray]) -> tuple[QBlock, ...]:
-        """Each table's block in one state (``QTable.get``, or a recording's), as a ``QBlock``."""
+    def q_blocks(self, blocks: Sequence[np.ndarray], joint: tuple[int, ...] | None = None) -> tuple[QBlock, ...]:
+        """Each table's block in one state (``QTable.get``, or a recording's), as a ``QBlock``;
+        ``joint``: the joint action chosen in it, when the blocks are to show what it was drawn from."""
         return tuple(QBlock(robot.name, np.array(block, dtype=float)) for robot, block in zip(self.robots, blocks))
 
-    def q_blocks_at(self, state: int) -> tuple[QBlock, ...]:
-        """The tables' Q values in ``state`` (copies)."""
-        return self.q_blocks([table.get(state) for table in self.tables])
+    def q_blocks_at(self, state: int, joint: tuple[int, ...] | None = None) -> tuple[QBlock, ...]:
+        """The tables' Q values in ``state`` (copies); ``joint`` as for ``q_blocks``."""
+        return self.q_blocks([table.get(state) for table in self.tables], joint)
 
     def meaning(self) -> dict:
         """What fixes the meaning of this learner's tables, for knowledge-base fingerprints."""
@@ -264,13 +293,21 @@ class QLearner:
 
 
 class SequentialQLearner(QLearner):
-    """The paper's sequential Q-learning: robot i sees a1 .. a(i-1) and avoids conflicts with them."""
+    """The paper's sequential Q-learning: robot i sees a1 .. a(i-1) and avoids conflicts with them.
+
+    Its tables, in the paper's two readings (``LearningConfig.sequential_tables``, docs/paper.md):
+    ``conditioned``, Q_i(s, a1 .. ai) as eq. 1 writes it, a block of shape (A,) * i per state; or
+    ``own``, Q_i(s, ai) as the listing declares it, one row per state like `single`'s, the
+    predecessors' choices only taking options away (D_i = L_i minus what conflicts with them).
+    """
 
     algorithm = "sequential"
 
     def __init__(self, config, actions, robots, rng):
         super().__init__(config, actions, robots, rng)
-        self.tables = [QTable(_sequence_template(actions, i + 1), actions.n_push) for i in range(len(robots))]
+        self.own = config.sequential_tables == "own"
+        template = _own_template if self.own else _sequence_template
+        self.tables = [QTable(template(actions, i + 1), actions.n_push) for i in range(len(robots))]
 
     def select(self, state, removable_in_path):
         sweep_ok = self.sweep_ok(removable_in_path)
@@ -282,12 +319,49 @@ class SequentialQLearner(QLearner):
     def choose(self, robot: int, state: int, predecessors: tuple[int, ...], sweep_ok: bool) -> int:
         """Robot ``robot``'s choice in ``state``, knowing its predecessors' ``predecessors``: one
         turn of ``select`` (or of an environment that asks the robots in turn, ``pushlab.env``)."""
+        if self.own:
+            return boltzmann_draw(self._row(robot, state, predecessors, sweep_ok).tolist(), self.tau, self._uniform.next())
         return self._draw(self.tables[robot], state, predecessors, self.actions.sweep, sweep_ok)
 
     def update(self, state, joint, reward, next_state, next_removable):
-        sweep_ok = self.sweep_ok(next_removable)
+        best_next = self._next_values(next_state, self.sweep_ok(next_removable))
         for i, table in enumerate(self.tables):
-            self.q_update(table, state, joint[: i + 1], reward, table.best(next_state, sweep_ok))
+            self.q_update(table, state, (joint[i],) if self.own else joint[: i + 1], reward, best_next[i])
+
+    def row_of(self, robot, joint):
+        return () if self.own else joint[:robot]
+
+    def q_blocks(self, blocks, joint=None):
+        """Under ``own``, with ``joint``, robot i's row without what its predecessors' choices in
+        it took away (-inf there): the row it drew from. (Conditioned blocks show it by their rows.)"""
+        views = super().q_blocks(blocks, joint)
+        if not self.own or joint is None:
+            return views
+        allowed = [self.actions.available(tuple(joint[:i]), True) for i in range(len(views))]
+        return tuple(QBlock(v.table, np.where(ok, v.values, -np.inf)) for v, ok in zip(views, allowed))
+
+    def meaning(self) -> dict:
+        # A knowledge base of the conditioned reading says nothing of it (files from before the choice are that reading).
+        return {**super().meaning(), "sequential_tables": "own"} if self.own else super().meaning()
+
+    def _next_values(self, state: int, sweep_ok: bool) -> list[float]:
+        """Each robot's max over a' of Q_i(s', a') in eq. 1: over all its entries (``joint``), or
+        along its predecessors' greedy choices in s', each robot taking the best of what is left
+        to it (``along_sequence``)."""
+        if self.config.sequential_next_max == "joint":
+            return [table.best(state, sweep_ok) for table in self.tables]
+        values, greedy = [], ()
+        for robot in range(len(self.tables)):
+            row = self._row(robot, state, greedy, sweep_ok)
+            best = int(np.argmax(row))
+            values.append(float(row[best]))
+            greedy += (best,)
+        return values
+
+    def _row(self, robot: int, state: int, predecessors: tuple[int, ...], sweep_ok: bool) -> np.ndarray:
+        """Robot ``robot``'s Q values in ``state`` after ``predecessors``, -inf where it may not choose (D_i)."""
+        block = self.tables[robot].get(state)
+        return np.where(self.actions.available(predecessors, sweep_ok), block if self.own else block[predecessors], -np.inf)
 
 
 class SingleAgentQLearner(QLearner):
@@ -344,7 +418,7 @@ class TeamQLearner(QLearner):
         table = self.tables[0]
         self.q_update(table, state, (k,), reward, table.best(next_state, self.sweep_ok(next_removable)))
 
-    def q_blocks(self, blocks):
+    def q_blocks(self, blocks, joint=None):
         """The one table's values (one per feasible joint action) as an array over (a1, ..., an)."""
         (values,) = blocks
         full = np.full((self.actions.size,) * len(self.robots), -np.inf)
@@ -363,6 +437,14 @@ def _sequences(actions: ActionSet, length: int):
             yield from extend(prefix + (a,))
 
     return extend(())
+
+
+def _own_template(actions: ActionSet, length: int) -> np.ndarray:
+    """0 at every action the robot at place ``length`` of the sequence may ever choose, -inf elsewhere."""
+    feasible = np.zeros(actions.size, dtype=bool)
+    for seq in _sequences(actions, length):
+        feasible[seq[-1]] = True
+    return np.where(feasible, 0.0, -np.inf)
 
 
 def _sequence_template(actions: ActionSet, length: int) -> np.ndarray:

@@ -77,6 +77,7 @@ class StepRecord(NamedTuple):
     same_spot: bool  # two robots chose the same contact point
     blocked: int  # robots another robot kept off their spot
     still: bool  # the box did not move (the net push stayed below friction)
+    blind: tuple[bool, ...]  # per table: RL drew from a row learning had never set (``QLearner.blind``; () when chosen outside)
 
 
 class VisionAgent:
@@ -186,7 +187,7 @@ class LearningAgent:
         self.records.append(
             StepRecord(
                 decision.step - self._first_step, decision.observation.index, credited, decision.mechanism, r, (b.x, b.y, b.angle), forces,
-                tau, self.maker.actions.same_spot(decision.joint), sum(blocked), still,
+                tau, self.maker.actions.same_spot(decision.joint), sum(blocked), still, decision.blind,
             )
         )  # fmt: skip
         self.decision = None

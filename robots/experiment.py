@@ -301,7 +301,8 @@ def diagnostics_summary(per_seed: list[dict]) -> dict:
 
     Counts are per decision step of the phase (null when it has none); ``coverage`` is the
     mean over the rounds per table, ``coverage_last`` each seed's last round averaged over
-    seeds (for training: what the saved knowledge base covers)."""
+    seeds (for training: what the saved knowledge base covers); ``blind_share`` per table, the
+    share of the steps at which RL drew from a row of it learning had never set."""
     rounds = [d for run in per_seed for d in run["diagnostics"]]
     steps = sum(d.steps for d in rounds)
 
@@ -316,6 +317,7 @@ def diagnostics_summary(per_seed: list[dict]) -> dict:
         "mean_tau": per_step(sum(d.tau_sum for d in rounds)),
         "coverage": _mean_per_table([d.coverage for d in rounds]),
         "coverage_last": _mean_per_table([run["diagnostics"][-1].coverage for run in per_seed if run["diagnostics"]]),
+        "blind_share": [per_step(n) for n in map(sum, zip(*(d.blind_steps for d in rounds)))] if steps else None,
     }
 
 

@@ -59,9 +59,11 @@ class RoundDiagnostics:
     still_steps: int  # steps in which the box did not move (net force below friction)
     tau_sum: float  # sum over the steps of the Boltzmann temperature in force
     coverage: tuple[float, ...]  # per robot table, at the round's end (``QTable.coverage``)
+    blind_steps: tuple[int, ...]  # per robot table: steps at which RL drew from a row learning had never set
 
     @classmethod
     def of(cls, records: tuple[StepRecord, ...], learner: QLearner) -> RoundDiagnostics:
+        blind = [r.blind for r in records if r.blind]  # (steps chosen outside say nothing)
         return cls(
             steps=len(records),
             same_spot_picks=sum(r.same_spot for r in records),
@@ -70,6 +72,7 @@ class RoundDiagnostics:
             still_steps=sum(r.still for r in records),
             tau_sum=float(sum(r.tau for r in records)),
             coverage=tuple(table.coverage() for table in learner.tables),
+            blind_steps=tuple(map(sum, zip(*blind))) if blind else (0,) * len(learner.tables),
         )
 
 
@@ -352,7 +355,7 @@ class Lab:
             decision=decision,
             mechanism=decision.mechanism if decision is not None else None,
             joint=decision.joint if decision is not None else None,
-            q=maker.learner.q_blocks_at(obs.index),
+            q=maker.learner.q_blocks_at(obs.index, decision.joint if decision is not None else None),
             sweep_ok=maker.learner.sweep_ok(obs.removable_in_path),
             sweep_action=maker.actions.sweep,
             actions=maker.actions.names(),

@@ -70,12 +70,12 @@ class Recording(RecordedRun):
             for r, (x, y, h), (fx, fy) in zip(setup.robots, a["robots"][row], a["forces"][row])
         )  # fmt: skip
         mechanisms = a["mechanism"][: row + 1]
+        chosen = tuple(int(c) for c in a["chosen"][row])
         return dataclasses.replace(
             setup, round=int(a["round"][row]), step=int(a["step"][row]), box=tuple(float(v) for v in a["box"][row]), robots=robots,
             obstacles=obstacles_at(a, row), tuning=dataclasses.replace(setup.tuning, tau=tau), last_reward=float(a["reward"][row]),
             round_reward=float(a["reward"][first : row + 1].sum()), state=state, mechanism=GA if a["mechanism"][row] else RL,
-            joint=tuple(int(c) for c in a["chosen"][row]),
-            q=self.learner.q_blocks([self.q.block(i, state, row) for i in range(self.q.tables)]),
+            joint=chosen, q=self.learner.q_blocks([self.q.block(i, state, row) for i in range(self.q.tables)], chosen),
             sweep_ok=self.learner.sweep_ok(bool(a["removable"][row])), counts={RL: int((mechanisms == 0).sum()), GA: int(mechanisms.sum())},
         )  # fmt: skip
 

@@ -43,6 +43,9 @@ DIAGNOSTICS = (
      "(a loaded knowledge base's non-zero entries count as updated); mean over the rounds"),
     ("coverage_last", "coverage, last round", "{:.1%}",
      "the same at each seed's last round, mean over seeds (for training: what the saved knowledge base covers)"),
+    ("blind_share", "blind share", "{:.1%}",
+     "per robot table, the share of the steps at which RL drew from a row learning had never set (the row under the "
+     "predecessors' actions, for sequential's conditioned tables): a uniform choice among what was allowed, however low tau"),
 )  # fmt: skip
 
 
@@ -119,7 +122,7 @@ def _diagnostics_table(heading: str, algorithms: dict) -> str:
 def _diagnostics_legend() -> str:
     """What each column of the diagnostics tables means, one line each."""
     lines = [f"- *{column}*: {meaning}." for _, column, _, meaning in DIAGNOSTICS]
-    return "\n".join([*lines, "- Coverage lists one share per robot table, separated by /."])
+    return "\n".join([*lines, "- Coverage and the blind share list one share per robot table, separated by /."])
 
 
 def _phases(algorithms: dict):

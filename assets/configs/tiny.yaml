@@ -23,6 +23,8 @@ learning:                   # paper sections 4.1 (eq. 1) and 6.1
   tau_decay: 0.999          # per step
   tau_min: 0.02             # floor (our reading)
   tau_on_load: restart      # a round that starts from a knowledge base starts at tau0 (the paper); restore: at the saved tau
+  sequential_tables: conditioned  # Q_i(s, a_1 .. a_i) as eq. 1 writes it; own: Q_i(s, a_i) as the listing declares it (docs/paper.md)
+  sequential_next_max: joint      # eq. 1's max over s' runs over all entries; along_sequence: along the predecessors' greedy choices
 
 ga:                         # paper sections 4.2 (eqs. 3-5) and 6.1
   population: 10            # p, the sweep individual included

@@ -3,6 +3,7 @@ ablations run beside the default, statistics."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import pickle
 
@@ -62,7 +63,7 @@ def test_chunks_cover_a_phase_exactly_once(total, size):
 
 
 def diagnostics(steps: int, ga_steps: int = 0, coverage: tuple[float, ...] = (0.5, 0.5), **counts) -> RoundDiagnostics:
-    fields = {"same_spot_picks": 0, "blocked_robot_periods": 0, "still_steps": 0, "tau_sum": 0.0, **counts}
+    fields = {"same_spot_picks": 0, "blocked_robot_periods": 0, "still_steps": 0, "tau_sum": 0.0, "blind_steps": (0, 0), **counts}
     return RoundDiagnostics(steps=steps, ga_steps=ga_steps, coverage=coverage, **fields)
 
 
@@ -225,8 +226,10 @@ def test_diagnostics_are_pooled_over_the_rounds_and_seeds_of_a_phase():
         diagnostics(100, ga_steps=30, same_spot_picks=4, blocked_robot_periods=6, still_steps=10, tau_sum=50.0, coverage=(0.1, 0.2)),
         diagnostics(300, ga_steps=90, same_spot_picks=8, blocked_robot_periods=2, still_steps=30, tau_sum=90.0, coverage=(0.3, 0.4)),
     ]}  # fmt: skip
-    second_seed = {"diagnostics": [diagnostics(100, ga_steps=0, coverage=(0.5, 0.9))]}
+    second_seed = {"diagnostics": [diagnostics(100, ga_steps=0, coverage=(0.5, 0.9), blind_steps=(20, 70))]}
+    first_seed["diagnostics"][0] = dataclasses.replace(first_seed["diagnostics"][0], blind_steps=(50, 100))
     summary = diagnostics_summary([first_seed, second_seed])
+    assert summary["blind_share"] == pytest.approx([70 / 500, 170 / 500])  # per table, pooled over the steps
     assert summary["same_spot_picks_per_100_steps"] == pytest.approx(100 * 12 / 500)
     assert summary["blocked_robot_periods_per_100_steps"] == pytest.approx(100 * 8 / 500)
     assert summary["ga_share"] == pytest.approx(120 / 500)
@@ -241,3 +244,4 @@ def test_a_phase_without_steps_has_no_shares():
     summary = diagnostics_summary([{"diagnostics": [diagnostics(0)]}, {"diagnostics": []}])
     assert summary["ga_share"] is None and summary["mean_tau"] is None
     assert summary["coverage"] == summary["coverage_last"] == [0.5, 0.5]
+    assert summary["blind_share"] is None

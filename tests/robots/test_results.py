@@ -17,7 +17,7 @@ from pushlab.robots.scenario import load_scenario
 
 def test_write_results_files(tmp_path, tiny_config):
     results = run_rounds(RoundsPlan(with_rounds(tiny_config, step_cap=12), load_scenario("open"), rounds=3, seed=2))
-    fake = RoundResult(3, 4, -1.25, True, 100, (), RoundDiagnostics(4, 0, 0, 0, 0, 3.9, (0.1, 0.1)))
+    fake = RoundResult(3, 4, -1.25, True, 100, (), RoundDiagnostics(4, 0, 0, 0, 0, 3.9, (0.1, 0.1), (4, 4)))
     results.append(fake)
     out = tmp_path / "out" / "nested"
     write_results(out, [RoundRow.of(r) for r in results], extra={"scenario": "open"})

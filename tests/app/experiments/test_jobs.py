@@ -19,7 +19,7 @@ from pushlab.robots.scenario import load_scenario
 def result_of(job: Job, steps: tuple[int, ...]) -> JobResult:
     """A finished job's result with made-up rounds of ``steps`` each."""
     n = len(steps)
-    diagnostics = tuple(RoundDiagnostics(s, 0, 0, 0, 0, 0.0, (0.0,)) for s in steps)
+    diagnostics = tuple(RoundDiagnostics(s, 0, 0, 0, 0, 0.0, (0.0,), (0,)) for s in steps)
     return JobResult(job, steps, (1.0,) * n, (True,) * n, diagnostics)
 
 
