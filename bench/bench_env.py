@@ -98,10 +98,12 @@ def main() -> None:
         return
     lab = figures["lab"]
     print(f"{args.scenario}, {args.repeats} repeats of {args.seconds:g} s each, CPU time")
-    print(f"{'':10} {'steps/s (median)':>17}  {'each repeat':<24} {'/ lab, each repeat':<20}")
+    width = 7 * args.repeats
+    print(f"{'':10} {'steps/s (median)':>17}  {'each repeat':<{width}} {'/ lab, each repeat (median)'}")
     for name, values in figures.items():
-        ratios = ", ".join(f"{v / l:.2f}" for v, l in zip(values, lab))
-        print(f"{name:10} {statistics.median(values):17,.0f}  {', '.join(f'{v:,.0f}' for v in values):<24} {ratios:<20}")
+        ratios = [v / l for v, l in zip(values, lab)]
+        each = ", ".join(f"{v:,.0f}" for v in values)
+        print(f"{name:10} {statistics.median(values):17,.0f}  {each:<{width}} {', '.join(f'{r:.2f}' for r in ratios)} ({statistics.median(ratios):.2f})")
 
 
 if __name__ == "__main__":

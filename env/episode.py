@@ -73,6 +73,7 @@ class Episode:
         self.action_names = self.actions.names()  # each action's short name, by index ("right mid high", ..., "sweep", "hold")
         self.encoder = StateEncoder(self.config.state)
         self.reading: LabReading = self.lab.reading()
+        self._shared: dict | None = None  # this world step's ``observation``
         self.cycles = 0
         self.over = True  # until the first reset
         self.illegal = [False] * len(self.robots)
@@ -123,7 +124,7 @@ class Episode:
         self.cycles = 0
         self.over = False
         self.illegal = [False] * len(self.robots)
-        self.reading = self.lab.reading()
+        self.reading, self._shared = self.lab.reading(), None
         self._start_distance = max(self._distance(), 1e-9)
 
     @property
@@ -144,7 +145,7 @@ class Episode:
             lab.act()
             record = lab.observe()
         self.cycles += 1
-        self.reading = lab.reading()
+        self.reading, self._shared = lab.reading(), None
         reward = record.reward if record is not None else 0.0
         terminated = lab.done and lab.success
         truncated = not terminated and (lab.done or (self.max_cycles is not None and self.cycles >= self.max_cycles))
@@ -156,15 +157,17 @@ class Episode:
     # -- what the agents see ------------------------------------------------------------------
 
     def observation(self) -> dict:
-        """The parts every robot shares: the state, its goal bin and sector bits, the features."""
-        r = self.reading
-        cell = self.encoder.cell(r.state)
-        return {
-            "state": r.state,
-            "goal_bin": cell.theta_bin,
-            "sectors": np.array(cell.sectors, dtype=np.int8),
-            "features": self.features(),
-        }
+        """The parts every robot shares: the state, its goal bin and sector bits, the features;
+        made once a world step (the arrays are read-only: every robot is handed the same)."""
+        if self._shared is None:
+            r = self.reading
+            cell = self.encoder.cell(r.state)
+            sectors = np.array(cell.sectors, dtype=np.int8)
+            features = self.features()
+            for array in (sectors, features):
+                array.setflags(write=False)
+            self._shared = {"state": r.state, "goal_bin": cell.theta_bin, "sectors": sectors, "features": features}
+        return self._shared
 
     def features(self) -> np.ndarray:
         """The box's pose against the goal, each robot's against the box, the nearest obstacles
