@@ -199,7 +199,7 @@ def expected_ratio(folder, numerator: tuple[str, str], denominator: tuple[str, s
 
 DIAGNOSTIC_KEYS = {
     "same_spot_picks_per_100_steps", "blocked_robot_periods_per_100_steps", "ga_share", "still_share", "mean_tau", "coverage",
-    "coverage_last",
+    "coverage_last", "blind_share",
 }  # fmt: skip
 
 
@@ -248,6 +248,7 @@ def test_the_rl_only_ablation_runs_beside_the_default_and_every_ratio_follows_fr
                 assert 0 < diagnostics["mean_tau"] <= 0.99, where  # tau0 of tiny.yaml
                 assert len(diagnostics["coverage"]) == len(diagnostics["coverage_last"]) == 2, where  # two robots, a table each
                 assert all(0 <= c <= 1 for c in diagnostics["coverage"] + diagnostics["coverage_last"]), where
+                assert len(diagnostics["blind_share"]) == 2 and all(0 < b <= 1 for b in diagnostics["blind_share"]), where
     report = (out / "report.md").read_text()
     assert "## Ablation: rl-only" in report and "Not conclusive" in report and "ablation_trained_steps.png" in report
 

@@ -48,6 +48,7 @@ DIAGNOSTICS = {
     "mean_tau": 0.5123,
     "coverage": [0.4, 0.25],
     "coverage_last": [0.5, 0.375],
+    "blind_share": [0.9, 0.985],
 }
 
 
@@ -257,9 +258,9 @@ def test_diagnostics_table_gives_every_figure_per_algorithm_and_phase_and_says_w
 
     table = _section(report(results), "## What the robots did")
 
-    assert _cells(table, "sequential", "untrained") == ["3.2", "4.5", "30.1%", "12.5%", "0.512", "40.0% / 25.0%", "50.0% / 37.5%"]
+    assert _cells(table, "sequential", "untrained") == ["3.2", "4.5", "30.1%", "12.5%", "0.512", "40.0% / 25.0%", "50.0% / 37.5%", "90.0% / 98.5%"]
     assert _cells(table, "single", "training")[2] == "n/a"
-    for column in ("same-spot picks / 100 steps", "blocked robot-periods / 100 steps", "GA share", "still share", "mean tau", "coverage", "coverage, last round"):
+    for column in ("same-spot picks / 100 steps", "blocked robot-periods / 100 steps", "GA share", "still share", "mean tau", "coverage", "coverage, last round", "blind share"):
         assert f"- *{column}*: " in table, column
 
 
