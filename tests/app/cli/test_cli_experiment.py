@@ -248,7 +248,8 @@ def test_the_rl_only_ablation_runs_beside_the_default_and_every_ratio_follows_fr
                 assert 0 < diagnostics["mean_tau"] <= 0.99, where  # tau0 of tiny.yaml
                 assert len(diagnostics["coverage"]) == len(diagnostics["coverage_last"]) == 2, where  # two robots, a table each
                 assert all(0 <= c <= 1 for c in diagnostics["coverage"] + diagnostics["coverage_last"]), where
-                assert len(diagnostics["blind_share"]) == 2 and all(0 < b <= 1 for b in diagnostics["blind_share"]), where
+                assert len(diagnostics["blind_share"]) == 2 and all(0 <= b <= 1 for b in diagnostics["blind_share"]), where
+                assert phase != "untrained" or min(diagnostics["blind_share"]) > 0, where  # every round begins from empty tables
     report = (out / "report.md").read_text()
     assert "## Ablation: rl-only" in report and "Not conclusive" in report and "ablation_trained_steps.png" in report
 
