@@ -25,7 +25,9 @@ def test_the_two_halves_are_the_whole_and_apart():
     everything, shared, alone = collected(), collected("--alone-tests=skip"), collected("--alone-tests=only")
     assert alone and shared
     assert shared | alone == everything and not shared & alone
-    assert all("test_a_closed_controller_socket_stops_the_robot_at_once" in name for name in alone)
+    assert {name.split("::")[-1].split("[")[0] for name in alone} == {
+        "test_a_closed_controller_socket_stops_the_robot_at_once", "test_a_thousand_hostile_messages_are_refused_and_the_robot_holds",
+    }
 
 
 def test_a_wrong_choice_is_refused():

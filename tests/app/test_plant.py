@@ -137,8 +137,11 @@ def test_rounds_over_the_network_on_camera_frames_reach_the_goal_in_about_the_st
         server.close()
     here = run_rounds(RoundsPlan(config, scenario, rounds=4, seed=11, knowledge=knowledge))
     assert all(r.success for r in networked) and all(r.success for r in here)
-    mean_networked, mean_here = np.mean([r.steps for r in networked]), np.mean([r.steps for r in here])
-    assert abs(mean_networked / mean_here - 1) < 0.15, (mean_networked, mean_here)
+    steps_networked, steps_here = np.array([r.steps for r in networked]), np.array([r.steps for r in here])
+    # Rounds of one knowledge base spread by a quarter of their mean: the two means may differ by
+    # chance, by up to three standard errors of their difference, and not by more.
+    error = np.sqrt(steps_networked.var(ddof=1) / len(networked) + steps_here.var(ddof=1) / len(here))
+    assert abs(steps_networked.mean() - steps_here.mean()) < 3 * error, (steps_networked, steps_here)
 
 
 def test_a_plant_with_a_token_refuses_changes_without_it_and_its_robots_file_carries_it(setup, tmp_path):

@@ -183,7 +183,7 @@ def test_unknown_top_level_key(tmp_path):
 
 def test_unknown_nested_key(tmp_path):
     data = with_value("learning", "epsilonn", 0.5)
-    assert_error(tmp_path, data, "learning.epsilonn", "unknown key (known keys here: algorithm, epsilon, mu, tau0, tau_decay, tau_min, tau_on_load)")
+    assert_error(tmp_path, data, "learning.epsilonn", "unknown key (known keys here: algorithm, epsilon, mu, tau0, tau_decay, tau_min, tau_on_load, sequential_tables, sequential_next_max)")
 
 
 def test_missing_section(tmp_path):
@@ -395,7 +395,7 @@ def test_oversized_file(tmp_path):
 def test_unknown_key_with_a_line_break_gives_one_line(tmp_path):
     assert_error(
         tmp_path, with_value("learning", "eps\nilon", 0.5), "learning.'eps\\nilon'",
-        "unknown key (known keys here: algorithm, epsilon, mu, tau0, tau_decay, tau_min, tau_on_load)",
+        "unknown key (known keys here: algorithm, epsilon, mu, tau0, tau_decay, tau_min, tau_on_load, sequential_tables, sequential_next_max)",
     )
 
 

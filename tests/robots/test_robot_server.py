@@ -255,6 +255,7 @@ def hostile_messages(rng: np.random.Generator, n: int):
         yield kinds[i % len(kinds)] if i < len(kinds) else kinds[int(rng.integers(len(kinds)))]
 
 
+@pytest.mark.alone  # a connection silent for IDLE_S (5 s) is closed: another test's load can stall a connection that long between its messages
 def test_a_thousand_hostile_messages_are_refused_and_the_robot_holds(server, robot, clients):
     rng = np.random.default_rng(23)
     connections = {}

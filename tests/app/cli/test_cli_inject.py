@@ -57,7 +57,7 @@ def test_the_injection_costs_steps_and_every_number_follows_from_the_rounds(pape
     assert result.returncode == 0, result.stderr
     assert re.fullmatch(
         rf"inject experiment on paper-8b, 1 seed x 2 rounds changed by the schedule: extra steps untrained [+-]\d+ {ONE_SEED} over 2 pairs, "
-        rf"trained \+\d+ {ONE_SEED} over 2 pairs; \d+ s; results in {out}/results.json, report in {out}/report.md\n",
+        rf"trained \+\d+ {ONE_SEED} over [12] pairs?; \d+ s; results in {out}/results.json, report in {out}/report.md\n",
         result.stdout,
     ), result.stdout
     results = json.loads((out / "results.json").read_text())
@@ -73,9 +73,12 @@ def test_the_injection_costs_steps_and_every_number_follows_from_the_rounds(pape
     for condition in CONDITIONS:
         found = results["conditions"][condition]
         overall, seed0 = found["overall"], found["per_seed"]["0"]
-        table = rows(out / condition / "seed0" / "rounds.csv")
-        assert [r["round"] for r in table] == ["0", "1"] and {r["status"] for r in table} == {"measured"}
-        assert {r["injection_step"] for r in table} == {"40"}
+        every = rows(out / condition / "seed0" / "rounds.csv")
+        assert [r["round"] for r in every] == ["0", "1"]
+        # A trained box can be in the passage by step 40: the post, which would overlap it, is refused and the pair not measured.
+        assert {r["status"] for r in every} <= {"measured", "refused"} and (condition == "trained" or {r["status"] for r in every} == {"measured"})
+        table = [r for r in every if r["status"] == "measured"]
+        assert table and {r["injection_step"] for r in table} == {"40"}
         steps = {arm: [int(r[f"steps_{arm}"]) for r in table] for arm in ("without", "with")}
         # A post in the passage never shortens a round: not for robots that push at random, not for trained ones.
         assert statistics.mean(steps["with"]) >= statistics.mean(steps["without"])
