@@ -46,13 +46,35 @@ def rl_only(config: LabConfig) -> LabConfig:
     return replace(config, arbitration=replace(config.arbitration, rl_probability=1.0))
 
 
-# Ablation name -> the config it runs on, made from the experiment's (the default: "" runs it unchanged).
-ABLATIONS: dict[str, Callable[[LabConfig], LabConfig]] = {"rl-only": rl_only}
+def own_tables(config: LabConfig) -> LabConfig:
+    """`learning.sequential_tables` = own: sequential's robots keep tables of their own actions, the paper's listing (docs/paper.md)."""
+    return replace(config, learning=replace(config.learning, sequential_tables="own"))
+
+
+@dataclass(frozen=True)
+class Ablation:
+    """What an ablation changes: the config it runs on, made from the experiment's, and the
+    algorithms that change makes a difference to (None: all). The others are not run again:
+    the ablation shows the default's rounds for them."""
+
+    change: Callable[[LabConfig], LabConfig]
+    algorithms: tuple[str, ...] | None = None
+
+    def runs(self, algorithm: str) -> bool:
+        return self.algorithms is None or algorithm in self.algorithms
+
+
+ABLATIONS: dict[str, Ablation] = {"rl-only": Ablation(rl_only), "own-tables": Ablation(own_tables, ("sequential",))}
 
 
 def variant_config(config: LabConfig, variant: str) -> LabConfig:
-    """The config a job of ``variant`` runs on."""
-    return ABLATIONS[variant](config) if variant else config
+    """The config a job of ``variant`` runs on (the default, "", runs it unchanged)."""
+    return ABLATIONS[variant].change(config) if variant else config
+
+
+def runs_again(variant: str, algorithm: str) -> bool:
+    """Does ``variant`` run ``algorithm``'s rounds (the default runs all; an ablation those it changes)?"""
+    return not variant or ABLATIONS[variant].runs(algorithm)
 
 
 def continuing(config: LabConfig) -> LabConfig:
@@ -176,20 +198,24 @@ class Plan:
         self.results: dict[tuple[str, str, int, str], dict[int, JobResult]] = {}
 
     @property
+    def run_pairs(self) -> list[tuple[str, str]]:
+        """(variant, algorithm) of every series of rounds the plan runs."""
+        return [(v, a) for v in self.variants for a in self.algorithms if runs_again(v, a)]
+
+    @property
     def total_rounds(self) -> int:
         p = self.protocol
-        return len(self.variants) * len(self.algorithms) * len(self.seeds) * (p.untrained + p.training + p.trained)
+        return len(self.run_pairs) * len(self.seeds) * (p.untrained + p.training + p.trained)
 
     def first_jobs(self) -> list[Job]:
         jobs = []
-        for variant in self.variants:
-            for algorithm in self.algorithms:
-                for seed in self.seeds:
-                    jobs.append(self._training_job(variant, algorithm, seed, 0))
-                    jobs += [
-                        Job(algorithm, seed, UNTRAINED, first, count, variant=variant)
-                        for first, count in chunks(self.protocol.untrained, self.chunk)
-                    ]
+        for variant, algorithm in self.run_pairs:
+            for seed in self.seeds:
+                jobs.append(self._training_job(variant, algorithm, seed, 0))
+                jobs += [
+                    Job(algorithm, seed, UNTRAINED, first, count, variant=variant)
+                    for first, count in chunks(self.protocol.untrained, self.chunk)
+                ]
         return jobs
 
     def finished(self, result: JobResult) -> list[Job]:
@@ -218,9 +244,10 @@ class Plan:
         "diagnostics": [RoundDiagnostics, ...]}``."""
         out: dict = {}
         for algorithm in self.algorithms:
+            ran = variant if runs_again(variant, algorithm) else ""  # an ablation shows the default's rounds of what it leaves alone
             phases = {}
             for phase in PHASES:
-                per_seed = [self._rounds_of(variant, algorithm, seed, phase) for seed in self.seeds]
+                per_seed = [self._rounds_of(ran, algorithm, seed, phase) for seed in self.seeds]
                 if any(run["steps"] for run in per_seed):
                     phases[phase] = per_seed
             if phases:
@@ -245,8 +272,7 @@ class Plan:
         """Has every phase of every variant, algorithm and seed all its rounds?"""
         return all(
             len(self._rounds_of(variant, a, seed, phase)["steps"]) == self.protocol.rounds(phase)
-            for variant in self.variants
-            for a in self.algorithms
+            for variant, a in self.run_pairs
             for seed in self.seeds
             for phase in PHASES
         )

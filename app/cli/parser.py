@@ -250,7 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--team", action="store_true", help="also run team Q-learning")
     paper.add_argument(
         "--ablation", choices=tuple(ABLATIONS),
-        help="also run every algorithm again with a part taken out (rl-only: the GA never executes; default: none)",
+        help="also run the protocol again with one thing changed (rl-only: every algorithm, the GA never executing; "
+        "own-tables: sequential, with tables of each robot's own actions; default: none)",
     )  # fmt: skip
     paper.add_argument("--force", action="store_true", help="overwrite an experiment already in --out")
     paper.set_defaults(run=_command("experiment_paper"))

@@ -19,6 +19,7 @@ from matplotlib.ticker import MaxNLocator
 
 from ...core.files import Content
 from ...core.qlearning import ALGORITHMS
+from ...robots.experiment import runs_again
 
 FIGURE_SIZE_IN = (7.0, 4.5)
 DPI = 110
@@ -37,6 +38,7 @@ def figure_files(runs: dict, ablations: dict[str, dict] | None = None) -> dict[s
         "fig11_steps_density_seq_vs_single.png": _fig11_steps_density_seq_vs_single,
         "learning_curve.png": _learning_curve,
         "ablation_trained_steps.png": lambda default: _ablation_trained_steps(default, ablations or {}),
+        "ablation_learning_curves.png": lambda default: _ablation_learning_curves(default, ablations or {}),
     }
     files: dict[str, Content] = {}
     for name, draw in drawings.items():
@@ -125,27 +127,42 @@ def _density_figure(title: str, samples: dict[str, tuple[np.ndarray, str]]) -> F
     return figure
 
 
+def _ablation_learning_curves(runs: dict, ablations: dict[str, dict]) -> Figure | None:
+    """Steps per training round of every algorithm in the default protocol and of those each
+    ablation ran again (dashed): the paper's claim of faster convergence, reading by reading."""
+    curves = {algorithm: (seeds, ALGORITHM_COLORS[algorithm], "-") for algorithm in _algorithms(runs) if (seeds := _seeds(runs, algorithm, "training"))}
+    again = {
+        f"{algorithm}, {name}": (seeds, ALGORITHM_COLORS[algorithm], "--")
+        for name, variant_runs in ablations.items()
+        for algorithm in _algorithms(variant_runs)
+        if runs_again(name, algorithm) and (seeds := _seeds(variant_runs, algorithm, "training"))
+    }
+    if not again:
+        return None
+    return _curves_figure({**curves, **again}, _steps, title="Learning curves: the default protocol beside its ablations", quantity="steps per round")
+
+
 def _training_curves(runs: dict, series: Callable[[dict], np.ndarray], *, title: str, quantity: str) -> Figure | None:
     """Per algorithm over the training phase: the mean over seeds of ``series`` and its min..max band."""
-    per_round = {
-        algorithm: _per_round(seeds, series)
-        for algorithm in _algorithms(runs)
-        if (seeds := _seeds(runs, algorithm, "training"))
-    }
-    if not per_round:
-        return None
-    # One window for the whole figure, from the shortest phase, so that it fits every algorithm.
-    window = max(1, min(rows.shape[1] for rows in per_round.values()) // 50)
+    curves = {algorithm: (seeds, ALGORITHM_COLORS[algorithm], "-") for algorithm in _algorithms(runs) if (seeds := _seeds(runs, algorithm, "training"))}
+    return _curves_figure(curves, series, title=title, quantity=quantity) if curves else None
+
+
+def _curves_figure(curves: dict[str, tuple[list[dict], str, str]], series: Callable[[dict], np.ndarray], *, title: str, quantity: str) -> Figure:
+    """One curve per entry (label -> the training phase's per-seed rounds, colour, line style):
+    the mean over seeds of ``series``, moving-averaged, and its min..max band."""
+    per_round = {label: (_per_round(seeds, series), color, style) for label, (seeds, color, style) in curves.items()}
+    # One window for the whole figure, from the shortest phase, so that it fits every curve.
+    window = max(1, min(rows.shape[1] for rows, _, _ in per_round.values()) // 50)
     figure, axes = _new_figure(title)
-    for algorithm, rows in per_round.items():
+    for label, (rows, color, style) in per_round.items():
         smoothed = _moving_average(rows, window)
         last_rounds = np.arange(window, rows.shape[1] + 1)  # each point averages the rounds up to this one
-        color = ALGORITHM_COLORS[algorithm]
         seeds = rows.shape[0]
-        axes.plot(last_rounds, smoothed.mean(axis=0), color=color, label=f"{algorithm}: mean over {seeds} seeds")
+        axes.plot(last_rounds, smoothed.mean(axis=0), color=color, linestyle=style, label=f"{label}: mean over {seeds} seeds")
         axes.fill_between(
-            last_rounds, smoothed.min(axis=0), smoothed.max(axis=0), color=color, alpha=0.2, linewidth=0,
-            label=f"{algorithm}: min..max over {seeds} seeds",
+            last_rounds, smoothed.min(axis=0), smoothed.max(axis=0), color=color, alpha=0.12 if style != "-" else 0.2, linewidth=0,
+            label=f"{label}: min..max over {seeds} seeds",
         )
     axes.set_xlabel("training round")
     axes.xaxis.set_major_locator(MaxNLocator(integer=True))  # rounds are counted: no round 2.5

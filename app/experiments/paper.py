@@ -21,7 +21,7 @@ from .report import report_markdown
 from ..progress import Progress
 from ...core.files import csv_bytes, write_atomically
 from ...robots.config import LabConfig
-from ...robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, seed_folder, summarize_runs
+from ...robots.experiment import CHUNK, PHASES, Job, JobResult, Plan, Protocol, runs_again, seed_folder, summarize_runs
 from ...robots.scenario import Scenario
 
 
@@ -56,10 +56,9 @@ def run_experiment(
     }
     started = time.perf_counter()
     runner = make_backend(backend, config, scenario, workers=workers, address=address)
-    for variant in plan.variants:
-        for algorithm in algorithms:
-            for seed in seeds:
-                seed_folder(out, variant, algorithm, seed).mkdir(parents=True, exist_ok=True)
+    for variant, algorithm in plan.run_pairs:
+        for seed in seeds:
+            seed_folder(out, variant, algorithm, seed).mkdir(parents=True, exist_ok=True)
     try:
         run_jobs(plan, runner, "experiment")
     finally:
@@ -133,6 +132,8 @@ def write_outputs(out: Path, plan: Plan, settings: dict, elapsed: float) -> None
     files = {}
     for variant, by_algorithm in runs.items():
         for algorithm, phases in by_algorithm.items():
+            if not runs_again(variant, algorithm):
+                continue  # the default's rounds, written once
             for phase, per_seed in phases.items():
                 for seed, run in zip(plan.seeds, per_seed):
                     files[seed_folder(out, variant, algorithm, seed) / f"{phase}.csv"] = _rounds_csv(run)

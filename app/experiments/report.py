@@ -24,6 +24,7 @@ FIGURE_CAPTIONS = {
     "fig11_steps_density_seq_vs_single.png": "Trained steps per round, sequential vs single (Fig. 11)",
     "learning_curve.png": "Learning curve: steps per round during training",
     "ablation_trained_steps.png": "Trained steps per round, the default protocol beside its ablations",
+    "ablation_learning_curves.png": "Learning curves: steps per training round, the default protocol beside its ablations",
 }
 PAPER_RATIOS = {  # name in results.json -> how the report names it, the paper's value
     "trained_over_untrained": ("trained / untrained", "about 1/3 = 0.33"),
@@ -170,12 +171,16 @@ def _paper_table(results: dict) -> str:
 
 def _ablation_section(name: str, ablation: dict, results: dict) -> str:
     """An ablation's ratios beside the default's and the paper's, then its own tables."""
-    change = ABLATIONS[name].__doc__ if name in ABLATIONS else ""
+    ablation_of = ABLATIONS.get(name)
+    change = ablation_of.change.__doc__ if ablation_of is not None else ""
+    kept = ""
+    if ablation_of is not None and ablation_of.algorithms is not None:
+        kept = f" Only {', '.join(ablation_of.algorithms)} ran again: the other algorithms' rows are the default's rounds."
     lines = [
         f"## Ablation: {name}",
         "",
         f"{change} Same scenario, seeds and protocol as above; its files are under `{name}/`, "
-        "its diagnostics columns read as above.",
+        f"its diagnostics columns read as above.{kept}",
         "",
         f"| ratio | paper | default | {name} |",
         "|---|---:|---:|---:|",

@@ -248,7 +248,8 @@ def test_the_rl_only_ablation_runs_beside_the_default_and_every_ratio_follows_fr
                 assert 0 < diagnostics["mean_tau"] <= 0.99, where  # tau0 of tiny.yaml
                 assert len(diagnostics["coverage"]) == len(diagnostics["coverage_last"]) == 2, where  # two robots, a table each
                 assert all(0 <= c <= 1 for c in diagnostics["coverage"] + diagnostics["coverage_last"]), where
-                assert len(diagnostics["blind_share"]) == 2 and all(0 < b <= 1 for b in diagnostics["blind_share"]), where
+                assert len(diagnostics["blind_share"]) == 2 and all(0 <= b <= 1 for b in diagnostics["blind_share"]), where
+                assert phase != "untrained" or min(diagnostics["blind_share"]) > 0, where  # every round begins from empty tables
     report = (out / "report.md").read_text()
     assert "## Ablation: rl-only" in report and "Not conclusive" in report and "ablation_trained_steps.png" in report
 
@@ -323,3 +324,22 @@ def test_a_signal_in_the_middle_of_physics_is_never_lost(quick_config, tmp_path,
     _, stderr = process.communicate(timeout=30)
     assert process.returncode == (130 if signum == signal.SIGINT else 128 + signum), stderr
     assert "Exception ignored" not in stderr and "Traceback" not in stderr
+
+
+@pytest.mark.slow
+def test_the_own_tables_ablation_runs_only_sequential_again(reachable, tmp_path):
+    out = tmp_path / "readings"
+    run = ("experiment", "paper", "--scenario", str(reachable), "--scale", "0.004", "--seeds", "2", "--set", REACHABLE_CAP)
+    result = pushlab(TINY, *run, "--out", str(out), "--ablation", "own-tables")
+    assert result.returncode == 0, result.stderr
+    assert "48/48 rounds" in result.stderr  # the default's 2 algorithms x 2 seeds x 8 rounds, and sequential's again
+    assert sorted(p.name for p in (out / "own-tables").iterdir()) == ["sequential"]
+    results = json.loads((out / "results.json").read_text())
+    ablation = results["ablations"]["own-tables"]
+    assert ablation["algorithms"]["single"] == results["algorithms"]["single"]  # the default's rounds, not run again
+    assert ablation["algorithms"]["sequential"] != results["algorithms"]["sequential"]
+    expected = expected_ratio(out / "own-tables", ("sequential", "trained"), ("sequential", "untrained"))
+    assert ablation["ratios"]["trained_over_untrained"]["per_seed"] == pytest.approx(expected["per_seed"])
+    report = (out / "report.md").read_text()
+    assert "## Ablation: own-tables" in report and "Only sequential ran again" in report
+    assert (out / "ablation_learning_curves.png").stat().st_size > 10_000
