@@ -167,14 +167,24 @@ def test_seeds_cut_short_by_an_interruption_still_give_training_curves(tmp_path,
     assert [path.name for path in written] == list(FIGURES)
 
 
-def test_an_ablation_adds_a_figure_of_trained_steps_beside_the_default(tmp_path, runs):
+def test_an_ablation_adds_figures_of_trained_steps_and_learning_curves_beside_the_default(tmp_path, runs):
     ablation = copy.deepcopy(runs)
 
     written = write_figures(tmp_path, runs, {"rl-only": ablation})
 
-    assert [path.name for path in written] == [*FIGURES, "ablation_trained_steps.png"]
+    assert [path.name for path in written] == [*FIGURES, "ablation_trained_steps.png", "ablation_learning_curves.png"]
     assert _png_size((tmp_path / "ablation_trained_steps.png").read_bytes()) == (770, 495)
+    assert _png_size((tmp_path / "ablation_learning_curves.png").read_bytes()) == (770, 495)
     assert write_figures(tmp_path / "none", runs, {"rl-only": {}}) == [tmp_path / "none" / name for name in FIGURES]
+
+
+def test_the_learning_curves_of_an_ablation_that_runs_only_sequential_again(runs):
+    from pushlab.app.experiments.figures import _ablation_learning_curves
+
+    figure = _ablation_learning_curves(runs, {"own-tables": copy.deepcopy(runs)})
+    labels = [line.get_label() for line in figure.axes[0].get_lines()]
+    assert labels == [f"{name}: mean over {len(runs['sequential']['training'])} seeds" for name in ("sequential", "single", "sequential, own-tables")]
+    assert [line.get_linestyle() for line in figure.axes[0].get_lines()] == ["-", "-", "--"]
 
 
 @pytest.mark.parametrize(("rounds", "ylabel"), [(3, "steps per round"), (40, "steps per round"), (120, "steps per round\n(moving average over 2 rounds)")])
