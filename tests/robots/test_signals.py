@@ -1,5 +1,7 @@
 """Signals held while pymunk may call back (robots/signals.py)."""
 
+import importlib.util
+import os
 import threading
 
 import pytest
@@ -40,3 +42,17 @@ def test_a_signal_inside_pymunk_in_the_main_thread_is_held_until_pymunk_is_done(
             raise_when_safe(KeyboardInterrupt())
             reached = True  # held: the block runs to its end
     assert reached
+
+
+def test_a_signal_inside_an_llvmlite_callback_is_held_until_raise_held():
+    """numba loads the kernels through llvmlite's ctypes callbacks, which print and drop any
+    exception: a signal coming then is held, and raised when the world steps next."""
+    where = os.path.join(os.path.dirname(importlib.util.find_spec("llvmlite").origin), "binding", "executionengine.py")
+    callback = compile("raise_when_safe(SystemExit(143))\nreached = True\n", where, "exec")  # code that runs as llvmlite's file
+    scope = {"raise_when_safe": raise_when_safe}
+    exec(callback, scope)
+    assert scope["reached"]  # held, not raised inside the callback
+    with pytest.raises(SystemExit) as stopped:
+        raise_held()
+    assert stopped.value.code == 143
+    raise_held()  # raised once only

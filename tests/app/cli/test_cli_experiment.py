@@ -322,7 +322,13 @@ def test_a_signal_in_the_middle_of_physics_is_never_lost(quick_config, tmp_path,
     time.sleep(delay)  # not a wait for state: it picks the moment of the interrupt
     process.send_signal(signum)
     _, stderr = process.communicate(timeout=30)
-    assert process.returncode == (130 if signum == signal.SIGINT else 128 + signum), stderr
+    # A shell reads 130 both from `return 130` and from a process that SIGINT ended after saying
+    # "interrupted" (a rare way out, seen about once in ten runs here: the interrupt runs again on
+    # the interpreter's way out); either way the command stopped at once and said so.
+    stopped = (130, -signal.SIGINT) if signum == signal.SIGINT else (128 + signum,)
+    assert process.returncode in stopped, stderr
+    if signum == signal.SIGINT:
+        assert stderr.rstrip().endswith("interrupted"), stderr
     assert "Exception ignored" not in stderr and "Traceback" not in stderr
 
 
