@@ -335,3 +335,32 @@ def test_seeds_follow_pushlab_runs_rounds():
     assert a.unwrapped.episode.round == b.unwrapped.episode.round == 1
     assert streams(a) == streams(b) == run_streams(9, 1) != run_streams(9, 0)
     assert a.unwrapped.episode.lab.round_index == 1
+
+
+def test_a_finished_episode_asks_for_reset_and_a_0d_array_is_an_action():
+    parallel = pushlab.env.parallel_env(scenario="open", max_cycles=2)
+    with pytest.raises(ValueError, match=r"call reset\(\) first"):
+        parallel.step({"robot_0": 0, "robot_1": 7})  # before the first reset
+    parallel.reset(seed=0)
+    for _ in range(2):
+        parallel.step({"robot_0": np.array(0), "robot_1": np.array(7, dtype=np.int32)})
+    assert parallel.agents == []
+    with pytest.raises(ValueError, match=r"the episode is over .*: call reset\(\) first"):
+        parallel.step({"robot_0": 0, "robot_1": 7})
+    team = pushlab.env.team_env(scenario="open", max_cycles=1)
+    team.reset(seed=0)
+    assert team.step(np.array([0, 7]))[3] is True  # truncated
+    with pytest.raises(ValueError, match=r"call reset\(\) first"):
+        team.step(np.array([0, 7]))
+
+
+def test_a_taken_human_port_is_one_line():
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(ValueError, match=rf"human_port={port}: the console cannot serve there") as error:
+            pushlab.env.parallel_env(scenario="open", render_mode="human", human_port=port)
+        assert "\n" not in str(error.value)
